@@ -15,11 +15,25 @@ except ImportError:
     pass
 
 # Keep DDS traffic of concurrent test runs apart: one random domain per test, never 0.
+# WMR_TEST_DOMAINS="lo-hi" confines a run to domains lo..hi (inclusive), so that suites run
+# side by side on one machine (CI and a developer's run, say) never share a domain.
 _rng = random.Random(os.getpid())
 
 
+def _domain_range() -> tuple[int, int]:
+    text = os.environ.get("WMR_TEST_DOMAINS", "1-200")
+    try:
+        lo, hi = (int(v) for v in text.split("-"))
+    except ValueError:
+        raise RuntimeError(f"WMR_TEST_DOMAINS: expected 'lo-hi', got {text!r}") from None
+    if not 1 <= lo <= hi <= 232:  # Fast DDS ports overflow above domain 232
+        raise RuntimeError(f"WMR_TEST_DOMAINS: need 1 <= lo <= hi <= 232, got {text!r}")
+    return lo, hi
+
+
 def fresh_domain_id() -> int:
-    return _rng.randrange(1, 200)
+    lo, hi = _domain_range()
+    return _rng.randint(lo, hi)
 
 
 @pytest.fixture

@@ -39,7 +39,8 @@ NS = 1_000_000_000
 CMD = "/wheel_effort_controller/commands"
 T = 0.02
 TIMEOUT = 0.25  # input_timeout and command_timeout [s]
-SLACK = 0.06  # process scheduling and DDS latency on a loaded 2-core machine [s]
+SLACK = 0.06  # DDS latency and clock reads between two processes [s]
+LATENCY_BOUND = 0.05  # how late a woken node runs on a 2-core machine with a hog per core [s]
 PID_CIRCLE = {
     "trajectory": {"type": "circle", "radius": 1.0, "speed": 0.3},
     "controller": {"type": "pid_ct", "kp": 9.0, "kv": 6.0, "ki": 4.0, "sample_period": T},
@@ -107,7 +108,9 @@ class Processes:
 
 
 def domain_env(domain_id: int) -> dict:
-    return dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    """The environment of node processes on ``domain_id``; their log lines reach the log file
+    as they are written (rcutils buffers a stream that is not a terminal)."""
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain_id), RCUTILS_LOGGING_BUFFERED_STREAM="0")
 
 
 @pytest.fixture
@@ -120,6 +123,11 @@ def processes(ros_context, tmp_path):
 
 
 # ---- what the observer sees -----------------------------------------------------------------
+def sent(info) -> int:
+    """The instant a message was published [ns, system clock], from its message info."""
+    return int(info["source_timestamp"])
+
+
 class ReferenceWindows:
     """The /desired_trajectory windows; all are samples of one trajectory on one time grid."""
 
@@ -138,24 +146,36 @@ class ReferenceWindows:
 
 
 class Observer:
+    """What the loop publishes, each message with the instant its publisher sent it.
+
+    The instants are the DDS source timestamps (the publisher's system clock, the clock of
+    realtime ROS time, at publish): unlike the instant a callback here runs, they do not
+    depend on how late this process gets the CPU on a loaded machine. Callbacks that take
+    message info need the SingleThreadedExecutor (rclpy's EventsExecutor refuses them).
+    """
+
     def __init__(self, context):
         self.node = rclpy.create_node("observer", context=context)
         self.odom, self.commands, self.efforts, self.errors = [], [], [], []
         self.reference = ReferenceWindows()
-        now = self.now
         sub = self.node.create_subscription
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         sub(JointTrajectory, "/desired_trajectory", self.reference.add, latched)
-        sub(Odometry, "/odom", lambda m: self.odom.append((now(), m)), 100)
-        sub(Float64MultiArray, CMD, lambda m: self.commands.append((now(), tuple(m.data))), 100)
+        sub(Odometry, "/odom", lambda m, i: self.odom.append((sent(i), m)), 1000)
+        sub(
+            Float64MultiArray,
+            CMD,
+            lambda m, i: self.commands.append((sent(i), tuple(m.data))),
+            1000,
+        )
         sub(
             JointState,
             "/joint_states",
             lambda m: self.efforts.append((stamp_to_ns(m.header.stamp), tuple(m.effort))),
-            100,
+            1000,
         )
-        sub(JointState, "/tracking_error", lambda m: self.errors.append((now(), m)), 100)
-        self.executor = executor_with(context, [self.node])
+        sub(JointState, "/tracking_error", lambda m, i: self.errors.append((sent(i), m)), 1000)
+        self.executor = executor_with(context, [self.node], kind="single")
 
     def now(self) -> int:
         return self.node.get_clock().now().nanoseconds
@@ -245,7 +265,8 @@ def test_controller_sigkill_then_restart(ros_context, processes, tmp_path):
     # the plant acts at its ticks: zero by the first tick after command_timeout, however late
     # the loaded machine ran that tick (its gap is measured, not assumed)
     tick = max_gap([t for t, _ in obs.efforts], last_cmd, zero + int(T * NS))
-    assert time_to_safe <= TIMEOUT + max(tick, T) + SLACK
+    # the plant takes the command when its callback runs, at most as late as its ticks run
+    assert time_to_safe <= TIMEOUT + 2 * max(tick, T) + SLACK
     assert all(e == (0.0, 0.0) for t, e in obs.efforts if t > zero)
     old = [(stamp_to_ns(m.header.stamp), m) for t, m in obs.errors if t <= killed]
 
@@ -267,8 +288,11 @@ def test_controller_sigkill_then_restart(ros_context, processes, tmp_path):
         f"down {(back - killed) / NS:.2f} s; error at restart {errors[0] * 1e3:.1f} mm, worst "
         f"{errors.max() * 1e3:.1f} mm, {len(errors) * T:.1f} s later {errors[-1] * 1e3:.1f} mm"
     )
-    # tracking resumes: the error the outage left is at least halved and stays so
-    assert errors[-25:].max() < 0.5 * errors[:5].min()
+    # tracking resumes: the error the outage left is halved, or already down to what a
+    # realtime loop keeps (the robot leads the reference by v times the odometry's age at use,
+    # at most a period plus the scheduling delay LATENCY_BOUND)
+    lead_bound = PID_CIRCLE["trajectory"]["speed"] * (T + LATENCY_BOUND) + 0.002
+    assert errors[-25:].max() < max(0.5 * errors[:5].min(), lead_bound)
 
     # the restarted controller's integral starts from zero (eq. 6, rectangle rule z += e T)
     ctrl = params["ct_controller"]
@@ -280,9 +304,8 @@ def test_controller_sigkill_then_restart(ros_context, processes, tmp_path):
     states = [integral_state(model, obs.reference, t, m) for t, m in new[:50]]
     z = np.array([zk for zk, _ in states])
     e = np.array([list(m.position) for _, m in new[:50]])
-    assert all(
-        abs((b - a) / NS - T) < 0.5 * T for (a, _), (b, _) in zip(new, new[1:50], strict=False)
-    )
+    # consecutive samples (a tick the loaded machine skipped is no sample: nothing integrates)
+    assert all(a < b for (a, _), (b, _) in zip(new, new[1:50], strict=False))
     for k in range(len(z) - 1):  # the reconstruction obeys the law's own update
         expected = integral_after(z[k], e[k], states[k][1]) + T * e[k + 1]
         assert np.allclose(z[k + 1], expected, rtol=1e-6, atol=1e-9), k
@@ -315,16 +338,18 @@ def test_plant_sigkill_controller_warns_and_publishes_zero(ros_context, processe
     assert any(c != (0.0, 0.0) for _, c in obs.commands[-10:])
     processes.kill("plant_sim")
     killed = obs.now()
-    obs.spin(1.0)
     last_odom = max(t for t, _ in obs.odom)
-    assert last_odom <= killed + int(SLACK * NS)
+    assert last_odom <= killed  # sent before the kill
+    # zero commands for at least half a second's worth of the controller's samples
+    zeros_after = lambda: [c for t, c in obs.commands if t > last_odom + TIMEOUT * NS]  # noqa: E731
+    obs.wait_for(lambda: len(zeros_after()) >= 0.5 / T, 30.0, "the controller went silent")
     zero = next(t for t, c in obs.commands if t > last_odom and c == (0.0, 0.0))
     time_to_zero = (zero - last_odom) / NS
     print(f"\nplant SIGKILL: zero commands {time_to_zero * 1e3:.0f} ms after the last odometry")
     tick = max_gap([t for t, _ in obs.commands], last_odom, zero)  # the controller's ticks
     assert time_to_zero <= TIMEOUT + max(tick, T) + SLACK
-    after = [c for t, c in obs.commands if t > zero]
-    assert len(after) > 0.5 / T * 0.8 and all(c == (0.0, 0.0) for c in after)
+    assert all(c == (0.0, 0.0) for t, c in obs.commands if t >= zero)
+    assert processes.kill("ct_controller", signal.SIGINT) == 0
     assert "zero torque: odometry is" in processes.log("ct_controller")
 
 

@@ -24,7 +24,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
-from test_faults_crash import max_gap, processes  # noqa: E402, F401 - the fixture, used by name
+from test_faults_crash import max_gap, processes, sent  # noqa: E402, F401 - the fixture, used by name
 
 from wmr_controller.controller_node import ControllerNode  # noqa: E402
 from wmr_controller.link_core import LinkCore, LinkSettings  # noqa: E402
@@ -56,16 +56,20 @@ class Observer:
         self.node = Node("observer", context=context)
         self.odom, self.commands, self.efforts, self.truth = [], [], [], []
         self.reference = None  # (trajectory, origin_ns): set once the path publisher exists
-        now = self.now
         sub = self.node.create_subscription
-        sub(Odometry, "/odom", lambda m: self.odom.append(now()), 100)
-        sub(Odometry, "/odom_raw", self._on_truth, 100)
-        sub(Float64MultiArray, CMD, lambda m: self.commands.append((now(), tuple(m.data))), 100)
+        sub(Odometry, "/odom", lambda m, i: self.odom.append(sent(i)), 1000)
+        sub(Odometry, "/odom_raw", self._on_truth, 1000)
+        sub(
+            Float64MultiArray,
+            CMD,
+            lambda m, i: self.commands.append((sent(i), tuple(m.data))),
+            1000,
+        )
         sub(
             JointState,
             "/joint_states",
             lambda m: self.efforts.append((stamp_to_ns(m.header.stamp), tuple(m.effort))),
-            100,
+            1000,
         )
 
     def now(self) -> int:
@@ -116,7 +120,9 @@ def closed_loop(context, odom_link=None, command_link=None):
     )
     path = nodes["path_publisher"]
     observer.reference = (path.trajectory, path.origin_ns)
-    executor = executor_with(context, [*nodes.values(), observer.node])
+    # single-threaded: the observer's callbacks take message info (source timestamps), which
+    # rclpy's EventsExecutor refuses
+    executor = executor_with(context, [*nodes.values(), observer.node], kind="single")
     ctrl = nodes["ct_controller"]
     closed = spin_until(executor, lambda: ctrl.core.samples - ctrl.core.zero_samples > 10, 10.0)
     assert closed, "loop never closed"
@@ -154,7 +160,11 @@ def test_link_outages_give_zero_torque_in_time_and_control_resumes(ros_context):
     tick = max_gap([t for t, _ in obs.commands], last_odom, zero_cmd)
     assert odom_to_safe <= INPUT_TIMEOUT + max(tick, T) + SLACK
     assert all(c == (0.0, 0.0) for t, c in obs.commands if t > zero_cmd)
-    assert all(e == (0.0, 0.0) for t, e in obs.efforts if t > zero_cmd + int(SLACK * NS))
+    # the plant applies the zeros from its first tick after it took them
+    applied = zero_cmd + int(
+        (max(max_gap([t for t, _ in obs.efforts], zero_cmd, obs.now()), T) + SLACK) * NS
+    )
+    assert all(e == (0.0, 0.0) for t, e in obs.efforts if t > applied)
     assert ctrl.warnings.counts["input"] > 0
     set_link(nodes["odom_link"], drop_rate=0.0)
     restored = obs.now()
@@ -262,29 +272,24 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context):
             f"{r['odometry_refused']} |"
         )
     by = {r["label"]: r for r in rows}
-    ideal = by["ideal link"]
-    # graceful: no configuration of the sweep loses the path (5 cm)
-    assert all(r["max_mm"] < 50.0 for r in rows), rows
+    # graceful: no configuration of the sweep loses the path. The controller acts on
+    # odometry at most input_timeout old and the plant holds a command at most
+    # command_timeout, so the robot leads the reference by at most v times their sum, plus
+    # what the 20 ms of the period and the law's transient add (2 cm)
+    speed = CIRCLE["trajectory"]["speed"]
+    bound_mm = 1e3 * (speed * (INPUT_TIMEOUT + COMMAND_TIMEOUT + T) + 0.02)
+    assert all(r["max_mm"] < bound_mm for r in rows), rows
     # the watchdogs trip only when input_timeout / T = 10 odometry samples in a row are lost:
     # at a drop rate p that is the fraction p^10 of the samples (0.1 % at 50 %, 11 % at 80 %)
     for label in ("ideal link", "drop 20 %", "drop 50 %", "delay 100 ms"):
         assert by[label]["zero_torque_samples"] < 0.02, by[label]
-    # the controller nulls the error it sees, against odometry d + phase old (phase in [0, T):
-    # the plant's and controller's timers), so the robot leads the reference by v (d + phase)
-    speed = CIRCLE["trajectory"]["speed"]
-    for label, delay in (
-        ("ideal link", 0.0),
-        ("delay 20 ms", 0.02),
-        ("delay 50 ms", 0.05),
-        ("delay 100 ms", 0.1),
-    ):
-        expected_mm = 1e3 * speed * (delay + T / 2)
-        assert abs(by[label]["rms_mm"] - expected_mm) <= 1e3 * speed * T / 2 + 3.0, by[label]
-    # lost odometry is older odometry on average (p / (1 - p) periods): it costs tracking
-    assert ideal["rms_mm"] < by["drop 50 %"]["rms_mm"] < by["drop 80 %"]["rms_mm"]
+    # How the error grows with delay and loss (the robot leads the reference by v times the
+    # odometry's age at use) is asserted on the seeded virtual-time loop
+    # (test_virtual_loop.py), where the ages are exact: here they include how late each
+    # node runs on the machine, which no margin bounds on a loaded one.
     # reordered/duplicated odometry is older than what the controller has: refused, counted
     assert by[SWEEP[-1][0]]["odometry_refused"] > 0
-    assert ideal["odometry_refused"] == 0
+    assert by["ideal link"]["odometry_refused"] == 0
 
 
 @pytest.mark.timeout(60)

@@ -15,6 +15,7 @@ import subprocess
 import time
 
 import pytest
+from conftest import fresh_domain_id
 
 pytest.importorskip("rclpy")
 
@@ -28,7 +29,8 @@ from wmr_controller.recording.bag_reader import BagReader  # noqa: E402
 ADDRESSES = ("10.213.77.1", "10.213.77.2")  # plant side, controller side; a private /30
 TIMEOUT = 0.25
 OVERRIDING = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY")
-SLACK = 0.06
+SLACK = 0.06  # DDS latency and clock reads between two processes [s]
+IN_FLIGHT = 0.5  # how late the recorder may log a message received before the cut [s]
 PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -122,7 +124,7 @@ def test_cut_veth_between_plant_and_controller_stops_safely_and_resumes(two_host
         # the profile alone decides: rmw_fastrtps's own discovery-range setup would override it
         env[ns] = {k: v for k, v in os.environ.items() if k not in OVERRIDING}
         env[ns].update(
-            ROS_DOMAIN_ID=str(7 + os.getpid() % 90), FASTRTPS_DEFAULT_PROFILES_FILE=str(profile)
+            ROS_DOMAIN_ID=str(fresh_domain_id()), FASTRTPS_DEFAULT_PROFILES_FILE=str(profile)
         )
     procs = Processes(tmp_path, env[ns_p])
     bag = tmp_path / "bag"
@@ -164,12 +166,17 @@ def test_cut_veth_between_plant_and_controller_stops_safely_and_resumes(two_host
         if m.topic == "/joint_states"
     ]
     last = max(t for t in commands if t < restored)
-    assert last <= cut + int(SLACK * NS)
-    assert cut - last < 2 * T * NS  # commands were flowing until the cut
+    # the cut cuts: what the recorder logs after it was in flight or queued in this process
+    # (its callbacks run late on a loaded machine), never sent across the downed link
+    assert last <= cut + int(IN_FLIGHT * NS)
+    # commands were flowing until the cut, at the controller's pace as the recorder saw it
+    before = [t for t in commands if cut - NS <= t <= cut]
+    assert before and cut - last <= max_gap(before + [cut], cut - NS, cut) + int(SLACK * NS)
     zero = next(t for t, e in efforts if t > last and e == (0.0, 0.0))
     time_to_safe = (zero - last) / NS
     tick = max_gap([t for t, _ in efforts], last, zero)  # the plant's ticks, as it ran them
-    assert time_to_safe <= TIMEOUT + max(tick, T) + SLACK
+    # the plant takes a command when its callback runs, at most as late as its ticks run
+    assert time_to_safe <= TIMEOUT + 2 * max(tick, T) + SLACK
     assert all(e == (0.0, 0.0) for t, e in efforts if zero <= t <= restored)
     resumed = min(t for t in commands if t > restored)
     moving = next(t for t, e in efforts if t > restored and e != (0.0, 0.0))

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import fresh_domain_id
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -36,7 +37,7 @@ def _limit_memory():
 
 
 def run_module(module, args, cwd, timeout=60):
-    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(100 + os.getpid() % 100))
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(fresh_domain_id()))
     return subprocess.run(
         [sys.executable, "-m", module, *map(str, args)],
         cwd=cwd,

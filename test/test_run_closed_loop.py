@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import fresh_domain_id
 
 from wmr_controller.experiment import run_scenario
 from wmr_controller.scenario import load_scenario
@@ -26,7 +27,7 @@ pytestmark = pytest.mark.skipif(
 
 
 def run_script(tmp_path, *args, timeout=120):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(100 + os.getpid() % 100))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
     proc = subprocess.run(
         ["bash", str(SCRIPT), "--output", str(tmp_path), *args],
         env=env,

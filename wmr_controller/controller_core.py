@@ -40,6 +40,15 @@ class Reference:
     infeasible: bool = False
 
 
+class Fault(str):
+    """Why a sample commands zero torque: the text, and ``kind`` naming the cause."""
+
+    def __new__(cls, kind: str, text: str):
+        fault = super().__new__(cls, text)
+        fault.kind = kind
+        return fault
+
+
 @dataclass
 class SampleResult:
     stamp_ns: int
@@ -126,22 +135,24 @@ class TrackingController:
     def set_reference(self, reference: Reference) -> None:
         self.reference = reference
 
-    def fault(self, now_ns: int) -> str | None:
+    def fault(self, now_ns: int) -> Fault | None:
         """Why a sample at now_ns cannot run the law, or None."""
         odom, ref, timeout = self.odometry, self.reference, self.input_timeout_ns
         if odom is None:
-            return "no odometry received yet"
+            return Fault("no_odometry", "no odometry received yet")
         if now_ns - odom.stamp_ns > timeout:
-            return f"odometry is {(now_ns - odom.stamp_ns) / NS:.3f} s old (input_timeout)"
+            age = (now_ns - odom.stamp_ns) / NS
+            return Fault("stale_odometry", f"odometry is {age:.3f} s old (input_timeout)")
         if odom.stamp_ns - now_ns > timeout:
-            return f"odometry stamped {(odom.stamp_ns - now_ns) / NS:.3f} s in the future"
+            ahead = (odom.stamp_ns - now_ns) / NS
+            return Fault("future_odometry", f"odometry stamped {ahead:.3f} s in the future")
         if ref is None:
-            return "no reference received yet"
+            return Fault("no_reference", "no reference received yet")
         t = (now_ns - ref.stamp_ns) / NS
         if t < ref.trajectory.start_time - 1e-9:
-            return "reference window starts after this sample"
+            return Fault("reference_later", "reference window starts after this sample")
         if t > ref.trajectory.end_time:
-            return "reference window ends before this sample"
+            return Fault("reference_ended", "reference window ends before this sample")
         return None
 
     def sample(self, now_ns: int, dt: float) -> SampleResult:
@@ -162,13 +173,14 @@ class TrackingController:
         try:
             out = self.law.compute(odom.q, odom.dq, q_d, dq_d, d2q_d, dt)
         except ConfigError as exc:  # the law refuses a non-finite input
-            return self._refuse_output(now_ns, f"law refused its input: {exc}")
+            return self._refuse_output(now_ns, Fault("law_input", f"law refused its input: {exc}"))
         if not all(math.isfinite(v) for v in (*out.tau_wheels, *out.error)):
-            return self._refuse_output(now_ns, f"law output not finite: {out.tau_wheels}")
+            text = f"law output not finite: {out.tau_wheels}"
+            return self._refuse_output(now_ns, Fault("law_output", text))
         self.metrics.add(now_ns / NS, out.error)
         return SampleResult(now_ns, out.tau_wheels, out, None)
 
-    def _refuse_output(self, now_ns: int, reason: str) -> SampleResult:
+    def _refuse_output(self, now_ns: int, reason: Fault) -> SampleResult:
         """Zero torque instead of a torque that cannot be trusted; the law restarts from its
         reset state at the next good sample (its state may hold the bad value)."""
         self.faulted = True

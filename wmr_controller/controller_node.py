@@ -237,7 +237,7 @@ class ControllerNode(Node):
         else:  # lockstep: the timer only watches the inputs
             reason = self.core.fault(now)
             if reason and self.core.odometry is not None:
-                self.warnings.warn("input", f"waiting: {reason}")
+                self.warnings.warn("input", f"waiting: {reason}", reason.kind)
 
     def _sample(self, now_ns: int):
         if self.trigger == "odom":
@@ -248,7 +248,7 @@ class ControllerNode(Node):
         start = time.perf_counter()
         result = self.core.sample(now_ns, self.period)
         if result.fault:
-            self.warnings.warn("input", f"zero torque: {result.fault}")
+            self.warnings.warn("input", f"zero torque: {result.fault}", result.fault.kind)
         infeasible = getattr(self.core.law, "infeasible_reference_seen", False)
         if infeasible and not self._told_infeasible:
             self.get_logger().warning(
