@@ -24,10 +24,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from wmr_controller.laws import Gains, PdComputedTorque, PidComputedTorque  # noqa: E402
-from wmr_controller.simulation import simulate  # noqa: E402
-from wmr_controller.trajectories import FigureEight  # noqa: E402
-from wmr_sim.config import robot_from_parameter_file  # noqa: E402
+from wmr_controller.laws.base import Gains  # noqa: E402
+from wmr_controller.laws.paper import PdComputedTorque, PidComputedTorque  # noqa: E402
+from wmr_controller.reference.flat import FigureEight  # noqa: E402
+from wmr_controller.sim.closed_loop import simulate  # noqa: E402
 from wmr_sim.integrator import (  # noqa: E402
     BatchPlant,
     RobotState,
@@ -36,6 +36,7 @@ from wmr_sim.integrator import (  # noqa: E402
     rk4_step_scalar,
 )
 from wmr_sim.model import DiffDriveModel  # noqa: E402
+from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 PARAMS = robot_from_parameter_file()
 MODEL = DiffDriveModel(PARAMS)

@@ -34,8 +34,8 @@ from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from wmr_controller.scenario import parse_scenario  # noqa: E402
-from wmr_controller.scenario_params import node_parameters, params_file_text  # noqa: E402
+from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
+from wmr_controller.tools.scenario_params import node_parameters, params_file_text  # noqa: E402
 
 SCENARIO = {
     "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
@@ -131,7 +131,7 @@ import sys, rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 sys.path.insert(0, {repo!r})
-from wmr_sim.node_main import make_executor
+from wmr_controller.nodes.main import make_executor
 rclpy.init()
 n = Node("pong")
 pub = n.create_publisher(Float64MultiArray, "/pong", 10)

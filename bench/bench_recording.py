@@ -83,7 +83,7 @@ def recording_point(rate: float, seconds: float, workdir: Path, domain_id: int) 
     folder = workdir / f"bag_{int(rate)}"
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONPATH=str(REPO))
     recorder = subprocess.Popen(
-        [sys.executable, "-m", "wmr_controller.recording.recorder_node", "--ros-args"]
+        [sys.executable, "-m", "wmr_controller.nodes.recorder_node", "--ros-args"]
         + ["-p", f"output:={folder}", "-p", "topics:=['/odom']"],
         env=env,
         stdout=subprocess.DEVNULL,
@@ -212,7 +212,7 @@ def player_timing(
     executor.add_node(node)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONPATH=str(REPO))
     player = subprocess.Popen(
-        [sys.executable, "-m", "wmr_controller.recording.player_node", "--ros-args"]
+        [sys.executable, "-m", "wmr_controller.nodes.player_node", "--ros-args"]
         + ["-p", f"bag:={folder}", "-p", "start_delay:=3.0"]
         + ["-p", f"realtime_priority:={realtime_priority}"],
         env=env,

@@ -19,11 +19,13 @@ import time
 
 import numpy as np
 
-from wmr_controller import tune
-from wmr_controller.batch_simulation import CostSpec
-from wmr_controller.scenario import make_law, parse_scenario
-from wmr_controller.simulation import simulate
-from wmr_sim.config import CONFIG_DIR, load_yaml
+from wmr_controller.common.paths import CONFIG_DIR
+from wmr_controller.common.yaml_io import load_yaml
+from wmr_controller.laws.registry import make_law
+from wmr_controller.sim.closed_loop import simulate
+from wmr_controller.sim.scenario import parse_scenario
+from wmr_controller.tools import tune
+from wmr_controller.tuning.cost import CostSpec
 from wmr_sim.model import DiffDriveModel
 
 TARGET_EVALUATIONS, TARGET_S = 10_000, 60.0

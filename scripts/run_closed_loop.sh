@@ -48,11 +48,11 @@ else
 fi
 
 mkdir -p "$output/logs" || { echo "run_closed_loop: cannot create $output" >&2; exit 2; }
-[[ -x "$prefix/recorder" ]] && python -c "import wmr_controller.recording.recorder_node" 2>/dev/null || record=0
+[[ -x "$prefix/recorder" ]] && python -c "import wmr_controller.nodes.recorder_node" 2>/dev/null || record=0
 params="$output/params.yaml"
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $record -eq 1 ]] && extra+=(--recording)
-python -m wmr_controller.scenario_params "$scenario" --clock "$clock" --output "$params" "${extra[@]}" || exit 2
+python -m wmr_controller.tools.scenario_params "$scenario" --clock "$clock" --output "$params" "${extra[@]}" || exit 2
 
 pids=()
 cleanup() {
@@ -95,7 +95,7 @@ for name in path_publisher ct_controller recorder; do
 done
 python - "$output/controller_metrics.json" <<'PY' || rc=1
 import json, sys
-from wmr_controller.report import metrics_table
+from wmr_controller.tools.report import metrics_table
 data = json.load(open(sys.argv[1]))
 print(f"controller: {data['samples']} samples, {data['zero_torque_samples']} with zero torque")
 print(metrics_table(data["metrics"]))

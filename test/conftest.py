@@ -49,3 +49,15 @@ def ros_context():
     finally:
         if context.ok():
             rclpy.shutdown(context=context)
+
+
+@pytest.fixture
+def processes(ros_context, tmp_path):
+    """Node processes on the test's domain, all stopped at the end (process_harness.py)."""
+    from process_harness import Processes, domain_env  # noqa: PLC0415 - needs rclpy
+
+    procs = Processes(tmp_path, domain_env(ros_context.test_domain_id))
+    try:
+        yield procs
+    finally:
+        procs.stop_all()

@@ -6,9 +6,9 @@ import time
 
 from rclpy.parameter import Parameter
 
-from wmr_controller.controller_node import ControllerNode
-from wmr_controller.path_publisher_node import PathPublisherNode
-from wmr_sim.node_main import make_executor
+from wmr_controller.nodes.controller_node import ControllerNode
+from wmr_controller.nodes.main import make_executor
+from wmr_controller.nodes.path_publisher_node import PathPublisherNode
 from wmr_sim.plant_node import PlantNode
 
 NODE_CLASSES = {

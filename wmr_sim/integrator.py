@@ -13,7 +13,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from wmr_sim.errors import ConfigError
+from wmr_controller.common.errors import ConfigError
 from wmr_sim.model import DiffDriveModel, RobotParameters
 
 

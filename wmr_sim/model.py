@@ -42,7 +42,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from wmr_sim.errors import ConfigError
+from wmr_controller.common.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -22,19 +22,14 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from wmr_sim.config import robot_from_parameter_file
+from wmr_controller.nodes.main import run_node
+from wmr_controller.nodes.messages import ns_to_stamp, yaw_to_quaternion
+from wmr_controller.nodes.ros_params import Param, declare, robot_params
+from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_sim.integrator import RobotState
 from wmr_sim.model import DiffDriveModel, RobotParameters
-from wmr_sim.node_main import run_node
-from wmr_sim.plant_core import NS, PlantSimulator
-from wmr_sim.ros_util import (
-    Param,
-    ThrottledWarnings,
-    declare,
-    ns_to_stamp,
-    robot_params,
-    yaw_to_quaternion,
-)
+from wmr_sim.plant import NS, PlantSimulator
+from wmr_sim.robot_file import robot_from_parameter_file
 
 CLOCK_MODES = ("realtime", "fast", "lockstep")
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import yaml
 
-from wmr_sim.config import read_yaml_file
+from wmr_controller.common.yaml_io import read_yaml_file
 
 from . import qos_profiles
 

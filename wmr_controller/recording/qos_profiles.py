@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import yaml
 
-from wmr_sim.config import safe_load_bounded
+from wmr_controller.common.yaml_io import safe_load_bounded
 
 INFINITE_NS = 9_223_372_036_854_775_807
 

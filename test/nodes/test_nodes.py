@@ -1,0 +1,240 @@
+"""Node behaviour in-process: the /plan interface, parameter validation, watchdogs, refusal."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from nav_msgs.msg import Odometry, Path  # noqa: E402
+from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from wmr_controller.nodes.messages import ns_to_stamp, yaw_to_quaternion  # noqa: E402
+from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
+from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
+
+HOLD = {
+    "trajectory": {"type": "hold", "pose": [0.0, 0.0, 0.0]},
+    "controller": {"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02},
+    "duration": 14.0,
+    "initial_state": {"x": 0.0, "y": 0.0, "theta": 0.0},
+}
+
+
+def lockstep_params(**plant):
+    params = node_parameters(parse_scenario(HOLD), "lockstep")
+    params["plant_sim"].update(plant)
+    return params
+
+
+@pytest.mark.timeout(120)
+def test_plan_in_gives_a_trajectory_the_controller_follows(ros_context):
+    params = lockstep_params(min_odom_subscribers=2)
+    nodes = make_nodes(ros_context, params)
+    nodes["ct_controller"].set_parameters([Parameter("robot.cg_offset", value=0.1)])
+    planner = Node("planner", context=ros_context)
+    plan_pub = planner.create_publisher(Path, "/plan", 10)
+    executor = executor_with(ros_context, [*nodes.values(), planner])
+    assert spin_until(executor, lambda: plan_pub.get_subscription_count() >= 1, 10.0)
+    # what a planner publishes: the robot's axle path from where it stands (CG 0.1 m ahead)
+    d = nodes["path_publisher"].cg_offset
+    waypoints = [(-d, 0.0), (1.0, 0.0), (2.0, 1.0), (2.0, 2.5)]
+    plan = Path()
+    plan.header.frame_id = "odom"
+    for x, y in waypoints:
+        ps = PoseStamped()
+        ps.pose.position.x, ps.pose.position.y = x, y
+        ps.pose.orientation = yaw_to_quaternion(0.0)
+        plan.poses.append(ps)
+    plan_pub.publish(plan)
+    assert spin_until(executor, lambda: nodes["path_publisher"].windows_published >= 2, 5.0)
+    odom, errors = [], []
+    listener = Node("listener", context=ros_context)
+    listener.create_subscription(
+        Odometry,
+        "/odom",
+        lambda m: odom.append((m.pose.pose.position.x, m.pose.pose.position.y)),
+        100,
+    )
+    listener.create_subscription(
+        JointState, "/tracking_error", lambda m: errors.append(list(m.position)), 100
+    )
+    executor.add_node(listener)  # the plant starts once this second /odom subscriber is here
+    plant = nodes["plant_sim"]
+    assert spin_until(executor, lambda: plant.finished, 90.0)
+    traj = nodes["path_publisher"].trajectory
+    end = traj.evaluate(traj.duration)[0]
+    assert traj.duration < 12.0  # the run covers the whole plan and a rest at its end
+    final = np.array(odom[-1])
+    assert np.hypot(*(final - end[:2])) < 0.02
+    assert final[1] > 2.0  # it really went up the plan, not just stayed
+    worst = np.max(np.abs(np.array(errors)[:, :2]))
+    assert worst < 0.05, f"tracking error {worst} m on a feasible plan from rest"
+    executor.shutdown()
+
+
+def test_parameters_are_validated_on_set(ros_context):
+    nodes = make_nodes(ros_context, lockstep_params(), names=("ct_controller", "plant_sim"))
+    ctrl, plant = nodes["ct_controller"], nodes["plant_sim"]
+    bad = [
+        ("gains.x.p", -1.0, "out of range"),
+        ("gains.y.d", math.nan, ""),
+        ("input_timeout", 0.0, ""),
+        ("controller_type", "lqr", "unknown 'lqr'"),
+        ("gains.theta.i", "high", ""),
+        ("sample_period", 0.01, "read-only"),
+    ]
+    for name, value, reason in bad:
+        before = ctrl.get_parameter(name).value
+        result = ctrl.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful, name
+        assert reason.lower() in result.reason.lower(), (name, result.reason)
+        assert ctrl.get_parameter(name).value == before
+    result = plant.set_parameters([Parameter("command_timeout", value=-1.0)])[0]
+    assert not result.successful
+    # accepted gains reach the law used at the next sample
+    assert ctrl.set_parameters([Parameter("gains.y.p", value=7.0)])[0].successful
+    assert ctrl.core.law.gains.kp == (4.0, 7.0, 4.0)
+    assert ctrl.set_parameters([Parameter("controller_type", value="pid_ct")])[0].successful
+    assert ctrl.core.law.name == "pid_ct"
+
+
+def test_bad_parameter_file_value_is_refused_at_start(ros_context):
+    params = lockstep_params()
+    params["ct_controller"]["gains.x.p"] = -2.0
+    with pytest.raises(Exception, match=r"gains\.x\.p"):
+        make_nodes(ros_context, params, names=("ct_controller",))
+
+
+@pytest.mark.timeout(60)
+def test_watchdog_zeroes_torque_without_odometry_and_recovers(ros_context):
+    params = node_parameters(
+        parse_scenario(
+            {
+                **HOLD,
+                "controller": {
+                    "type": "pid_ct",
+                    "kp": 4.0,
+                    "kv": 4.0,
+                    "ki": 1.0,
+                    "sample_period": 0.02,
+                },
+            }
+        ),
+        "realtime",
+    )
+    params["ct_controller"]["input_timeout"] = 0.1
+    nodes = make_nodes(ros_context, params, names=("path_publisher", "ct_controller"))
+    fake = Node("fake_plant", context=ros_context)
+    odom_pub = fake.create_publisher(Odometry, "/odom", 10)
+    commands = []
+    fake.create_subscription(
+        Float64MultiArray,
+        "/wheel_effort_controller/commands",
+        lambda m: commands.append((time.monotonic(), tuple(m.data))),
+        100,
+    )
+    executor = executor_with(ros_context, [*nodes.values(), fake])
+    state = {"on": True}
+
+    def publish():
+        if state["on"]:
+            msg = Odometry()
+            msg.header.stamp = fake.get_clock().now().to_msg()
+            msg.pose.pose.position.x = -0.1  # behind the hold pose: a nonzero command
+            msg.pose.pose.orientation = yaw_to_quaternion(0.0)
+            odom_pub.publish(msg)
+
+    fake.create_timer(0.02, publish)
+    spin_until(executor, lambda: False, 1.0)
+    ctrl = nodes["ct_controller"]
+    assert commands and commands[-1][1] != (0.0, 0.0)
+    assert ctrl.core.law.integral[0] != 0.0
+    state["on"] = False
+    stopped = time.monotonic()
+    spin_until(executor, lambda: False, 0.6)
+    zero_at = next(t for t, c in commands if t > stopped and c == (0.0, 0.0))
+    assert zero_at - stopped < 0.1 + 0.02 + 0.05  # input_timeout + one sample + slack
+    assert all(c == (0.0, 0.0) for t, c in commands if t > zero_at)
+    assert ctrl.warnings.counts["input"] > 0
+    state["on"] = True
+    resumed = time.monotonic()
+    spin_until(executor, lambda: False, 0.3)
+    back = [c for t, c in commands if t > resumed + 0.05]
+    assert back and back[-1] != (0.0, 0.0)
+    # the integrator restarted from zero: about 0.1 m * a quarter second, not the old sum
+    assert 0.0 < ctrl.core.law.integral[0] < 0.1 * 0.35
+    executor.shutdown()
+
+
+@pytest.mark.timeout(60)
+def test_plant_refuses_malformed_commands_and_times_out(ros_context):
+    params = lockstep_params()["plant_sim"]
+    params.update(clock_mode="realtime", command_timeout=0.2, duration=0.0)
+    nodes = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))
+    plant = nodes["plant_sim"]
+    ctl = Node("fake_controller", context=ros_context)
+    pub = ctl.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands", 10)
+    efforts = []
+    ctl.create_subscription(
+        JointState,
+        "/joint_states",
+        lambda m: efforts.append((time.monotonic(), tuple(m.effort))),
+        100,
+    )
+    executor = executor_with(ros_context, [plant, ctl])
+    assert spin_until(executor, lambda: pub.get_subscription_count() >= 1, 10.0)
+    for data in ([1.0], [math.nan, 1.0], [1.0, 2.0, 3.0], []):
+        pub.publish(Float64MultiArray(data=data))
+    assert spin_until(executor, lambda: plant.sim.refused == 4, 5.0)
+    assert plant.warnings.counts["bad_command"] == 4
+    assert all(e == (0.0, 0.0) for _, e in efforts)
+    pub.publish(Float64MultiArray(data=[10.0, 1e6]))  # saturated at max_wheel_torque
+    sent = time.monotonic()
+    assert spin_until(executor, lambda: any(t > sent and e[0] == 10.0 for t, e in efforts), 2.0)
+    lim = plant.sim.model.max_wheel_torque
+    assert (10.0, lim) in [e for _, e in efforts]
+    spin_until(executor, lambda: False, 0.5)
+    late = [e for t, e in efforts if t > sent + 0.2 + 0.05]
+    assert late and all(e == (0.0, 0.0) for e in late)
+    executor.shutdown()
+
+
+def test_stamp_conversion_round_trip():
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012):
+        s = ns_to_stamp(ns)
+        assert s.sec * 1_000_000_000 + s.nanosec == ns
+
+
+@pytest.mark.timeout(60)
+def test_fast_clock_mode_drives_sim_time_and_the_controller_timer(ros_context):
+    scenario = parse_scenario(
+        {
+            **HOLD,
+            "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},
+            "initial_state": "reference",
+            "duration": 4.0,
+        }
+    )
+    params = node_parameters(scenario, "fast", 4.0)
+    params["plant_sim"]["real_time_factor"] = 10.0
+    nodes = make_nodes(ros_context, params)
+    executor = executor_with(ros_context, nodes.values())
+    plant, ctrl = nodes["plant_sim"], nodes["ct_controller"]
+    start = time.monotonic()
+    assert spin_until(executor, lambda: plant.finished, 30.0)
+    wall = time.monotonic() - start
+    assert wall < 4.0 / 2  # faster than real time (nominally 0.4 s at factor 10)
+    # the controller's timer ran on /clock: about one sample per 20 ms of sim time
+    assert 150 <= ctrl.core.samples <= 205
+    assert ctrl.get_clock().now().nanoseconds >= 3_900_000_000
+    worst = max(m["max_abs"] for m in ctrl.core.metrics.as_dict().values())
+    assert worst < 0.05  # on a feasible reference from a consistent start
+    executor.shutdown()

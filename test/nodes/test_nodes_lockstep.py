@@ -1,0 +1,100 @@
+"""The three nodes closed-loop in lockstep reproduce the offline simulator, sample for sample."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from nav_msgs.msg import Odometry  # noqa: E402
+from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns  # noqa: E402
+from wmr_controller.sim.closed_loop import run_scenario  # noqa: E402
+from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
+from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
+
+SCENARIOS = {
+    "pd_digital_sinusoid": {
+        "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
+        "trajectory": {"type": "sinusoid", "c": 0.5},
+        "initial_state": {"x": 0.0, "y": 0.4, "theta": 0.1},
+    },
+    "backstepping_infeasible_sinusoid": {
+        "controller": {"type": "backstepping_ct", "k_y": 25.0, "sample_period": 0.02},
+        "trajectory": {"type": "sinusoid", "c": 0.5},
+        "initial_state": {"x": 0.0, "y": 0.5, "theta": 0.0},
+    },
+    "point_ct_figure_eight": {
+        "controller": {
+            "type": "point_ct",
+            "kp": 9.0,
+            "kv": 6.0,
+            "lookahead": 0.3,
+            "sample_period": 0.02,
+        },
+        "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},
+        "initial_state": {"x": 0.1, "y": -0.1, "theta": 0.2, "v": 0.3},
+    },
+    "pid_figure_eight": {
+        "controller": {
+            "type": "pid_ct",
+            "kp": [4.0, 4.0, 6.0],
+            "kv": 3.0,
+            "ki": 0.5,
+            "sample_period": 0.02,
+        },
+        "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},
+        "initial_state": {"x": 0.1, "y": -0.1, "theta": 0.2, "v": 0.3},
+    },
+}
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_lockstep_equals_offline_simulator(ros_context, name):
+    duration = 3.0
+    scenario = parse_scenario({**SCENARIOS[name], "duration": duration, "integration_step": 0.001})
+    params = node_parameters(scenario, "lockstep", duration, recording=True)
+    nodes = make_nodes(ros_context, params)
+    listener = Node("listener", context=ros_context)
+    odom, commands = [], []
+
+    def on_odom(msg):
+        p = msg.pose.pose.position
+        odom.append(
+            (stamp_to_ns(msg.header.stamp), p.x, p.y, quaternion_to_yaw(msg.pose.pose.orientation))
+        )
+
+    listener.create_subscription(Odometry, "/odom", on_odom, 100)
+    listener.create_subscription(
+        Float64MultiArray,
+        "/wheel_effort_controller/commands",
+        lambda m: commands.append(tuple(m.data)),
+        100,
+    )
+    executor = executor_with(ros_context, [*nodes.values(), listener])
+    plant = nodes["plant_sim"]
+    assert spin_until(executor, lambda: plant.finished, 90.0), "lockstep run did not finish"
+    spin_until(executor, lambda: len(odom) >= plant.samples_published, 2.0)
+
+    samples = round(duration / 0.02)
+    stamps = [s for s, *_ in odom]
+    # every sample once, in order: t_k = k T exactly, no sample missed or doubled
+    assert stamps == [k * 20_000_000 for k in range(samples + 1)]
+    assert len(commands) == samples
+    assert nodes["ct_controller"].core.zero_samples == 0
+    # the node says so when the reference is one the robot cannot follow (the paper's sinusoid)
+    infeasible = SCENARIOS[name]["trajectory"]["type"] == "sinusoid"
+    if SCENARIOS[name]["controller"]["type"] == "backstepping_ct":
+        assert nodes["ct_controller"]._told_infeasible == infeasible
+
+    offline = run_scenario(scenario, duration)
+    rows = offline.q[::20]  # the offline log is per integration step (1 ms)
+    ros = np.array([[x, y, th] for _, x, y, th in odom])
+    assert np.max(np.abs(ros[:, :2] - rows[:, :2])) <= 1e-9
+    dth = np.angle(np.exp(1j * (ros[:, 2] - rows[:, 2])))
+    assert np.max(np.abs(dth)) <= 1e-9
+    np.testing.assert_allclose(np.array(commands), offline.tau_wheels[:-1:20], atol=1e-8)
+    executor.shutdown()

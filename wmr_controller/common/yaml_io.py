@@ -1,0 +1,92 @@
+"""Bounded YAML loading: every file the package reads goes through here."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from wmr_controller.common.errors import ConfigError
+
+MAX_YAML_BYTES = 1 << 20  # a scenario, robot or bag metadata file is a few kB
+
+
+MAX_YAML_NODES = 100_000  # after alias expansion: a "billion laughs" file expands to 1e9
+
+
+class YamlTooLargeError(yaml.YAMLError):
+    """A YAML text refused before it is built: too long, too deep or too many nodes."""
+
+
+def _expanded_size(root) -> int:
+    """Nodes of the composed graph with every alias expanded; a cycle counts as too many.
+
+    Iterative post-order over the graph (shared nodes are counted once per use, computed
+    once), so neither a deep nor an exponentially aliased document costs more than its text.
+    """
+    size: dict[int, int] = {}  # id -> expanded size; -1 while its children are pending
+    stack = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if size.get(id(node), -2) >= 0:
+            continue
+        if isinstance(node, yaml.ScalarNode):
+            size[id(node)] = 1
+            continue
+        kids = node.value
+        if isinstance(node, yaml.MappingNode):
+            kids = [k for pair in kids for k in pair]
+        if children_done:
+            size[id(node)] = min(1 + sum(size[id(k)] for k in kids), MAX_YAML_NODES + 1)
+        elif size.get(id(node)) == -1:  # met again below itself: a recursive alias
+            return MAX_YAML_NODES + 1
+        else:
+            size[id(node)] = -1
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids if size.get(id(k), -2) < 0)
+    return size[id(root)]
+
+
+def safe_load_bounded(text: str):
+    """yaml.safe_load, refusing a text over MAX_YAML_BYTES, nesting too deep for the parser,
+    or aliases expanding to more than MAX_YAML_NODES nodes (YamlTooLargeError)."""
+    if len(text) > MAX_YAML_BYTES:
+        raise YamlTooLargeError(f"{len(text)} characters (limit {MAX_YAML_BYTES})")
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        if _expanded_size(node) > MAX_YAML_NODES:
+            raise YamlTooLargeError(f"more than {MAX_YAML_NODES} nodes once aliases are expanded")
+        return loader.construct_document(node)
+    except RecursionError:
+        raise YamlTooLargeError("nested too deeply") from None
+    finally:
+        loader.dispose()
+
+
+def read_yaml_file(path):
+    """safe_load_bounded of a UTF-8 file, of which at most MAX_YAML_BYTES + 1 bytes are read.
+    Raises OSError, UnicodeDecodeError or yaml.YAMLError (YamlTooLargeError)."""
+    with open(path, "rb") as stream:
+        data = stream.read(MAX_YAML_BYTES + 1)
+    if len(data) > MAX_YAML_BYTES:
+        raise YamlTooLargeError(f"larger than {MAX_YAML_BYTES} bytes")
+    return safe_load_bounded(data.decode("utf-8"))
+
+
+def load_yaml(path, where: str):
+    """Parsed YAML, or a ConfigError naming ``where`` and the line of a syntax error."""
+    path = Path(path)
+    try:
+        return read_yaml_file(path)
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or "not a UTF-8 text file"
+        raise ConfigError(f"{where}: cannot read {path}: {reason}") from None
+    except YamlTooLargeError as exc:
+        raise ConfigError(f"{where}: {path} is refused: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{where}: {path} is not valid YAML{at}") from None

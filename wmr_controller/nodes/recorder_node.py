@@ -1,0 +1,304 @@
+"""``recorder``: record topics, as published (raw CDR), into an MCAP bag folder.
+
+Run: ``recorder --ros-args -p output:=bag_run1 -p topics:="['/odom', '/clock']"``. A topic is
+subscribed once a publisher is seen (re-checked every 0.25 s), with QoS matched to the
+publishers the way rosbag2 does it. SIGINT or SIGTERM finish the bag and exit 0.
+"""
+
+import importlib
+import signal
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+
+from wmr_controller.common.topics import BEST_EFFORT_TOPICS, CONTRACT_TOPICS, TRANSIENT_LOCAL_TOPICS
+from wmr_controller.nodes.main import init_or_report, one_line
+from wmr_controller.recording import schemas
+from wmr_controller.recording.bag_writer import (
+    COMPRESSIONS,
+    DEFAULT_CHUNK_SIZE,
+    BagWriteError,
+    BagWriter,
+)
+from wmr_controller.recording.mcap_scan import MAX_CHUNK_BYTES
+from wmr_controller.recording.qos_profiles import QosProfileRecord
+
+DISCOVERY_PERIOD_S = 0.25
+# Deep enough to ride out a chunk compression stall at >10k msg/s without the DDS reader
+# history overwriting samples.
+SUBSCRIPTION_DEPTH = 1000
+
+
+def _descriptor(kind: int, description: str) -> ParameterDescriptor:
+    # read once at start: a later change could not take effect, so it is refused
+    return ParameterDescriptor(type=kind, description=description, read_only=True)
+
+
+def message_class(type_name: str):
+    """The Python class of 'pkg/msg/Type'; None when its package is not installed."""
+    package, type_base = schemas.split_type_name(type_name)
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), type_base)
+    except (ImportError, AttributeError):
+        return None
+
+
+def to_qos_record(qos: QoSProfile) -> QosProfileRecord:
+    """An rclpy QoSProfile (as reported for a publisher) as a rosbag2-style record."""
+
+    def policy_name(policy) -> str:
+        return str(getattr(policy, "name", policy)).lower()
+
+    return QosProfileRecord(
+        history=policy_name(qos.history),
+        depth=int(qos.depth),
+        reliability=policy_name(qos.reliability),
+        durability=policy_name(qos.durability),
+        deadline_ns=qos.deadline.nanoseconds,
+        lifespan_ns=qos.lifespan.nanoseconds,
+        liveliness=policy_name(qos.liveliness),
+        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions),
+    )
+
+
+def serves(offered: QoSProfile, requested: QoSProfile) -> bool:
+    """Whether a publisher offering ``offered`` matches a subscription requesting
+    ``requested`` (DDS request-offered rules for reliability and durability)."""
+    if requested.reliability == ReliabilityPolicy.RELIABLE and (
+        offered.reliability == ReliabilityPolicy.BEST_EFFORT
+    ):
+        return False
+    return not (
+        requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        and offered.durability == DurabilityPolicy.VOLATILE
+    )
+
+
+def request_qos(offered: list[QoSProfile]) -> QoSProfile:
+    """Reliable / transient local only when every publisher offers it (as rosbag2 does)."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the requested topics and writes every message to a BagWriter."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__("recorder", **node_kwargs)
+        string_array, string = ParameterType.PARAMETER_STRING_ARRAY, ParameterType.PARAMETER_STRING
+        topics = self.declare_parameter(
+            "topics",
+            list(CONTRACT_TOPICS),
+            _descriptor(string_array, "Topics to record (empty: all contract topics)."),
+        ).value
+        output = self.declare_parameter(
+            "output",
+            time.strftime("bag_%Y_%m_%d-%H_%M_%S"),
+            _descriptor(string, "Bag folder to create (must not exist or be empty)."),
+        ).value
+        compression = self.declare_parameter(
+            "compression", "zstd", _descriptor(string, "MCAP chunk compression: zstd|lz4|none.")
+        ).value
+        chunk_size = self.declare_parameter(
+            "chunk_size",
+            DEFAULT_CHUNK_SIZE,
+            _descriptor(
+                ParameterType.PARAMETER_INTEGER,
+                "Uncompressed MCAP chunk size in bytes; bounds what a crash can lose.",
+            ),
+        ).value
+        if compression not in COMPRESSIONS:
+            raise ValueError(
+                f"compression: unknown {compression!r} (expected one of: {', '.join(COMPRESSIONS)})"
+            )
+        if not 0 < chunk_size <= MAX_CHUNK_BYTES:  # larger chunks are refused by bag_reader
+            raise ValueError(f"chunk_size: must be in [1, {MAX_CHUNK_BYTES}], got {chunk_size}")
+        # Names as on the graph after --ros-args remapping; the contract type is looked up by
+        # the name that was asked for.
+        self.requested_names: dict[str, str] = {}
+        for topic in [t for t in (topics or list(CONTRACT_TOPICS)) if t]:
+            try:
+                self.requested_names[self.resolve_topic_name(topic)] = topic
+            except RuntimeError as exc:  # rclpy's RCLError: an invalid topic name
+                self.get_logger().warning(f"not recording {topic!r}: {str(exc).split(', at ')[0]}")
+        self.pending_topics = list(self.requested_names)
+        self.bag = BagWriter(output, compression=compression, chunk_size=chunk_size)
+        self.failure: str | None = None
+        self.stopped = Future()
+        self.recorded_subscriptions: dict[str, object] = {}
+        self._provisional: dict[str, str] = {}  # contract subscriptions not yet seen matched
+        sim_time = self.get_parameter("use_sim_time").value
+        clock = self.get_clock()
+        self._now_ns = (lambda: clock.now().nanoseconds) if sim_time else time.time_ns
+        self._discovery_timer = self.create_timer(DISCOVERY_PERIOD_S, self.discover_topics)
+        self.get_logger().info(f"recording to {self.bag.mcap_path}")
+        self.subscribe_contract_topics()
+        self.discover_topics()
+
+    def subscribe_contract_topics(self) -> None:
+        """Contract topics are subscribed at once with the contract's QoS (reliable, latched
+        ones transient local, /clock best effort), so nothing a lockstep run publishes before
+        graph discovery completes is missed. Should a publisher turn out to offer a QoS this
+        subscription cannot match (a volatile /desired_path, a best-effort /odom), discovery
+        replaces it with one matched to what is offered, as rosbag2 does."""
+        for topic in list(self.pending_topics):
+            name = self.requested_names.get(topic, topic)
+            if name not in CONTRACT_TOPICS:
+                continue
+            qos = QoSProfile(
+                depth=10,
+                reliability=ReliabilityPolicy.BEST_EFFORT
+                if name in BEST_EFFORT_TOPICS
+                else ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if name in TRANSIENT_LOCAL_TOPICS
+                else DurabilityPolicy.VOLATILE,
+            )
+            self.pending_topics.remove(topic)
+            self._subscribe(topic, CONTRACT_TOPICS[name], [qos])
+            if topic in self.recorded_subscriptions:
+                self._provisional[topic] = CONTRACT_TOPICS[name]
+
+    def discover_topics(self) -> None:
+        """Subscribe to every requested topic that now has a publisher; rematch the QoS of a
+        contract subscription that its publishers cannot serve."""
+        for topic, type_name in list(self._provisional.items()):
+            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue
+            sub = self.recorded_subscriptions[topic]
+            if not all(serves(q, sub.qos_profile) for q in offered):
+                self.destroy_subscription(sub)
+                stamped = schemas.starts_with_header(type_name)  # known: it was subscribed
+                self._create_raw_subscription(topic, type_name, stamped, request_qos(offered))
+                self.get_logger().info(f"{topic}: QoS matched to its publishers")
+            del self._provisional[topic]
+        if not self.pending_topics:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in list(self.pending_topics):
+            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            if topic not in graph or not offered:
+                continue
+            self.pending_topics.remove(topic)
+            self._subscribe(topic, self._choose_type(topic, graph[topic]), offered)
+
+    def _choose_type(self, topic: str, graph_types: list[str]) -> str:
+        contract_type = CONTRACT_TOPICS.get(self.requested_names.get(topic, topic))
+        if contract_type in graph_types:
+            return contract_type
+        if contract_type is not None:
+            self.get_logger().warning(
+                f"{topic} is {graph_types[0]} on the graph, contract says {contract_type}; "
+                f"recording {graph_types[0]}"
+            )
+        return graph_types[0]
+
+    def _subscribe(self, topic: str, type_name: str, offered: list[QoSProfile]) -> None:
+        message_type = message_class(type_name)
+        if message_type is None:
+            self.get_logger().warning(f"not recording {topic}: type {type_name} is not installed")
+            return
+        publishers = self.get_publishers_info_by_topic(topic)
+        type_hash = str(getattr(publishers[0], "topic_type_hash", "") or "") if publishers else ""
+        try:
+            self.bag.add_topic(
+                topic,
+                type_name,
+                [to_qos_record(q) for q in offered],
+                type_hash if type_hash.startswith("RIHS") else None,
+            )
+            stamped = schemas.starts_with_header(type_name)
+        except (schemas.UnknownMessageTypeError, BagWriteError) as exc:
+            self.get_logger().warning(f"not recording {topic}: {exc}")
+            return
+        self._create_raw_subscription(topic, type_name, stamped, request_qos(offered))
+        self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _create_raw_subscription(self, topic, type_name, stamped: bool, qos: QoSProfile) -> None:
+        callback = self._make_callback(topic, type_name, stamped)
+        self.recorded_subscriptions[topic] = self.create_subscription(
+            message_class(type_name), topic, callback, qos, raw=True
+        )
+
+    def _make_callback(self, topic: str, type_name: str, stamped: bool):
+        write, now_ns, header_stamp_ns = self.bag.write, self._now_ns, schemas.header_stamp_ns
+
+        def on_message(data: bytes) -> None:
+            if self.failure is not None:
+                return
+            log_time = now_ns()
+            stamp = header_stamp_ns(data) if stamped else None
+            try:
+                write(topic, type_name, data, log_time, stamp if stamp and stamp > 0 else log_time)
+            except BagWriteError as exc:
+                self.failure = str(exc)
+                self.get_logger().error(f"recording stopped: {exc}")
+                self.stopped.set_result(1)
+
+        return on_message
+
+    def close(self) -> None:
+        """Finish the bag (last chunk, summary, metadata.yaml)."""
+        try:
+            summary = self.bag.close()
+        except BagWriteError as exc:
+            self.failure = self.failure or str(exc)
+            self.get_logger().error(str(exc))
+            return
+        self.get_logger().info(
+            f"wrote {summary.message_count} messages on {len(summary.topics)} topics "
+            f"to {self.bag.folder}"
+        )
+
+
+def main(args=None) -> int:
+    if not init_or_report("recorder", args):
+        return 1
+    stop_signal = Future()
+
+    def request_stop(signum, _frame):
+        if not stop_signal.done():
+            stop_signal.set_result(signum)
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    try:
+        node = RecorderNode()
+    except (BagWriteError, ValueError, ParameterException) as exc:
+        print(f"recorder: {one_line(exc)}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        # EventsExecutor.spin() does not return on shutdown; spin in slices instead so a
+        # signal (handled between callbacks; the discovery timer guarantees some) ends it.
+        while not stop_signal.done() and not node.stopped.done():
+            executor.spin_until_future_complete(stop_signal, timeout_sec=1.0)
+    finally:
+        node.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 1 if node.failure else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

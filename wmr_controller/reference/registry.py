@@ -1,0 +1,64 @@
+"""Trajectories by name, from a scenario's ``trajectory`` mapping."""
+
+from __future__ import annotations
+
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.numbers import number
+from wmr_controller.reference.base import Trajectory
+from wmr_controller.reference.flat import Circle, FigureEight, StraightLine
+from wmr_controller.reference.paper import Hold, Linear, Quadratic, Sinusoid
+from wmr_controller.reference.waypoint_trajectory import WaypointTrajectory
+
+# ---- from a scenario mapping ------------------------------------------------------------------
+_REQUIRED = object()
+
+
+_SPECS = {  # type: (class, {key: default}, takes cg_offset)
+    "sinusoid": (Sinusoid, {"c": _REQUIRED}, False),
+    "quadratic": (Quadratic, {"c1": _REQUIRED, "c2": _REQUIRED, "c3": _REQUIRED}, False),
+    "linear": (Linear, {"c1": _REQUIRED, "c2": _REQUIRED, "c3": _REQUIRED}, False),
+    "line": (StraightLine, {"speed": _REQUIRED, "heading": 0.0, "start": (0.0, 0.0)}, True),
+    "circle": (Circle, {"radius": _REQUIRED, "speed": _REQUIRED, "center": (0.0, 0.0)}, True),
+    "figure_eight": (FigureEight, {"size": _REQUIRED, "peak_speed": _REQUIRED}, True),
+    "waypoints": (
+        WaypointTrajectory,
+        {"points": _REQUIRED, "max_speed": _REQUIRED, "max_acceleration": _REQUIRED},
+        True,
+    ),
+    "hold": (Hold, {"pose": _REQUIRED}, False),
+}
+
+
+TRAJECTORY_TYPES = tuple(_SPECS)
+
+
+def make_trajectory(spec: dict, cg_offset: float) -> Trajectory:
+    """The Trajectory of a scenario's ``trajectory`` mapping; flat ones use cg_offset."""
+    if not isinstance(spec, dict):
+        raise ConfigError(f"trajectory: expected a mapping, got {spec!r}")
+    d = number(cg_offset, "cg_offset")
+    if "type" not in spec:
+        raise ConfigError(f"trajectory.type: missing (expected one of: {', '.join(_SPECS)})")
+    kind = spec["type"]
+    if not isinstance(kind, str) or kind not in _SPECS:
+        raise ConfigError(
+            f"trajectory.type: unknown {kind!r} (expected one of: {', '.join(_SPECS)})"
+        )
+    cls, keys, flat = _SPECS[kind]
+    unknown = sorted(set(spec) - set(keys) - {"type"}, key=str)
+    if unknown:
+        raise ConfigError(f"trajectory.{unknown[0]}: unknown key for type {kind!r}")
+    missing = [k for k, default in keys.items() if default is _REQUIRED and k not in spec]
+    if missing:
+        raise ConfigError(f"trajectory.{missing[0]}: missing (required for type {kind!r})")
+    args = [spec.get(k, default) for k, default in keys.items()]
+    return cls(*args, cg_offset=d) if flat else cls(*args)
+
+
+def trajectory_keys(kind: str) -> tuple[str, ...]:
+    """The parameter keys a trajectory type takes (besides ``type``)."""
+    if kind not in _SPECS:
+        raise ConfigError(
+            f"trajectory.type: unknown {kind!r} (expected one of: {', '.join(_SPECS)})"
+        )
+    return tuple(_SPECS[kind][1])

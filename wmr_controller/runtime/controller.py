@@ -1,0 +1,189 @@
+"""What ``ct_controller`` does at each sample, without ROS: inputs, watchdog, law, metrics.
+
+Times are integer nanoseconds on the node's clock (ROS time, so sim time under /clock).
+The inputs are refused when non-finite; a sample runs the law only if the latest odometry is
+younger than ``input_timeout`` and the latest reference window covers the sample instant. A
+window is a planned trajectory (as for ros2_controllers' JointTrajectoryController): it stays
+valid to its last point, so a silent path publisher is noticed when its horizon runs out.
+Otherwise it commands zero torque and says why; when good input returns, control resumes by
+itself with the law's state (integrator) reset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmr_controller.common.constants import AXES
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.laws.base import ControlOutput
+from wmr_controller.reference.sampled import SampledTrajectory
+
+NS = 1_000_000_000
+# Largest |value| accepted in an input (m, rad, m/s, rad/s, m/s^2): no robot's state, yet
+# small enough that no product in a law (gains <= 1e6, squared speeds) comes near overflow.
+MAX_INPUT_MAGNITUDE = 1e9
+
+
+@dataclass
+class Odometry:
+    stamp_ns: int
+    q: tuple[float, float, float]
+    dq: tuple[float, float, float]
+
+
+@dataclass
+class Reference:
+    stamp_ns: int  # JointTrajectory header stamp: points are at stamp + time_from_start
+    trajectory: SampledTrajectory
+    infeasible: bool = False
+
+
+class Fault(str):
+    """Why a sample commands zero torque: the text, and ``kind`` naming the cause."""
+
+    def __new__(cls, kind: str, text: str):
+        fault = super().__new__(cls, text)
+        fault.kind = kind
+        return fault
+
+
+@dataclass
+class SampleResult:
+    stamp_ns: int
+    tau_wheels: tuple[float, float]
+    output: ControlOutput | None  # None when the watchdog held zero torque
+    fault: str | None  # why zero torque was commanded, or None
+
+
+def odometry_from_body_twist(stamp_ns, x, y, yaw, vx_body, vy_body, omega) -> Odometry | None:
+    """The CG's q, dq from a pose and a twist expressed in base_link (at the CG); None if a
+    value is not finite or above MAX_INPUT_MAGNITUDE."""
+    values = (x, y, yaw, vx_body, vy_body, omega)
+    if not all(abs(v) <= MAX_INPUT_MAGNITUDE for v in values):  # False for NaN too
+        return None
+    c, s = math.cos(yaw), math.sin(yaw)
+    return Odometry(
+        stamp_ns, (x, y, yaw), (c * vx_body - s * vy_body, s * vx_body + c * vy_body, omega)
+    )
+
+
+class TrackingMetrics:
+    """Online per-axis max |e|, RMS, ISE and min/max of the tracking error."""
+
+    def __init__(self):
+        self.n = 0
+        self.sum_sq = np.zeros(3)
+        self.ise = np.zeros(3)
+        self.lo = np.full(3, np.inf)
+        self.hi = np.full(3, -np.inf)
+        self._last = None
+
+    def add(self, t: float, error) -> None:
+        e = np.asarray(error, dtype=float)
+        sq = e * e
+        if self._last is not None:
+            t0, sq0 = self._last
+            self.ise += 0.5 * (sq + sq0) * (t - t0)
+        self._last = (t, sq)
+        self.n += 1
+        self.sum_sq += sq
+        self.lo = np.minimum(self.lo, e)
+        self.hi = np.maximum(self.hi, e)
+
+    def as_dict(self) -> dict:
+        if self.n == 0:
+            return {}
+        return {
+            axis: {
+                "max_abs": float(max(abs(self.lo[i]), abs(self.hi[i]))),
+                "rms": float(math.sqrt(self.sum_sq[i] / self.n)),
+                "ise": float(self.ise[i]),
+                "min": float(self.lo[i]),
+                "max": float(self.hi[i]),
+            }
+            for i, axis in enumerate(AXES)
+        }
+
+
+class TrackingController:
+    """Holds the latest inputs and runs one law at each sample instant."""
+
+    def __init__(self, law, input_timeout: float):
+        self.law = law
+        self.input_timeout_ns = int(round(input_timeout * NS))
+        self.odometry: Odometry | None = None
+        self.reference: Reference | None = None
+        self.faulted = True  # no sample run yet: the first good one starts from reset state
+        self.last_sample_ns: int | None = None
+        self.metrics = TrackingMetrics()
+        self.samples = 0
+        self.zero_samples = 0
+
+    def set_law(self, law) -> None:
+        """A new law (new gains or type) takes effect at the next sample, from reset state."""
+        self.law = law
+        law.reset()
+
+    def set_input_timeout(self, seconds: float) -> None:
+        self.input_timeout_ns = int(round(seconds * NS))
+
+    def set_odometry(self, odom: Odometry) -> None:
+        self.odometry = odom
+
+    def set_reference(self, reference: Reference) -> None:
+        self.reference = reference
+
+    def fault(self, now_ns: int) -> Fault | None:
+        """Why a sample at now_ns cannot run the law, or None."""
+        odom, ref, timeout = self.odometry, self.reference, self.input_timeout_ns
+        if odom is None:
+            return Fault("no_odometry", "no odometry received yet")
+        if now_ns - odom.stamp_ns > timeout:
+            age = (now_ns - odom.stamp_ns) / NS
+            return Fault("stale_odometry", f"odometry is {age:.3f} s old (input_timeout)")
+        if odom.stamp_ns - now_ns > timeout:
+            ahead = (odom.stamp_ns - now_ns) / NS
+            return Fault("future_odometry", f"odometry stamped {ahead:.3f} s in the future")
+        if ref is None:
+            return Fault("no_reference", "no reference received yet")
+        t = (now_ns - ref.stamp_ns) / NS
+        if t < ref.trajectory.start_time - 1e-9:
+            return Fault("reference_later", "reference window starts after this sample")
+        if t > ref.trajectory.end_time:
+            return Fault("reference_ended", "reference window ends before this sample")
+        return None
+
+    def sample(self, now_ns: int, dt: float) -> SampleResult:
+        """One sample at now_ns; dt is the sample period (the law's integration step)."""
+        self.samples += 1
+        self.last_sample_ns = now_ns
+        reason = self.fault(now_ns)
+        if reason is not None:
+            self.faulted = True
+            self.zero_samples += 1
+            return SampleResult(now_ns, (0.0, 0.0), None, reason)
+        if self.faulted:
+            self.law.reset()
+            self.faulted = False
+        odom, ref = self.odometry, self.reference
+        t = (now_ns - ref.stamp_ns) / NS
+        q_d, dq_d, d2q_d = ref.trajectory.sample(t)
+        try:
+            out = self.law.compute(odom.q, odom.dq, q_d, dq_d, d2q_d, dt)
+        except ConfigError as exc:  # the law refuses a non-finite input
+            return self._refuse_output(now_ns, Fault("law_input", f"law refused its input: {exc}"))
+        if not all(math.isfinite(v) for v in (*out.tau_wheels, *out.error)):
+            text = f"law output not finite: {out.tau_wheels}"
+            return self._refuse_output(now_ns, Fault("law_output", text))
+        self.metrics.add(now_ns / NS, out.error)
+        return SampleResult(now_ns, out.tau_wheels, out, None)
+
+    def _refuse_output(self, now_ns: int, reason: Fault) -> SampleResult:
+        """Zero torque instead of a torque that cannot be trusted; the law restarts from its
+        reset state at the next good sample (its state may hold the bad value)."""
+        self.faulted = True
+        self.zero_samples += 1
+        return SampleResult(now_ns, (0.0, 0.0), None, reason)

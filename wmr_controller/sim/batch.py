@@ -1,0 +1,248 @@
+"""Closed loop for N robots at once (candidates x plant variations), numpy only.
+
+The same loop as ``simulation.simulate`` with a sampled law (eq. 7 timing): the reference is
+evaluated once at the sample instants t_k = kT; at each t_k the batch law sees the (optionally
+noisy) measured q, dq and its torque is held (zero-order hold) over ``ratio`` RK4 steps of
+h = T / round(T / integration_step), exactly the step ``simulate`` and the plant node use. The
+RK4 is the integrator's, specialised to the reduced (v, omega) dynamics: x, y do not feed back,
+so only theta, v, omega are carried through the stages, and the wheel angles are not integrated.
+
+Per robot the run accumulates, on the sample grid from ``metrics_from`` on (as ct_controller's
+TrackingMetrics does): ISE per axis (trapezoid), max |e| per axis, mean e^2 per axis, max
+position error |(e_x, e_y)|, the torque effort int(tau_l^2 + tau_r^2) dt of the applied
+(held) torques, and the fraction of samples at which the law saturated. A robot whose state
+turns non-finite or whose error leaves ``error_bound`` is marked failed at that time and put
+back on the reference so the arrays stay finite; its metrics are then not meaningful.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.laws.paper_batch import wrap_angle
+from wmr_controller.sim.closed_loop import _steps_per_sample
+
+
+@dataclass
+class BatchRun:
+    t: np.ndarray  # (n_s + 1,) sample instants [s]
+    control_period: float
+    integration_step: float
+    span: float  # s, length of the metrics window
+    final_state: np.ndarray  # (N, 5) x, y, theta, v, omega
+    ise: np.ndarray  # (N, 3) int e^2 dt per axis (trapezoid on the sample grid)
+    max_abs: np.ndarray  # (N, 3) max |e| per axis
+    rms: np.ndarray  # (N, 3)
+    max_position: np.ndarray  # (N,) max |(e_x, e_y)| [m]
+    effort: np.ndarray  # (N,) int (tau_l^2 + tau_r^2) dt [N^2 m^2 s]
+    saturated_fraction: np.ndarray  # (N,)
+    failed_at: np.ndarray  # (N,) time of the first failure [s], NaN if none
+    record: dict | None = None  # per sample: q, dq, error (n_s+1, N, 3); tau (n_s, N, 2); ...
+
+
+def _as_rows(value, n, width, name):
+    arr = np.zeros((n, width)) if value is None else np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        arr = np.broadcast_to(arr, (n, width))
+    if arr.shape != (n, width) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name}: expected finite values of shape ({n}, {width})")
+    return arr
+
+
+class _ReducedRk4:
+    """RK4 of (x, y, theta, v, omega) under held wheel torques and held g_d = S^T tau_d."""
+
+    def __init__(self, model, h):
+        m = model
+        md = m.m * m.d
+        self.h, self.hh, self.h6 = h, 0.5 * h, h / 6.0
+        self.d, self.r, self.b = m.d, m.r, m.b
+        self.inv_mv, self.inv_iw = 1.0 / m.reduced_mass, 1.0 / m.reduced_inertia
+        self.a1, self.a2 = md / m.reduced_mass, m.f_wheel / m.reduced_mass
+        self.a3, self.a4 = m.f_wheel * m.b**2 / m.reduced_inertia, md / m.reduced_inertia
+
+    def inputs(self, tl, tr, g1=0.0, g2=0.0):
+        """Constant parts of dv/dt, domega/dt (eq. 1 projected with S^T)."""
+        fv = ((tl + tr) / self.r - g1) * self.inv_mv
+        fw = (self.b * (tr - tl) / self.r - g2) * self.inv_iw
+        return fv, fw
+
+    def _deriv(self, c, s, v, w, fv, fw):
+        dw = self.d * w
+        return (
+            v * c - dw * s,
+            v * s + dw * c,
+            fv + self.a1 * w * w - self.a2 * v,
+            fw - self.a3 * w - self.a4 * w * v,
+        )
+
+    def step(self, x, y, th, v, w, c, s, fv, fw):
+        """One step; c, s = cos, sin of th (already at hand)."""
+        hh, h = self.hh, self.h
+        k1 = self._deriv(c, s, v, w, fv, fw)
+        th2, v2, w2 = th + hh * w, v + hh * k1[2], w + hh * k1[3]
+        k2 = self._deriv(np.cos(th2), np.sin(th2), v2, w2, fv, fw)
+        th3, v3, w3 = th + hh * w2, v + hh * k2[2], w + hh * k2[3]
+        k3 = self._deriv(np.cos(th3), np.sin(th3), v3, w3, fv, fw)
+        th4, v4, w4 = th + h * w3, v + h * k3[2], w + h * k3[3]
+        k4 = self._deriv(np.cos(th4), np.sin(th4), v4, w4, fv, fw)
+        h6 = self.h6
+        return (
+            x + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            y + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            th + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4),
+            v + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            w + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        )
+
+
+class _Metrics:
+    """Online per-robot metrics on the sample grid, from ``metrics_from`` on."""
+
+    def __init__(self, n, t, keep, period):
+        self.keep, self.n_kept = keep, int(keep.sum())
+        first = int(np.argmax(keep))
+        self.span = float(t[-1] - t[first])
+        self.weight = np.where(keep, period, 0.0)  # trapezoid weights on the kept samples
+        self.weight[first] *= 0.5
+        self.weight[-1] *= 0.5
+        self.period = period
+        self.ise, self.sum_sq, self.max_abs = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
+        self.max_pos2, self.effort, self.n_sat = np.zeros(n), np.zeros(n), np.zeros(n)
+
+    def add_error(self, k, e, pos2):
+        if self.keep[k]:
+            for i in range(3):
+                sq = e[i] * e[i]
+                self.ise[i] += self.weight[k] * sq
+                self.sum_sq[i] += sq
+                np.maximum(self.max_abs[i], np.abs(e[i]), out=self.max_abs[i])
+            np.maximum(self.max_pos2, pos2, out=self.max_pos2)
+
+    def add_input(self, k, tl, tr, saturated):
+        if self.keep[k]:
+            self.effort += (tl * tl + tr * tr) * self.period
+            self.n_sat += saturated
+
+
+def _with_noise(values, noise_k, first):
+    """values[i] + noise_k[g, first + i] for robot r in group g = r % G."""
+    g = noise_k.shape[0]
+    return tuple((a.reshape(-1, g) + noise_k[:, first + i]).ravel() for i, a in enumerate(values))
+
+
+def simulate_batch(
+    plant_model,
+    law,
+    trajectory,
+    duration: float,
+    integration_step: float,
+    initial_states,
+    control_period: float | None = None,
+    disturbance=None,
+    measurement_noise=None,
+    metrics_from: float = 0.0,
+    error_bound: float = math.inf,
+    record: bool = False,
+) -> BatchRun:
+    """N robots: ``plant_model`` with scalar or (N,) parameters, ``initial_states`` (N, 5) or
+    (5,) [x, y, theta, v, omega], ``disturbance`` tau_d (N, 3) or (3,), ``measurement_noise``
+    (n_samples, G, 6) added to [q, dq] measured by robot i from group i % G (N % G == 0).
+    Failure: non-finite state, |(e_x, e_y)| > error_bound or |e_theta| > error_bound."""
+    if not (duration > 0.0 and math.isfinite(duration)):
+        raise ConfigError(f"duration: must be > 0, got {duration!r}")
+    period = control_period or law.sample_period or integration_step
+    ratio = _steps_per_sample(period, integration_step)
+    h = period / ratio
+    n_steps = round(duration / h)
+    if n_steps % ratio or n_steps == 0:
+        raise ConfigError(f"duration: {duration} is not a whole number of samples of {period}")
+    n_s = n_steps // ratio
+    n = len(law.kp[0])
+    x, y, th, v, w = (c.copy() for c in _as_rows(initial_states, n, 5, "initial_states").T)
+    dist = _as_rows(disturbance, n, 3, "disturbance")
+    fx, fy, mz = (np.ascontiguousarray(c) for c in dist.T)
+    has_dist = bool(np.any(dist != 0.0))
+    noise = None if measurement_noise is None else np.asarray(measurement_noise, dtype=float)
+    if noise is not None and (
+        noise.ndim != 3 or noise.shape[0] < n_s or noise.shape[2] != 6 or n % noise.shape[1]
+    ):
+        raise ConfigError(f"measurement_noise: expected ({n_s}, G, 6), N % G == 0")
+    t = np.arange(n_s + 1) * ratio * h  # the same instants as simulate's arange(n + 1) * h
+    ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t))
+    keep = t >= metrics_from - 1e-12
+    if keep.sum() < 2:
+        raise ConfigError(f"metrics_from: {metrics_from} leaves less than two samples")
+    metrics = _Metrics(n, t, keep, period)
+    rk4 = _ReducedRk4(plant_model, h)
+    d, lim = plant_model.d, plant_model.max_wheel_torque
+    failed_at = np.full(n, np.nan)
+    rec = {k: [] for k in ("q", "dq", "error", "tau", "saturated")} if record else None
+    law.reset()
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(n_s + 1):
+            c, s = np.cos(th), np.sin(th)
+            dw = d * w
+            dq = (v * c - dw * s, v * s + dw * c, w)
+            qd = ref_q[k]
+            e = (qd[0] - x, qd[1] - y, wrap_angle(qd[2] - th))
+            pos2 = e[0] * e[0] + e[1] * e[1]
+            ok = (pos2 <= error_bound**2) & (np.abs(e[2]) <= error_bound) & np.isfinite(v + w)
+            if not ok.all():  # failed: note when, put back at rest on the reference
+                bad = ~ok
+                failed_at[bad & np.isnan(failed_at)] = t[k]
+                x[bad], y[bad], th[bad], v[bad], w[bad] = qd[0], qd[1], qd[2], 0.0, 0.0
+                c, s = np.cos(th), np.sin(th)
+                dq = tuple(np.where(bad, 0.0, a) for a in dq)
+                e = tuple(np.where(bad, 0.0, a) for a in e)
+                pos2 = np.where(bad, 0.0, pos2)
+            metrics.add_error(k, e, pos2)
+            if record:
+                rec["q"].append((x.copy(), y.copy(), th.copy()))
+                rec["dq"].append(dq)
+                rec["error"].append(e)
+            if k == n_s:
+                break
+            mq, mdq = (x, y, th), dq
+            if noise is not None:
+                mq, mdq = _with_noise(mq, noise[k], 0), _with_noise(dq, noise[k], 3)
+            out = law.compute(mq, mdq, qd, ref_dq[k], ref_ddq[k], period)
+            tl, tr = np.clip(out.tau_left, -lim, lim), np.clip(out.tau_right, -lim, lim)
+            metrics.add_input(k, tl, tr, out.saturated)
+            if record:
+                rec["tau"].append((tl, tr))
+                rec["saturated"].append(out.saturated)
+            if not has_dist:
+                fv, fw = rk4.inputs(tl, tr)
+            for j in range(ratio):
+                if j:
+                    c, s = np.cos(th), np.sin(th)
+                if has_dist:  # g_d = S(q)^T tau_d at the step's start, held over it
+                    g1 = c * fx + s * fy
+                    g2 = d * (-s * fx + c * fy) + mz
+                    fv, fw = rk4.inputs(tl, tr, g1, g2)
+                x, y, th, v, w = rk4.step(x, y, th, v, w, c, s, fv, fw)
+    if record:
+        sat = np.stack(rec.pop("saturated"))
+        rec = {key: np.stack([np.stack(row, axis=-1) for row in val]) for key, val in rec.items()}
+        rec["saturated"] = sat
+    m = metrics
+    return BatchRun(
+        t=t,
+        control_period=period,
+        integration_step=h,
+        span=m.span,
+        final_state=np.stack([x, y, th, v, w], axis=1),
+        ise=m.ise.T.copy(),
+        max_abs=m.max_abs.T.copy(),
+        rms=np.sqrt(m.sum_sq.T / m.n_kept),
+        max_position=np.sqrt(m.max_pos2),
+        effort=m.effort,
+        saturated_fraction=m.n_sat / max(1, m.n_kept - 1),
+        failed_at=failed_at,
+        record=rec,
+    )

@@ -1,0 +1,309 @@
+"""``tune``: search per-axis gains for a scenario, robust over plant variations (docs/tuning.md).
+
+    tune paper/pd_digital_case1.yaml --output config/tuned/pd_digital_case1.yaml --seed 0
+    tune --report --output docs/tuning.md        # every config/paper/*.yaml: paper vs tuned
+
+The paper ends by asking for "a good method for calculating the best values for the controller
+parameters"; this is one: a cross-entropy search over log-gains, each generation evaluated in
+one batched closed-loop simulation of candidates x plant variations (batch_simulation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from wmr_controller.common.constants import AXES
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.paths import CONFIG_DIR
+from wmr_controller.laws.paper_batch import batch_form
+from wmr_controller.laws.registry import LAW_TYPES, make_law
+from wmr_controller.sim.closed_loop import check_size, simulate
+from wmr_controller.sim.scenario import load_scenario
+from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, TERMS, CostSpec
+from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
+    DEFAULT_SAMPLE_PERIOD,
+    GAIN_BOUNDS,
+    MAX_TUNE_STEPS,
+    Problem,
+    SearchResult,
+    VariationSpec,
+    cross_entropy_search,
+    draw_variations,
+    tuned_parameters,
+)
+from wmr_sim.model import DiffDriveModel
+
+
+def progress_bar(gen, total, evaluations, best):
+    done = round(20 * gen / total)
+    sys.stderr.write(
+        f"\rtune [{'#' * done}{'.' * (20 - done)}] generation {gen}/{total}  "
+        f"evaluations {evaluations}  best cost {best:.5g} " + ("\n" if gen == total else "")
+    )
+    sys.stderr.flush()
+
+
+# ---- the parameter file --------------------------------------------------------------------
+def write_tuned(path, problem, result, source, seed, search, own_cost) -> None:
+    w = problem.cost.weights
+    agg = "mean" if problem.cost.quantile is None else f"{problem.cost.quantile:g} quantile"
+    lines = [
+        "# ct_controller gains found by `tune` (docs/tuning.md); use with --params-file.",
+        f"# scenario: {problem.scenario.name} ({source}); law {problem.kind}, "
+        f"T = {problem.period:g} s",
+        f"# seed {seed}: {search}, {len(problem.plants)} plant variations, "
+        f"integration step {problem.integration_step:g} s",
+        f"# cost {result.cost:.6g} ({agg} over variations); the scenario's own gains: "
+        f"{own_cost:.6g}",
+        "# terms (mean over variations, x weight): "
+        + ", ".join(f"{k} {result.terms[k]:.6g} (x{w[k]:g})" for k in TERMS),
+    ]
+    text = "\n".join(lines) + "\n"
+    text += yaml.safe_dump(tuned_parameters(problem, result.gains), sort_keys=False)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+
+
+# ---- paper gains vs tuned gains (docs/tuning.md) -------------------------------------------
+REPORT_BEGIN, REPORT_END = "<!-- BEGIN tune --report -->", "<!-- END tune --report -->"
+
+
+def scalar_metrics(problem: Problem, gains) -> dict:
+    """Per-axis metrics of the nominal scenario by the scalar ``simulate`` at the scenario's
+    own integration step, the law sampled at the tuning period (as ct_controller runs it)."""
+    sc = problem.scenario
+    law = make_law(problem.spec(gains), problem.controller)
+    res = simulate(
+        DiffDriveModel(sc.plant), law, problem.trajectory, sc.duration, sc.integration_step,
+        sc.start_state(problem.trajectory), disturbance=sc.disturbance,
+    )  # fmt: skip
+    return res.metrics(sc.metrics_from)
+
+
+def report_rows(problem: Problem, tuned, own_cost, tuned_cost):
+    """One summary row and three per-axis rows (Markdown)."""
+    paper, name = problem.scenario_gains(), problem.scenario.name
+
+    def text(g):
+        return "; ".join(
+            f"{n} " + "/".join(f"{v:.4g}" for v in g[3 * i : 3 * i + 3])
+            for i, n in enumerate(problem.gain_names)
+        )
+
+    summary = (
+        f"| {name} | {problem.kind} | paper: {text(paper)}<br>tuned: {text(tuned)} | "
+        f"{own_cost:.4g} | {tuned_cost:.4g} |"
+    )
+    m_paper, m_tuned = scalar_metrics(problem, paper), scalar_metrics(problem, tuned)
+    rows = []
+    for axis in AXES:
+        a, b = m_paper[axis], m_tuned[axis]
+        ratio = [b[k] / a[k] if a[k] > 0 else math.nan for k in ("max_abs", "rms")]
+        rows.append(
+            f"| {name} | {axis} | {a['max_abs']:.4g} | {b['max_abs']:.4g} | {ratio[0]:.4g} | "
+            f"{a['rms']:.4g} | {b['rms']:.4g} | {ratio[1]:.4g} |"
+        )
+    return summary, rows
+
+
+def run_report(args) -> str:
+    """Tune every config/paper/*.yaml (files to config/tuned/), return the Markdown block."""
+    summaries, axis_rows, skipped, searched = [], [], [], {}
+    for path in sorted((CONFIG_DIR / "paper").glob("*.yaml")):
+        kind = args.law or load_scenario(path).controller.get("type")
+        if batch_form(kind) is None:
+            skipped.append(f"{path.name} ({kind}: no batch form)")
+            continue
+        if not args.quiet:
+            print(f"tune: {path.name}", file=sys.stderr)
+        problem, result, own = tune_scenario(
+            path, CONFIG_DIR / "tuned" / path.name, args, f"paper/{path.name}", searched
+        )
+        summary, rows = report_rows(problem, result.gains, own, result.cost)
+        summaries.append(summary)
+        axis_rows += rows
+    lines = [
+        REPORT_BEGIN,
+        f"Generated by `tune --report --output docs/tuning.md` (seed {args.seed}, "
+        f"{args.generations} generations x {args.candidates} candidates, {args.variations} "
+        "variations; the tuned files are in config/tuned/).",
+        "",
+        "| scenario | law | gains x/y/theta | cost, paper gains | cost, tuned |",
+        "|---|---|---|---|---|",
+        *summaries,
+        "",
+        "Nominal scenario (scalar `simulate`), error per axis; ratio = tuned / paper:",
+        "",
+        "| scenario | axis | max, paper | max, tuned | ratio | RMS, paper | RMS, tuned | ratio |",
+        "|---|---|---|---|---|---|---|---|",
+        *axis_rows,
+        *[f"\nNot tuned: {s}" for s in skipped],
+        REPORT_END,
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def splice_report(path: Path, block: str) -> None:
+    """Replace the marked block of ``path`` (append it if unmarked; create the file)."""
+    text = path.read_text() if path.is_file() else ""
+    if REPORT_BEGIN in text and REPORT_END in text:
+        before, rest = text.split(REPORT_BEGIN, 1)
+        text = before + block + rest.split(REPORT_END, 1)[1].lstrip("\n")
+    else:
+        text += ("\n" if text else "") + block
+    path.write_text(text)
+
+
+# ---- command line --------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (main), no usage dump
+        raise ConfigError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="tune", description=__doc__.splitlines()[0])
+    add = p.add_argument
+    add("scenario", nargs="?", help="scenario YAML: a path, or a name under config/")
+    add("--output", help="the tuned parameter file (with --report: the Markdown file)")
+    add("--report", action="store_true", help="tune every config/paper/*.yaml, paper vs tuned")
+    add("--seed", type=int, default=0)
+    add("--candidates", type=int, default=512, help="per generation (default 512)")
+    add("--generations", type=int, default=20)
+    add("--variations", type=int, default=8, help="plants per candidate, the first nominal")
+    add("--law", help=f"law to tune, default the scenario's ({', '.join(LAW_TYPES)})")
+    add("--integration-step", type=float, default=0.01, help="s, must divide T (default 0.01)")
+    add("--elite-fraction", type=float, default=0.1)
+    add("--quantile", type=float, help="cost = this quantile over variations (default: mean)")
+    add("--error-bound", type=float, help="failure beyond this error, m and rad (default auto)")
+    add("--position-scale", type=float, default=0.01, help="m (default 0.01)")
+    add("--heading-scale", type=float, default=0.01, help="rad (default 0.01)")
+    for term in TERMS:
+        add(f"--w-{term.replace('_', '-')}", type=float, default=DEFAULT_WEIGHTS[term])
+    for name, bounds in GAIN_BOUNDS.items():
+        add(f"--{name}-range", type=float, nargs=2, default=bounds, metavar=("LO", "HI"))
+    v = VariationSpec()
+    for name in ("mass", "inertia_z", "cg_offset", "wheel_viscous_friction"):
+        add(f"--{name.replace('_', '-')}-range", type=float, default=getattr(v, name))
+    add("--disturbance", type=float, nargs=3, default=v.disturbance, metavar=("FX", "FY", "MZ"))
+    add("--noise", type=float, nargs=4, default=v.noise, metavar=("POS", "HEAD", "VEL", "RATE"))
+    add("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def check_args(a) -> None:
+    checks = [
+        ("seed", a.seed >= 0, ">= 0"),
+        ("candidates", a.candidates >= 4, ">= 4"),
+        ("generations", a.generations >= 1, ">= 1"),
+        ("variations", a.variations >= 1, ">= 1"),
+        ("elite-fraction", 0 < a.elite_fraction < 1, "in (0, 1)"),
+        ("integration-step", a.integration_step > 0, "> 0"),
+        ("quantile", a.quantile is None or 0 < a.quantile <= 1, "in (0, 1]"),
+        ("error-bound", a.error_bound is None or a.error_bound > 0, "> 0"),
+        ("position-scale", a.position_scale > 0, "> 0"),
+        ("heading-scale", a.heading_scale > 0, "> 0"),
+        ("cg-offset-range", 0 <= a.cg_offset_range < math.inf, ">= 0"),
+        ("disturbance", all(0 <= x < math.inf for x in a.disturbance), ">= 0"),
+        ("noise", all(0 <= x < math.inf for x in a.noise), ">= 0"),
+    ]
+    checks += [
+        (f"w-{t}".replace("_", "-"), 0 <= getattr(a, f"w_{t}") < math.inf, ">= 0") for t in TERMS
+    ]
+    for name in ("mass", "inertia_z", "wheel_viscous_friction"):
+        checks.append(
+            (f"{name}-range".replace("_", "-"), 0 <= getattr(a, f"{name}_range") < 1, "in [0, 1)")
+        )
+    for name in GAIN_BOUNDS:
+        lo, hi = getattr(a, f"{name}_range")
+        checks.append((f"{name}-range", 0 < lo < hi < math.inf, "0 < LO < HI"))
+    for option, ok, what in checks:
+        if not ok:
+            value = getattr(a, option.replace("-", "_"))
+            raise ConfigError(f"--{option}: must be {what}, got {value!r}")
+
+
+def search_key(scenario, kind) -> str:
+    """What defines the search: the scenario without its name, notes and gains."""
+    raw = {k: v for k, v in scenario.raw.items() if k not in ("name", "description", "notes")}
+    raw["controller"] = {k: v for k, v in raw["controller"].items() if k not in GAIN_BOUNDS}
+    return json.dumps([kind, raw], sort_keys=True, default=str)
+
+
+def tune_scenario(source, output, args, label=None, searched=None):
+    """Tune one scenario file and write ``output``; (problem, result, own gains' cost).
+    ``label`` names the scenario in the file's header (default: ``source`` as given);
+    ``searched`` {search_key: result} reuses the search of a scenario that differs only in
+    its gains (the search does not start from them)."""
+    scenario = load_scenario(source)
+    variation_seed, search_seed = np.random.SeedSequence(args.seed).spawn(2)
+    cost = CostSpec(
+        {t: getattr(args, f"w_{t}") for t in TERMS},
+        args.position_scale, args.heading_scale, args.quantile, args.error_bound,
+    )  # fmt: skip
+    variations = VariationSpec(
+        args.variations, args.mass_range, args.inertia_z_range, args.cg_offset_range,
+        args.wheel_viscous_friction_range, tuple(args.disturbance), tuple(args.noise),
+    )  # fmt: skip
+    kind = args.law or scenario.controller.get("type")
+    rng = np.random.default_rng(variation_seed)
+    problem = Problem(scenario, kind, cost, variations, rng, args.integration_step)
+    bounds = {k: getattr(args, f"{k}_range") for k in GAIN_BOUNDS}
+    key = search_key(scenario, kind)
+    result = (searched or {}).get(key) or cross_entropy_search(
+        problem, bounds, args.candidates, args.generations, np.random.default_rng(search_seed),
+        args.elite_fraction, None if args.quiet else progress_bar,
+    )  # fmt: skip
+    if searched is not None:
+        searched[key] = result
+    own = float(problem.evaluate(problem.scenario_gains()[None, :])[0][0])
+    search = f"cross-entropy, {args.generations} generations x {args.candidates} candidates"
+    write_tuned(output, problem, result, label or source, args.seed, search, own)
+    return problem, result, own
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        check_args(args)
+        if args.law is not None and args.law not in LAW_TYPES:
+            raise ConfigError(
+                f"--law: unknown {args.law!r} (expected one of: {', '.join(LAW_TYPES)})"
+            )
+        if args.report:
+            if args.scenario:
+                raise ConfigError("scenario: not with --report (it tunes config/paper/*.yaml)")
+            block = run_report(args)
+            if args.output:
+                splice_report(Path(args.output), block)
+            else:
+                sys.stdout.write(block)
+            return 0
+        if not args.scenario or not args.output:
+            raise ConfigError("usage: tune SCENARIO --output FILE.yaml [options] | tune --report")
+        scenario = load_scenario(args.scenario)  # refuse a run too long before any work
+        check_size(scenario.duration, scenario.integration_step)
+        check_size(scenario.duration, args.integration_step, MAX_TUNE_STEPS)
+        problem, result, own = tune_scenario(args.scenario, args.output, args)
+    except (ConfigError, OSError) as exc:
+        print(f"tune: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("tune: out of memory (fewer --candidates or --variations?)", file=sys.stderr)
+        return 2
+    print(
+        f"tune: {problem.scenario.name}: cost {result.cost:.5g} (the scenario's gains: "
+        f"{own:.5g}); wrote {args.output}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

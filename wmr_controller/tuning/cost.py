@@ -1,0 +1,53 @@
+"""The tuning cost of a batched run (docs/tuning.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wmr_controller.sim.batch import BatchRun
+
+# ---- the tuning cost of a run (docs/tuning.md) -------------------------------------------
+TERMS = ("ise_position", "ise_heading", "max_error", "effort", "saturation", "failure")
+
+
+DEFAULT_WEIGHTS = {
+    "ise_position": 1.0,
+    "ise_heading": 1.0,
+    "max_error": 0.1,
+    "effort": 1.0,
+    "saturation": 1.0,
+    "failure": 1e6,
+}
+
+
+@dataclass(frozen=True)
+class CostSpec:
+    weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+    position_scale: float = 0.01  # m: an error this size scores 1 in the error terms
+    heading_scale: float = 0.01  # rad
+    quantile: float | None = None  # over variations; None: the mean
+    error_bound: float | None = None  # m and rad; None: automatic (tune.Problem)
+
+
+def cost_terms(run: BatchRun, cost: CostSpec, max_wheel_torque: float) -> dict:
+    """Per robot, the dimensionless terms of the cost; a failed robot scores only ``failure``
+    = 1 + the fraction of the run left when it failed (in [1, 2])."""
+    span, ps, hs = run.span, cost.position_scale, cost.heading_scale
+    failed = np.isfinite(run.failed_at)
+    terms = {
+        "ise_position": (run.ise[:, 0] + run.ise[:, 1]) / (span * ps * ps),
+        "ise_heading": run.ise[:, 2] / (span * hs * hs),
+        "max_error": run.max_position / ps + run.max_abs[:, 2] / hs,
+        "effort": run.effort / (2.0 * span * max_wheel_torque**2),
+        "saturation": run.saturated_fraction,
+    }
+    terms = {k: np.where(failed, 0.0, v) for k, v in terms.items()}
+    terms["failure"] = np.where(failed, 2.0 - np.nan_to_num(run.failed_at) / run.t[-1], 0.0)
+    return terms
+
+
+def total_cost(terms: dict, weights: dict) -> np.ndarray:
+    """J = sum of weight x term."""
+    return sum(weights[k] * terms[k] for k in TERMS)

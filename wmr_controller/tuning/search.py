@@ -1,0 +1,190 @@
+"""Robust gain search, the core of ``tune``: plant variations, the batched cost, and a
+cross-entropy search over log-gains (no I/O; the CLI is wmr_controller/tune.py)."""
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmr_controller.common.constants import AXES
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.numbers import per_axis
+from wmr_controller.laws.paper_batch import batch_form, make_batch_law
+from wmr_controller.laws.registry import LAW_TYPES
+from wmr_controller.sim.batch import simulate_batch
+from wmr_controller.tuning.cost import CostSpec, cost_terms, total_cost
+from wmr_sim.integrator import batch_model
+from wmr_sim.model import DiffDriveModel
+from wmr_sim.robot_file import robot_from_parameter_file
+
+DEFAULT_SAMPLE_PERIOD = 0.02  # s, ct_controller's default sample_period
+MAX_TUNE_STEPS = 100_000  # per batched run at --integration-step: 100 x a paper scenario's
+GAIN_BOUNDS = {"kp": (0.1, 400.0), "kv": (0.1, 100.0), "ki": (0.01, 100.0)}
+
+
+@dataclass(frozen=True)
+class VariationSpec:
+    """Plant variations, drawn once from the seed; variation 0 is the scenario as written."""
+
+    count: int = 8
+    mass: float = 0.2  # relative +- range (uniform)
+    inertia_z: float = 0.2
+    cg_offset: float = 0.03  # m, absolute +- range
+    wheel_viscous_friction: float = 0.5
+    disturbance: tuple = (2.0, 2.0, 0.5)  # +- N, N, N m added to the scenario's tau_d
+    noise: tuple = (5e-4, 5e-4, 2e-3, 2e-3)  # std: position m, heading rad, m/s, rad/s
+
+
+def draw_variations(scenario, spec: VariationSpec, n_samples: int, rng):
+    """V plants, disturbances (V, 3) and measurement noise (n_samples, V, 6) on [q, dq]."""
+    base, tau_d = scenario.plant, np.array(scenario.disturbance)
+    plants, dist = [base], [tau_d]
+    for _ in range(spec.count - 1):
+        f = rng.uniform(-1.0, 1.0, 7)
+        plants.append(
+            dataclasses.replace(
+                base,
+                mass=base.mass * (1.0 + spec.mass * f[0]),
+                inertia_z=base.inertia_z * (1.0 + spec.inertia_z * f[1]),
+                cg_offset=base.cg_offset + spec.cg_offset * f[2],
+                wheel_viscous_friction=base.wheel_viscous_friction
+                * (1.0 + spec.wheel_viscous_friction * f[3]),
+            )
+        )
+        dist.append(tau_d + np.array(spec.disturbance) * f[4:])
+    std = np.array(spec.noise)[[0, 0, 1, 2, 2, 3]]
+    noise = rng.standard_normal((n_samples, spec.count, 6)) * std
+    noise[:, 0, :] = 0.0  # the nominal variation measures exactly
+    return plants, np.array(dist), noise
+
+
+class Problem:
+    """One scenario, one law type, a fixed set of plant variations: gains -> robust cost."""
+
+    def __init__(self, scenario, kind, cost: CostSpec, variations: VariationSpec, rng, step=0.01):
+        if batch_form(kind) is None:
+            raise ConfigError(f"--law: {kind!r} has no batch form and cannot be tuned")
+        self.scenario, self.kind, self.cost, self.integration_step = scenario, kind, cost, step
+        self.period = float(scenario.controller.get("sample_period") or DEFAULT_SAMPLE_PERIOD)
+        self.integral_limit = scenario.controller.get("integral_limit")
+        self.uses_ki = batch_form(kind).uses_ki
+        self.gain_names = ("kp", "kv", "ki") if self.uses_ki else ("kp", "kv")
+        self.trajectory = scenario.trajectory()
+        start = scenario.start_state(self.trajectory)
+        self.start = np.array(start.as_tuple()[:5])
+        self.error_bound = cost.error_bound or self.automatic_bound(start)
+        n_samples = round(scenario.duration / self.period)
+        self.plants, self.disturbance, self.noise = draw_variations(
+            scenario, variations, n_samples, rng
+        )
+        self.controller = DiffDriveModel(scenario.controller_robot)
+        self.evaluations = 0
+
+    def automatic_bound(self, start) -> float:
+        """max(0.1, 2 x the largest error of a robot that stays at its start): position [m] and
+        heading [rad] alike, over the run's sample instants."""
+        n = round(self.scenario.duration / self.period)
+        q, _, _ = self.trajectory.evaluate(np.arange(n + 1) * self.period)
+        still = max(
+            np.max(np.hypot(q[:, 0] - start.x, q[:, 1] - start.y)),
+            np.max(np.abs(np.angle(np.exp(1j * (q[:, 2] - start.theta))))),
+        )
+        return max(0.1, 2.0 * float(still))
+
+    def evaluate(self, gains):
+        """Costs (C,) of C candidates (rows kp | kv | ki, 3 each) and their terms {name: (C,)}
+        averaged over the variations; one batched run of C x V robots."""
+        gains = np.asarray(gains, dtype=float)
+        n_c, n_v = len(gains), len(self.plants)
+        g = np.repeat(gains, n_v, axis=0)  # robot i = candidate i // V on plant i % V
+        law = make_batch_law(
+            self.kind, self.controller, g[:, 0:3], g[:, 3:6], g[:, 6:9] if self.uses_ki else None,
+            self.period, self.integral_limit,
+        )  # fmt: skip
+        run = simulate_batch(
+            batch_model(self.plants * n_c), law, self.trajectory, self.scenario.duration,
+            self.integration_step, self.start, disturbance=np.tile(self.disturbance, (n_c, 1)),
+            measurement_noise=self.noise, metrics_from=self.scenario.metrics_from,
+            error_bound=self.error_bound,
+        )  # fmt: skip
+        self.evaluations += n_c
+        terms = cost_terms(run, self.cost, self.scenario.plant.max_wheel_torque)
+        per_robot = total_cost(terms, self.cost.weights).reshape(n_c, n_v)
+        q = self.cost.quantile
+        costs = per_robot.mean(axis=1) if q is None else np.quantile(per_robot, q, axis=1)
+        return costs, {k: v.reshape(n_c, n_v).mean(axis=1) for k, v in terms.items()}
+
+    def scenario_gains(self) -> np.ndarray:
+        """The scenario's own gains as one row (ki 0 when it has none)."""
+        ctrl = self.scenario.controller
+        return np.concatenate(
+            [per_axis(ctrl.get(k, 0.0), f"controller.{k}") for k in self.gain_names]
+        )
+
+    def spec(self, gains) -> dict:
+        """A ``make_law`` spec of the law sampled at the tuning period with these gains."""
+        keys = LAW_TYPES[self.kind].spec_keys
+        spec = {k: v for k, v in self.scenario.controller.items() if k in keys}
+        spec.update(type=self.kind, sample_period=self.period)
+        for i, name in enumerate(self.gain_names):
+            spec[name] = [float(v) for v in gains[3 * i : 3 * i + 3]]
+        return spec
+
+
+@dataclass
+class SearchResult:
+    gains: np.ndarray  # best (kp | kv | ki), 4 significant digits
+    cost: float
+    terms: dict
+    history: list  # best cost after each generation
+
+
+def cross_entropy_search(problem, bounds, candidates, generations, rng, elite=0.1, progress=None):
+    """CEM on log-gains: generation 0 log-uniform within the bounds; then Gaussian around the
+    elite mean, mean and std smoothed (alpha 0.7), std floored at 2 % of the log range, samples
+    clipped to the bounds; the best so far is carried into every generation."""
+    lo = np.log(np.repeat([bounds[k][0] for k in problem.gain_names], 3))
+    hi = np.log(np.repeat([bounds[k][1] for k in problem.gain_names], 3))
+    n_elite = max(2, round(elite * candidates))
+    mean, std = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    best_z, best_cost, history = None, math.inf, []
+    for g in range(generations):
+        if g == 0:
+            z = rng.uniform(lo, hi, (candidates, len(lo)))
+        else:
+            z = np.clip(mean + std * rng.standard_normal((candidates, len(lo))), lo, hi)
+            z[0] = best_z
+        costs, _ = problem.evaluate(np.exp(z))
+        order = np.argsort(costs, kind="stable")
+        if costs[order[0]] < best_cost:
+            best_cost, best_z = float(costs[order[0]]), z[order[0]].copy()
+        elites = z[order[:n_elite]]
+        alpha = 1.0 if g == 0 else 0.7
+        mean = alpha * elites.mean(axis=0) + (1 - alpha) * mean
+        std = np.maximum(alpha * elites.std(axis=0) + (1 - alpha) * std, 0.02 * (hi - lo))
+        history.append(best_cost)
+        if progress:
+            progress(g + 1, generations, problem.evaluations, best_cost)
+    gains = np.array([float(f"{v:.4g}") for v in np.exp(best_z)])
+    costs, terms = problem.evaluate(gains[None, :])
+    return SearchResult(gains, float(costs[0]), {k: float(v[0]) for k, v in terms.items()}, history)
+
+
+def tuned_parameters(problem: Problem, gains) -> dict:
+    """ct_controller's parameters (nested ROS 2 parameter file) for these gains."""
+    gains = np.concatenate([gains, np.zeros(9 - len(gains))])
+    params = {
+        "controller_type": problem.kind,
+        "sample_period": problem.period,
+        "gains": {
+            a: {"p": float(gains[i]), "d": float(gains[3 + i]), "i": float(gains[6 + i])}
+            for i, a in enumerate(AXES)
+        },
+    }
+    if problem.uses_ki and problem.integral_limit:
+        params["integral_limit"] = float(problem.integral_limit)
+    robot = problem.scenario.controller_robot
+    if robot != robot_from_parameter_file():  # else ct_controller's default model is right
+        params["robot"] = {f.name: float(getattr(robot, f.name)) for f in dataclasses.fields(robot)}
+    return {"ct_controller": {"ros__parameters": params}}
