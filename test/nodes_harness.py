@@ -19,7 +19,9 @@ NODE_CLASSES = {
 
 
 def overrides(values: dict) -> list[Parameter]:
-    return [Parameter(name, value=value) for name, value in values.items()]
+    """Parameter overrides. An empty list is left out: rclpy would take it for a byte array
+    (and every list parameter here defaults to empty)."""
+    return [Parameter(n, value=v) for n, v in values.items() if not (isinstance(v, list) and not v)]
 
 
 def make_nodes(context, params: dict, names=("path_publisher", "ct_controller", "plant_sim")):

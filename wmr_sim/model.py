@@ -43,36 +43,44 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.numbers import number
+
+# name: (unit, what it is, strictly positive); None: any sign (cg_offset), else >= 0
+ROBOT_PARAMETERS = {
+    "mass": ("kg", "mass of the whole robot", True),
+    "inertia_z": ("kg m^2", "yaw inertia about the CG", True),
+    "wheel_radius": ("m", "driven wheel radius r", True),
+    "wheel_separation": ("m", "distance 2b between the driven wheels' contact points", True),
+    "cg_offset": ("m", "CG ahead of the axle midpoint, d (0: on the axle)", None),
+    "wheel_inertia": ("kg m^2", "per wheel: wheel + rotor reflected through the gearbox", False),
+    "wheel_viscous_friction": ("N m s/rad", "per wheel, viscous friction c", False),
+    "max_wheel_torque": ("N m", "per wheel motor torque limit", True),
+}
 
 
 @dataclass(frozen=True)
 class RobotParameters:
-    """Physical parameters, SI units. See config/bearcat_iii.yaml for the Bearcat III values."""
+    """Physical parameters, SI units (ROBOT_PARAMETERS; config/bearcat_iii.yaml for the
+    Bearcat III values)."""
 
-    mass: float  # kg, whole robot
-    inertia_z: float  # kg m^2, yaw inertia about the CG
-    wheel_radius: float  # m
-    wheel_separation: float  # m, between the two driven wheels' contact points
-    cg_offset: float  # m, CG ahead of the axle midpoint (0: on the axle)
-    wheel_inertia: float  # kg m^2, per wheel: wheel + rotor reflected through the gearbox
-    wheel_viscous_friction: float  # N m s/rad, per wheel
-    max_wheel_torque: float  # N m, per wheel motor limit
+    mass: float
+    inertia_z: float
+    wheel_radius: float
+    wheel_separation: float
+    cg_offset: float
+    wheel_inertia: float
+    wheel_viscous_friction: float
+    max_wheel_torque: float
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"robot.{f.name}: expected a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ConfigError(f"robot.{f.name}: must be finite, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-        positive = ("mass", "inertia_z", "wheel_radius", "wheel_separation", "max_wheel_torque")
-        for name in positive:
-            if getattr(self, name) <= 0.0:
-                raise ConfigError(f"robot.{name}: must be > 0, got {getattr(self, name)!r}")
-        for name in ("wheel_inertia", "wheel_viscous_friction"):
-            if getattr(self, name) < 0.0:
-                raise ConfigError(f"robot.{name}: must be >= 0, got {getattr(self, name)!r}")
+        for name, (_, _, strict) in ROBOT_PARAMETERS.items():
+            value = number(
+                getattr(self, name),
+                f"robot.{name}",
+                None if strict is None else 0.0,
+                exclusive_minimum=bool(strict),
+            )
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_mapping(cls, data, where: str = "robot") -> RobotParameters:

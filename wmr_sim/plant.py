@@ -1,21 +1,35 @@
-"""What ``plant_sim`` does, without ROS: command validation and timeout, zero-order hold."""
+"""What ``plant_sim`` does, without ROS: the simulated robot under held commands, and the
+lockstep handshake that decides when robot time may advance.
+
+``PlantSimulator``: a Plant advanced on an integer-nanosecond clock with the latest valid
+command held; after ``command_timeout`` without one the wheels get zero torque, from the
+instant the timeout expires (the interval is split there).
+
+``Lockstep``: the plant is the master of a lockstep run. Before t = 0 it waits until every
+participant said it is ready (each has matched the plant's publishers) and the plant's own
+publishers have matched their subscribers; then it publishes sample t_0 = 0. Each participant
+other than the controller tells the plant how far it is finished (the recorder: the last /clock
+it recorded; the path publisher: one point before the end of the reference it has published).
+Robot time advances from t_k to t_{k+1} only when the loop's controller answered t_k (a command
+labelled with its name and t_k) and every participant is finished through t_k. A command that is
+not the controller's answer to the current sample is refused and counted per source. Waiting
+longer than ``timeout`` (wall time) for an answer ends the run, naming who is missing and the
+robot time: nothing hangs, nothing is silently skipped.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
+from wmr_controller.common.constants import NS
+from wmr_controller.runtime.lockstep import parse_command_label
 from wmr_sim.integrator import Plant, RobotState
 from wmr_sim.model import DiffDriveModel
 
-NS = 1_000_000_000
-
 
 class PlantSimulator:
-    """A Plant advanced on an integer-nanosecond clock with the latest valid command held.
-
-    After ``command_timeout`` without a valid command the wheels get zero torque, from the
-    instant the timeout expires (the interval is split there).
-    """
+    """A Plant advanced on an integer-nanosecond clock with the latest valid command held."""
 
     def __init__(
         self,
@@ -52,6 +66,10 @@ class PlantSimulator:
         self.command_ns = now_ns
         return None
 
+    def drop_command(self) -> None:
+        """Zero torque from now on (a lockstep sample the controller answered badly)."""
+        self.command_ns = None
+
     def timed_out(self, now_ns: int) -> bool:
         return self.command_ns is None or now_ns - self.command_ns >= self.command_timeout_ns
 
@@ -69,3 +87,115 @@ class PlantSimulator:
         tau = (0.0, 0.0) if self.timed_out(self.time_ns) else self.command
         self.plant.advance(*tau, (t_ns - self.time_ns) / NS)
         self.time_ns = t_ns
+
+
+# ---- lockstep -------------------------------------------------------------------------------
+@dataclass
+class Stall:
+    """Answers missing for sample ``t_ns`` since ``waited`` wall seconds."""
+
+    t_ns: int
+    missing: tuple[str, ...]
+    waited: float
+    final: bool  # past the timeout: the run ends
+
+    def text(self) -> str:
+        who = ", ".join(self.missing)
+        t = self.t_ns / NS
+        if self.final:
+            return f"lockstep: no answer from {who} for {self.waited:.1f} s at t = {t:.3f} s"
+        return f"lockstep: waiting {self.waited:.1f} s for {who} to finish t = {t:.3f} s"
+
+
+@dataclass
+class Lockstep:
+    """The plant's side of the handshake (see the module docstring). Wall times are seconds
+    of a monotonic clock, robot times integer ns."""
+
+    controller: str  # answers each lockstep sample with its labelled command
+    participants: tuple[str, ...]  # waited for before t = 0; those but the controller allow time
+    timeout: float  # wall s without the answers of a sample: the run ends
+    start_timeout: float  # wall s to wait for every participant to be ready
+    settle: float = 0.0  # wall s between all ready and t = 0 (discovery of the far side)
+    ready: set = field(default_factory=set)
+    allowed: dict = field(default_factory=dict)  # participant -> finished through [ns]
+    current_ns: int | None = None  # the sample published and not yet finished
+    answered: bool = False  # the controller answered current_ns
+    refused: dict = field(default_factory=dict)  # source -> commands refused
+    _since: float | None = None  # wall time the wait began (start, or current sample)
+    _all_ready_at: float | None = None
+
+    def everyone(self) -> tuple[str, ...]:
+        return self.participants
+
+    def allowing(self) -> tuple[str, ...]:
+        return tuple(n for n in self.participants if n != self.controller)
+
+    # ---- before t = 0 -------------------------------------------------------------------------
+    def participant_ready(self, name: str, allowed_ns: int | None = None) -> None:
+        if name in self.everyone():
+            self.ready.add(name)
+            if allowed_ns is not None:
+                self.acknowledged(name, allowed_ns)
+
+    def not_ready(self) -> tuple[str, ...]:
+        return tuple(n for n in self.everyone() if n not in self.ready)
+
+    def start_due(self, wall_now: float, publishers_matched: bool) -> bool:
+        """True once t = 0 may be published: everyone ready, our publishers matched, then
+        ``settle`` more seconds."""
+        if self._since is None:
+            self._since = wall_now
+        ok = not self.not_ready() and publishers_matched
+        if not ok:
+            self._all_ready_at = None
+            return False
+        if self._all_ready_at is None:
+            self._all_ready_at = wall_now
+        return wall_now - self._all_ready_at >= self.settle
+
+    def start_overdue(self, wall_now: float) -> bool:
+        return self._since is not None and wall_now - self._since > self.start_timeout
+
+    # ---- samples ------------------------------------------------------------------------------
+    def published(self, t_ns: int, wall_now: float) -> None:
+        """Sample t_ns is out: its answers are awaited from now on."""
+        self.current_ns, self.answered, self._since = t_ns, False, wall_now
+
+    def command(self, label: str) -> str | None:
+        """A command arrived: None if it is the controller's answer to the current sample (it
+        is then taken), else the source to refuse it from."""
+        source, t_ns = parse_command_label(label)
+        if source == self.controller and t_ns is not None and t_ns == self.current_ns:
+            if not self.answered:
+                self.answered = True
+                return None
+        who = source or "an unlabelled publisher"
+        self.refused[who] = self.refused.get(who, 0) + 1
+        return who
+
+    def acknowledged(self, name: str, allowed_ns: int) -> None:
+        """``name`` is finished through robot time ``allowed_ns``."""
+        if name in self.allowing() and allowed_ns > self.allowed.get(name, -1):
+            self.allowed[name] = allowed_ns
+
+    def _lagging(self, t_ns: int) -> tuple[str, ...]:
+        return tuple(n for n in self.allowing() if self.allowed.get(n, -1) < t_ns)
+
+    def missing(self) -> tuple[str, ...]:
+        """Who keeps robot time from advancing past the current sample (empty: it may)."""
+        if self.current_ns is None:
+            return ()
+        out = () if self.answered else (self.controller,)
+        return out + self._lagging(self.current_ns)
+
+    def complete(self) -> bool:
+        return self.current_ns is not None and not self.missing()
+
+    def stall(self, wall_now: float) -> Stall | None:
+        """The current wait, if answers are missing (``final`` once past the timeout)."""
+        missing = self.missing()
+        if not missing or self._since is None:
+            return None
+        waited = wall_now - self._since
+        return Stall(self.current_ns, missing, waited, waited > self.timeout)

@@ -1,12 +1,13 @@
 """``plant_sim``: integrates Bearcat III under the latest wheel-effort command.
 
-Subscribes /wheel_effort_controller/commands (std_msgs/Float64MultiArray [left, right] N m);
-publishes /odom (nav_msgs/Odometry of the CG, twist in base_link), /joint_states (the two
-wheels: angle, rate, applied effort) and, in ``fast`` and ``lockstep``, /clock.
+Subscribes /wheel_effort_controller/commands (std_msgs/Float64MultiArray [left, right] N m) and,
+in lockstep, /lockstep/ack; publishes /odom (nav_msgs/Odometry of the CG, twist in base_link),
+/joint_states (the two wheels: angle, rate, applied effort) and, in ``fast`` and ``lockstep``,
+/clock. Robot time starts once every participant is ready (wmr_sim/plant.py, ``Lockstep``).
 
 Clock modes: ``realtime`` (wall clock), ``fast`` (own sim clock at real_time_factor), and
-``lockstep``: publish /clock and /odom at t_k, wait for the command that answers it, hold it
-over [t_k, t_k + publish_period), advance, repeat. Lockstep is deterministic.
+``lockstep``: publish /odom and /clock at t_k, wait for the controller's answer and every
+participant, hold the command over [t_k, t_k + T), advance, repeat. Lockstep is deterministic.
 """
 
 from __future__ import annotations
@@ -19,175 +20,224 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
+from wmr_controller.common import topics
+from wmr_controller.common.constants import NS
 from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.messages import ns_to_stamp, yaw_to_quaternion
-from wmr_controller.nodes.ros_params import Param, declare, robot_params
+from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion
+from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.nodes.ros_params import DeclaredParameters
+from wmr_controller.runtime.lockstep import READY
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel, RobotParameters
-from wmr_sim.plant import NS, PlantSimulator
-from wmr_sim.robot_file import robot_from_parameter_file
+from wmr_sim.model import DiffDriveModel
+from wmr_sim.plant import Lockstep, PlantSimulator
+from wmr_sim.plant_params import STATE_UNITS, plant_spec
+from wmr_sim.robot_file import robot_from_parameters
 
-CLOCK_MODES = ("realtime", "fast", "lockstep")
-
-
-def plant_params() -> list[Param]:
-    params = [
-        Param(
-            "clock_mode",
-            "realtime",
-            "realtime: wall clock; fast: own /clock at "
-            "real_time_factor; lockstep: advance one period per command.",
-            choices=CLOCK_MODES,
-            read_only=True,
-        ),
-        Param("integration_step", 0.001, "RK4 step [s].", 1e-6, 0.1, read_only=True),
-        Param(
-            "publish_period",
-            0.02,
-            "Odometry period; in lockstep the sample period T [s].",
-            1e-4,
-            10.0,
-            read_only=True,
-        ),
-        Param("real_time_factor", 10.0, "Sim seconds per wall second in fast mode.", 1e-3, 1e4),
-        Param(
-            "command_timeout",
-            0.5,
-            "Zero torque after this long without a valid command [s].",
-            1e-3,
-            60.0,
-        ),
-        Param("duration", 0.0, "Stop after this much robot time, 0 for never [s].", 0.0, 1e7),
-        Param(
-            "min_odom_subscribers",
-            1,
-            "Lockstep starts once /odom has this many subscribers (2 with a recorder).",
-            0,
-            100,
-        ),
-        Param(
-            "lockstep_settle",
-            0.3,
-            "Lockstep: wall time between seeing the subscribers and "
-            "publishing t = 0, for discovery to complete on their side [s].",
-            0.0,
-            60.0,
-        ),
-        Param("odom_frame", "odom", "Odometry frame id."),
-        Param("base_frame", "base_link", "Body frame id (at the CG)."),
-        Param("left_wheel_joint", "left_wheel_joint", "Joint name of the left wheel."),
-        Param("right_wheel_joint", "right_wheel_joint", "Joint name of the right wheel."),
-    ]
-    for name in ("x", "y", "theta", "v", "omega"):
-        unit = {"x": "m", "y": "m", "theta": "rad", "v": "m/s", "omega": "rad/s"}[name]
-        params.append(
-            Param(
-                f"initial_state.{name}", 0.0, f"Initial {name} of the CG [{unit}].", read_only=True
-            )
-        )
-    return params + robot_params(robot_from_parameter_file())
+WATCH_PERIOD = 0.05  # s of wall time between checks of the start, the stalls, the graph
+GRAPH_PERIOD = 1.0  # s of wall time between looks at who publishes commands
+STALL_WARNING = 1.0  # s of waiting before the first "waiting for" warning
 
 
 class PlantNode(Node):
+    spec = staticmethod(plant_spec)
+
     def __init__(self, **kwargs):
         super().__init__("plant_sim", **kwargs)
-        v = declare(self, plant_params())
-        self.values = v
-        robot = RobotParameters.from_mapping(
-            {k.split(".", 1)[1]: x for k, x in v.items() if k.startswith("robot.")}
-        )
-        state = RobotState(*(v[f"initial_state.{n}"] for n in ("x", "y", "theta", "v", "omega")))
+        self.params = DeclaredParameters(self, plant_spec())
+        v = self.params.values
+        state = RobotState(*(v[f"initial_state.{n}"] for n in STATE_UNITS))
         self.mode = v["clock_mode"]
         self.period_ns = int(round(v["publish_period"] * NS))
-        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
-        start = 0 if self.mode != "realtime" else self.get_clock().now().nanoseconds
-        self.start_ns = start
+        self.controller = v["lockstep.controller"]
         self.sim = PlantSimulator(
-            DiffDriveModel(robot), state, v["integration_step"], v["command_timeout"], start
+            DiffDriveModel(robot_from_parameters(v)),
+            state,
+            v["integration_step"],
+            v["command_timeout"],
+        )
+        self.handshake = Lockstep(
+            self.controller,
+            tuple(v["lockstep.participants"]),
+            v["lockstep.timeout"],
+            v["lockstep.start_timeout"],
+            v["lockstep_settle"],
         )
         self.warnings = ThrottledWarnings(self.get_logger())
+        self.started = False
         self.finished = False
-        self.done = Future()  # completes when ``duration`` of sim time has run
+        self.done = Future()  # completes when the run ends (duration reached, or failed)
         self.exit_code = 0
+        self.failure: str | None = None
         self.samples_published = 0
+        self._command_sources: dict[str, float] = {}  # realtime: source -> wall time last seen
         self._odom = Odometry()
         self._odom.header.frame_id = v["odom_frame"]
         self._odom.child_frame_id = v["base_frame"]
         self._joints = JointState(name=[v["left_wheel_joint"], v["right_wheel_joint"]])
-        self.odom_pub = self.create_publisher(Odometry, "/odom", 10)
-        self.joint_pub = self.create_publisher(JointState, "/joint_states", 10)
+        self.odom_pub = self.create_publisher(Odometry, topics.ODOM, 10)
+        self.joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, 10)
         self.clock_pub = (
-            self.create_publisher(ClockMsg, "/clock", 10) if self.mode != "realtime" else None
+            self.create_publisher(ClockMsg, topics.CLOCK, 10) if self.mode != "realtime" else None
         )
+        self.create_subscription(Float64MultiArray, topics.WHEEL_COMMANDS, self._on_command, 10)
         self.create_subscription(
-            Float64MultiArray, "/wheel_effort_controller/commands", self._on_command, 10
+            TimeReference, topics.LOCKSTEP_ACK, self._on_ack, contract_qos(topics.LOCKSTEP_ACK)
         )
-        self._waiting = False  # lockstep: published t_k, waiting for its command
-        self._waiting_since = 0.0
-        self._ready_since = None
-        if self.mode == "lockstep":
-            self.timer = self.create_timer(0.05, self._lockstep_watch, clock=self.wall)
-        elif self.mode == "fast":
-            self.timer = self.create_timer(
-                v["publish_period"] / v["real_time_factor"], self._fast_tick, clock=self.wall
-            )
-        else:
-            self.timer = self.create_timer(v["publish_period"], self._realtime_tick)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(WATCH_PERIOD, self._watch, clock=wall)
+        self.create_timer(GRAPH_PERIOD, self._watch_graph, clock=wall)
+        self.timer = None  # the fast / realtime tick, created when robot time starts
         self.get_logger().info(
             f"{self.mode} clock, step {v['integration_step']} s, "
             f"odometry every {v['publish_period']} s"
         )
 
-    # ---- commands --------------------------------------------------------------------------
+    # ---- inputs ----------------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray):
-        now = self.sim.time_ns if self.mode != "realtime" else self.get_clock().now().nanoseconds
-        if self.mode == "realtime":
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        if self.mode == "lockstep":
+            self._on_lockstep_command(msg, label)
+            return
+        now = self.get_clock().now().nanoseconds if self.mode == "realtime" else self.sim.time_ns
+        if self.mode == "realtime" and self.started:
             self.sim.advance_to(now)  # the old command held up to this instant
+        elif self.mode == "realtime":
+            self.sim.time_ns = now  # robot time has not started: the robot does not move
+        self._note_source(label)
         reason = self.sim.set_command(list(msg.data), now)
         if reason:
             self.warnings.warn("bad_command", f"command refused: {reason}")
-        if self.mode == "lockstep" and self._waiting:
-            if reason:  # the controller answered, badly: this sample gets zero torque
-                self.sim.command_ns = None
-            self._waiting = False
-            self._step(self.period_ns)
 
-    # ---- clock modes -----------------------------------------------------------------------
-    def _lockstep_watch(self):
+    def _on_lockstep_command(self, msg, label: str):
+        refused_from = self.handshake.command(label)
+        if refused_from is not None:
+            self.warnings.warn(
+                "foreign_command",
+                f"lockstep: refused a command from {refused_from}: not {self.controller}'s "
+                "answer to the current sample",
+                refused_from,
+            )
+            return
+        if self.sim.set_command(list(msg.data), self.sim.time_ns):
+            self.warnings.warn("bad_command", "command refused: malformed (zero torque)")
+            self.sim.drop_command()  # the controller answered, badly: this sample gets zero
+        self._step_when_complete()
+
+    def _on_ack(self, msg: TimeReference):
+        allowed = stamp_to_ns(msg.time_ref)
+        if msg.header.frame_id == READY:
+            self.handshake.participant_ready(msg.source, allowed)
+        else:
+            self.handshake.acknowledged(msg.source, allowed)
+            if self.mode == "lockstep":
+                self._step_when_complete()
+
+    def _note_source(self, label: str):
+        """Realtime and fast take any publisher's command, as ros2_control does; two
+        publishing at once is worth a warning (the last one wins each time)."""
+        source = label.rpartition("@")[0] or "an unlabelled publisher"
+        now = time.monotonic()
+        others = [s for s, t in self._command_sources.items() if s != source and now - t < 1.0]
+        self._command_sources[source] = now
+        if others:
+            self.warnings.warn(
+                "two_command_sources",
+                f"commands from {source} and {others[0]} at once: each overrides the other",
+                "/".join(sorted((source, others[0]))),
+            )
+
+    # ---- time ------------------------------------------------------------------------------
+    def _watch(self):
         if self.finished:
             return
-        if not self._waiting and self.samples_published == 0:
-            ready = (
-                self.odom_pub.get_subscription_count() >= self.values["min_odom_subscribers"]
-                and self.count_publishers("/wheel_effort_controller/commands") >= 1
+        now = time.monotonic()
+        if not self.started:
+            matched = (
+                self.odom_pub.get_subscription_count() >= self.params.values["min_odom_subscribers"]
+                and self.count_publishers(topics.WHEEL_COMMANDS) >= 1
             )
-            if ready and self._ready_since is None:
-                self._ready_since = time.monotonic()
-            # DDS matches each side separately: give the subscribers a moment to match us
-            if ready and time.monotonic() - self._ready_since >= self.values["lockstep_settle"]:
-                self._publish()  # t = 0, the initial state
-        elif self._waiting and time.monotonic() - self._waiting_since > 2.0:
+            if self.handshake.start_due(now, matched):
+                self._start()
+            elif self.handshake.start_overdue(now):
+                waiting = self.handshake.not_ready() or ("matched subscribers on /odom",)
+                self._fail(f"lockstep: never got ready: {', '.join(waiting)} (start_timeout)")
+            return
+        if self.mode == "lockstep":
+            stall = self.handshake.stall(now)
+            if stall and stall.final:
+                self._fail(stall.text())
+            elif stall and stall.waited > STALL_WARNING:
+                self.warnings.warn("lockstep_stall", stall.text(), ",".join(stall.missing))
+
+    def _watch_graph(self):
+        others = sorted(
+            {
+                f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                for info in self.get_publishers_info_by_topic(topics.WHEEL_COMMANDS)
+                if info.node_name != self.controller
+            }
+        )
+        if others:
             self.warnings.warn(
-                "lockstep_stall",
-                f"lockstep: waiting for the command answering t = {self.sim.time_ns / NS:.3f} s",
+                "foreign_publishers",
+                f"{topics.WHEEL_COMMANDS} also has publishers {', '.join(others)}"
+                + (" (refused in lockstep)" if self.mode == "lockstep" else ""),
+                ",".join(others),
             )
+        if self.mode == "lockstep" and self.started and not self.finished:
+            controllers = [
+                i
+                for i in self.get_publishers_info_by_topic(topics.WHEEL_COMMANDS)
+                if i.node_name == self.controller
+            ]
+            if len(controllers) > 1:
+                self._fail(
+                    f"lockstep: {len(controllers)} nodes named {self.controller} publish "
+                    "commands: a configuration error (one controller per loop)"
+                )
+
+    def _start(self):
+        self.started = True
+        v = self.params.values
+        if self.mode == "realtime":
+            self.sim.time_ns = self.get_clock().now().nanoseconds
+        self.start_ns = self.sim.time_ns
+        if self.mode == "fast":
+            period = v["publish_period"] / v["real_time_factor"]
+            self.timer = self.create_timer(
+                period, self._fast_tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
+        elif self.mode == "realtime":
+            self.timer = self.create_timer(v["publish_period"], self._realtime_tick)
+        self._publish()  # t = 0, the initial state
 
     def _fast_tick(self):
         if not self.finished:
-            self._step(self.period_ns)
+            self._step()
 
     def _realtime_tick(self):
         if not self.finished:
             self.sim.advance_to(self.get_clock().now().nanoseconds)
             self._publish()
 
-    def _step(self, dt_ns: int):
-        self.sim.advance_to(self.sim.time_ns + dt_ns)
+    def _step_when_complete(self):
+        if self.started and not self.finished and self.handshake.complete():
+            if self._duration_reached():
+                self._finish()
+            else:
+                self._step()
+
+    def _step(self):
+        self.sim.advance_to(self.sim.time_ns + self.period_ns)
         self._publish()
+
+    def _duration_reached(self) -> bool:
+        duration = self.params.values["duration"]
+        return duration > 0.0 and self.sim.time_ns - self.start_ns >= int(round(duration * NS))
 
     def _publish(self):
         """/odom first (the controller answers it), then /clock and /joint_states. The
@@ -196,6 +246,8 @@ class PlantNode(Node):
         stamp = ns_to_stamp(t_ns)
         s = self.sim.plant.state
         model = self.sim.model
+        if self.mode == "lockstep":
+            self.handshake.published(t_ns, time.monotonic())
         odom = self._odom
         odom.header.stamp = stamp
         odom.pose.pose.position.x, odom.pose.pose.position.y = s.x, s.y
@@ -214,15 +266,29 @@ class PlantNode(Node):
         joints.effort = list(self.sim.applied_command(t_ns))
         self.joint_pub.publish(joints)
         self.samples_published += 1
-        duration = self.values["duration"]
-        if duration > 0.0 and t_ns - self.start_ns >= int(round(duration * NS)):
-            self.finished = True
-            self.done.set_result(t_ns)
-            self.get_logger().info(f"finished at t = {(t_ns - self.start_ns) / NS:.3f} s")
-            return
-        if self.mode == "lockstep":
-            self._waiting = True
-            self._waiting_since = time.monotonic()
+        if self.mode != "lockstep" and self._duration_reached():
+            self._finish()
+
+    def _finish(self):
+        self.finished = True
+        if self.timer is not None:
+            self.timer.cancel()
+        self.get_logger().info(f"finished at t = {(self.sim.time_ns - self.start_ns) / NS:.3f} s")
+        refused = self.handshake.refused
+        if refused:
+            self.get_logger().warning(
+                "lockstep: refused commands: "
+                + ", ".join(f"{n} from {who}" for who, n in sorted(refused.items()))
+            )
+        self.done.set_result(self.sim.time_ns)
+
+    def _fail(self, reason: str):
+        self.failure, self.exit_code = reason, 3
+        self.get_logger().error(reason)
+        self.finished = True
+        if self.timer is not None:
+            self.timer.cancel()
+        self.done.set_result(None)
 
 
 def main(args=None):

@@ -357,13 +357,13 @@ def test_feasible_reference_is_not_projected():
     [
         ({"type": "point_ct", "kp": -1.0}, r"^controller\.kp\.x: must be >= 0"),
         ({"type": "point_ct", "kv": [1.0, -2.0, 0.0]}, r"^controller\.kv\.y"),
-        ({"type": "point_ct", "lookahead": 0.0}, r"^controller\.lookahead: must be > 0"),
-        ({"type": "point_ct", "lookahead": -0.1}, r"^controller\.lookahead: must be > 0"),
+        ({"type": "point_ct", "lookahead": 0.0}, r"^controller\.lookahead: must be >= 0.001"),
+        ({"type": "point_ct", "lookahead": -0.1}, r"^controller\.lookahead: must be >= 0.001"),
         ({"type": "point_ct", "integral_limit": -1.0}, r"^controller\.integral_limit"),
         ({"type": "point_ct", "sample_period": 0.0}, r"^controller\.sample_period"),
         ({"type": "point_ct", "feasibility_tol": 0.0}, r"^controller\.feasibility_tol"),
         ({"type": "backstepping_ct", "k_y": -1.0}, r"^controller\.k_y: must be >= 0"),
-        ({"type": "backstepping_ct", "k_x": "fast"}, r"^controller\.k_x: expected a finite"),
+        ({"type": "backstepping_ct", "k_x": "fast"}, r"^controller\.k_x: expected a number"),
         ({"type": "backstepping_ct", "k_v": float("nan")}, r"^controller\.k_v"),
         ({"type": "backstepping_ct", "kp": 1.0}, r"^controller\.kp: unknown key"),
         ({"type": "backstepping_ct", "hold_speed": -1.0}, r"^controller\.hold_speed"),
@@ -389,11 +389,11 @@ def test_settings_are_spec_keys_and_a_node_style_spec_builds(kind):
     cls = LAW_TYPES[kind]
     spec = {"type": kind, "sample_period": T}
     for st in cls.settings:
-        assert st.key in cls.spec_keys
-        assert st.minimum is None or st.minimum <= st.default
-        spec[st.key] = st.default
+        assert st.name in cls.spec_keys()
+        st.check(st.default_value)  # the default passes its own range
+        spec[st.name] = st.default_value
     for key in ("kp", "kv", "ki"):
-        if key in cls.spec_keys:
+        if key in cls.spec_keys():
             spec[key] = [2.0, 2.0, 1.0]
     law = make_law(spec, PLANT)
     assert law.name == kind and law.sample_period == T

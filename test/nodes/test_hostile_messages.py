@@ -31,6 +31,7 @@ from wmr_controller.nodes.path_publisher_node import PathPublisherNode  # noqa: 
 from wmr_controller.nodes.recorder_node import RecorderNode  # noqa: E402
 from wmr_controller.nodes.reference_msgs import sampled_from_msg  # noqa: E402
 from wmr_controller.recording.bag_reader import BagReader  # noqa: E402
+from wmr_controller.runtime.controller_params import build_law  # noqa: E402
 from wmr_sim.plant_node import PlantNode  # noqa: E402
 
 NS = 1_000_000_000
@@ -249,7 +250,7 @@ def test_controller_refuses_bad_input_and_keeps_torque_bounded(ros_context, kind
         ),
     )
     node.cmd_pub, node.err_pub, node.warnings.logger = Recorded(), Recorded(), Recorded()
-    limit = node.model.max_wheel_torque
+    limit = node.core.law.model.max_wheel_torque
     timeout_ns = node.core.input_timeout_ns
     expected = dict.fromkeys(REFUSALS, 0)
     ran_law, seen = [], {"examples": 0, "messages": 0, "max_torque": 0.0}
@@ -272,7 +273,7 @@ def test_controller_refuses_bad_input_and_keeps_torque_bounded(ros_context, kind
         seen["examples"] += 1
         seen["messages"] += sum(e[0] != "tick" for e in events)
         node.core.odometry = node.core.reference = None
-        node.core.set_law(node._make_law(node._pending))
+        node.core.set_law(build_law(node.params.values))
         for event in events:
             if event[0] == "tick":
                 now_ns = max(0, now_ns + event[1])
@@ -326,7 +327,7 @@ def test_controller_handles_huge_finite_values_in_the_law(ros_context):
             ),
         )
         node.cmd_pub, node.err_pub = Recorded(), Recorded()
-        limit = node.model.max_wheel_torque
+        limit = node.core.law.model.max_wheel_torque
         now = 10 * NS
         set_clock(node, now)
         for sign in (1.0, -1.0):
@@ -337,7 +338,7 @@ def test_controller_handles_huge_finite_values_in_the_law(ros_context):
             node.core.odometry = None
             node._on_odom(odometry_msg(odom, now))
             assert node.core.odometry is not None and node.core.reference is not None
-            node._answered_ns = None
+            node.core.answered_ns = None
             node._sample(now)
             tau = node.cmd_pub.messages[-1].data
             assert max(abs(v) for v in tau) == pytest.approx(limit), (kind, list(tau))

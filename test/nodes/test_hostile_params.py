@@ -21,28 +21,39 @@ from nodes_harness import overrides  # noqa: E402
 from rcl_interfaces.msg import ParameterType  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from wmr_controller.nodes.controller_node import ControllerNode, controller_params  # noqa: E402
-from wmr_controller.nodes.path_publisher_node import PathPublisherNode, path_publisher_params  # noqa: E402
+from wmr_controller.nodes.controller_node import ControllerNode  # noqa: E402
+from wmr_controller.nodes.path_publisher_node import PathPublisherNode  # noqa: E402
 from wmr_controller.nodes.player_node import PlayerNode  # noqa: E402
 from wmr_controller.nodes.recorder_node import RecorderNode  # noqa: E402
 from wmr_controller.recording.bag_writer import BagWriter  # noqa: E402
-from wmr_sim.plant_node import PlantNode, plant_params  # noqa: E402
+from wmr_sim.plant_node import PlantNode  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 RCLPY_OWN = {"use_sim_time", "start_type_description_service"}  # declared by rclpy itself
 NODES = {
-    "ct_controller": (ControllerNode, controller_params, {}),
-    "plant_sim": (PlantNode, plant_params, {}),
-    "path_publisher": (PathPublisherNode, path_publisher_params, {"trajectory.type": "hold"}),
+    "ct_controller": (ControllerNode, {}),
+    "plant_sim": (PlantNode, {}),
+    "path_publisher": (PathPublisherNode, {"trajectory.type": "hold"}),
 }
 
 
+def spec_params(cls):
+    """The node's parameters as its spec declares them (rclpy's own left out)."""
+    return [p for p in cls.spec().params if p.name not in RCLPY_OWN]
+
+
+def bounds(p):
+    limits = p.limits()
+    return limits.get("minimum"), limits.get("maximum")
+
+
 def bad_values(default, minimum=None, maximum=None) -> list:
-    """Values of the wrong type, non-finite, or outside [minimum, maximum]."""
+    """Values of the wrong type, non-finite, or outside [minimum, maximum] (an int is a
+    number: a double takes it)."""
     if isinstance(default, bool):
         return ["yes", 1, 1.0]
     if isinstance(default, float):
-        out = [math.nan, math.inf, -math.inf, "x", [1.0], True, 1]
+        out = [math.nan, math.inf, -math.inf, "x", [1.0], True]
     elif isinstance(default, int):
         out = [math.nan, 1.5, "x", True, [1]]
     elif isinstance(default, str):
@@ -67,16 +78,16 @@ def assert_refused(node, name, value, why=""):
 
 @pytest.mark.parametrize("node_name", list(NODES))
 def test_every_parameter_refuses_bad_values_with_a_reason(ros_context, node_name):
-    cls, params, extra = NODES[node_name]
+    cls, extra = NODES[node_name]
     node = cls(context=ros_context, parameter_overrides=overrides(extra))
     declared = {name for name in node._parameters if name not in RCLPY_OWN}
-    assert {p.name for p in params()} == declared  # the lists cover every parameter
+    assert {p.name for p in spec_params(cls)} == declared  # the spec covers every parameter
     tried = 0
-    for p in params():
+    for p in spec_params(cls):
         if p.read_only:
-            assert_refused(node, p.name, p.default, "read-only")
+            assert_refused(node, p.name, p.default_value, "read-only")
             tried += 1
-        for value in bad_values(p.default, p.minimum, p.maximum):
+        for value in bad_values(p.default_value, *bounds(p)):
             assert_refused(node, p.name, value)
             tried += 1
         if p.choices:
@@ -91,9 +102,13 @@ def test_every_parameter_refuses_bad_values_with_a_reason(ros_context, node_name
 def test_a_setting_is_accepted_exactly_when_valid(ros_context, node_name):
     """Random values for every writable number: accepted iff of the declared type, finite
     and in range (the old value kept otherwise); the node keeps running on what it has."""
-    cls, params, extra = NODES[node_name]
+    cls, extra = NODES[node_name]
     node = cls(context=ros_context, parameter_overrides=overrides(extra))
-    writable = [p for p in params() if not p.read_only and isinstance(p.default, int | float)]
+    writable = [
+        p
+        for p in spec_params(cls)
+        if not p.read_only and p.type in ("double", "int") and not isinstance(p.default_value, bool)
+    ]
     assert writable
     counts = {"accepted": 0, "refused": 0}
 
@@ -109,15 +124,20 @@ def test_a_setting_is_accepted_exactly_when_valid(ros_context, node_name):
         ),
     )
     def run(p, value):
+        lo, hi = bounds(p)
+        number = isinstance(value, int) if p.type == "int" else isinstance(value, int | float)
         valid = (
-            type(value) is type(p.default)
+            number
             and math.isfinite(value)
-            and (p.minimum is None or value >= p.minimum)
-            and (p.maximum is None or value <= p.maximum)
+            and (lo is None or value >= lo)
+            and (hi is None or value <= hi)
         )
-        if p.name == "horizon":  # at most 10000 points per reference window
-            spacing = node.get_parameter("point_spacing").value
-            valid = valid and round(value * 1e9) // round(spacing * 1e9) + 2 <= 10_000
+        if p.name in ("horizon", "publish_period") and node_name == "path_publisher":
+            # at most 10000 points per reference window, republished before it runs out
+            get = lambda name: value if name == p.name else node.get_parameter(name).value  # noqa: E731
+            horizon, spacing = get("horizon"), get("point_spacing")
+            valid = valid and round(horizon * 1e9) // round(spacing * 1e9) + 2 <= 10_000
+            valid = valid and get("publish_period") < horizon - spacing
         before = node.get_parameter(p.name).value
         result = node.set_parameters([Parameter(p.name, value=value)])[0]
         assert result.successful == valid, (p.name, value, result.reason)

@@ -178,10 +178,12 @@ def test_watchdog_zeroes_torque_without_odometry_and_recovers(ros_context):
 def test_plant_refuses_malformed_commands_and_times_out(ros_context):
     params = lockstep_params()["plant_sim"]
     params.update(clock_mode="realtime", command_timeout=0.2, duration=0.0)
+    params["lockstep.participants"] = []
     nodes = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))
     plant = nodes["plant_sim"]
     ctl = Node("fake_controller", context=ros_context)
     pub = ctl.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands", 10)
+    ctl.create_subscription(Odometry, "/odom", lambda m: None, 10)  # robot time starts for it
     efforts = []
     ctl.create_subscription(
         JointState,
@@ -196,6 +198,7 @@ def test_plant_refuses_malformed_commands_and_times_out(ros_context):
     assert spin_until(executor, lambda: plant.sim.refused == 4, 5.0)
     assert plant.warnings.counts["bad_command"] == 4
     assert all(e == (0.0, 0.0) for _, e in efforts)
+    assert spin_until(executor, lambda: plant.started, 10.0)  # robot time runs
     pub.publish(Float64MultiArray(data=[10.0, 1e6]))  # saturated at max_wheel_torque
     sent = time.monotonic()
     assert spin_until(executor, lambda: any(t > sent and e[0] == 10.0 for t, e in efforts), 2.0)

@@ -56,7 +56,8 @@ SCENARIOS = {
 def test_lockstep_equals_offline_simulator(ros_context, name):
     duration = 3.0
     scenario = parse_scenario({**SCENARIOS[name], "duration": duration, "integration_step": 0.001})
-    params = node_parameters(scenario, "lockstep", duration, recording=True)
+    params = node_parameters(scenario, "lockstep", duration)
+    params["plant_sim"]["min_odom_subscribers"] = 2  # the listener below sees every sample
     nodes = make_nodes(ros_context, params)
     listener = Node("listener", context=ros_context)
     odom, commands = [], []
@@ -88,7 +89,7 @@ def test_lockstep_equals_offline_simulator(ros_context, name):
     # the node says so when the reference is one the robot cannot follow (the paper's sinusoid)
     infeasible = SCENARIOS[name]["trajectory"]["type"] == "sinusoid"
     if SCENARIOS[name]["controller"]["type"] == "backstepping_ct":
-        assert nodes["ct_controller"]._told_infeasible == infeasible
+        assert nodes["ct_controller"].core._told_infeasible == infeasible
 
     offline = run_scenario(scenario, duration)
     rows = offline.q[::20]  # the offline log is per integration step (1 ms)

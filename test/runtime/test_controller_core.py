@@ -43,27 +43,27 @@ def test_no_input_gives_zero_torque_with_a_reason():
     c = controller()
     r = c.sample(0, 0.02)
     assert r.tau_wheels == (0.0, 0.0) and "no odometry" in r.fault
-    c.set_odometry(odom(0.0))
+    c.odometry = odom(0.0)
     r = c.sample(0, 0.02)
     assert r.tau_wheels == (0.0, 0.0) and "no reference" in r.fault
 
 
 def test_stale_odometry_zeroes_torque_and_control_resumes_with_reset_integrator():
     c = controller(timeout=0.1)
-    c.set_reference(window())
-    c.set_reference(window())
+    c.accept_reference(window())
+    c.accept_reference(window())
     for k in range(5):
-        c.set_odometry(odom(0.02 * k, x=-0.2))
+        c.odometry = odom(0.02 * k, x=-0.2)
         r = c.sample(int(0.02 * k * NS), 0.02)
         assert r.fault is None and r.tau_wheels != (0.0, 0.0)
     assert c.law.integral[0] != 0.0
     # odometry stops at t = 0.08; at 0.18 it is just at the timeout, past it at 0.2
-    c.set_reference(window(start_s=0.16))  # the path publisher keeps the reference fresh
+    c.accept_reference(window(start_s=0.16))  # the path publisher keeps the reference fresh
     assert c.sample(int(0.18 * NS), 0.02).fault is None
     r = c.sample(int(0.2 * NS), 0.02)
     assert r.tau_wheels == (0.0, 0.0) and "old" in r.fault
-    c.set_reference(window(start_s=0.2))  # the path publisher republishes its window
-    c.set_odometry(odom(0.22, x=-0.2))
+    c.accept_reference(window(start_s=0.2))  # the path publisher republishes its window
+    c.odometry = odom(0.22, x=-0.2)
     r = c.sample(int(0.22 * NS), 0.02)
     assert r.fault is None
     assert c.law.integral[0] == pytest.approx(r.output.error[0] * 0.02)  # restarted from 0
@@ -71,18 +71,18 @@ def test_stale_odometry_zeroes_torque_and_control_resumes_with_reset_integrator(
 
 def test_future_odometry_and_exhausted_window_are_faults():
     c = controller(timeout=0.5)
-    c.set_reference(window(n=10))  # covers [0, 0.18]
-    c.set_odometry(odom(1.0))
+    c.accept_reference(window(n=10))  # covers [0, 0.18]
+    c.odometry = odom(1.0)
     assert "future" in c.sample(int(0.4 * NS), 0.02).fault
-    c.set_odometry(odom(0.19))
+    c.odometry = odom(0.19)
     assert "ends before" in c.sample(int(0.19 * NS), 0.02).fault
 
 
 def test_reference_is_evaluated_at_the_sample_instant_exactly():
     c = controller()
     ref = window(start_s=1.0)
-    c.set_reference(ref)
-    c.set_odometry(odom(1.1))
+    c.accept_reference(ref)
+    c.odometry = odom(1.1)
     r = c.sample(int(1.1 * NS), 0.02)
     q_d = StraightLine(speed=0.5, cg_offset=MODEL.d).evaluate(1.1)[0]
     assert r.output.error[0] == pytest.approx(q_d[0] - 0.0, abs=1e-12)

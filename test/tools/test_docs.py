@@ -1,14 +1,12 @@
-"""Generated docs stay in step with the code."""
-
-from pathlib import Path
+"""Generated documents stay in step with the code."""
 
 import pytest
 
-pytest.importorskip("rclpy")
-
-from wmr_controller.tools import docs_nodes  # noqa: E402
+from wmr_controller.tools import gen_docs
 
 
-def test_nodes_doc_matches_the_declared_parameters():
-    committed = Path(docs_nodes.DOC).read_text()
-    assert committed == docs_nodes.render(), "run: python -m wmr_controller.tools.docs_nodes"
+@pytest.mark.parametrize("path", sorted(gen_docs.outputs(), key=str), ids=lambda p: p.name)
+def test_generated_document_matches_the_code(path):
+    assert path.read_text() == gen_docs.outputs()[path], (
+        "run: python -m wmr_controller.tools.gen_docs"
+    )

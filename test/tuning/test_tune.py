@@ -14,6 +14,7 @@ from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.laws.paper_batch import make_batch_law
 from wmr_controller.laws.registry import make_law
 from wmr_controller.reference.paper import Hold
+from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.scenario import load_scenario
 from wmr_controller.tools import tune
@@ -144,8 +145,7 @@ def test_parameter_file_is_what_ct_controller_and_make_law_take(tmp_path, short_
     }
     law = make_law(spec, DiffDriveModel(BEARCAT))
     assert law.gains.kp == tuple(params["gains"][a]["p"] for a in AXES)
-    ros = pytest.importorskip("wmr_controller.nodes.controller_node")
-    declared = {p.name: p.default for p in ros.controller_params()}
+    declared = {p.name: p.default_value for p in controller_spec().params}
     flat = {f"gains.{a}.{t}": v for a in AXES for t, v in params["gains"][a].items()}
     flat.update(controller_type=params["controller_type"], sample_period=params["sample_period"])
     for name, value in flat.items():

@@ -1,17 +1,66 @@
-"""The project's topic contract: default topic name -> ROS 2 message type."""
+"""The project's topic contract: names, message types, QoS, who publishes and who listens.
 
-CONTRACT_TOPICS: dict[str, str] = {
-    "/desired_trajectory": "trajectory_msgs/msg/JointTrajectory",
-    "/desired_path": "nav_msgs/msg/Path",
-    "/plan": "nav_msgs/msg/Path",
-    "/odom": "nav_msgs/msg/Odometry",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/wheel_effort_controller/commands": "std_msgs/msg/Float64MultiArray",
-    "/tracking_error": "sensor_msgs/msg/JointState",
-    "/clock": "rosgraph_msgs/msg/Clock",
+Every node and tool takes its topic names from here (all remappable with ``--ros-args -r``);
+docs/nodes.md's topic table is generated from ``CONTRACT``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Topic(NamedTuple):
+    name: str
+    type_name: str
+    flow: str  # publisher -> subscribers
+    reliable: bool = True
+    latched: bool = False  # transient local durability
+    depth: int = 10
+    recorded: bool = True  # the recorder's default topics
+
+
+DESIRED_TRAJECTORY = "/desired_trajectory"
+DESIRED_PATH = "/desired_path"
+PLAN = "/plan"
+ODOM = "/odom"
+JOINT_STATES = "/joint_states"
+WHEEL_COMMANDS = "/wheel_effort_controller/commands"
+TRACKING_ERROR = "/tracking_error"
+CLOCK = "/clock"
+LOCKSTEP_ACK = "/lockstep/ack"
+
+CONTRACT: dict[str, Topic] = {
+    t.name: t
+    for t in (
+        Topic(
+            DESIRED_TRAJECTORY,
+            "trajectory_msgs/msg/JointTrajectory",
+            "path_publisher -> ct_controller",
+            latched=True,
+            depth=1,
+        ),
+        Topic(
+            DESIRED_PATH, "nav_msgs/msg/Path", "path_publisher -> displays", latched=True, depth=1
+        ),
+        Topic(PLAN, "nav_msgs/msg/Path", "a planner (Nav2) -> path_publisher"),
+        Topic(ODOM, "nav_msgs/msg/Odometry", "plant_sim -> ct_controller"),
+        Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "plant_sim -> anyone"),
+        Topic(WHEEL_COMMANDS, "std_msgs/msg/Float64MultiArray", "ct_controller -> plant_sim"),
+        Topic(TRACKING_ERROR, "sensor_msgs/msg/JointState", "ct_controller -> anyone"),
+        Topic(CLOCK, "rosgraph_msgs/msg/Clock", "plant_sim (fast, lockstep) -> all"),
+        Topic(
+            LOCKSTEP_ACK,
+            "sensor_msgs/msg/TimeReference",
+            "lockstep participants -> plant_sim",
+            depth=100,
+            recorded=False,
+        ),
+    )
 }
+CONTRACT_TOPICS: dict[str, str] = {name: t.type_name for name, t in CONTRACT.items()}
+RECORDED_TOPICS: tuple[str, ...] = tuple(name for name, t in CONTRACT.items() if t.recorded)
 
 # Topics whose publishers are latched (transient local durability) by contract.
-TRANSIENT_LOCAL_TOPICS: frozenset[str] = frozenset({"/desired_path", "/desired_trajectory"})
+TRANSIENT_LOCAL_TOPICS: frozenset[str] = frozenset(n for n, t in CONTRACT.items() if t.latched)
 # Topics that may come from best-effort publishers elsewhere (a simulator's /clock).
-BEST_EFFORT_TOPICS: frozenset[str] = frozenset({"/clock"})
+BEST_EFFORT_TOPICS: frozenset[str] = frozenset({CLOCK})

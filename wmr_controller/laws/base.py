@@ -1,31 +1,40 @@
-"""What every control law shares: gains, settings, the output, spec checks."""
+"""What every control law shares: gains, the output, and how a law is built from its mapping.
+
+A law class says what its ``controller`` mapping (a scenario's, or the one ct_controller builds
+from its parameters) may hold: ``gain_terms`` (of kp, kv, ki), whether it takes
+``integral_limit``, and ``settings``, its own numbers as ParamSpecs named by their key.
+``from_spec`` checks a mapping against exactly these specs, which are also ct_controller's
+ROS parameters (``<law>.<key>``, ``gains.<axis>.<p|d|i>``): offline and on the robot the same
+values are refused, in the same words.
+"""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
-from wmr_controller.common.constants import AXES
+from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import per_axis
+from wmr_controller.common.params import ParamSpec, double
 
-
-@dataclass(frozen=True)
-class LawSetting:
-    """A law-specific number (beyond the per-axis gains), declared by ct_controller as the
-    ROS parameter ``<law name>.<key>`` and passed to ``from_spec`` under ``key``."""
-
-    key: str
-    default: float
-    description: str
-    minimum: float | None = None
-    maximum: float | None = None
+GAIN_LIMIT = 1e6  # largest gain accepted: beyond it the products in a law near overflow
+GAIN_TERMS = {  # scenario key: (ROS parameter suffix, unit, what it is)
+    "kp": ("p", "1/s^2", "proportional gain Kp"),
+    "kv": ("d", "1/s", "derivative gain Kv"),
+    "ki": ("i", "1/s^3", "integral gain Ki"),
+}
+SAMPLE_PERIOD = double(
+    "sample_period", DEFAULT_SAMPLE_PERIOD, "Sample period T of the law", "s", gt=0.0, maximum=10.0
+)
+INTEGRAL_LIMIT = double(
+    "integral_limit", 1.0, "Bound on each axis' error integral", "m s | rad s", gt=0.0, maximum=1e6
+)
 
 
 @dataclass(frozen=True)
 class Gains:
-    """Per-axis gains (x, y, theta): Kp [1/s^2], Kv [1/s], Ki [1/s^3]."""
+    """Per-axis gains (x, y, theta): Kp [1/s^2], Kv [1/s], Ki [1/s^3], each in [0, 1e6]."""
 
     kp: tuple[float, float, float] = (0.0, 0.0, 0.0)
     kv: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -34,7 +43,10 @@ class Gains:
     @classmethod
     def create(cls, kp=0.0, kv=0.0, ki=0.0, where: str = "gains") -> Gains:
         return cls(
-            per_axis(kp, f"{where}.kp"), per_axis(kv, f"{where}.kv"), per_axis(ki, f"{where}.ki")
+            *(
+                per_axis(value, f"{where}.{term}", 0.0, GAIN_LIMIT)
+                for term, value in (("kp", kp), ("kv", kv), ("ki", ki))
+            )
         )
 
 
@@ -46,24 +58,51 @@ class ControlOutput(NamedTuple):
     saturated: bool
 
 
-def _spec_number(spec: dict, key: str, where: str, default=None):
-    value = spec.get(key, default)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where}.{key}: expected a finite number, got {value!r}")
-    return float(value)
+def check_setting(spec: ParamSpec, value, where: str):
+    """``spec.check(value)`` with the error naming ``<where>.<key>``."""
+    return replace(spec, name=f"{where}.{spec.name}").check(value)
 
 
-def _check_keys(spec: dict, allowed: set, where: str) -> None:
-    unknown = sorted(set(spec) - allowed - {"type"})
-    if unknown:
-        raise ConfigError(
-            f"{where}.{unknown[0]}: unknown key (expected: {', '.join(sorted(allowed))})"
-        )
+class LawSpec:
+    """Building a law from its mapping (mixed into every law class)."""
 
+    name = ""
+    gain_terms: tuple[str, ...] = ()
+    takes_integral_limit = False
+    settings: tuple[ParamSpec, ...] = ()
+    default_sample_period: float | None = None  # None: continuous unless a period is given
 
-def _check_finite(name: str, values) -> None:
-    for axis, v in zip(AXES, values, strict=True):
-        if not math.isfinite(v):
-            raise ConfigError(f"{name}.{axis}: must be finite, got {v!r}")
+    @classmethod
+    def spec_keys(cls) -> set[str]:
+        keys = {"sample_period", *cls.gain_terms, *(s.name for s in cls.settings)}
+        return keys | ({"integral_limit"} if cls.takes_integral_limit else set())
+
+    @classmethod
+    def arguments(cls, spec: dict, where: str = "controller") -> dict:
+        """The constructor's keyword arguments from a mapping, every value checked."""
+        allowed = cls.spec_keys()
+        unknown = sorted(set(spec) - allowed - {"type"}, key=str)
+        if unknown:
+            raise ConfigError(
+                f"{where}.{unknown[0]}: unknown key (expected: {', '.join(sorted(allowed))})"
+            )
+        period = spec.get("sample_period", cls.default_sample_period)
+        args = {
+            "sample_period": None if period is None else check_setting(SAMPLE_PERIOD, period, where)
+        }
+        if cls.gain_terms:
+            args["gains"] = Gains.create(
+                **{t: spec.get(t, 0.0) for t in cls.gain_terms}, where=where
+            )
+        if cls.takes_integral_limit:
+            limit = spec.get("integral_limit")
+            args["integral_limit"] = (
+                None if limit is None else check_setting(INTEGRAL_LIMIT, limit, where)
+            )
+        for s in cls.settings:
+            args[s.name] = check_setting(s, spec.get(s.name, s.default_value), where)
+        return args
+
+    @classmethod
+    def from_spec(cls, spec: dict, model, where: str = "controller"):
+        return cls(model, **cls.arguments(spec, where))

@@ -24,7 +24,9 @@ import math
 
 from wmr_controller.common.angles import wrap_angle
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.laws.base import ControlOutput, Gains, LawSetting, _check_finite, _check_keys
+from wmr_controller.common.numbers import positive, require_finite
+from wmr_controller.common.params import ParamSpec, double
+from wmr_controller.laws.base import ControlOutput, Gains, LawSpec, check_setting
 from wmr_controller.reference.feasibility import NearestFeasibleReference, is_feasible
 from wmr_sim.model import DiffDriveModel
 
@@ -49,52 +51,42 @@ def scale_to_limit(tau_left, tau_right, limit) -> tuple[float, float, bool]:
     return min(max(tau_left * k, -limit), limit), min(max(tau_right * k, -limit), limit), True
 
 
-def _number(value, name, strictly_positive=False):
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{name}: expected a finite number, got {value!r}")
-    if value < 0.0 or (strictly_positive and value == 0.0):
-        raise ConfigError(f"{name}: must be {'>' if strictly_positive else '>='} 0, got {value!r}")
-    return float(value)
-
-
 BASE_SETTINGS = (
-    LawSetting(
+    double(
         "feasibility_tol",
         1e-3,
-        "Lateral axle speed |A(q_d) dq_d| above which the reference is projected [m/s].",
+        "Lateral axle speed |A(q_d) dq_d| above which the reference is projected",
+        "m/s",
         1e-9,
         10.0,
     ),
-    LawSetting(
+    double(
         "hold_speed",
         1e-3,
-        "CG on the axle: below this reference speed the projected heading is held [m/s].",
+        "CG on the axle: below this reference speed the projected heading is held",
+        "m/s",
         0.0,
         10.0,
     ),
 )
 
 
-class NonholonomicComputedTorque:
+class NonholonomicComputedTorque(LawSpec):
     """Shared part: settings, reference projection, inverse dynamics, saturation.
 
     Subclasses implement ``accelerations(q, v, omega, ref, dt) -> (dv, domega)``.
     """
 
     name = ""
-    spec_keys = {"sample_period", "feasibility_tol", "hold_speed"}
-    settings: tuple[LawSetting, ...] = BASE_SETTINGS
-    positive_settings = ("feasibility_tol",)  # > 0; all other settings >= 0
+    settings: tuple[ParamSpec, ...] = BASE_SETTINGS
 
     def __init__(self, model: DiffDriveModel, sample_period=None, where="controller", **values):
         self.model = model
         if sample_period is not None:
-            sample_period = _number(sample_period, f"{where}.sample_period", True)
+            sample_period = positive(sample_period, f"{where}.sample_period")
         self.sample_period = sample_period
         for st in self.settings:
-            value = values.pop(st.key, st.default)
-            name = f"{where}.{st.key}"
-            setattr(self, st.key, _number(value, name, st.key in self.positive_settings))
+            setattr(self, st.name, check_setting(st, values.pop(st.name, st.default_value), where))
         if values:
             raise ConfigError(f"{where}.{sorted(values)[0]}: unknown setting")
         if not (model.d >= 0.0):
@@ -104,17 +96,6 @@ class NonholonomicComputedTorque:
             )
         self.projector = NearestFeasibleReference(model.d, self.hold_speed)
         self.reset()
-
-    @classmethod
-    def from_spec(cls, spec: dict, model: DiffDriveModel, where: str = "controller"):
-        _check_keys(spec, cls.spec_keys, where)
-        args = {k: spec[k] for k in cls.spec_keys if k in spec and spec[k] is not None}
-        args.update(cls.gain_args(args, where))
-        return cls(model, where=where, **args)
-
-    @classmethod
-    def gain_args(cls, args: dict, where: str) -> dict:
-        return {}
 
     def reset(self) -> None:
         """Forget internal state: projection, integrators, the infeasibility record."""
@@ -143,7 +124,7 @@ class NonholonomicComputedTorque:
         """One evaluation, same inputs as the paper's laws: q, dq of the CG (dq = S(q) nu),
         the reference at the same instant, dt the time since the previous evaluation."""
         for name, vec in (("q", q), ("dq", dq), ("q_d", q_d), ("dq_d", dq_d), ("d2q_d", d2q_d)):
-            _check_finite(name, vec)
+            require_finite(name, vec)
         ref = self.reference(q_d, dq_d, d2q_d, dt)
         model = self.model
         c, s = math.cos(q[2]), math.sin(q[2])
@@ -176,29 +157,19 @@ class PointComputedTorque(NonholonomicComputedTorque):
     """
 
     name = "point_ct"
-    spec_keys = NonholonomicComputedTorque.spec_keys | {
-        "kp",
-        "kv",
-        "ki",
-        "integral_limit",
-        "lookahead",
-    }
+    gain_terms = ("kp", "kv", "ki")
+    takes_integral_limit = True
     settings = (
-        LawSetting("lookahead", 0.2, "Distance of P ahead of the axle midpoint [m].", 1e-3, 10.0),
-    ) + BASE_SETTINGS
-    positive_settings = ("feasibility_tol", "lookahead")
+        double("lookahead", 0.2, "Distance of P ahead of the axle midpoint", "m", 1e-3, 10.0),
+        *BASE_SETTINGS,
+    )
 
     def __init__(self, model, gains=None, integral_limit=None, where="controller", **values):
         self.gains = gains or Gains()
         super().__init__(model, where=where, **values)
         if integral_limit is not None:
-            integral_limit = _number(integral_limit, f"{where}.integral_limit", True)
+            integral_limit = positive(integral_limit, f"{where}.integral_limit")
         self.integral_limit = integral_limit
-
-    @classmethod
-    def gain_args(cls, args, where):
-        terms = {k: args.pop(k) for k in ("kp", "kv", "ki") if k in args}
-        return {"gains": Gains.create(**terms, where=where)}
 
     def reset(self) -> None:
         super().reset()
@@ -244,13 +215,13 @@ class BacksteppingComputedTorque(NonholonomicComputedTorque):
 
     name = "backstepping_ct"
     settings = (
-        LawSetting("k_x", 4.0, "Along-track gain of the kinematic law [1/s].", 0.0, 1e3),
-        LawSetting("k_y", 49.0, "Cross-track gain of the kinematic law [1/m^2].", 0.0, 1e4),
-        LawSetting("k_theta", 14.0, "Heading gain of the kinematic law [1/m].", 0.0, 1e3),
-        LawSetting("k_v", 15.0, "Forward-speed loop gain [1/s].", 0.0, 1e3),
-        LawSetting("k_omega", 15.0, "Yaw-rate loop gain [1/s].", 0.0, 1e3),
-    ) + BASE_SETTINGS
-    spec_keys = NonholonomicComputedTorque.spec_keys | {"k_x", "k_y", "k_theta", "k_v", "k_omega"}
+        double("k_x", 4.0, "Along-track gain of the kinematic law", "1/s", 0.0, 1e3),
+        double("k_y", 49.0, "Cross-track gain of the kinematic law", "1/m^2", 0.0, 1e4),
+        double("k_theta", 14.0, "Heading gain of the kinematic law", "1/m", 0.0, 1e3),
+        double("k_v", 15.0, "Forward-speed loop gain", "1/s", 0.0, 1e3),
+        double("k_omega", 15.0, "Yaw-rate loop gain", "1/s", 0.0, 1e3),
+        *BASE_SETTINGS,
+    )
 
     def accelerations(self, q, v, omega, ref, dt):
         (xd, yd, thd), (dxd, dyd, wr), (axd, ayd, dwr) = ref

@@ -18,49 +18,27 @@ be imposed along the constrained one (sideways). Wheel torques are saturated per
 
 from __future__ import annotations
 
-import math
-
 from wmr_controller.common.angles import wrap_angle
+from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.laws.base import (
-    ControlOutput,
-    Gains,
-    LawSetting,
-    _check_finite,
-    _check_keys,
-    _spec_number,
-)
+from wmr_controller.common.numbers import positive, require_finite
+from wmr_controller.laws.base import ControlOutput, Gains, LawSpec
 from wmr_sim.model import DiffDriveModel
 
 
-class PdComputedTorque:
+class PdComputedTorque(LawSpec):
     """PD computed torque, eq. 5: tau3 = M (d2q_d + Kv de + Kp e) + N."""
 
     name = "pd_ct"
+    gain_terms = ("kp", "kv")
 
     def __init__(self, model: DiffDriveModel, gains: Gains, sample_period: float | None = None):
         self.model = model
         self.gains = gains
-        if sample_period is not None and not (sample_period > 0.0 and math.isfinite(sample_period)):
-            raise ConfigError(f"sample_period: must be > 0, got {sample_period!r}")
         # None: continuous (evaluated at every integration step offline); else sampled at kT.
-        self.sample_period = sample_period
-
-    spec_keys = {"kp", "kv", "sample_period"}
-    settings: tuple[LawSetting, ...] = ()  # law-specific parameters, see LawSetting
-
-    @classmethod
-    def from_spec(cls, spec: dict, model: DiffDriveModel, where: str = "controller"):
-        _check_keys(spec, cls.spec_keys, where)
-        gains = Gains.create(spec.get("kp", 0.0), spec.get("kv", 0.0), spec.get("ki", 0.0), where)
-        try:
-            return cls(model, gains, **cls._extra_args(spec, where))
-        except ConfigError as exc:  # name the field as the file spells it
-            raise ConfigError(f"{where}.{exc}") from None
-
-    @classmethod
-    def _extra_args(cls, spec, where):
-        return {"sample_period": _spec_number(spec, "sample_period", where)}
+        self.sample_period = (
+            None if sample_period is None else positive(sample_period, "sample_period")
+        )
 
     def reset(self) -> None:
         """Forget internal state (integrators); called when control resumes after a fault."""
@@ -77,7 +55,7 @@ class PdComputedTorque:
         """One evaluation. q, dq: measured pose/velocity of the CG; q_d...: reference at the
         same instant; dt: time since the previous evaluation (integrating laws use it)."""
         for name, vec in (("q", q), ("dq", dq), ("q_d", q_d), ("dq_d", dq_d), ("d2q_d", d2q_d)):
-            _check_finite(name, vec)
+            require_finite(name, vec)
         e = (q_d[0] - q[0], q_d[1] - q[1], wrap_angle(q_d[2] - q[2]))
         de = (dq_d[0] - dq[0], dq_d[1] - dq[1], dq_d[2] - dq[2])
         fb = self.feedback(e, de, dt)
@@ -103,18 +81,13 @@ class PidComputedTorque(PdComputedTorque):
     """
 
     name = "pid_ct"
-    spec_keys = {"kp", "kv", "ki", "sample_period", "integral_limit"}
-
-    @classmethod
-    def _extra_args(cls, spec, where):
-        args = super()._extra_args(spec, where)
-        args["integral_limit"] = _spec_number(spec, "integral_limit", where)
-        return args
+    gain_terms = ("kp", "kv", "ki")
+    takes_integral_limit = True
 
     def __init__(self, model, gains, sample_period=None, integral_limit: float | None = None):
         super().__init__(model, gains, sample_period)
-        if integral_limit is not None and not (integral_limit > 0.0):
-            raise ConfigError(f"integral_limit: must be > 0, got {integral_limit!r}")
+        if integral_limit is not None:
+            integral_limit = positive(integral_limit, "integral_limit")
         self.integral_limit = integral_limit
         self.integral = [0.0, 0.0, 0.0]
         self._last_step = [0.0, 0.0, 0.0]
@@ -154,12 +127,9 @@ class PdDigitalComputedTorque(PdComputedTorque):
     """Sampled PD computed torque, eq. 7: evaluated at t = kT only, held in between."""
 
     name = "pd_digital"
+    default_sample_period = DEFAULT_SAMPLE_PERIOD
 
-    @classmethod
-    def _extra_args(cls, spec, where):
-        return {"sample_period": _spec_number(spec, "sample_period", where, default=0.02)}
-
-    def __init__(self, model, gains, sample_period: float = 0.02):
+    def __init__(self, model, gains, sample_period: float = DEFAULT_SAMPLE_PERIOD):
         if sample_period is None:
             raise ConfigError("sample_period: the digital law needs a sample period")
         super().__init__(model, gains, sample_period)

@@ -8,6 +8,7 @@ import re
 import signal
 import sys
 import tempfile
+import time
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -54,19 +55,47 @@ def init_or_report(prog: str, args=None) -> bool:
     return False
 
 
-def run_node(node_class, args=None, on_exit=None, executor_kind: str = "events") -> int:
+def _drain(executor, node, seconds: float) -> None:
+    """Keep taking messages for up to ``seconds`` after the stop, until none came for 0.1 s
+    (``node.last_message_wall``): what the last samples sent is still on its way."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and rclpy.ok():
+        if time.monotonic() - getattr(node, "last_message_wall", 0.0) > 0.1:
+            return
+        executor.spin_once(timeout_sec=0.02)
+
+
+def wants_help(argv) -> bool:
+    """-h/--help among the program's own arguments (those before ``--ros-args``)."""
+    own = argv[1 : argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    return any(a in ("-h", "--help") for a in own)
+
+
+def help_text(node_class, argv) -> str:
+    """The node's --help: its spec's usage, parameters and example (nothing is started)."""
+    executable = os.path.basename(argv[0]) if argv else node_class.__name__
+    return node_class.spec().help_text(executable)
+
+
+def run_node(
+    node_class, args=None, on_exit=None, executor_kind: str = "events", drain: float = 0.0
+) -> int:
     """Run one node until SIGINT/SIGTERM, or until its ``done`` future completes (a node
     with a natural end, such as a plant with a duration); returns the exit code.
 
     EventsExecutor.spin() neither returns on shutdown nor lets Python signal handlers run
     while idle, so the executor spins in short slices until a stop is requested.
     """
-    name = getattr(node_class, "__name__", "node")
-    if not init_or_report(name, args if args is not None else sys.argv):
+    name = node_class.spec().node  # errors start with it: "player: no .mcap file in ..."
+    argv = list(args if args is not None else sys.argv)
+    if wants_help(argv):
+        print(help_text(node_class, argv))
+        return 0
+    if not init_or_report(name, argv):
         return 2
     try:
         node = node_class()
-    except (ValueError, OSError, ParameterException) as exc:  # a bad parameter or file
+    except (ValueError, OSError, RuntimeError, ParameterException) as exc:  # bad parameter/file
         print(f"{name}: {one_line(exc)}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
@@ -89,8 +118,12 @@ def run_node(node_class, args=None, on_exit=None, executor_kind: str = "events")
     gc.freeze()
     executor.add_node(node)
     try:
-        while not stop.done() and rclpy.ok():
-            executor.spin_until_future_complete(stop, timeout_sec=0.25)
+        if hasattr(node, "run"):  # a node with its own blocking work (the player)
+            node.run(should_stop=stop.done)
+        else:
+            while not stop.done() and rclpy.ok():
+                executor.spin_until_future_complete(stop, timeout_sec=0.25)
+            _drain(executor, node, drain)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -2,30 +2,40 @@
 
 from __future__ import annotations
 
-import math
+import importlib
 
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Quaternion
 
+from wmr_controller.common.angles import quaternion_yaw, yaw_quaternion
+from wmr_controller.common.constants import NS
+from wmr_controller.recording.schemas import split_type_name
 
-# ---- messages -------------------------------------------------------------------------------
+
 def stamp_to_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return int(stamp.sec) * NS + int(stamp.nanosec)
 
 
 def ns_to_stamp(ns: int) -> TimeMsg:
-    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    sec, nanosec = divmod(int(ns), NS)
     return TimeMsg(sec=sec, nanosec=nanosec)
 
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:
-    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+    x, y, z, w = yaw_quaternion(yaw)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def quaternion_to_yaw(q) -> float | None:
-    """Yaw of a planar orientation, or None if the quaternion is not a unit quaternion."""
-    x, y, z, w = q.x, q.y, q.z, q.w
-    norm2 = x * x + y * y + z * z + w * w
-    if not math.isfinite(norm2) or abs(norm2 - 1.0) > 1e-3:
+    """Yaw of a geometry_msgs Quaternion, or None if it is not a unit quaternion."""
+    return quaternion_yaw(q.x, q.y, q.z, q.w)
+
+
+def message_class(type_name: str):
+    """The Python class of 'pkg/msg/Type' (or 'pkg/Type'); None when its package is not
+    installed; UnknownMessageTypeError when the name is not of that form."""
+    package, type_base = split_type_name(type_name)
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), type_base)
+    except (ImportError, AttributeError):
         return None
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

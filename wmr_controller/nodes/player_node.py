@@ -5,23 +5,21 @@ Publishers offer the recorded durability/reliability (so /desired_path stays lat
 node exits when the bag is played; a damaged bag plays what is recoverable, with a warning.
 """
 
-import signal
 import sys
 import time
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidTopicNameException, ParameterException
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from wmr_controller.nodes.main import init_or_report, one_line
-from wmr_controller.nodes.recorder_node import message_class
+from wmr_controller.nodes.main import one_line, run_node
+from wmr_controller.nodes.messages import message_class
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import playback, qos_profiles
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
+from wmr_controller.runtime.recording_params import player_spec
 
 PUBLISHER_DEPTH = 1000
 
@@ -46,47 +44,19 @@ def publisher_qos(channel_metadata: dict[str, str]) -> QoSProfile:
 class PlayerNode(Node):
     """Creates one publisher per played topic, then ``run()`` plays the bag."""
 
+    spec = staticmethod(player_spec)
+
     def __init__(self, **node_kwargs):
         super().__init__("player", **node_kwargs)
-        p = ParameterType
-        self.bag_path = self._declare("bag", "", p.PARAMETER_STRING, "Bag folder or .mcap file.")
-        self.rate = self._declare("rate", 1.0, p.PARAMETER_DOUBLE, "Speed factor; 0 = fast.")
-        fast = self._declare("fast", False, p.PARAMETER_BOOL, "Play as fast as possible.")
-        self.publish_clock = self._declare(
-            "publish_clock", False, p.PARAMETER_BOOL, "Publish /clock from the bag's log times."
-        )
-        clock_frequency = self._declare(
-            "clock_frequency", 100.0, p.PARAMETER_DOUBLE, "/clock rate, Hz."
-        )
-        # Declared by type only: an empty-list default would make them byte arrays.
-        untyped = Parameter.Type.STRING_ARRAY
-        only = self._declare("topics", untyped, p.PARAMETER_STRING_ARRAY, "Topics (all).") or []
-        remap_entries = (
-            self._declare("remap", untyped, p.PARAMETER_STRING_ARRAY, "Renames 'from:=to'.") or []
-        )
-        self.start_delay_s = self._declare(
-            "start_delay", 0.5, p.PARAMETER_DOUBLE, "Wait this long for subscribers, s."
-        )
-        self.realtime_priority = self._declare(
-            "realtime_priority",
-            0,
-            p.PARAMETER_INTEGER,
-            "SCHED_FIFO priority (1-99) while playing, for sub-ms timing; 0 = off.",
-        )
-        limits = (
-            ("rate", self.rate, 0.0, 1e3),
-            ("clock_frequency", clock_frequency, 1e-3, 1e6),
-            ("start_delay", self.start_delay_s, 0.0, 3600.0),
-            ("realtime_priority", self.realtime_priority, 0, 99),
-        )
-        for name, value, lo, hi in limits:
-            if not lo <= value <= hi:  # False for NaN
-                raise ValueError(f"{name}: must be in [{lo:g}, {hi:g}], got {value!r}")
-        if 0.0 < self.rate < 1e-3:
-            raise ValueError(f"rate: must be 0 (as fast as possible) or >= 0.001, got {self.rate}")
-        self.clock_period_ns = int(1e9 / clock_frequency)
-        if fast:
-            self.rate = 0.0
+        self.params = DeclaredParameters(self, player_spec())
+        v = self.params.values
+        self.bag_path = v["bag"]
+        self.rate = 0.0 if v["fast"] else v["rate"]
+        self.publish_clock = v["publish_clock"]
+        self.start_delay_s = v["start_delay"]
+        self.realtime_priority = v["realtime_priority"]
+        self.clock_period_ns = int(1e9 / v["clock_frequency"])
+        remap_entries, only = v["remap"], v["topics"]
         try:
             self.remaps = playback.parse_remaps(e for e in remap_entries if e)
         except ValueError as exc:
@@ -95,6 +65,9 @@ class PlayerNode(Node):
         self.topic_filter = {t for t in only if t}
         if not self.bag_path:
             raise BagReadError("parameter 'bag' (bag folder or .mcap file) is required")
+        damage: list[str] = []  # a bag with not one readable message is an error, said once
+        if next(iter(BagReader(self.bag_path, on_warning=damage.append)), None) is None:
+            raise BagReadError(damage[0] if damage else f"{self.bag_path}: no message to play")
         self.reader = BagReader(self.bag_path, on_warning=self.get_logger().warning)
         self.stats = playback.TimingStats()
         self.stop_requested = False
@@ -104,11 +77,6 @@ class PlayerNode(Node):
         self._clock_publisher = (
             self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
         )
-
-    def _declare(self, name, default, kind, description):
-        # read once at start: a later change could not take effect, so it is refused
-        descriptor = ParameterDescriptor(type=kind, description=description, read_only=True)
-        return self.declare_parameter(name, default, descriptor).value
 
     def _create_publishers(self) -> None:
         for topic, info in self.reader.topics().items():
@@ -155,19 +123,21 @@ class PlayerNode(Node):
         else:
             self.publishers_by_topic[message.topic].publish(message.data)
 
-    def run(self) -> playback.TimingStats:
-        """Play the whole bag (blocking); returns the timing statistics."""
+    def run(self, should_stop=lambda: False) -> playback.TimingStats:
+        """Play the whole bag (blocking), unless ``should_stop()`` or ``stop_requested``;
+        returns the timing statistics."""
+        stopping = lambda: self.stop_requested or should_stop()  # noqa: E731
         playback.reduce_timer_slack()
         if self.start_delay_s > 0:
             playback.wait_until(
                 time.perf_counter_ns() + int(self.start_delay_s * 1e9),
-                should_stop=lambda: self.stop_requested,
+                should_stop=stopping,
             )
         with playback.RealtimePriority(self.realtime_priority) as priority:
             if priority.error:
                 self.get_logger().warning(f"realtime_priority not applied: {priority.error}")
             self.stats = playback.play(
-                self._playable(), self._publish, self.rate, should_stop=lambda: self.stop_requested
+                self._playable(), self._publish, self.rate, should_stop=stopping
             )
         for publisher in self.publishers_by_topic.values():
             publisher.wait_for_all_acked(Duration(seconds=0.5))
@@ -187,32 +157,7 @@ class _ClockTick:
 
 
 def main(args=None) -> int:
-    if not init_or_report("player", args):
-        return 1
-    node = None
-    try:
-        node = PlayerNode()
-        damage: list[str] = []  # a bag with not one readable message is an error, said once
-        if next(iter(BagReader(node.bag_path, on_warning=damage.append)), None) is None:
-            raise BagReadError(damage[0] if damage else f"{node.bag_path}: no message to play")
-    except (BagReadError, ParameterException, ValueError) as exc:
-        print(f"player: {one_line(exc)}", file=sys.stderr)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        return 1
-
-    def request_stop(_signum, _frame):
-        node.stop_requested = True
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    try:
-        node.run()
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(PlayerNode, args)
 
 
 if __name__ == "__main__":

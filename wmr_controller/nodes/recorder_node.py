@@ -5,49 +5,37 @@ subscribed once a publisher is seen (re-checked every 0.25 s), with QoS matched 
 publishers the way rosbag2 does it. SIGINT or SIGTERM finish the bag and exit 0.
 """
 
-import importlib
-import signal
 import sys
 import time
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
-from wmr_controller.common.topics import BEST_EFFORT_TOPICS, CONTRACT_TOPICS, TRANSIENT_LOCAL_TOPICS
-from wmr_controller.nodes.main import init_or_report, one_line
+from wmr_controller.common.topics import (
+    BEST_EFFORT_TOPICS,
+    CLOCK,
+    CONTRACT_TOPICS,
+    RECORDED_TOPICS,
+    TRANSIENT_LOCAL_TOPICS,
+)
+from wmr_controller.nodes.lockstep import LockstepParticipant
+from wmr_controller.nodes.main import run_node
+from wmr_controller.nodes.messages import message_class
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import schemas
 from wmr_controller.recording.bag_writer import (
-    COMPRESSIONS,
-    DEFAULT_CHUNK_SIZE,
     BagWriteError,
     BagWriter,
 )
-from wmr_controller.recording.mcap_scan import MAX_CHUNK_BYTES
 from wmr_controller.recording.qos_profiles import QosProfileRecord
+from wmr_controller.runtime.recording_params import recorder_spec
 
 DISCOVERY_PERIOD_S = 0.25
+DRAIN_S = 0.5  # at the end, wall time to take the messages still on their way
 # Deep enough to ride out a chunk compression stall at >10k msg/s without the DDS reader
 # history overwriting samples.
 SUBSCRIPTION_DEPTH = 1000
-
-
-def _descriptor(kind: int, description: str) -> ParameterDescriptor:
-    # read once at start: a later change could not take effect, so it is refused
-    return ParameterDescriptor(type=kind, description=description, read_only=True)
-
-
-def message_class(type_name: str):
-    """The Python class of 'pkg/msg/Type'; None when its package is not installed."""
-    package, type_base = schemas.split_type_name(type_name)
-    try:
-        return getattr(importlib.import_module(f"{package}.msg"), type_base)
-    except (ImportError, AttributeError):
-        return None
 
 
 def to_qos_record(qos: QoSProfile) -> QosProfileRecord:
@@ -99,40 +87,18 @@ def request_qos(offered: list[QoSProfile]) -> QoSProfile:
 class RecorderNode(Node):
     """Subscribes raw to the requested topics and writes every message to a BagWriter."""
 
+    spec = staticmethod(recorder_spec)
+
     def __init__(self, **node_kwargs):
         super().__init__("recorder", **node_kwargs)
-        string_array, string = ParameterType.PARAMETER_STRING_ARRAY, ParameterType.PARAMETER_STRING
-        topics = self.declare_parameter(
-            "topics",
-            list(CONTRACT_TOPICS),
-            _descriptor(string_array, "Topics to record (empty: all contract topics)."),
-        ).value
-        output = self.declare_parameter(
-            "output",
-            time.strftime("bag_%Y_%m_%d-%H_%M_%S"),
-            _descriptor(string, "Bag folder to create (must not exist or be empty)."),
-        ).value
-        compression = self.declare_parameter(
-            "compression", "zstd", _descriptor(string, "MCAP chunk compression: zstd|lz4|none.")
-        ).value
-        chunk_size = self.declare_parameter(
-            "chunk_size",
-            DEFAULT_CHUNK_SIZE,
-            _descriptor(
-                ParameterType.PARAMETER_INTEGER,
-                "Uncompressed MCAP chunk size in bytes; bounds what a crash can lose.",
-            ),
-        ).value
-        if compression not in COMPRESSIONS:
-            raise ValueError(
-                f"compression: unknown {compression!r} (expected one of: {', '.join(COMPRESSIONS)})"
-            )
-        if not 0 < chunk_size <= MAX_CHUNK_BYTES:  # larger chunks are refused by bag_reader
-            raise ValueError(f"chunk_size: must be in [1, {MAX_CHUNK_BYTES}], got {chunk_size}")
+        self.params = DeclaredParameters(self, recorder_spec())
+        v = self.params.values
+        topics, compression, chunk_size = v["topics"], v["compression"], v["chunk_size"]
+        output = v["output"] or time.strftime("bag_%Y_%m_%d-%H_%M_%S")
         # Names as on the graph after --ros-args remapping; the contract type is looked up by
         # the name that was asked for.
         self.requested_names: dict[str, str] = {}
-        for topic in [t for t in (topics or list(CONTRACT_TOPICS)) if t]:
+        for topic in [t for t in (topics or list(RECORDED_TOPICS)) if t]:
             try:
                 self.requested_names[self.resolve_topic_name(topic)] = topic
             except RuntimeError as exc:  # rclpy's RCLError: an invalid topic name
@@ -140,7 +106,14 @@ class RecorderNode(Node):
         self.pending_topics = list(self.requested_names)
         self.bag = BagWriter(output, compression=compression, chunk_size=chunk_size)
         self.failure: str | None = None
-        self.stopped = Future()
+        self.exit_code = 0
+        self.done = Future()  # completes when recording cannot go on (then exit_code != 0)
+        self.last_message_wall = time.monotonic()
+        self.lockstep = None
+        if v["lockstep.participate"]:
+            self.lockstep = LockstepParticipant(
+                self, lambda: True, self._lockstep_failed, v["lockstep.silence_timeout"]
+            )
         self.recorded_subscriptions: dict[str, object] = {}
         self._provisional: dict[str, str] = {}  # contract subscriptions not yet seen matched
         sim_time = self.get_parameter("use_sim_time").value
@@ -239,27 +212,44 @@ class RecorderNode(Node):
 
     def _make_callback(self, topic: str, type_name: str, stamped: bool):
         write, now_ns, header_stamp_ns = self.bag.write, self._now_ns, schemas.header_stamp_ns
+        acknowledge = None
+        if self.lockstep is not None and self.requested_names.get(topic) == CLOCK:
+            acknowledge = self.lockstep.allow  # finished through each /clock it has written
 
         def on_message(data: bytes) -> None:
             if self.failure is not None:
                 return
             log_time = now_ns()
+            self.last_message_wall = time.monotonic()
             stamp = header_stamp_ns(data) if stamped else None
             try:
                 write(topic, type_name, data, log_time, stamp if stamp and stamp > 0 else log_time)
             except BagWriteError as exc:
-                self.failure = str(exc)
-                self.get_logger().error(f"recording stopped: {exc}")
-                self.stopped.set_result(1)
+                self._fail(f"recording stopped: {exc}", 1)
+                return
+            if acknowledge is not None:
+                acknowledge(header_stamp_ns(data))  # a Clock's CDR starts with its Time
 
         return on_message
 
+    def _fail(self, reason: str, code: int) -> None:
+        self.failure = reason
+        self.exit_code = code
+        self.get_logger().error(reason)
+        if not self.done.done():
+            self.done.set_result(None)
+
+    def _lockstep_failed(self, reason: str) -> None:
+        self._fail(reason, 3)
+
     def close(self) -> None:
-        """Finish the bag (last chunk, summary, metadata.yaml)."""
+        """Take what is still arriving (the messages of the last samples, at most DRAIN_S),
+        then finish the bag (last chunk, summary, metadata.yaml)."""
         try:
             summary = self.bag.close()
         except BagWriteError as exc:
             self.failure = self.failure or str(exc)
+            self.exit_code = self.exit_code or 1
             self.get_logger().error(str(exc))
             return
         self.get_logger().info(
@@ -269,35 +259,7 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    if not init_or_report("recorder", args):
-        return 1
-    stop_signal = Future()
-
-    def request_stop(signum, _frame):
-        if not stop_signal.done():
-            stop_signal.set_result(signum)
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    try:
-        node = RecorderNode()
-    except (BagWriteError, ValueError, ParameterException) as exc:
-        print(f"recorder: {one_line(exc)}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        # EventsExecutor.spin() does not return on shutdown; spin in slices instead so a
-        # signal (handled between callbacks; the discovery timer guarantees some) ends it.
-        while not stop_signal.done() and not node.stopped.done():
-            executor.spin_until_future_complete(stop_signal, timeout_sec=1.0)
-    finally:
-        node.close()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 1 if node.failure else 0
+    return run_node(RecorderNode, args, on_exit=lambda node: node.close(), drain=DRAIN_S)
 
 
 if __name__ == "__main__":

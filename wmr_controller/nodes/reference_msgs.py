@@ -16,29 +16,20 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion
 from wmr_controller.reference.sampled import SampledTrajectory
 from wmr_controller.runtime.controller import MAX_INPUT_MAGNITUDE
+from wmr_controller.runtime.path import MAX_WINDOW_POINTS
 
 JOINT_NAMES = ["x", "y", "theta"]
-NS = 1_000_000_000
-MAX_WINDOW_POINTS = 10_000  # a window of 2 s every 20 ms has 102; more only costs time
 MAX_PLAN_POSES = 10_000  # a 500 m Nav2 plan at 5 cm resolution; a WaypointTrajectory through
 # them takes about 1 s to build
 
 
-def window_grid_ns(origin_ns: int, now_ns: int, spacing_ns: int, horizon_ns: int) -> np.ndarray:
-    """Grid instants from the last one at or before now_ns to now_ns + horizon_ns."""
-    k0 = max(0, (now_ns - origin_ns) // spacing_ns)
-    count = horizon_ns // spacing_ns + 2
-    return origin_ns + (k0 + np.arange(count, dtype=np.int64)) * spacing_ns
-
-
-def trajectory_window(trajectory, origin_ns, now_ns, spacing_ns, horizon_ns, frame_id="odom"):
-    """A JointTrajectory with ``trajectory`` sampled on the grid around now_ns."""
-    grid = window_grid_ns(origin_ns, now_ns, spacing_ns, horizon_ns)
-    q, dq, d2q = trajectory.evaluate((grid - origin_ns) / NS)
+def window_msg(grid, q, dq, d2q, frame_id="odom") -> JointTrajectory:
+    """A JointTrajectory of reference points at the grid instants (ns)."""
     msg = JointTrajectory()
     msg.header.stamp = ns_to_stamp(int(grid[0]))
     msg.header.frame_id = frame_id

@@ -1,9 +1,15 @@
-"""Declared, validated ROS parameters of the nodes."""
+"""A node's ``NodeSpec`` declared on an rclpy node: descriptors, start-up and set-time checks.
+
+Everything is generated from the spec (wmr_controller.common.params): the descriptor's text,
+range and read-only flag, the check of the initial values (parameter file, ``-p``) and of every
+later ``ros2 param set``. Doubles are declared with dynamic typing so that an integer literal
+(``-p rate:=5``) is accepted; the spec's own check then refuses anything that is not a number
+(a bool, a string) and turns the value into a float.
+"""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from collections.abc import Callable
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -11,125 +17,90 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.parameter import Parameter
+
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.params import NodeSpec, ParamSpec
 
 
-@dataclass(frozen=True)
-class Param:
-    """A declared parameter: default (its type fixes the parameter's type), unit, range."""
-
-    name: str
-    default: object
-    description: str
-    minimum: float | None = None
-    maximum: float | None = None
-    choices: tuple[str, ...] = ()
-    read_only: bool = False
-
-    def descriptor(self) -> ParameterDescriptor:
-        text = self.description
-        if self.choices:
-            text += f" One of: {', '.join(self.choices)}."
-        d = ParameterDescriptor(description=text, read_only=self.read_only)
-        if isinstance(self.default, float) and (
-            self.minimum is not None or self.maximum is not None
-        ):
+def descriptor(p: ParamSpec) -> ParameterDescriptor:
+    text = p.description_text()
+    if p.choices:
+        text += f" One of: {', '.join(p.choices)}."
+    d = ParameterDescriptor(description=text, read_only=p.read_only)
+    limits = p.limits()
+    lo, hi = limits.get("minimum"), limits.get("maximum")
+    if p.type == "double":
+        d.dynamic_typing = True  # an int literal is a number too; the spec checks the type
+        if lo is not None or hi is not None:
             d.floating_point_range = [
                 FloatingPointRange(
-                    from_value=float(-1e300 if self.minimum is None else self.minimum),
-                    to_value=float(1e300 if self.maximum is None else self.maximum),
+                    from_value=float(-1e300 if lo is None else lo),
+                    to_value=float(1e300 if hi is None else hi),
                     step=0.0,
                 )
             ]
-        elif (
-            isinstance(self.default, int)
-            and not isinstance(self.default, bool)
-            and (self.minimum is not None or self.maximum is not None)
-        ):
-            d.integer_range = [
-                IntegerRange(
-                    from_value=int(-(2**62) if self.minimum is None else self.minimum),
-                    to_value=int(2**62 if self.maximum is None else self.maximum),
-                    step=1,
-                )
-            ]
-        return d
-
-    def check(self, value) -> str | None:
-        """The reason ``value`` is refused, or None. rclpy checks type and range too; this
-        also refuses NaN/inf and values outside ``choices``, and says why in words."""
-        if isinstance(value, float) and not math.isfinite(value):
-            return f"{self.name}: must be finite, got {value}"
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            if self.minimum is not None and value < self.minimum:
-                return f"{self.name}: must be >= {self.minimum}, got {value}"
-            if self.maximum is not None and value > self.maximum:
-                return f"{self.name}: must be <= {self.maximum}, got {value}"
-        if self.choices and value not in self.choices:
-            return f"{self.name}: unknown {value!r} (expected one of: {', '.join(self.choices)})"
-        return None
+    elif p.type == "int" and (lo is not None or hi is not None):
+        d.integer_range = [
+            IntegerRange(
+                from_value=int(-(2**62) if lo is None else lo),
+                to_value=int(2**62 if hi is None else hi),
+                step=1,
+            )
+        ]
+    return d
 
 
-def declare(node, params: list[Param], extra_check=None) -> dict:
-    """Declare ``params`` on ``node`` and refuse invalid sets with a reason.
+class DeclaredParameters:
+    """The spec's parameters declared on ``node``; ``values`` holds them as checked (doubles as
+    floats). A set request is refused with the spec's reason when a value or a rule fails on
+    the values it would leave; accepted changes update ``values`` and reach the listeners."""
 
-    ``extra_check(name_to_value) -> reason | None`` sees a whole set request (for rules that
-    involve several parameters). Returns the initial values; raises ValueError on an invalid
-    value from the parameter file or command line, naming it.
-    """
-    by_name = {p.name: p for p in params}
-    for p in params:
-        node.declare_parameter(p.name, p.default, p.descriptor())
-    values = {p.name: node.get_parameter(p.name).value for p in params}
-    for name, value in values.items():
-        reason = by_name[name].check(value)
-        if reason:
-            raise ValueError(reason)
-    if extra_check:
-        reason = extra_check(values)
-        if reason:
-            raise ValueError(reason)
-
-    def on_set(changes):
-        for change in changes:
-            spec = by_name.get(change.name)
-            if spec is None:
+    def __init__(self, node, spec: NodeSpec):
+        self.spec = spec
+        raw = {}
+        for p in spec.params:
+            if node.has_parameter(p.name):  # rclpy's own (use_sim_time): documented, not ours
+                raw[p.name] = node.get_parameter(p.name).value
                 continue
-            reason = spec.check(change.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        if extra_check:
-            reason = extra_check({c.name: c.value for c in changes})
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
+            default = p.default_value
+            if p.type in ("double_array", "string_array") and not default:
+                # an empty list default would make rclpy guess a byte array: declare the type
+                kind = {"double_array": Parameter.Type.DOUBLE_ARRAY}.get(
+                    p.type, Parameter.Type.STRING_ARRAY
+                )
+                value = node.declare_parameter(p.name, kind, descriptor(p)).value
+            else:
+                value = node.declare_parameter(p.name, default, descriptor(p)).value
+            raw[p.name] = [] if value is None else value
+        self.values = spec.validate(raw)  # ConfigError (a ValueError) names the parameter
+        self._listeners: list[Callable[[set[str]], None]] = []
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._after_set)
+
+    def on_change(self, callback: Callable[[set[str]], None]) -> None:
+        """Call ``callback(names)`` after each accepted change of the spec's parameters."""
+        self._listeners.append(callback)
+
+    def _checked(self, changes) -> dict:
+        spec = self.spec.by_name
+        merged = dict(self.values)
+        for change in changes:
+            if change.name in spec:
+                merged[change.name] = spec[change.name].check(change.value)
+        self.spec.check_rules(merged)
+        return merged
+
+    def _on_set(self, changes):
+        try:
+            self._checked(changes)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
-    node.add_on_set_parameters_callback(on_set)
-    return values
-
-
-def robot_params(defaults) -> list[Param]:
-    """The robot.* parameters (read only: a model is fixed for a node's life)."""
-    units = {
-        "mass": "kg",
-        "inertia_z": "kg m^2",
-        "wheel_radius": "m",
-        "wheel_separation": "m",
-        "cg_offset": "m",
-        "wheel_inertia": "kg m^2 per wheel",
-        "wheel_viscous_friction": "N m s/rad per wheel",
-        "max_wheel_torque": "N m",
-    }
-    positive = {"mass", "inertia_z", "wheel_radius", "wheel_separation", "max_wheel_torque"}
-    out = []
-    for name, unit in units.items():
-        lo = 1e-9 if name in positive else (None if name == "cg_offset" else 0.0)
-        out.append(
-            Param(
-                f"robot.{name}",
-                float(getattr(defaults, name)),
-                f"Robot model: {name.replace('_', ' ')} [{unit}].",
-                minimum=lo,
-                read_only=True,
-            )
-        )
-    return out
+    def _after_set(self, changes):
+        self.values = self._checked(changes)
+        names = {c.name for c in changes if c.name in self.spec.by_name}
+        if names:
+            for listener in self._listeners:
+                listener(names)

@@ -31,6 +31,26 @@ _SPECS = {  # type: (class, {key: default}, takes cg_offset)
 
 TRAJECTORY_TYPES = tuple(_SPECS)
 
+# key: (kind, unit, what it is, the path publisher's default). Kinds: a number, "xy" [x, y],
+# "pose" [x, y, theta], "points" [[x, y], ...] (flat [x0, y0, x1, y1, ...] as a ROS parameter).
+TRAJECTORY_KEYS = {
+    "c": ("number", "m | rad", "sinusoid amplitude: q = [c sin t, c cos t, c sin t]", 0.5),
+    "c1": ("number", "m/s^2 | m/s", "quadratic/linear coefficient of x and y", 0.1),
+    "c2": ("number", "m/s", "quadratic/linear coefficient of y", 0.1),
+    "c3": ("number", "rad", "quadratic/linear heading amplitude: theta = c3 sin t", 0.1),
+    "speed": ("number", "m/s", "line/circle speed of the axle point", 0.3),
+    "heading": ("number", "rad", "line direction", 0.0),
+    "start": ("xy", "m", "line start of the axle point", [0.0, 0.0]),
+    "radius": ("number", "m", "circle radius", 1.0),
+    "center": ("xy", "m", "circle center", [0.0, 0.0]),
+    "size": ("number", "m", "figure-eight half width a", 2.0),
+    "peak_speed": ("number", "m/s", "figure-eight peak speed of the axle point", 0.5),
+    "points": ("points", "m", "waypoints of the axle point", [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]),
+    "max_speed": ("number", "m/s", "waypoints speed limit", 0.5),
+    "max_acceleration": ("number", "m/s^2", "waypoints acceleration limit", 0.5),
+    "pose": ("pose", "m, m, rad", "hold: the pose held at rest", [0.0, 0.0, 0.0]),
+}
+
 
 def make_trajectory(spec: dict, cg_offset: float) -> Trajectory:
     """The Trajectory of a scenario's ``trajectory`` mapping; flat ones use cg_offset."""

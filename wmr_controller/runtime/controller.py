@@ -7,6 +7,12 @@ window is a planned trajectory (as for ros2_controllers' JointTrajectoryControll
 valid to its last point, so a silent path publisher is noticed when its horizon runs out.
 Otherwise it commands zero torque and says why; when good input returns, control resumes by
 itself with the law's state (integrator) reset.
+
+Odometry is accepted here too (``accept_odometry``): a non-unit orientation, a value that is
+not finite or above MAX_INPUT_MAGNITUDE, a stamp further in the future than input_timeout
+(never usable, and it would make every later stamp look old) or older than the previous one
+is refused with the reason. With the ``odom`` trigger (lockstep) each accepted odometry is one
+sample, answered once, and only once a reference covers it (``pending_sample``).
 """
 
 from __future__ import annotations
@@ -16,12 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmr_controller.common.constants import AXES
+from wmr_controller.common.angles import quaternion_yaw
+from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.base import ControlOutput
 from wmr_controller.reference.sampled import SampledTrajectory
 
-NS = 1_000_000_000
 # Largest |value| accepted in an input (m, rad, m/s, rad/s, m/s^2): no robot's state, yet
 # small enough that no product in a law (gains <= 1e6, squared speeds) comes near overflow.
 MAX_INPUT_MAGNITUDE = 1e9
@@ -38,7 +44,10 @@ class Odometry:
 class Reference:
     stamp_ns: int  # JointTrajectory header stamp: points are at stamp + time_from_start
     trajectory: SampledTrajectory
-    infeasible: bool = False
+
+    def covers(self, t_ns: int) -> bool:
+        t = (t_ns - self.stamp_ns) / NS
+        return self.trajectory.start_time - 1e-9 <= t <= self.trajectory.end_time
 
 
 class Fault(str):
@@ -55,7 +64,8 @@ class SampleResult:
     stamp_ns: int
     tau_wheels: tuple[float, float]
     output: ControlOutput | None  # None when the watchdog held zero torque
-    fault: str | None  # why zero torque was commanded, or None
+    fault: Fault | None  # why zero torque was commanded, or None
+    notice: str | None = None  # something to say once (the reference turned infeasible)
 
 
 def odometry_from_body_twist(stamp_ns, x, y, yaw, vx_body, vy_body, omega) -> Odometry | None:
@@ -108,19 +118,27 @@ class TrackingMetrics:
         }
 
 
+INFEASIBLE_NOTICE = (
+    "the reference asks for sideways motion the robot cannot make (lateral axle speed not ~0): "
+    "following the nearest feasible one, heading from the path tangent"
+)
+
+
 class TrackingController:
     """Holds the latest inputs and runs one law at each sample instant."""
 
-    def __init__(self, law, input_timeout: float):
+    def __init__(self, law, input_timeout: float, trigger: str = "timer"):
         self.law = law
         self.input_timeout_ns = int(round(input_timeout * NS))
+        self.trigger = trigger
         self.odometry: Odometry | None = None
         self.reference: Reference | None = None
         self.faulted = True  # no sample run yet: the first good one starts from reset state
-        self.last_sample_ns: int | None = None
+        self.answered_ns: int | None = None  # the odometry stamp last answered (odom trigger)
         self.metrics = TrackingMetrics()
         self.samples = 0
         self.zero_samples = 0
+        self._told_infeasible = False
 
     def set_law(self, law) -> None:
         """A new law (new gains or type) takes effect at the next sample, from reset state."""
@@ -130,11 +148,44 @@ class TrackingController:
     def set_input_timeout(self, seconds: float) -> None:
         self.input_timeout_ns = int(round(seconds * NS))
 
-    def set_odometry(self, odom: Odometry) -> None:
+    def accept_odometry(self, stamp_ns, x, y, orientation, vx_body, vy_body, omega, now_ns):
+        """Take an odometry message (pose of the CG, ``orientation`` an (x, y, z, w) unit
+        quaternion, twist in base_link at the CG) received at ``now_ns``: None, or the Fault
+        saying why it is refused (the previous odometry is kept)."""
+        yaw = quaternion_yaw(*orientation)
+        if yaw is None:
+            return Fault("bad_odometry", "odometry refused: orientation is not a unit quaternion")
+        odom = odometry_from_body_twist(stamp_ns, x, y, yaw, vx_body, vy_body, omega)
+        if odom is None:
+            text = "odometry refused: pose or twist not finite or above 1e9"
+            return Fault("bad_odometry", text)
+        last = self.odometry
+        if self.trigger == "odom" and last is not None:
+            now_ns = max(now_ns, last.stamp_ns)  # lockstep: the clock may lag the odometry
+        if odom.stamp_ns - now_ns > self.input_timeout_ns:
+            ahead = (odom.stamp_ns - now_ns) / NS
+            return Fault(
+                "odometry_future", f"odometry refused: stamped {ahead:.3f} s ahead of the clock"
+            )
+        if last is not None and odom.stamp_ns < last.stamp_ns:
+            return Fault(
+                "odometry_backwards", "odometry refused: stamp older than the previous one"
+            )
         self.odometry = odom
+        return None
 
-    def set_reference(self, reference: Reference) -> None:
+    def accept_reference(self, reference: Reference) -> None:
         self.reference = reference
+
+    def pending_sample(self) -> int | None:
+        """Odom trigger: the stamp of the odometry still to be answered, once a reference
+        covers it (a lockstep sample waits for its reference), else None."""
+        odom, ref = self.odometry, self.reference
+        if odom is None or odom.stamp_ns == self.answered_ns:
+            return None
+        if ref is None or not ref.covers(odom.stamp_ns):
+            return None
+        return odom.stamp_ns
 
     def fault(self, now_ns: int) -> Fault | None:
         """Why a sample at now_ns cannot run the law, or None."""
@@ -159,7 +210,7 @@ class TrackingController:
     def sample(self, now_ns: int, dt: float) -> SampleResult:
         """One sample at now_ns; dt is the sample period (the law's integration step)."""
         self.samples += 1
-        self.last_sample_ns = now_ns
+        self.answered_ns = now_ns
         reason = self.fault(now_ns)
         if reason is not None:
             self.faulted = True
@@ -179,7 +230,10 @@ class TrackingController:
             text = f"law output not finite: {out.tau_wheels}"
             return self._refuse_output(now_ns, Fault("law_output", text))
         self.metrics.add(now_ns / NS, out.error)
-        return SampleResult(now_ns, out.tau_wheels, out, None)
+        infeasible = getattr(self.law, "infeasible_reference_seen", False)
+        notice = INFEASIBLE_NOTICE if infeasible and not self._told_infeasible else None
+        self._told_infeasible = infeasible
+        return SampleResult(now_ns, out.tau_wheels, out, None, notice)
 
     def _refuse_output(self, now_ns: int, reason: Fault) -> SampleResult:
         """Zero torque instead of a torque that cannot be trusted; the law restarts from its

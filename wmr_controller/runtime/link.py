@@ -21,15 +21,15 @@ Times are integer nanoseconds on whatever monotonic clock the caller uses.
 from __future__ import annotations
 
 import heapq
-import math
 import random
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
-from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.constants import NS
+from wmr_controller.common.params import NodeSpec, choice, double, integer_param, string
 
-NS = 1_000_000_000
 JITTER_DISTRIBUTIONS = ("uniform", "gaussian")
 RATES = ("drop_rate", "duplicate_rate", "reorder_rate")
+SETTINGS = ("delay", "jitter", "jitter_distribution", *RATES)
 
 
 @dataclass
@@ -42,19 +42,10 @@ class LinkSettings:
     reorder_rate: float = 0.0
 
     def __post_init__(self):
-        for name in ("delay", "jitter", *RATES):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"link.{name}: expected a number, got {value!r}")
-            if not math.isfinite(value) or value < 0.0:
-                raise ConfigError(f"link.{name}: must be finite and >= 0, got {value}")
-            if name in RATES and value > 1.0:
-                raise ConfigError(f"link.{name}: must be in [0, 1], got {value}")
-        if self.jitter_distribution not in JITTER_DISTRIBUTIONS:
-            raise ConfigError(
-                f"link.jitter_distribution: unknown {self.jitter_distribution!r} "
-                f"(expected one of: {', '.join(JITTER_DISTRIBUTIONS)})"
-            )
+        spec = link_spec().by_name
+        for name in SETTINGS:
+            checked = replace(spec[name], name=f"link.{name}").check(getattr(self, name))
+            object.__setattr__(self, name, checked)
 
     def replaced(self, **changes) -> LinkSettings:
         values = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -140,3 +131,41 @@ class LinkCore:
     def pending(self) -> int:
         """Messages queued for release (a held message is not counted)."""
         return len(self._queue)
+
+
+def link_spec() -> NodeSpec:
+    """``link``'s parameters."""
+    rate = "Probability that a message is {} (0 to 1)"
+    return NodeSpec(
+        "link",
+        "A lossy, late relay from input_topic to output_topic (serialized bytes, seeded "
+        "decisions), for fault tests.",
+        (
+            string("input_topic", "/link_in", "Topic relayed from", read_only=True),
+            string("output_topic", "/link_out", "Topic relayed to", read_only=True),
+            string(
+                "message_type",
+                "std_msgs/msg/Float64MultiArray",
+                "Type of both topics, pkg/msg/Type",
+                read_only=True,
+            ),
+            double("delay", 0.0, "Minimum latency added to each message", "s", 0.0, 60.0),
+            double("jitter", 0.0, "Scale of the random extra latency", "s", 0.0, 60.0),
+            choice(
+                "jitter_distribution",
+                "uniform",
+                JITTER_DISTRIBUTIONS,
+                "Extra latency: uniform U(0, jitter) or gaussian |N(0, jitter^2)|",
+            ),
+            double("drop_rate", 0.0, rate.format("dropped"), "", 0.0, 1.0),
+            double("duplicate_rate", 0.0, rate.format("sent twice"), "", 0.0, 1.0),
+            double("reorder_rate", 0.0, rate.format("held until after the next one"), "", 0.0, 1.0),
+            integer_param("seed", 0, "Seed of the random decisions", "", 0, 2**31 - 1, True),
+            double(
+                "poll_period", 0.001, "Release timer period while messages wait", "s", 1e-4, 1.0
+            ),
+            integer_param("qos_depth", 10, "History depth of both sides", "", 1, 10000, True),
+        ),
+        example="link --ros-args -p input_topic:=/odom_raw -p output_topic:=/odom "
+        "-p message_type:=nav_msgs/msg/Odometry -p drop_rate:=0.2",
+    )

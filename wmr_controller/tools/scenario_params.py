@@ -5,7 +5,8 @@
 
 The nodes only know flat ROS parameters; this is what lets ``run_closed_loop.sh`` run the very
 scenario ``experiment`` runs offline. Every law is sampled at the scenario's sample period
-(``controller.sample_period``, default 0.02 s).
+(``controller.sample_period``, default 0.02 s). In lockstep every node of the loop takes part in
+the handshake (plant_sim's ``lockstep.participants``).
 """
 
 from __future__ import annotations
@@ -17,16 +18,12 @@ from pathlib import Path
 
 import yaml
 
-from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.numbers import per_axis
-from wmr_controller.laws.registry import LAW_TYPES
-from wmr_controller.nodes.controller_node import GAIN_TERMS
-from wmr_controller.nodes.path_publisher_node import ARRAY_KEYS
+from wmr_controller.runtime.controller_params import parameters_of_law
+from wmr_controller.runtime.path_params import parameters_of_trajectory
 from wmr_controller.sim.scenario import Scenario, load_scenario
 from wmr_sim.model import RobotParameters
-
-DEFAULT_SAMPLE_PERIOD = 0.02
+from wmr_sim.plant_params import STATE_UNITS
 
 
 def _robot(params: RobotParameters) -> dict:
@@ -39,58 +36,43 @@ def node_parameters(
     duration: float | None = None,
     recording: bool = False,
 ) -> dict:
-    """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher."""
-    ctrl = scenario.controller
-    period = float(ctrl.get("sample_period") or DEFAULT_SAMPLE_PERIOD)
+    """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher (and
+    the recorder's lockstep part when ``recording``)."""
+    controller = parameters_of_law(scenario.controller)
+    period = controller["sample_period"]
     sim_time = clock_mode != "realtime"
+    lockstep = clock_mode == "lockstep"
     trajectory = scenario.trajectory()
     state = scenario.start_state(trajectory)
+    participants = ["ct_controller", "path_publisher"] + (["recorder"] if recording else [])
     plant = {
         "clock_mode": clock_mode,
         "integration_step": scenario.integration_step,
         "publish_period": period,
         "duration": float(duration if duration is not None else scenario.duration),
         "min_odom_subscribers": 2 if recording else 1,
-        **{
-            f"initial_state.{k}": float(getattr(state, k))
-            for k in ("x", "y", "theta", "v", "omega")
-        },
+        **{f"initial_state.{k}": float(getattr(state, k)) for k in STATE_UNITS},
         **_robot(scenario.plant),
     }
-    controller = {
-        "use_sim_time": sim_time,
-        "controller_type": ctrl["type"],
-        "sample_period": period,
-        "trigger": "odom" if clock_mode == "lockstep" else "timer",
+    if lockstep:
+        plant["lockstep.participants"] = participants
+    controller.update(
+        use_sim_time=sim_time,
+        trigger="odom" if lockstep else "timer",
+        **{"lockstep.participate": lockstep},
         **_robot(scenario.controller_robot),
-    }
-    if ctrl.get("integral_limit"):
-        controller["integral_limit"] = float(ctrl["integral_limit"])
-    for term, key in GAIN_TERMS.items():
-        values = per_axis(ctrl.get(key, 0.0), f"controller.{key}")
-        for axis, value in zip(AXES, values, strict=True):
-            controller[f"gains.{axis}.{term}"] = value
-    for setting in LAW_TYPES[ctrl["type"]].settings:
-        if setting.key in ctrl:
-            controller[f"{ctrl['type']}.{setting.key}"] = float(ctrl[setting.key])
-    spec = scenario.trajectory_spec
+    )
     path = {
         "use_sim_time": sim_time,
         "point_spacing": period,
-        "trajectory.type": spec["type"],
         "robot.cg_offset": scenario.plant.cg_offset,
+        "lockstep.participate": lockstep,
+        **parameters_of_trajectory(scenario.trajectory_spec),
     }
-    for key, value in spec.items():
-        if key == "type":
-            continue
-        if key == "points":
-            value = [float(c) for p in value for c in p]
-        elif key in ARRAY_KEYS:
-            value = [float(c) for c in value]
-        else:
-            value = float(value)
-        path[f"trajectory.{key}"] = value
-    return {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
+    out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
+    if recording:
+        out["recorder"] = {"use_sim_time": sim_time, "lockstep.participate": lockstep}
+    return out
 
 
 def params_file_text(params: dict) -> str:

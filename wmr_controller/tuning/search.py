@@ -124,7 +124,7 @@ class Problem:
 
     def spec(self, gains) -> dict:
         """A ``make_law`` spec of the law sampled at the tuning period with these gains."""
-        keys = LAW_TYPES[self.kind].spec_keys
+        keys = LAW_TYPES[self.kind].spec_keys()
         spec = {k: v for k, v in self.scenario.controller.items() if k in keys}
         spec.update(type=self.kind, sample_period=self.period)
         for i, name in enumerate(self.gain_names):

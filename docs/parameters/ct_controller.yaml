@@ -1,0 +1,300 @@
+ct_controller:
+  controller_type:
+    type: string
+    default_value: pd_digital
+    description: Control law
+    validation:
+      one_of<>:
+      - - pd_ct
+        - pid_ct
+        - pd_digital
+        - point_ct
+        - backstepping_ct
+  sample_period:
+    type: double
+    default_value: 0.02
+    description: Sample period T of the law [s]
+    read_only: true
+    validation:
+      lt_eq<>:
+      - 10.0
+      gt<>:
+      - 0.0
+  input_timeout:
+    type: double
+    default_value: 0.5
+    description: Odometry or reference older than this gives zero torque [s]
+    validation:
+      bounds<>:
+      - 0.001
+      - 60.0
+  integral_limit:
+    type: double
+    default_value: 0.0
+    description: Bound on each axis' error integral, 0 for none [m s | rad s]
+    validation:
+      bounds<>:
+      - 0.0
+      - 1000000.0
+  trigger:
+    type: string
+    default_value: timer
+    description: 'What starts a sample: the timer, or (lockstep) each new odometry
+      sample'
+    read_only: true
+    validation:
+      one_of<>:
+      - - timer
+        - odom
+  metrics_file:
+    type: string
+    default_value: ''
+    description: Write the tracking metrics as JSON here at shutdown
+  use_sim_time:
+    type: bool
+    default_value: false
+    description: Run on /clock (fast and lockstep runs)
+  lockstep:
+    participate:
+      type: bool
+      default_value: false
+      description: Take part in the lockstep handshake (plant_sim's lockstep.participants
+        lists us)
+      read_only: true
+    silence_timeout:
+      type: double
+      default_value: 6.0
+      description: 'Lockstep: with nothing left to do, no new sample for this long
+        ends the run with an error (the plant is stopped or dead) [s]'
+      read_only: true
+      validation:
+        bounds<>:
+        - 0.1
+        - 3600.0
+  gains:
+    x:
+      p:
+        type: double
+        default_value: 2.0
+        description: proportional gain Kp (kp) of axis x [1/s^2]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+      d:
+        type: double
+        default_value: 1.0
+        description: derivative gain Kv (kv) of axis x [1/s]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+      i:
+        type: double
+        default_value: 0.0
+        description: integral gain Ki (ki) of axis x [1/s^3]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+    y:
+      p:
+        type: double
+        default_value: 2.0
+        description: proportional gain Kp (kp) of axis y [1/s^2]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+      d:
+        type: double
+        default_value: 1.0
+        description: derivative gain Kv (kv) of axis y [1/s]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+      i:
+        type: double
+        default_value: 0.0
+        description: integral gain Ki (ki) of axis y [1/s^3]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+    theta:
+      p:
+        type: double
+        default_value: 2.0
+        description: proportional gain Kp (kp) of axis theta [1/s^2]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+      d:
+        type: double
+        default_value: 1.0
+        description: derivative gain Kv (kv) of axis theta [1/s]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+      i:
+        type: double
+        default_value: 0.0
+        description: integral gain Ki (ki) of axis theta [1/s^3]
+        validation:
+          bounds<>:
+          - 0.0
+          - 1000000.0
+  point_ct:
+    lookahead:
+      type: double
+      default_value: 0.2
+      description: Distance of P ahead of the axle midpoint [m]
+      validation:
+        bounds<>:
+        - 0.001
+        - 10.0
+    feasibility_tol:
+      type: double
+      default_value: 0.001
+      description: Lateral axle speed |A(q_d) dq_d| above which the reference is projected
+        [m/s]
+      validation:
+        bounds<>:
+        - 1.0e-09
+        - 10.0
+    hold_speed:
+      type: double
+      default_value: 0.001
+      description: 'CG on the axle: below this reference speed the projected heading
+        is held [m/s]'
+      validation:
+        bounds<>:
+        - 0.0
+        - 10.0
+  backstepping_ct:
+    k_x:
+      type: double
+      default_value: 4.0
+      description: Along-track gain of the kinematic law [1/s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    k_y:
+      type: double
+      default_value: 49.0
+      description: Cross-track gain of the kinematic law [1/m^2]
+      validation:
+        bounds<>:
+        - 0.0
+        - 10000.0
+    k_theta:
+      type: double
+      default_value: 14.0
+      description: Heading gain of the kinematic law [1/m]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    k_v:
+      type: double
+      default_value: 15.0
+      description: Forward-speed loop gain [1/s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    k_omega:
+      type: double
+      default_value: 15.0
+      description: Yaw-rate loop gain [1/s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    feasibility_tol:
+      type: double
+      default_value: 0.001
+      description: Lateral axle speed |A(q_d) dq_d| above which the reference is projected
+        [m/s]
+      validation:
+        bounds<>:
+        - 1.0e-09
+        - 10.0
+    hold_speed:
+      type: double
+      default_value: 0.001
+      description: 'CG on the axle: below this reference speed the projected heading
+        is held [m/s]'
+      validation:
+        bounds<>:
+        - 0.0
+        - 10.0
+  robot:
+    mass:
+      type: double
+      default_value: 150.0
+      description: 'Robot model: mass of the whole robot [kg]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    inertia_z:
+      type: double
+      default_value: 23.0
+      description: 'Robot model: yaw inertia about the CG [kg m^2]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    wheel_radius:
+      type: double
+      default_value: 0.203
+      description: 'Robot model: driven wheel radius r [m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    wheel_separation:
+      type: double
+      default_value: 0.7
+      description: 'Robot model: distance 2b between the driven wheels'' contact points
+        [m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    cg_offset:
+      type: double
+      default_value: 0.1
+      description: 'Robot model: CG ahead of the axle midpoint, d (0: on the axle)
+        [m]'
+      read_only: true
+    wheel_inertia:
+      type: double
+      default_value: 0.18
+      description: 'Robot model: per wheel: wheel + rotor reflected through the gearbox
+        [kg m^2]'
+      read_only: true
+      validation:
+        gt_eq<>:
+        - 0.0
+    wheel_viscous_friction:
+      type: double
+      default_value: 0.5
+      description: 'Robot model: per wheel, viscous friction c [N m s/rad]'
+      read_only: true
+      validation:
+        gt_eq<>:
+        - 0.0
+    max_wheel_torque:
+      type: double
+      default_value: 60.0
+      description: 'Robot model: per wheel motor torque limit [N m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0

@@ -1,0 +1,215 @@
+plant_sim:
+  clock_mode:
+    type: string
+    default_value: realtime
+    description: 'realtime: wall clock; fast: own /clock at real_time_factor; lockstep:
+      advance one period once every participant has answered'
+    read_only: true
+    validation:
+      one_of<>:
+      - - realtime
+        - fast
+        - lockstep
+  integration_step:
+    type: double
+    default_value: 0.001
+    description: RK4 step [s]
+    read_only: true
+    validation:
+      bounds<>:
+      - 1.0e-06
+      - 0.1
+  publish_period:
+    type: double
+    default_value: 0.02
+    description: Odometry period; in lockstep the sample period T [s]
+    read_only: true
+    validation:
+      bounds<>:
+      - 0.0001
+      - 10.0
+  real_time_factor:
+    type: double
+    default_value: 10.0
+    description: Sim seconds per wall second in fast mode
+    validation:
+      bounds<>:
+      - 0.001
+      - 10000.0
+  command_timeout:
+    type: double
+    default_value: 0.5
+    description: Zero torque after this long without a valid command [s]
+    validation:
+      bounds<>:
+      - 0.001
+      - 60.0
+  duration:
+    type: double
+    default_value: 0.0
+    description: Stop after this much robot time, 0 for never [s]
+    validation:
+      bounds<>:
+      - 0.0
+      - 10000000.0
+  min_odom_subscribers:
+    type: int
+    default_value: 1
+    description: Robot time starts once /odom has this many matched subscribers (2
+      with a recorder)
+    validation:
+      bounds<>:
+      - 0
+      - 100
+  lockstep_settle:
+    type: double
+    default_value: 0.3
+    description: Wall time between everyone ready and t = 0, for discovery to complete
+      on the far side [s]
+    validation:
+      bounds<>:
+      - 0.0
+      - 60.0
+  lockstep:
+    controller:
+      type: string
+      default_value: ct_controller
+      description: 'Node name of the loop''s controller: in lockstep only its labelled
+        answer to the current sample drives the robot'
+      read_only: true
+    participants:
+      type: string_array
+      default_value: []
+      description: 'Nodes robot time waits for: before t = 0 until each is ready,
+        and in lockstep at each sample (the controller by its answer, path_publisher
+        and recorder by what they allow); each runs with lockstep.participate'
+      read_only: true
+    timeout:
+      type: double
+      default_value: 3.0
+      description: Wall time without the answers of a sample (or, before t = 0, start_timeout)
+        after which the run ends with an error naming who is missing [s]
+      validation:
+        bounds<>:
+        - 0.1
+        - 3600.0
+    start_timeout:
+      type: double
+      default_value: 30.0
+      description: Wall time to wait for every participant to be ready before giving
+        up [s]
+      validation:
+        bounds<>:
+        - 0.1
+        - 3600.0
+  odom_frame:
+    type: string
+    default_value: odom
+    description: Odometry frame id
+  base_frame:
+    type: string
+    default_value: base_link
+    description: Body frame id (at the CG)
+  left_wheel_joint:
+    type: string
+    default_value: left_wheel_joint
+    description: Joint name of the left wheel
+  right_wheel_joint:
+    type: string
+    default_value: right_wheel_joint
+    description: Joint name of the right wheel
+  use_sim_time:
+    type: bool
+    default_value: false
+    description: 'Run on /clock (never for the plant: it publishes it)'
+  initial_state:
+    x:
+      type: double
+      default_value: 0.0
+      description: Initial x of the CG [m]
+      read_only: true
+    y:
+      type: double
+      default_value: 0.0
+      description: Initial y of the CG [m]
+      read_only: true
+    theta:
+      type: double
+      default_value: 0.0
+      description: Initial theta of the CG [rad]
+      read_only: true
+    v:
+      type: double
+      default_value: 0.0
+      description: Initial v of the CG [m/s]
+      read_only: true
+    omega:
+      type: double
+      default_value: 0.0
+      description: Initial omega of the CG [rad/s]
+      read_only: true
+  robot:
+    mass:
+      type: double
+      default_value: 150.0
+      description: 'Robot model: mass of the whole robot [kg]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    inertia_z:
+      type: double
+      default_value: 23.0
+      description: 'Robot model: yaw inertia about the CG [kg m^2]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    wheel_radius:
+      type: double
+      default_value: 0.203
+      description: 'Robot model: driven wheel radius r [m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    wheel_separation:
+      type: double
+      default_value: 0.7
+      description: 'Robot model: distance 2b between the driven wheels'' contact points
+        [m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    cg_offset:
+      type: double
+      default_value: 0.1
+      description: 'Robot model: CG ahead of the axle midpoint, d (0: on the axle)
+        [m]'
+      read_only: true
+    wheel_inertia:
+      type: double
+      default_value: 0.18
+      description: 'Robot model: per wheel: wheel + rotor reflected through the gearbox
+        [kg m^2]'
+      read_only: true
+      validation:
+        gt_eq<>:
+        - 0.0
+    wheel_viscous_friction:
+      type: double
+      default_value: 0.5
+      description: 'Robot model: per wheel, viscous friction c [N m s/rad]'
+      read_only: true
+      validation:
+        gt_eq<>:
+        - 0.0
+    max_wheel_torque:
+      type: double
+      default_value: 60.0
+      description: 'Robot model: per wheel motor torque limit [N m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0

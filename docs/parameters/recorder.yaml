@@ -1,0 +1,60 @@
+recorder:
+  topics:
+    type: string_array
+    default_value:
+    - /desired_trajectory
+    - /desired_path
+    - /plan
+    - /odom
+    - /joint_states
+    - /wheel_effort_controller/commands
+    - /tracking_error
+    - /clock
+    description: 'Topics to record (empty: all contract topics)'
+    read_only: true
+  output:
+    type: string
+    default_value: ''
+    description: 'Bag folder to create (must not exist or be empty); empty: bag_<date-time>
+      here'
+    read_only: true
+  compression:
+    type: string
+    default_value: zstd
+    description: MCAP chunk compression
+    read_only: true
+    validation:
+      one_of<>:
+      - - zstd
+        - lz4
+        - none
+  chunk_size:
+    type: int
+    default_value: 1048576
+    description: Uncompressed MCAP chunk size; bounds what a crash can lose [B]
+    read_only: true
+    validation:
+      bounds<>:
+      - 1
+      - 1073741824
+  use_sim_time:
+    type: bool
+    default_value: false
+    description: Log times from /clock (fast and lockstep runs)
+  lockstep:
+    participate:
+      type: bool
+      default_value: false
+      description: Take part in the lockstep handshake (plant_sim's lockstep.participants
+        lists us)
+      read_only: true
+    silence_timeout:
+      type: double
+      default_value: 6.0
+      description: 'Lockstep: with nothing left to do, no new sample for this long
+        ends the run with an error (the plant is stopped or dead) [s]'
+      read_only: true
+      validation:
+        bounds<>:
+        - 0.1
+        - 3600.0

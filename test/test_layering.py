@@ -1,0 +1,117 @@
+"""Package-wide rules: the layers import one way, and everything below the node shells runs
+without ROS.
+
+Layers, lowest first (a module may import its own layer and those below it):
+common -> the robot model -> references -> laws -> offline simulation -> tuning, recording ->
+the node cores (runtime, the plant) -> the node shells -> tools -> the paper study.
+"""
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+LAYERS = [  # (rank, module prefixes)
+    (0, ["wmr_controller.common"]),
+    (1, ["wmr_sim.model", "wmr_sim.integrator", "wmr_sim.robot_file"]),
+    (2, ["wmr_controller.reference"]),
+    (3, ["wmr_controller.laws"]),
+    (4, ["wmr_controller.sim"]),
+    (5, ["wmr_controller.tuning", "wmr_controller.recording"]),
+    (6, ["wmr_controller.runtime", "wmr_sim.plant", "wmr_sim.plant_params"]),
+    (7, ["wmr_controller.nodes", "wmr_sim.plant_node"]),
+    (8, ["wmr_controller.tools"]),
+    (9, ["wmr_controller.study"]),
+]
+# Modules that speak ROS: the node shells, and tools that decode messages or run a node.
+ROS_MODULES = ("wmr_controller.nodes.", "wmr_sim.plant_node")
+ROS_TOOLS = {
+    "wmr_controller.tools.bag_report": "decodes the bag's messages with rclpy.serialization",
+    "wmr_controller.tools.replay_check": "replays a bag into a ct_controller node",
+}
+ROS_PACKAGES = ("rclpy", "rcl_interfaces", "builtin_interfaces", "rosgraph_msgs", "std_msgs")
+ROS_PACKAGES += ("nav_msgs", "sensor_msgs", "geometry_msgs", "trajectory_msgs")
+
+
+def modules() -> list[str]:
+    out = []
+    for root in ("wmr_controller", "wmr_sim"):
+        for path in sorted((REPO / root).rglob("*.py")):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            out.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return out
+
+
+def rank(module: str) -> int | None:
+    best = None
+    for r, prefixes in LAYERS:
+        for prefix in prefixes:
+            if module == prefix or module.startswith(prefix + "."):
+                if best is None or len(prefix) > best[1]:
+                    best = (r, len(prefix))
+    return None if best is None else best[0]
+
+
+def imports_of(module: str) -> set[str]:
+    path = REPO / (module.replace(".", "/") + ".py")
+    if not path.exists():
+        path = REPO / module.replace(".", "/") / "__init__.py"
+    tree = ast.parse(path.read_text())
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            found.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+    return {m for m in found if m.split(".")[0] in ("wmr_controller", "wmr_sim")}
+
+
+def test_every_module_has_a_layer():
+    assert [
+        m for m in modules() if rank(m) is None and m not in ("wmr_controller", "wmr_sim")
+    ] == []
+
+
+@pytest.mark.parametrize("module", modules())
+def test_imports_flow_one_way(module):
+    own = rank(module)
+    if own is None:
+        return
+    upward = sorted(m for m in imports_of(module) if (rank(m) or 0) > own)
+    assert not upward, f"{module} (layer {own}) imports from a higher layer: {upward}"
+
+
+def test_everything_below_the_node_shells_imports_without_ros():
+    pure = [
+        m
+        for m in modules()
+        if not m.startswith(ROS_MODULES) and m != "wmr_sim.plant_node" and m not in ROS_TOOLS
+    ]
+    script = f"""
+import importlib, importlib.abc, sys
+BLOCKED = {ROS_PACKAGES!r}
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in BLOCKED:
+            raise ImportError(f"{{name}} is blocked: this module must not need ROS")
+sys.meta_path.insert(0, Block())
+failed = []
+for name in {pure!r}:
+    try:
+        importlib.import_module(name)
+    except ImportError as exc:
+        failed.append(f"{{name}}: {{exc}}")
+print("\\n".join(failed))
+sys.exit(1 if failed else 0)
+"""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert len(pure) > 40

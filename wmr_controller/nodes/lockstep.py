@@ -1,0 +1,60 @@
+"""A lockstep participant on the graph: "ready" and "allow" acknowledgements on /lockstep/ack
+(sensor_msgs/TimeReference: ``source`` the node's name, ``time_ref`` and the header stamp the
+robot time allowed, ``header.frame_id`` the kind), and the watch on a silent plant: the node
+runs on sim time, so its own clock is the robot time of the last sample it got."""
+
+from __future__ import annotations
+
+import time
+
+from rclpy.clock import Clock, ClockType
+from sensor_msgs.msg import TimeReference
+
+from wmr_controller.common import topics
+from wmr_controller.nodes.messages import ns_to_stamp
+from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
+
+
+class LockstepParticipant:
+    """Makes ``node`` a participant: call ``allow(t_ns)`` when robot time may go to t_ns;
+    ``idle()`` says whether the node waits for nothing (its own work is done); ``on_failure``
+    gets the one-line reason when the plant went silent; ``allow_at_start()`` what it allows
+    before the first sample (default t = 0)."""
+
+    def __init__(self, node, idle, on_failure, silence_timeout: float, allow_at_start=None):
+        self.node = node
+        self.core = Participant(node.get_name(), silence_timeout)
+        self._idle, self._on_failure = idle, on_failure
+        self._allow_at_start = allow_at_start
+        self._pub = node.create_publisher(
+            TimeReference, topics.LOCKSTEP_ACK, contract_qos(topics.LOCKSTEP_ACK)
+        )
+        self._msg = TimeReference(source=self.core.name)
+        # on wall time: the node's own clock stands still while the plant does
+        self._timer = node.create_timer(
+            0.05, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def _send(self, kind: str, t_ns: int) -> None:
+        msg = self._msg
+        msg.header.frame_id = kind
+        msg.header.stamp = msg.time_ref = ns_to_stamp(t_ns)
+        self._pub.publish(msg)
+
+    def allow(self, t_ns: int) -> None:
+        self._send(ALLOW, t_ns)
+
+    def _watch(self):
+        now = time.monotonic()
+        robot_ns = self.node.get_clock().now().nanoseconds
+        if robot_ns > 0:
+            self.core.sample(robot_ns, now)
+        matched = self.node.count_publishers(topics.CLOCK) >= 1
+        if self.core.ready_due(now, matched):
+            allowed = self._allow_at_start() if self._allow_at_start else 0
+            self._send(READY, 0 if allowed is None else allowed)
+        reason = self.core.silence(now, self._idle())
+        if reason:
+            self._timer.cancel()
+            self._on_failure(reason)

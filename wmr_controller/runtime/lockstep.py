@@ -1,0 +1,89 @@
+"""A lockstep participant's side of the handshake (the plant's side: wmr_sim/plant.py).
+
+Until it receives the first sample a participant says it is ready, every ``READY_PERIOD``,
+once it has matched the plant's publishers. From then on it tells the plant how far robot time
+may advance as far as it is concerned (``allow``), and it watches the plant: when the
+participant has finished everything it got and no new sample arrives for ``silence_timeout``
+wall seconds, the plant is gone or stalled and the run ends with that said.
+"""
+
+from __future__ import annotations
+
+from wmr_controller.common.constants import NS
+from wmr_controller.common.params import boolean, double
+
+READY_PERIOD = 0.1  # s between "ready" announcements before the first sample
+READY, ALLOW = "ready", "allow"  # the two kinds of acknowledgement (header.frame_id)
+
+
+def command_label(controller: str, t_ns: int) -> str:
+    """The label a controller puts on its answer to sample t_ns (layout.dim[0].label)."""
+    return f"{controller}@{t_ns}"
+
+
+def parse_command_label(label: str) -> tuple[str, int | None]:
+    """(source, sample ns) of a command label; ('', None) for an unlabelled command."""
+    source, _, stamp = label.rpartition("@")
+    if not source or not stamp.lstrip("-").isdigit():
+        return "", None
+    return source, int(stamp)
+
+
+class Participant:
+    def __init__(self, name: str, silence_timeout: float, plant: str = "plant_sim"):
+        self.name = name
+        self.plant = plant
+        self.silence_timeout = silence_timeout
+        self.last_sample_ns: int | None = None
+        self._last_sample_wall: float | None = None
+        self._last_ready_wall = -1e300
+
+    @property
+    def started(self) -> bool:
+        return self.last_sample_ns is not None
+
+    def ready_due(self, wall_now: float, matched: bool) -> bool:
+        """Whether to announce "ready" now (before the first sample, once matched)."""
+        if self.started or not matched or wall_now - self._last_ready_wall < READY_PERIOD:
+            return False
+        self._last_ready_wall = wall_now
+        return True
+
+    def sample(self, t_ns: int, wall_now: float) -> None:
+        """A sample (a /clock) of robot time t_ns arrived."""
+        if self.last_sample_ns is None or t_ns > self.last_sample_ns:
+            self.last_sample_ns, self._last_sample_wall = t_ns, wall_now
+
+    def silence(self, wall_now: float, idle: bool = True) -> str | None:
+        """Why the run cannot go on (the plant silent while we wait for nothing), or None."""
+        if not self.started or not idle:
+            return None
+        quiet = wall_now - self._last_sample_wall
+        if quiet <= self.silence_timeout:
+            return None
+        return (
+            f"lockstep: no sample from {self.plant} for {quiet:.1f} s after t = "
+            f"{self.last_sample_ns / NS:.3f} s (stopped or dead)"
+        )
+
+
+def participant_specs():
+    """The parameters of a node that can take part in a lockstep run."""
+    return (
+        boolean(
+            "lockstep.participate",
+            False,
+            "Take part in the lockstep handshake (plant_sim's lockstep.participants lists us)",
+            read_only=True,
+        ),
+        double(
+            "lockstep.silence_timeout",
+            6.0,
+            "Lockstep: with nothing left to do, no new sample for this long ends the run with an "
+            "error (the plant is stopped or dead)",
+            "s",
+            0.1,
+            3600.0,
+            read_only=True,
+        ),
+    )

@@ -1,0 +1,98 @@
+"""The ``recorder``'s and the ``player``'s parameters."""
+
+from __future__ import annotations
+
+from wmr_controller.common.params import (
+    NodeSpec,
+    ParamSpec,
+    boolean,
+    choice,
+    double,
+    integer_param,
+    string,
+)
+from wmr_controller.common.topics import RECORDED_TOPICS
+from wmr_controller.recording.bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
+from wmr_controller.recording.mcap_scan import MAX_CHUNK_BYTES
+from wmr_controller.runtime.lockstep import participant_specs
+
+
+def recorder_spec() -> NodeSpec:
+    return NodeSpec(
+        "recorder",
+        "Records topics as published (raw CDR) into an MCAP bag folder in the rosbag2 layout; "
+        "SIGINT or SIGTERM finish the bag.",
+        (
+            ParamSpec(
+                "topics",
+                "string_array",
+                list(RECORDED_TOPICS),
+                "Topics to record (empty: all contract topics)",
+                read_only=True,
+            ),
+            string(
+                "output",
+                "",
+                "Bag folder to create (must not exist or be empty); empty: bag_<date-time> here",
+                read_only=True,
+            ),
+            choice("compression", "zstd", tuple(COMPRESSIONS), "MCAP chunk compression", True),
+            integer_param(
+                "chunk_size",
+                DEFAULT_CHUNK_SIZE,
+                "Uncompressed MCAP chunk size; bounds what a crash can lose",
+                "B",
+                1,
+                MAX_CHUNK_BYTES,
+                read_only=True,
+            ),
+            boolean("use_sim_time", False, "Log times from /clock (fast and lockstep runs)"),
+            *participant_specs(),
+        ),
+        example="recorder --ros-args -p output:=bag_run1 -p topics:=\"['/odom', '/clock']\"",
+    )
+
+
+def _rate_problem(values: dict) -> str | None:
+    rate = values["rate"]
+    if 0.0 < rate < 1e-3:
+        return f"rate: must be 0 (as fast as possible) or >= 0.001, got {rate}"
+    return None
+
+
+def player_spec() -> NodeSpec:
+    return NodeSpec(
+        "player",
+        "Replays a bag's raw messages to their topics on the recorded schedule, then exits.",
+        (
+            string("bag", "", "Bag folder or .mcap file (required)", read_only=True),
+            double(
+                "rate", 1.0, "Speed factor; 0 = as fast as possible", "", 0.0, 1e3, read_only=True
+            ),
+            boolean("fast", False, "Play as fast as possible (rate 0)", read_only=True),
+            boolean("publish_clock", False, "Publish /clock from the bag's log times", True),
+            double("clock_frequency", 100.0, "/clock rate", "Hz", 1e-3, 1e6, read_only=True),
+            ParamSpec("topics", "string_array", [], "Topics to play (empty: all)", "", True),
+            ParamSpec("remap", "string_array", [], "Renames 'from:=to'", "", True),
+            double(
+                "start_delay",
+                0.5,
+                "Wait this long for subscribers",
+                "s",
+                0.0,
+                3600.0,
+                read_only=True,
+            ),
+            integer_param(
+                "realtime_priority",
+                0,
+                "SCHED_FIFO priority (1-99) while playing, for sub-ms timing; 0 = off",
+                "",
+                0,
+                99,
+                read_only=True,
+            ),
+        ),
+        rules=(_rate_problem,),
+        example="player --ros-args -p bag:=bag_run1 -p rate:=2.0",
+    )

@@ -1,0 +1,116 @@
+"""``plant_sim``'s parameters."""
+
+from __future__ import annotations
+
+from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
+from wmr_controller.common.params import (
+    NodeSpec,
+    ParamSpec,
+    boolean,
+    choice,
+    double,
+    integer_param,
+    string,
+)
+from wmr_sim.robot_file import robot_param_specs
+
+CLOCK_MODES = ("realtime", "fast", "lockstep")
+STATE_UNITS = {"x": "m", "y": "m", "theta": "rad", "v": "m/s", "omega": "rad/s"}
+
+
+def plant_spec() -> NodeSpec:
+    params = [
+        choice(
+            "clock_mode",
+            "realtime",
+            CLOCK_MODES,
+            "realtime: wall clock; fast: own /clock at real_time_factor; lockstep: advance one "
+            "period once every participant has answered",
+            read_only=True,
+        ),
+        double("integration_step", 0.001, "RK4 step", "s", 1e-6, 0.1, read_only=True),
+        double(
+            "publish_period",
+            DEFAULT_SAMPLE_PERIOD,
+            "Odometry period; in lockstep the sample period T",
+            "s",
+            1e-4,
+            10.0,
+            read_only=True,
+        ),
+        double("real_time_factor", 10.0, "Sim seconds per wall second in fast mode", "", 1e-3, 1e4),
+        double(
+            "command_timeout",
+            0.5,
+            "Zero torque after this long without a valid command",
+            "s",
+            1e-3,
+            60.0,
+        ),
+        double("duration", 0.0, "Stop after this much robot time, 0 for never", "s", 0.0, 1e7),
+        integer_param(
+            "min_odom_subscribers",
+            1,
+            "Robot time starts once /odom has this many matched subscribers (2 with a recorder)",
+            "",
+            0,
+            100,
+        ),
+        double(
+            "lockstep_settle",
+            0.3,
+            "Wall time between everyone ready and t = 0, for discovery to complete on the far side",
+            "s",
+            0.0,
+            60.0,
+        ),
+        string(
+            "lockstep.controller",
+            "ct_controller",
+            "Node name of the loop's controller: in lockstep only its labelled answer to the "
+            "current sample drives the robot",
+            read_only=True,
+        ),
+        ParamSpec(
+            "lockstep.participants",
+            "string_array",
+            [],
+            "Nodes robot time waits for: before t = 0 until each is ready, and in lockstep at "
+            "each sample (the controller by its answer, path_publisher and recorder by what "
+            "they allow); each runs with lockstep.participate",
+            read_only=True,
+        ),
+        double(
+            "lockstep.timeout",
+            3.0,
+            "Wall time without the answers of a sample (or, before t = 0, start_timeout) after "
+            "which the run ends with an error naming who is missing",
+            "s",
+            0.1,
+            3600.0,
+        ),
+        double(
+            "lockstep.start_timeout",
+            30.0,
+            "Wall time to wait for every participant to be ready before giving up",
+            "s",
+            0.1,
+            3600.0,
+        ),
+        string("odom_frame", "odom", "Odometry frame id"),
+        string("base_frame", "base_link", "Body frame id (at the CG)"),
+        string("left_wheel_joint", "left_wheel_joint", "Joint name of the left wheel"),
+        string("right_wheel_joint", "right_wheel_joint", "Joint name of the right wheel"),
+        boolean("use_sim_time", False, "Run on /clock (never for the plant: it publishes it)"),
+    ]
+    params += [
+        double(f"initial_state.{n}", 0.0, f"Initial {n} of the CG", unit, read_only=True)
+        for n, unit in STATE_UNITS.items()
+    ]
+    return NodeSpec(
+        "plant_sim",
+        "Integrates Bearcat III (RK4, zero-order hold) under /wheel_effort_controller/commands; "
+        "publishes /odom, /joint_states and, in fast and lockstep, /clock.",
+        tuple(params) + robot_param_specs(),
+        example="plant_sim --ros-args -p clock_mode:=lockstep -p duration:=10.0",
+    )
