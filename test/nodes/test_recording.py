@@ -20,6 +20,7 @@ from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import Writer as McapWriter  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
@@ -166,17 +167,20 @@ def _recorder_process(folder, domain_id, *extra):
 
 
 def _publish_odometry(ros_context, count, wait_for_subscriber=True, period_s=0.0005):
+    """Publish ``count`` Odometry messages to the recorder, all kept in the writer's history
+    until acknowledged: a reader that matches late, or falls behind on a loaded machine, is
+    sent what it missed (reliable), so every message arrives."""
     node = rclpy.create_node("odom_source", context=ros_context)
-    publisher = node.create_publisher(Odometry, "/odom", 10)
-    deadline = time.monotonic() + 15
+    publisher = node.create_publisher(Odometry, "/odom", max(10, count))
+    deadline = time.monotonic() + 60  # a recorder process starts slowly on a loaded machine
     while wait_for_subscriber and publisher.get_subscription_count() == 0:
         assert time.monotonic() < deadline, "recorder never subscribed"
         time.sleep(0.05)
-    if wait_for_subscriber:
-        time.sleep(0.3)  # the writer has matched the reader; let the reader match the writer
     for i in range(count):
         publisher.publish(odometry(i))
         time.sleep(period_s)
+    if wait_for_subscriber:
+        assert publisher.wait_for_all_acked(Duration(seconds=60)), "recorder never acknowledged"
     return node
 
 
