@@ -34,6 +34,7 @@ setup(
             "bag_report = wmr_controller.bag_report:main",
             "link = wmr_controller.link_node:main",
             "replay_check = wmr_controller.replay_check:main",
+            "foxglove_bridge = wmr_controller.nodes.foxglove_bridge_node:main",
         ],
     },
 )
