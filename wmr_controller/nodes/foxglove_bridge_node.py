@@ -284,6 +284,11 @@ class FoxgloveBridgeNode(Node):
 
     def destroy_node(self):
         self.server.stop()
+        stats = self.server.stats
+        self.get_logger().info(
+            f"forwarded {stats.forwarded} messages; client messages: "
+            f"{stats.client_messages_published} published, {stats.client_messages_refused} refused"
+        )
         return super().destroy_node()
 
 
