@@ -32,6 +32,7 @@ from wmr_controller.runtime.live_bridge import (
     DEFAULT_MESSAGE_BACKLOG,
     DEFAULT_PORT,
     PLANT_CLOCK_MODES,
+    LiveBridgeError,
     LiveServer,
     PublishPolicy,
     channel_spec,
@@ -147,14 +148,19 @@ class FoxgloveBridgeNode(Node):
         )
         self._client_publishers: dict[str, object] = {}
         self._client_types: dict[str, type] = {}
-        self.server = LiveServer(
-            v["address"],
-            v["port"],
-            self.policy,
-            sink=self,
-            message_backlog=v["message_backlog"],
-            warn=self.get_logger().warning,
-        )
+        self.server = None
+        try:
+            self.server = LiveServer(
+                v["address"],
+                v["port"],
+                self.policy,
+                sink=self,
+                message_backlog=v["message_backlog"],
+                warn=self.get_logger().warning,
+            )
+        except LiveBridgeError:
+            super().destroy_node()
+            raise
         sim_time = self.get_parameter("use_sim_time").value
         clock = self.get_clock()
         self._now_ns = (lambda: clock.now().nanoseconds) if sim_time else time.time_ns
@@ -283,6 +289,8 @@ class FoxgloveBridgeNode(Node):
             self.get_logger().info(f"no client publishes on {topic} any more")
 
     def destroy_node(self):
+        if self.server is None:
+            return super().destroy_node()
         self.server.stop()
         stats = self.server.stats
         self.get_logger().info(
