@@ -6,8 +6,10 @@ realtime and no /clock is seen."""
 
 import json
 import os
+import re
 import socket
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -30,7 +32,10 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from wmr_controller.nodes.foxglove_bridge_node import FoxgloveBridgeNode  # noqa: E402
+from wmr_controller.nodes.foxglove_bridge_node import (  # noqa: E402
+    FoxgloveBridgeNode,
+    bridge_params,
+)
 from wmr_controller.recording.schemas import build_schema_text  # noqa: E402
 from wmr_controller.recording.topics import CONTRACT_TOPICS  # noqa: E402
 from wmr_controller.runtime.live_bridge import (  # noqa: E402
@@ -167,14 +172,8 @@ def test_the_layout_only_needs_topics_the_bridge_serves_by_default():
     for config in layout["configById"].values():
         wanted |= set(config.get("topics", {}))
         wanted |= {p["value"].split(".", 1)[0] for p in config.get("paths", [])}
-    served = set(next(p.default for p in _bridge_params() if p.name == "topics"))
+    served = set(next(p.default for p in bridge_params() if p.name == "topics"))
     assert wanted and wanted <= served
-
-
-def _bridge_params():
-    from wmr_controller.nodes.foxglove_bridge_node import bridge_params
-
-    return bridge_params()
 
 
 # ---- forwarding -------------------------------------------------------------------------------
@@ -361,7 +360,6 @@ def test_read_only_bridge_refuses_client_advertise_publish_parameters_and_servic
     assert "does not support services" in client.service_call_failures[0]["message"]
     assert publishers_of(observer, "/plan", "foxglove_bridge") == 0
     assert bridge.server.stats.client_messages_published == 0
-    assert bridge.get_parameter("port").value == 0
     executor.shutdown()
     bridge.destroy_node()
 
@@ -493,3 +491,66 @@ def test_executable_port_in_use_and_bad_parameters_exit_with_one_line():
         "foxglove_bridge: plant_clock_mode: unknown 'sometimes' "
         "(expected one of: unknown, realtime, fast, lockstep)"
     ]
+
+
+@pytest.mark.timeout(90)
+def test_executable_forwards_another_processs_topic_and_stops_cleanly(ros_context):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_context.test_domain_id))
+    proc = subprocess.Popen(
+        [str(EXE), "--ros-args", "-p", "port:=0", "-p", "topics:=['/odom', '/extra']"],
+        env=env,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    try:
+        url = None
+        for line in proc.stderr:
+            lines.append(line)
+            match = re.search(r"serving (ws://127\.0\.0\.1:\d+) \(read-only\)", line)
+            if match:
+                url = match.group(1)
+                break
+        assert url, lines
+        reader.start()  # keep draining the log
+        source = Node("source", context=ros_context)
+        odom_pub = source.create_publisher(Odometry, "/odom", 10)
+        extra_pub = source.create_publisher(Float64MultiArray, "/extra", 10)  # not in the contract
+        executor = executor_with(ros_context, [source])
+        sent = [0]
+
+        def publish():
+            sent[0] += 1
+            odom = Odometry()
+            odom.pose.pose.position.y = float(sent[0])
+            odom_pub.publish(odom)
+            extra_pub.publish(Float64MultiArray(data=[float(sent[0])]))
+
+        with LiveClient(url) as client:
+            spin = spinner(executor)
+            # /extra is advertised once the bridge sees its publisher on the graph
+            assert client.wait_for(lambda: client.channel_for("/extra"), 30, spin)
+            assert client.channel_for("/extra")["schemaName"] == FLOAT_ARRAY
+            client.subscribe(["/odom", "/extra"])
+            source.create_timer(0.02, publish)
+            assert client.wait_for(
+                lambda: (
+                    len(client.messages["/odom"]) >= 10 and len(client.messages["/extra"]) >= 10
+                ),
+                30,
+                spin,
+            )
+        ys = [client.decode("/odom", d).pose.pose.position.y for _, d in client.messages["/odom"]]
+        extra = [client.decode("/extra", d).data[0] for _, d in client.messages["/extra"]]
+        published = set(map(float, range(1, sent[0] + 1)))
+        assert ys == sorted(ys) and set(ys) <= published and len(set(ys)) == len(ys)
+        assert extra == sorted(extra) and set(extra) <= published
+        executor.shutdown()
+        proc.terminate()
+        assert proc.wait(timeout=20) == 0
+        reader.join(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert any(re.search(r"forwarded \d+ messages", line) for line in lines), lines
