@@ -34,6 +34,7 @@ setup(
             "bag_report = wmr_controller.tools.bag_report:main",
             "link = wmr_controller.nodes.link_node:main",
             "replay_check = wmr_controller.tools.replay_check:main",
+            "foxglove_bridge = wmr_controller.nodes.foxglove_bridge_node:main",
         ],
     },
 )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from wmr_controller.common.topics import CONTRACT
+from wmr_controller.common.topics import BEST_EFFORT_TOPICS, CONTRACT
 
 
 def contract_qos(topic: str) -> QoSProfile:
@@ -13,5 +13,18 @@ def contract_qos(topic: str) -> QoSProfile:
     return QoSProfile(
         depth=t.depth,
         reliability=ReliabilityPolicy.RELIABLE if t.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if t.latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def contract_subscription_qos(topic: str) -> QoSProfile:
+    """What a recorder-like subscriber asks of a contract topic before it has seen its
+    publishers: reliable (best effort for /clock, which a simulator may offer so), transient
+    local for the latched topics, depth 10; rematched to the publishers once seen."""
+    t = CONTRACT[topic]
+    best_effort = topic in BEST_EFFORT_TOPICS
+    return QoSProfile(
+        depth=10,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if t.latched else DurabilityPolicy.VOLATILE,
     )

@@ -13,15 +13,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.task import Future
 
 from wmr_controller.common.topics import (
-    BEST_EFFORT_TOPICS,
     CLOCK,
     CONTRACT_TOPICS,
     RECORDED_TOPICS,
-    TRANSIENT_LOCAL_TOPICS,
 )
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import message_class
+from wmr_controller.nodes.qos import contract_subscription_qos
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import schemas
 from wmr_controller.recording.bag_writer import (
@@ -134,15 +133,7 @@ class RecorderNode(Node):
             name = self.requested_names.get(topic, topic)
             if name not in CONTRACT_TOPICS:
                 continue
-            qos = QoSProfile(
-                depth=10,
-                reliability=ReliabilityPolicy.BEST_EFFORT
-                if name in BEST_EFFORT_TOPICS
-                else ReliabilityPolicy.RELIABLE,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL
-                if name in TRANSIENT_LOCAL_TOPICS
-                else DurabilityPolicy.VOLATILE,
-            )
+            qos = contract_subscription_qos(name)
             self.pending_topics.remove(topic)
             self._subscribe(topic, CONTRACT_TOPICS[name], [qos])
             if topic in self.recorded_subscriptions:
