@@ -29,7 +29,7 @@ from wmr_controller.experiment import check_size
 from wmr_controller.laws import AXES
 from wmr_controller.scenario import LAW_TYPES, load_scenario, make_law
 from wmr_controller.simulation import simulate
-from wmr_controller.tuning import (  # noqa: F401 - re-exported for tests and bench
+from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
     DEFAULT_SAMPLE_PERIOD,
     GAIN_BOUNDS,
     MAX_TUNE_STEPS,
