@@ -13,6 +13,12 @@ position error |(e_x, e_y)|, the torque effort int(tau_l^2 + tau_r^2) dt of the 
 (held) torques, and the fraction of samples at which the law saturated. A robot whose state
 turns non-finite or whose error leaves ``error_bound`` is marked failed at that time and put
 back on the reference so the arrays stay finite; its metrics are then not meaningful.
+
+Two options serve ``sweep`` (docs/tuning.md): ``step_metrics`` puts the error metrics on every
+integration step instead of the sample grid (as ``experiment``'s tracking_metrics of
+``simulate``), and ``actuation_delay`` delays each robot's commands by whole integration steps
+(latency and sample jitter, tuning/loop_effects.py); the effort is then that of the torques the
+wheels actually get, step by step. Without them the loop is the one above, unchanged.
 """
 
 from __future__ import annotations
@@ -42,6 +48,8 @@ class BatchRun:
     saturated_fraction: np.ndarray  # (N,)
     failed_at: np.ndarray  # (N,) time of the first failure [s], NaN if none
     record: dict | None = None  # per sample: q, dq, error (n_s+1, N, 3); tau (n_s, N, 2); ...
+    error_min: np.ndarray | None = None  # (N, 3) min e per axis (signed)
+    error_max: np.ndarray | None = None  # (N, 3) max e per axis (signed)
 
 
 def _as_rows(value, n, width, name):
@@ -101,17 +109,20 @@ class _ReducedRk4:
 
 
 class _Metrics:
-    """Online per-robot metrics on the sample grid, from ``metrics_from`` on."""
+    """Online per-robot metrics from ``metrics_from`` on: the error ones on the grid ``t``
+    (spacing ``dt``: the samples, or every integration step), the input ones on the samples."""
 
-    def __init__(self, n, t, keep, period):
+    def __init__(self, n, t, keep, dt, sample_keep, period):
         self.keep, self.n_kept = keep, int(keep.sum())
+        self.sample_keep, self.n_kept_samples = sample_keep, int(sample_keep.sum())
         first = int(np.argmax(keep))
         self.span = float(t[-1] - t[first])
-        self.weight = np.where(keep, period, 0.0)  # trapezoid weights on the kept samples
+        self.weight = np.where(keep, dt, 0.0)  # trapezoid weights on the kept grid points
         self.weight[first] *= 0.5
         self.weight[-1] *= 0.5
         self.period = period
         self.ise, self.sum_sq, self.max_abs = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
+        self.lo, self.hi = np.full((3, n), np.inf), np.full((3, n), -np.inf)
         self.max_pos2, self.effort, self.n_sat = np.zeros(n), np.zeros(n), np.zeros(n)
 
     def add_error(self, k, e, pos2):
@@ -121,12 +132,54 @@ class _Metrics:
                 self.ise[i] += self.weight[k] * sq
                 self.sum_sq[i] += sq
                 np.maximum(self.max_abs[i], np.abs(e[i]), out=self.max_abs[i])
+                np.minimum(self.lo[i], e[i], out=self.lo[i])
+                np.maximum(self.hi[i], e[i], out=self.hi[i])
             np.maximum(self.max_pos2, pos2, out=self.max_pos2)
 
     def add_input(self, k, tl, tr, saturated):
-        if self.keep[k]:
+        if self.sample_keep[k]:
             self.effort += (tl * tl + tr * tr) * self.period
             self.n_sat += saturated
+
+    def add_saturation(self, k, saturated):
+        if self.sample_keep[k]:
+            self.n_sat += saturated
+
+    def add_applied(self, k, tl, tr, h):
+        """Torques applied over one integration step of sample interval k."""
+        if self.sample_keep[k]:
+            self.effort += (tl * tl + tr * tr) * h
+
+
+class _DelayedCommands:
+    """Per robot, the command of sample k reaches the wheels at step k ratio + delay[k, i]
+    (delays (n_s, N) whole steps, arrivals strictly increasing); zero torque before the first.
+    A ring buffer keeps the commands computed but possibly not yet superseded."""
+
+    def __init__(self, delay, n, n_s, ratio):
+        delay = np.asarray(delay)
+        if delay.ndim != 2 or delay.shape[1] != n or delay.shape[0] < n_s:
+            raise ConfigError(f"actuation_delay: expected ({n_s}, {n}) whole steps")
+        delay = delay[:n_s].astype(np.int64)
+        if delay.min() < 0 or np.any(np.diff(delay, axis=0) <= -ratio):
+            raise ConfigError("actuation_delay: steps must be >= 0 and arrive in order")
+        self.arrival = np.arange(n_s)[:, None] * ratio + delay  # (n_s, N) absolute steps
+        self.n_s, self.depth = n_s, int(delay.max()) // ratio + 2
+        self.buf_l, self.buf_r = np.zeros((self.depth + 1, n)), np.zeros((self.depth + 1, n))
+        self.rows = np.arange(n)
+        self.nxt, self.cur = np.zeros(n, dtype=np.int64), np.full(n, -1, dtype=np.int64)
+
+    def store(self, k, tl, tr):
+        self.buf_l[k % self.depth], self.buf_r[k % self.depth] = tl, tr
+
+    def applied(self, step):
+        """(tau_l, tau_r) on the wheels over integration step ``step``."""
+        nxt = self.nxt
+        due = (nxt < self.n_s) & (self.arrival[np.minimum(nxt, self.n_s - 1), self.rows] <= step)
+        self.cur = np.where(due, nxt, self.cur)
+        self.nxt = nxt + due
+        slot = np.where(self.cur < 0, self.depth, self.cur % self.depth)  # depth: zero row
+        return self.buf_l[slot, self.rows], self.buf_r[slot, self.rows]
 
 
 def _with_noise(values, noise_k, first):
@@ -148,11 +201,16 @@ def simulate_batch(
     metrics_from: float = 0.0,
     error_bound: float = math.inf,
     record: bool = False,
+    step_metrics: bool = False,
+    actuation_delay=None,
 ) -> BatchRun:
     """N robots: ``plant_model`` with scalar or (N,) parameters, ``initial_states`` (N, 5) or
     (5,) [x, y, theta, v, omega], ``disturbance`` tau_d (N, 3) or (3,), ``measurement_noise``
     (n_samples, G, 6) added to [q, dq] measured by robot i from group i % G (N % G == 0).
-    Failure: non-finite state, |(e_x, e_y)| > error_bound or |e_theta| > error_bound."""
+    Failure: non-finite state, |(e_x, e_y)| > error_bound or |e_theta| > error_bound (checked
+    at the samples). ``step_metrics``: error metrics on every integration step.
+    ``actuation_delay`` (n_samples, N): integration steps from sample k to the arrival of its
+    command at robot i's wheels (see _DelayedCommands)."""
     if not (duration > 0.0 and math.isfinite(duration)):
         raise ConfigError(f"duration: must be > 0, got {duration!r}")
     period = control_period or law.sample_period or integration_step
@@ -173,11 +231,19 @@ def simulate_batch(
     ):
         raise ConfigError(f"measurement_noise: expected ({n_s}, G, 6), N % G == 0")
     t = np.arange(n_s + 1) * ratio * h  # the same instants as simulate's arange(n + 1) * h
-    ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t))
     keep = t >= metrics_from - 1e-12
     if keep.sum() < 2:
         raise ConfigError(f"metrics_from: {metrics_from} leaves less than two samples")
-    metrics = _Metrics(n, t, keep, period)
+    if step_metrics:  # the reference on every step, as simulate evaluates it
+        t_grid, stride = np.arange(n_steps + 1) * h, ratio
+        metrics = _Metrics(n, t_grid, t_grid >= metrics_from - 1e-12, h, keep, period)
+    else:
+        t_grid, stride = t, 1
+        metrics = _Metrics(n, t, keep, period, keep, period)
+    ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t_grid))
+    delayed = None
+    if actuation_delay is not None:
+        delayed = _DelayedCommands(actuation_delay, n, n_s, ratio)
     rk4 = _ReducedRk4(plant_model, h)
     d, lim = plant_model.d, plant_model.max_wheel_torque
     failed_at = np.full(n, np.nan)
@@ -188,7 +254,7 @@ def simulate_batch(
             c, s = np.cos(th), np.sin(th)
             dw = d * w
             dq = (v * c - dw * s, v * s + dw * c, w)
-            qd = ref_q[k]
+            qd = ref_q[k * stride]
             e = (qd[0] - x, qd[1] - y, wrap_angle(qd[2] - th))
             pos2 = e[0] * e[0] + e[1] * e[1]
             ok = (pos2 <= error_bound**2) & (np.abs(e[2]) <= error_bound) & np.isfinite(v + w)
@@ -200,7 +266,7 @@ def simulate_batch(
                 dq = tuple(np.where(bad, 0.0, a) for a in dq)
                 e = tuple(np.where(bad, 0.0, a) for a in e)
                 pos2 = np.where(bad, 0.0, pos2)
-            metrics.add_error(k, e, pos2)
+            metrics.add_error(k * stride, e, pos2)
             if record:
                 rec["q"].append((x.copy(), y.copy(), th.copy()))
                 rec["dq"].append(dq)
@@ -210,17 +276,31 @@ def simulate_batch(
             mq, mdq = (x, y, th), dq
             if noise is not None:
                 mq, mdq = _with_noise(mq, noise[k], 0), _with_noise(dq, noise[k], 3)
-            out = law.compute(mq, mdq, qd, ref_dq[k], ref_ddq[k], period)
+            ks = k * stride
+            out = law.compute(mq, mdq, qd, ref_dq[ks], ref_ddq[ks], period)
             tl, tr = np.clip(out.tau_left, -lim, lim), np.clip(out.tau_right, -lim, lim)
-            metrics.add_input(k, tl, tr, out.saturated)
+            if delayed is None:
+                metrics.add_input(k, tl, tr, out.saturated)
+            else:
+                metrics.add_saturation(k, out.saturated)
+                delayed.store(k, tl, tr)
             if record:
                 rec["tau"].append((tl, tr))
                 rec["saturated"].append(out.saturated)
-            if not has_dist:
+            if not has_dist and delayed is None:
                 fv, fw = rk4.inputs(tl, tr)
             for j in range(ratio):
                 if j:
                     c, s = np.cos(th), np.sin(th)
+                    if step_metrics:
+                        qs = ref_q[k * ratio + j]
+                        e = (qs[0] - x, qs[1] - y, wrap_angle(qs[2] - th))
+                        metrics.add_error(k * ratio + j, e, e[0] * e[0] + e[1] * e[1])
+                if delayed is not None:
+                    tl, tr = delayed.applied(k * ratio + j)
+                    metrics.add_applied(k, tl, tr, h)
+                    if not has_dist:
+                        fv, fw = rk4.inputs(tl, tr)
                 if has_dist:  # g_d = S(q)^T tau_d at the step's start, held over it
                     g1 = c * fx + s * fy
                     g2 = d * (-s * fx + c * fy) + mz
@@ -242,9 +322,11 @@ def simulate_batch(
         rms=np.sqrt(m.sum_sq.T / m.n_kept),
         max_position=np.sqrt(m.max_pos2),
         effort=m.effort,
-        saturated_fraction=m.n_sat / max(1, m.n_kept - 1),
+        saturated_fraction=m.n_sat / max(1, m.n_kept_samples - 1),
         failed_at=failed_at,
         record=rec,
+        error_min=m.lo.T.copy(),
+        error_max=m.hi.T.copy(),
     )
 
 

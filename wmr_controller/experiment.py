@@ -15,6 +15,7 @@ from wmr_controller.plots import write_plots
 from wmr_controller.report import metrics_table, write_metrics_json
 from wmr_controller.scenario import Scenario, load_scenario
 from wmr_controller.simulation import simulate
+from wmr_controller.tuning.loop_effects import wrap_law
 from wmr_sim.errors import ConfigError
 from wmr_sim.model import DiffDriveModel
 
@@ -34,7 +35,7 @@ def check_size(duration: float, integration_step: float, limit: int = MAX_SIMULA
 
 def run_scenario(scenario: Scenario, duration: float | None = None):
     trajectory = scenario.trajectory()
-    law = scenario.law()
+    law = wrap_law(scenario.law(), scenario, duration or scenario.duration)  # noise, delay
     return simulate(
         DiffDriveModel(scenario.plant),
         law,

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from wmr_controller import laws, nonholonomic_laws
 from wmr_controller.trajectories import Trajectory, make_trajectory
+from wmr_controller.tuning import loop_effects
 from wmr_sim.config import CONFIG_DIR, load_yaml, robot_from_parameter_file
 from wmr_sim.errors import ConfigError
 from wmr_sim.integrator import RobotState
@@ -38,6 +39,9 @@ SCENARIO_KEYS = {
     "disturbance",
     "metrics_from",
     "notes",
+    "reference_cg_offset",  # sweep's worst cases: the reference of the nominal plant
+    "measurement_noise",  # and the loop effects of tuning/loop_effects.py
+    "actuation_delay",
 }
 
 
@@ -100,9 +104,13 @@ class Scenario:
     description: str = ""
     source: Path | None = None
     raw: dict = field(default_factory=dict)
+    reference_cg_offset: float | None = None  # m; None: the plant's cg_offset
+    measurement_noise: dict | None = None  # loop_effects.parse_noise
+    actuation_delay: dict | None = None  # loop_effects.parse_delay
 
     def trajectory(self) -> Trajectory:
-        return make_trajectory(self.trajectory_spec, self.plant.cg_offset)
+        d = self.plant.cg_offset if self.reference_cg_offset is None else self.reference_cg_offset
+        return make_trajectory(self.trajectory_spec, d)
 
     def law(self):
         return make_law(self.controller, DiffDriveModel(self.controller_robot))
@@ -177,9 +185,14 @@ def parse_scenario(data, base: Path = CONFIG_DIR, source: Path | None = None) ->
         description=str(data.get("description", "")),
         source=source,
         raw=data,
+        reference_cg_offset=None
+        if data.get("reference_cg_offset") is None
+        else number(data, "reference_cg_offset", "", minimum=-math.inf),
+        measurement_noise=loop_effects.parse_noise(data.get("measurement_noise")),
+        actuation_delay=loop_effects.parse_delay(data.get("actuation_delay")),
     )
     # Build once now so a bad controller or trajectory fails at load, naming the field.
-    scenario.law()
+    loop_effects.wrap_law(scenario.law(), scenario, scenario.duration)
     scenario.trajectory()
     return scenario
 

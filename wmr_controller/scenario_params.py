@@ -38,6 +38,9 @@ def node_parameters(
     recording: bool = False,
 ) -> dict:
     """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher."""
+    for key in ("measurement_noise", "actuation_delay"):  # offline-only loop effects
+        if getattr(scenario, key, None) is not None:
+            raise ConfigError(f"{key}: the ROS nodes do not simulate it (offline: experiment)")
     ctrl = scenario.controller
     period = float(ctrl.get("sample_period") or DEFAULT_SAMPLE_PERIOD)
     sim_time = clock_mode != "realtime"

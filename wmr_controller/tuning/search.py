@@ -68,6 +68,9 @@ class Problem:
     def __init__(self, scenario, kind, cost: CostSpec, variations: VariationSpec, rng, step=0.01):
         if batch_form(kind) is None:
             raise ConfigError(f"--law: {kind!r} has no batch form and cannot be tuned")
+        for key in ("measurement_noise", "actuation_delay"):  # tune draws its own noise
+            if getattr(scenario, key, None) is not None:
+                raise ConfigError(f"{key}: not used by tune (see --noise); remove it")
         self.scenario, self.kind, self.cost, self.integration_step = scenario, kind, cost, step
         self.period = float(scenario.controller.get("sample_period") or DEFAULT_SAMPLE_PERIOD)
         self.integral_limit = scenario.controller.get("integral_limit")
