@@ -15,6 +15,7 @@ setup(
         ("share/" + package_name + "/config/paper", glob("config/paper/*.yaml")),
         ("share/" + package_name + "/config/controllers", glob("config/controllers/*.yaml")),
         ("share/" + package_name + "/config/tuned", glob("config/tuned/*.yaml")),
+        ("share/" + package_name + "/config/sweeps", glob("config/sweeps/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -26,6 +27,7 @@ setup(
         "console_scripts": [
             "experiment = wmr_controller.experiment:main",
             "tune = wmr_controller.tune:main",
+            "sweep = wmr_controller.tools.sweep:main",
             "path_publisher = wmr_controller.path_publisher_node:main",
             "ct_controller = wmr_controller.controller_node:main",
             "plant_sim = wmr_sim.plant_node:main",

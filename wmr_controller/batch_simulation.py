@@ -163,23 +163,27 @@ class _DelayedCommands:
         delay = delay[:n_s].astype(np.int64)
         if delay.min() < 0 or np.any(np.diff(delay, axis=0) <= -ratio):
             raise ConfigError("actuation_delay: steps must be >= 0 and arrive in order")
-        self.arrival = np.arange(n_s)[:, None] * ratio + delay  # (n_s, N) absolute steps
-        self.n_s, self.depth = n_s, int(delay.max()) // ratio + 2
-        self.buf_l, self.buf_r = np.zeros((self.depth + 1, n)), np.zeros((self.depth + 1, n))
+        arrival = np.arange(n_s)[:, None] * ratio + delay  # (n_s, N) absolute steps
+        self.arrival = np.vstack([arrival, np.full((1, n), np.iinfo(np.int64).max)]).ravel()
+        self.n, self.depth = n, int(delay.max()) // ratio + 2
+        self.buf_l = np.zeros((self.depth + 1) * n)  # rows of N; row ``depth`` stays zero
+        self.buf_r = np.zeros((self.depth + 1) * n)
         self.rows = np.arange(n)
-        self.nxt, self.cur = np.zeros(n, dtype=np.int64), np.full(n, -1, dtype=np.int64)
+        self.nxt = self.rows.copy()  # flat index k N + i of the next command to arrive
+        self.slot = self.rows + self.depth * n  # flat buffer index of the applied command
 
     def store(self, k, tl, tr):
-        self.buf_l[k % self.depth], self.buf_r[k % self.depth] = tl, tr
+        i = (k % self.depth) * self.n
+        self.buf_l[i : i + self.n], self.buf_r[i : i + self.n] = tl, tr
 
     def applied(self, step):
         """(tau_l, tau_r) on the wheels over integration step ``step``."""
-        nxt = self.nxt
-        due = (nxt < self.n_s) & (self.arrival[np.minimum(nxt, self.n_s - 1), self.rows] <= step)
-        self.cur = np.where(due, nxt, self.cur)
-        self.nxt = nxt + due
-        slot = np.where(self.cur < 0, self.depth, self.cur % self.depth)  # depth: zero row
-        return self.buf_l[slot, self.rows], self.buf_r[slot, self.rows]
+        due = self.arrival.take(self.nxt) <= step
+        if due.any():
+            k = self.nxt // self.n
+            self.slot = np.where(due, (k % self.depth) * self.n + self.rows, self.slot)
+            self.nxt = self.nxt + due * self.n
+        return self.buf_l.take(self.slot), self.buf_r.take(self.slot)
 
 
 def _with_noise(values, noise_k, first):

@@ -602,9 +602,10 @@ def _floats(values):
     return [float(v) for v in values]
 
 
-def worst_case_scenario(case: SweepCase, spec: SweepSpec, i: int, rank: int) -> dict:
-    """A scenario mapping that makes ``experiment`` run variation i of the case exactly."""
-    u = draw(spec, i, i + 1)
+def worst_case_scenario(case: SweepCase, spec: SweepSpec, i: int | None, rank: int) -> dict:
+    """A scenario mapping that makes ``experiment`` run variation i of the case exactly
+    (i None: the nominal run of the sweep, u = 0)."""
+    u = nominal_draws(1) if i is None else draw(spec, i, i + 1)
     sc = case.scenario
     plant = varied_plant(sc.plant, u, 0)
     start = case.start + np.array([u[k][0] for k in INITIAL])
@@ -613,9 +614,10 @@ def worst_case_scenario(case: SweepCase, spec: SweepSpec, i: int, rank: int) -> 
         if key in controller:
             controller[key] = list(per_axis(controller[key], f"controller.{key}"))
     controller["robot"] = dataclasses.asdict(case.controller_robot)
+    what = f"worst case {rank} of {case.name}: variation {i} of seed {spec.seed}"
     data = {
-        "name": f"{case.name}_worst{rank}_v{i}",
-        "description": f"sweep worst case {rank} of {case.name}: variation {i} of seed {spec.seed}",
+        "name": f"{case.name}_nominal" if i is None else f"{case.name}_worst{rank}_v{i}",
+        "description": f"sweep {f'nominal run of {case.name}' if i is None else what}",
         "robot": dataclasses.asdict(plant),
         "controller": controller,
         "trajectory": sc.trajectory_spec,

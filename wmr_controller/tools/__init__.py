@@ -1,0 +1,1 @@
+"""Command-line tools (thin: argument checks, files, plots; the work is in the cores)."""

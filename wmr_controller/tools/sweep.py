@@ -1,0 +1,283 @@
+"""``sweep``: Monte Carlo robustness report of one law and gain set over declared variations.
+
+    sweep --distribution sweeps/bearcat_robustness.yaml --output runs/sweep
+    sweep paper/pd_digital_case1.yaml --params config/tuned/pd_digital_case1.yaml \
+          --distribution sweeps/bearcat_robustness.yaml --output runs/tuned --count 100000
+    sweep ... --scheduler tcp://head:8786          # on a running Dask cluster
+
+Writes DIR/report.json (failure rate, error quantiles, worst cases), DIR/worst/*.yaml (each
+worst case as a scenario: ``experiment`` on it reproduces it), DIR/hist_<scenario>.png and
+DIR/worst_<scenario>.png. Every argument and file is checked before any work and before a
+previous result in DIR is replaced (docs/tuning.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from wmr_controller.scenario import load_scenario, parse_scenario
+from wmr_controller.tuning import sweep as core
+from wmr_controller.tuning.engine import ProgressBar, add_engine_options, engine_from_args
+from wmr_sim.errors import ConfigError
+
+REPORT = "report.json"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (main), no usage dump
+        raise ConfigError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="sweep",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="\n".join(__doc__.splitlines()[1:]),
+    )
+    add = p.add_argument
+    add("scenarios", nargs="*", help="scenario files (default: the distribution's scenarios:)")
+    add("--distribution", required=True, help="the variations (YAML, config/sweeps/*.yaml)")
+    add("--output", required=True, help="result folder (a previous sweep result is replaced)")
+    add("--params", help="ct_controller parameter file (tune's output): its law and gains")
+    add("--count", type=int, help="variations per scenario (overrides the file)")
+    add("--seed", type=int, help="overrides the file")
+    add("--chunk-size", type=int, help="variations per batched simulation (overrides)")
+    add("--worst-cases", type=int, help="worst variations written per scenario (overrides)")
+    add("--integration-step", type=float, help="s (overrides the file)")
+    add_engine_options(p)
+    add("--no-plots", action="store_true", help="no PNG files")
+    add("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def resolve_file(name: str, what: str) -> Path:
+    from wmr_sim.config import CONFIG_DIR  # noqa: PLC0415
+
+    for path in (Path(name), CONFIG_DIR / name):
+        if path.is_file():
+            return path
+    raise ConfigError(f"{what}: file not found: {name} (looked here and in {CONFIG_DIR})")
+
+
+def check_output(path: Path) -> None:
+    """Refuse a folder that exists, is not empty and holds no previous sweep result."""
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"--output: {path} exists and is not a folder")
+    if path.is_dir() and any(path.iterdir()):
+        try:
+            previous = json.loads((path / REPORT).read_text())
+            ok = isinstance(previous, dict) and previous.get("tool") == "sweep"
+        except (OSError, ValueError):
+            ok = False
+        if not ok:
+            raise ConfigError(f"--output: {path} is not empty and holds no sweep {REPORT}")
+
+
+def prepare(args):
+    """Everything checked, nothing written: (spec, cases)."""
+    spec = core.load_spec(resolve_file(args.distribution, "--distribution"))
+    spec = core.with_overrides(
+        spec, count=args.count, seed=args.seed, chunk_size=args.chunk_size,
+        worst_cases=args.worst_cases, integration_step=args.integration_step,
+    )  # fmt: skip
+    names = args.scenarios or list(spec.scenarios)
+    if not names:
+        raise ConfigError("scenarios: none given (on the command line or in the distribution)")
+    params = None
+    if args.params:
+        params = core.controller_from_params(resolve_file(args.params, "--params"))
+    cases = []
+    for name in names:
+        scenario = load_scenario(name)
+        cases.append(core.prepare_case(scenario, spec, name, params))
+    check_output(Path(args.output))
+    return spec, cases
+
+
+# ---- plots and the check of the worst cases through experiment's loop -----------------------
+def rerun(data: dict):
+    """The scalar closed loop (experiment's run_scenario) of a written scenario mapping."""
+    from wmr_controller.experiment import run_scenario  # noqa: PLC0415
+
+    scenario = parse_scenario(yaml.safe_load(yaml.safe_dump(data, sort_keys=False)))
+    return scenario, run_scenario(scenario)
+
+
+def reproduction(case, worst: dict, scenario, result) -> dict:
+    """How the scalar rerun compares with the sweep's numbers for this worst case."""
+    if worst["failed_at"] is not None:  # the error first leaves the bound at that sample
+        ratio = round(case.period / case.step)
+        e = result.error[::ratio]
+        out = (np.hypot(e[:, 0], e[:, 1]) > case.error_bound) | (np.abs(e[:, 2]) > case.error_bound)
+        k = int(np.argmax(out)) if out.any() else None
+        return {"failed_at": None if k is None else float(result.t[::ratio][k])}
+    metrics = result.metrics(scenario.metrics_from)
+    diff = 0.0
+    for axis, values in worst["metrics"].items():
+        for key, value in values.items():
+            ref = metrics[axis][key]
+            diff = max(diff, abs(ref - value) / max(abs(ref), 1e-300))
+    return {"max_rel_diff": diff}
+
+
+def write_plots(out: Path, case, m: dict, report: dict, reruns: list) -> list:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    ok = ~np.isfinite(m["failed_at"])
+    files = []
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, key, label in (
+        (axes[0], "max_position", "max |(e_x, e_y)| [m]"),
+        (axes[1], "max_abs_theta", "max |e_theta| [rad]"),
+    ):
+        values = m[key][ok]
+        if len(values):
+            ax.hist(values, bins=min(60, max(10, len(values) // 20)), color="tab:blue")
+            stats = report["stats"][key]
+            for q, style in (("q0.5", "--"), ("q0.99", ":")):
+                ax.axvline(stats[q], color="k", ls=style, label=f"{q} = {stats[q]:.3g}")
+            ax.axvline(report["nominal"]["metrics"]["theta"]["max_abs"] if key != "max_position"
+                       else report["nominal"]["max_position"], color="tab:green",
+                       label="nominal")  # fmt: skip
+            ax.legend(fontsize=8)
+        ax.set_xlabel(label)
+        ax.set_ylabel("variations")
+    fig.suptitle(
+        f"{case.name}: {report['variations']} variations, {report['failures']} failed "
+        f"(rate <= {report['failure_rate_upper_95']:.2g} at 95 %)"
+    )
+    fig.tight_layout()
+    files.append(out / f"hist_{case.name}.png")
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+    if reruns:
+        fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        for label, result in reruns:
+            e = result.error
+            axes[0].plot(result.t, np.hypot(e[:, 0], e[:, 1]), label=label, lw=1)
+            axes[1].plot(result.t, e[:, 2], label=label, lw=1)
+        axes[0].set_ylabel("|(e_x, e_y)| [m]")
+        axes[1].set_ylabel("e_theta [rad]")
+        axes[1].set_xlabel("t [s]")
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"{case.name}: worst cases (rerun from worst/*.yaml) and nominal")
+        fig.tight_layout()
+        files.append(out / f"worst_{case.name}.png")
+        fig.savefig(files[-1], dpi=100)
+        plt.close(fig)
+    return files
+
+
+def write_result(out: Path, spec, cases, per_case, reports, run_info, plots: bool) -> None:
+    """Write into a fresh folder beside ``out``, then put it in place of ``out``."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        (tmp / "worst").mkdir()
+        for case, m, report in zip(cases, per_case, reports, strict=True):
+            reruns = []
+            if plots:
+                nominal = core.worst_case_scenario(case, spec, None, 0)
+                reruns.append(("nominal", rerun(nominal)[1]))
+            for w in report["worst"]:
+                data = core.worst_case_scenario(case, spec, w["variation"], w["rank"])
+                name = f"{data['name']}.yaml"
+                header = (
+                    f"# {data['description']} (sweep, docs/tuning.md).\n"
+                    f"# Reproduce: experiment {name}\n"
+                )
+                (tmp / "worst" / name).write_text(header + yaml.safe_dump(data, sort_keys=False))
+                w["file"] = f"worst/{name}"
+                scenario, result = rerun(data)
+                w["experiment_check"] = reproduction(case, w, scenario, result)
+                reruns.append((f"worst {w['rank']} (v{w['variation']})", result))
+            if plots:
+                write_plots(tmp, case, m, report, reruns)
+        doc = {
+            "tool": "sweep",
+            "format": 1,
+            "distribution": spec.as_dict(),
+            "scenarios": reports,
+            "suite": core.suite_summary(reports),
+            "run": run_info,
+        }
+        (tmp / REPORT).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+        old = None
+        if out.exists():
+            old = out.with_name(f".{out.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            out.rename(old)
+        tmp.rename(out)
+        if old is not None:
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def run(args) -> dict:
+    spec, cases = prepare(args)
+    tasks = core.chunk_tasks(cases, spec)
+    start = time.perf_counter()
+    with engine_from_args(args) as engine:
+        info = engine.describe()
+        bar = None if args.quiet else ProgressBar("sweep")
+        results = engine.map(core.evaluate_chunk, tasks, bar)
+    wall = time.perf_counter() - start
+    per_case, reports, i = [], [], 0
+    for case in cases:
+        n_chunks = math.ceil(spec.count / spec.chunk_size)
+        m = core.concat(results[i : i + n_chunks])
+        i += n_chunks
+        per_case.append(m)
+        reports.append(core.summarize(case, spec, m, core.evaluate_nominal(case, spec)))
+    steps = sum(round(c.scenario.duration / c.step) for c in cases) * spec.count
+    info.update(chunks=len(tasks), wall_s=round(wall, 3), robot_steps=steps,
+                robot_steps_per_s=round(steps / wall))  # fmt: skip
+    write_result(Path(args.output), spec, cases, per_case, reports, info, not args.no_plots)
+    return {"scenarios": reports, "suite": core.suite_summary(reports), "run": info}
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        result = run(args)
+    except (ConfigError, OSError) as exc:
+        print(f"sweep: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("sweep: out of memory (a smaller chunk_size?)", file=sys.stderr)
+        return 2
+    for r in result["scenarios"]:
+        s = r["stats"]["max_position"]
+        q = "n/a" if s is None else f"{s['q0.99']:.4g} m (max {s['max']:.4g} m)"
+        print(
+            f"sweep: {r['name']}: {r['failures']}/{r['variations']} failed "
+            f"(<= {r['failure_rate_upper_95']:.3g} at 95 %), max position error q0.99 {q}"
+        )
+    info = result["run"]
+    print(
+        f"sweep: {info['chunks']} chunks on {info['workers']} worker(s) ({info['mode']}) in "
+        f"{info['wall_s']:.1f} s ({info['robot_steps_per_s']:.3g} robot-steps/s); "
+        f"wrote {Path(args.output) / REPORT}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""The distributed engine of ``sweep`` and ``tune``: Dask distributed (docs/tuning.md says why).
+
+A job is a list of picklable tasks and a module-level function that turns one task (a chunk:
+one batched simulation) into its result; ``Engine.map`` returns the results in task order,
+whatever order they complete in, so a result depends only on its task, never on the number of
+workers or on who computed what. Three modes:
+
+* ``in_process``: the tasks run one after another in this process, no cluster;
+* local (the default, no address): a LocalCluster started from this process, one
+  single-threaded worker process per core (or ``workers``);
+* ``scheduler`` = an address (``tcp://host:8786``) or a scheduler file: that cluster as it is.
+
+Each result is fetched as soon as its chunk completes and released on the workers: a worker
+that dies mid-run takes with it only the chunk it was computing, which the scheduler runs again
+on another worker (up to Dask's ``distributed.scheduler.allowed-failures`` times).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+from wmr_sim.errors import ConfigError
+
+CONNECT_TIMEOUT_S = 20.0
+
+
+def local_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+class ProgressBar:
+    """``label [#####.....] chunks 12/40  elapsed 10 s  ETA 23 s`` on stderr, one line."""
+
+    def __init__(self, label: str, stream=None):
+        self.label, self.stream, self.start = label, stream or sys.stderr, None
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if self.start is None:
+            self.start = now
+        elapsed = now - self.start
+        eta = "?" if done == 0 else f"{elapsed / done * (total - done):.0f} s"
+        bar = round(20 * done / total) if total else 20
+        self.stream.write(
+            f"\r{self.label} [{'#' * bar}{'.' * (20 - bar)}] chunks {done}/{total}  "
+            f"elapsed {elapsed:.0f} s  ETA {eta} " + ("\n" if done == total else "")
+        )
+        self.stream.flush()
+
+
+class Engine:
+    """Runs chunks in process, on a local cluster, or on a cluster at an address."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None,
+                 in_process: bool = False, connect_timeout: float = CONNECT_TIMEOUT_S):  # fmt: skip
+        if in_process and (scheduler or workers):
+            raise ConfigError("--in-process: not with --scheduler or --workers")
+        if scheduler and workers:
+            raise ConfigError("--workers: not with --scheduler (the cluster has its workers)")
+        if workers is not None and not 1 <= workers <= 1024:
+            raise ConfigError(f"--workers: must be in [1, 1024], got {workers}")
+        self.scheduler, self.in_process = scheduler, in_process
+        self.workers = None if scheduler or in_process else (workers or local_cores())
+        self.connect_timeout = connect_timeout
+        self.cluster = self.client = None
+
+    @property
+    def mode(self) -> str:
+        return "in-process" if self.in_process else "scheduler" if self.scheduler else "local"
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def start(self) -> None:
+        if self.in_process or self.client is not None:
+            return
+        from distributed import Client, LocalCluster  # noqa: PLC0415 - only when clustered
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)  # worker loss is handled
+        if self.scheduler:
+            target = self.scheduler
+            if Path(target).is_file():  # a scheduler file (dask scheduler --scheduler-file)
+                kwargs = {"scheduler_file": target}
+            elif "://" in target or ":" in target:
+                kwargs = {"address": target}
+            else:
+                raise ConfigError(f"--scheduler: {target!r} is neither an address nor a file")
+            try:
+                self.client = Client(**kwargs, timeout=self.connect_timeout, set_as_default=False)
+            except (OSError, TimeoutError, ValueError) as exc:
+                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise ConfigError(f"--scheduler: cannot connect to {target}: {reason}") from None
+            return
+        self.cluster = LocalCluster(
+            n_workers=self.workers, threads_per_worker=1, processes=True,
+            dashboard_address=None, silence_logs=logging.ERROR,
+        )  # fmt: skip
+        self.client = Client(self.cluster, set_as_default=False)
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+
+    def worker_count(self) -> int:
+        if self.in_process:
+            return 1
+        self.start()
+        return len(self.client.scheduler_info(n_workers=-1)["workers"])
+
+    def describe(self) -> dict:
+        out = {"mode": self.mode, "workers": self.worker_count()}
+        if self.client is not None:
+            out["address"] = self.client.scheduler.address
+        return out
+
+    def map(self, fn, tasks: list, progress=None) -> list:
+        """[fn(task) for task in tasks], computed in chunks on the engine; ``progress(done,
+        total)`` after each completed task (and once at 0)."""
+        total = len(tasks)
+        if progress:
+            progress(0, total)
+        if self.in_process:
+            results = []
+            for i, task in enumerate(tasks):
+                results.append(fn(task))
+                if progress:
+                    progress(i + 1, total)
+            return results
+        from distributed import as_completed  # noqa: PLC0415
+
+        self.start()
+        futures = self.client.map(fn, tasks, pure=False)
+        slot = {f.key: i for i, f in enumerate(futures)}
+        results = [None] * total
+        done = 0
+        try:
+            for future, result in as_completed(futures, with_results=True):
+                results[slot[future.key]] = result
+                future.release()  # the client holds it now; the worker may forget it
+                done += 1
+                if progress:
+                    progress(done, total)
+        finally:
+            for f in futures:
+                f.release()
+        return results
+
+
+def add_engine_options(parser) -> None:
+    add = parser.add_argument
+    add("--scheduler", metavar="ADDRESS", help="run on this Dask cluster (tcp://host:8786 or a "
+        "scheduler file) instead of starting a local one")  # fmt: skip
+    add("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+    add("--in-process", action="store_true", help="no cluster: run the chunks in this process")
+
+
+def engine_from_args(args) -> Engine:
+    return Engine(args.scheduler, args.workers, args.in_process)
