@@ -28,7 +28,7 @@ trajectory: {type: sinusoid, c: 0.01}
 duration: 2.0
 initial_state: {x: 0.0, y: 0.01, theta: 0.0, v: 0.0, omega: 0.0}
 """
-FAST = ["--candidates", "12", "--generations", "2", "--variations", "2", "--quiet"]
+FAST = ["--candidates", "12", "--generations", "2", "--variations", "2", "--quiet", "--in-process"]
 
 
 @pytest.fixture

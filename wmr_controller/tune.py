@@ -11,6 +11,7 @@ one batched closed-loop simulation of candidates x plant variations (batch_simul
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -29,6 +30,7 @@ from wmr_controller.experiment import check_size
 from wmr_controller.laws import AXES
 from wmr_controller.scenario import LAW_TYPES, load_scenario, make_law
 from wmr_controller.simulation import simulate
+from wmr_controller.tuning.engine import add_engine_options, engine_from_args
 from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
     DEFAULT_SAMPLE_PERIOD,
     GAIN_BOUNDS,
@@ -118,7 +120,7 @@ def report_rows(problem: Problem, tuned, own_cost, tuned_cost):
     return summary, rows
 
 
-def run_report(args) -> str:
+def run_report(args, engine=None) -> str:
     """Tune every config/paper/*.yaml (files to config/tuned/), return the Markdown block."""
     summaries, axis_rows, skipped, searched = [], [], [], {}
     for path in sorted((CONFIG_DIR / "paper").glob("*.yaml")):
@@ -129,7 +131,7 @@ def run_report(args) -> str:
         if not args.quiet:
             print(f"tune: {path.name}", file=sys.stderr)
         problem, result, own = tune_scenario(
-            path, CONFIG_DIR / "tuned" / path.name, args, f"paper/{path.name}", searched
+            path, CONFIG_DIR / "tuned" / path.name, args, f"paper/{path.name}", searched, engine
         )
         summary, rows = report_rows(problem, result.gains, own, result.cost)
         summaries.append(summary)
@@ -199,12 +201,17 @@ def build_parser() -> argparse.ArgumentParser:
     add("--disturbance", type=float, nargs=3, default=v.disturbance, metavar=("FX", "FY", "MZ"))
     add("--noise", type=float, nargs=4, default=v.noise, metavar=("POS", "HEAD", "VEL", "RATE"))
     add("--quiet", action="store_true", help="no progress bar")
+    add("--chunk-candidates", type=int, default=256,
+        help="candidates per chunk on the engine (default 256; 0: one batch per generation, "
+        "in this process)")  # fmt: skip
+    add_engine_options(p)
     return p
 
 
 def check_args(a) -> None:
     checks = [
         ("seed", a.seed >= 0, ">= 0"),
+        ("chunk-candidates", a.chunk_candidates >= 0, ">= 0"),
         ("candidates", a.candidates >= 4, ">= 4"),
         ("generations", a.generations >= 1, ">= 1"),
         ("variations", a.variations >= 1, ">= 1"),
@@ -241,11 +248,11 @@ def search_key(scenario, kind) -> str:
     return json.dumps([kind, raw], sort_keys=True, default=str)
 
 
-def tune_scenario(source, output, args, label=None, searched=None):
+def tune_scenario(source, output, args, label=None, searched=None, engine=None):
     """Tune one scenario file and write ``output``; (problem, result, own gains' cost).
     ``label`` names the scenario in the file's header (default: ``source`` as given);
     ``searched`` {search_key: result} reuses the search of a scenario that differs only in
-    its gains (the search does not start from them)."""
+    its gains (the search does not start from them); ``engine`` evaluates the generations."""
     scenario = load_scenario(source)
     variation_seed, search_seed = np.random.SeedSequence(args.seed).spawn(2)
     cost = CostSpec(
@@ -259,6 +266,7 @@ def tune_scenario(source, output, args, label=None, searched=None):
     kind = args.law or scenario.controller.get("type")
     rng = np.random.default_rng(variation_seed)
     problem = Problem(scenario, kind, cost, variations, rng, args.integration_step)
+    problem.engine, problem.chunk_candidates = engine, args.chunk_candidates
     bounds = {k: getattr(args, f"{k}_range") for k in GAIN_BOUNDS}
     key = search_key(scenario, kind)
     result = (searched or {}).get(key) or cross_entropy_search(
@@ -281,10 +289,12 @@ def main(argv=None) -> int:
             raise ConfigError(
                 f"--law: unknown {args.law!r} (expected one of: {', '.join(LAW_TYPES)})"
             )
+        engine = engine_from_args(args) if args.chunk_candidates else None
         if args.report:
             if args.scenario:
                 raise ConfigError("scenario: not with --report (it tunes config/paper/*.yaml)")
-            block = run_report(args)
+            with engine or contextlib.nullcontext():
+                block = run_report(args, engine)
             if args.output:
                 splice_report(Path(args.output), block)
             else:
@@ -295,7 +305,8 @@ def main(argv=None) -> int:
         scenario = load_scenario(args.scenario)  # refuse a run too long before any work
         check_size(scenario.duration, scenario.integration_step)
         check_size(scenario.duration, args.integration_step, MAX_TUNE_STEPS)
-        problem, result, own = tune_scenario(args.scenario, args.output, args)
+        with engine or contextlib.nullcontext():
+            problem, result, own = tune_scenario(args.scenario, args.output, args, engine=engine)
     except (ConfigError, OSError) as exc:
         print(f"tune: {exc}", file=sys.stderr)
         return 2

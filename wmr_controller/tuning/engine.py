@@ -148,7 +148,7 @@ class Engine:
         results = [None] * total
         done = 0
         try:
-            for future, result in as_completed(futures, with_results=True):
+            for future, result in as_completed(futures, with_results=True, loop=self.client.loop):
                 results[slot[future.key]] = result
                 future.release()  # the client holds it now; the worker may forget it
                 done += 1

@@ -86,6 +86,10 @@ class Problem:
         )
         self.controller = DiffDriveModel(scenario.controller_robot)
         self.evaluations = 0
+        self.engine, self.chunk_candidates = None, 0  # see evaluate
+
+    def __getstate__(self):  # shipped to the engine's workers without the engine
+        return dict(self.__dict__, engine=None)
 
     def automatic_bound(self, start) -> float:
         """max(0.1, 2 x the largest error of a robot that stays at its start): position [m] and
@@ -100,7 +104,21 @@ class Problem:
 
     def evaluate(self, gains):
         """Costs (C,) of C candidates (rows kp | kv | ki, 3 each) and their terms {name: (C,)}
-        averaged over the variations; one batched run of C x V robots."""
+        averaged over the variations: one batched run of C x V robots, or with an ``engine``
+        and ``chunk_candidates`` > 0, one run per chunk of that many candidates on the engine
+        (a candidate's numbers do not depend on its batch: the same results)."""
+        gains = np.asarray(gains, dtype=float)
+        if self.engine is not None and self.chunk_candidates > 0:
+            size = self.chunk_candidates
+            chunks = [(self, gains[i : i + size]) for i in range(0, len(gains), size)]
+            parts = self.engine.map(_evaluate_rows, chunks)
+            self.evaluations += len(gains)
+            costs = np.concatenate([c for c, _ in parts])
+            return costs, {k: np.concatenate([t[k] for _, t in parts]) for k in parts[0][1]}
+        return self.evaluate_batch(gains)
+
+    def evaluate_batch(self, gains):
+        """``evaluate`` as one batched run."""
         gains = np.asarray(gains, dtype=float)
         n_c, n_v = len(gains), len(self.plants)
         g = np.repeat(gains, n_v, axis=0)  # robot i = candidate i // V on plant i % V
@@ -136,6 +154,12 @@ class Problem:
         for i, name in enumerate(self.gain_names):
             spec[name] = [float(v) for v in gains[3 * i : 3 * i + 3]]
         return spec
+
+
+def _evaluate_rows(task):
+    """Engine task: (problem, candidate rows) -> (costs, terms)."""
+    problem, rows = task
+    return problem.evaluate_batch(rows)
 
 
 @dataclass
