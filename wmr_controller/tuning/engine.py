@@ -143,6 +143,13 @@ class Engine:
         from distributed import as_completed  # noqa: PLC0415
 
         self.start()
+        try:  # a cluster without workers would wait for ever
+            self.client.wait_for_workers(1, timeout=self.connect_timeout)
+        except TimeoutError:
+            raise ConfigError(
+                f"--scheduler: no worker joined {self.client.scheduler.address} within "
+                f"{self.connect_timeout:g} s"
+            ) from None
         futures = self.client.map(fn, tasks, pure=False)
         slot = {f.key: i for i, f in enumerate(futures)}
         results = [None] * total
