@@ -140,7 +140,7 @@ class Engine:
                 if progress:
                     progress(i + 1, total)
             return results
-        from distributed import as_completed  # noqa: PLC0415
+        from distributed import KilledWorker, as_completed  # noqa: PLC0415
 
         self.start()
         try:  # a cluster without workers would wait for ever
@@ -161,6 +161,8 @@ class Engine:
                 done += 1
                 if progress:
                     progress(done, total)
+        except KilledWorker as exc:  # the same chunk took down worker after worker
+            raise ConfigError(f"engine: a chunk killed every worker it ran on ({exc})") from None
         finally:
             for f in futures:
                 f.release()
