@@ -113,6 +113,8 @@ def main(argv=None):
     core.evaluate_chunk((case, spec, 0, 8))  # imports and caches warm
     wall, per = timed_chunks(tasks)
     out = {
+        "load_average_1min_at_start": round(os.getloadavg()[0], 2),
+        "cores": os.cpu_count(),
         "scenario": f"{source} ({case.scenario.duration:g} s, T = {case.period:g} s, "
         f"h = {case.step:g} s, {len(spec.vary)} varied quantities)",
         "variations": spec.count,
@@ -148,7 +150,8 @@ def main(argv=None):
     # on the 2-worker cluster (wall x workers / chunks - c, at least the empty-task cost).
     c = sum(per) / len(per)
     two = out["local_2_workers"]
-    o = max(two["wall_s"] * 2 / len(tasks) - c, two["empty_task_overhead_ms"] / 1e3)
+    dispatch = two["empty_task_overhead_ms"] / 1e3  # scheduler round trip of one task
+    seen = max(two["wall_s"] * 2 / len(tasks) - c, dispatch)  # incl. contention on 2 cores
     n_var, w = args.variations_projected, args.workers_projected
     n_chunks = math.ceil(n_var / spec.chunk_size)
     rounds = math.ceil(n_chunks / w)
@@ -158,13 +161,17 @@ def main(argv=None):
         "workers": w,
         "chunks": n_chunks,
         "per_chunk_cost_s": round(c, 3),
-        "per_chunk_overhead_s": round(o, 4),
+        "per_chunk_dispatch_overhead_s": round(dispatch, 4),
+        "per_chunk_overhead_seen_here_s": round(seen, 4),
         "rounds_of_chunks": rounds,
-        "sweep_s": round(rounds * (c + o), 1),
+        "sweep_s": round(rounds * (c + dispatch), 1),
+        "sweep_s_with_overhead_seen_here": round(rounds * (c + seen), 1),
         "single_core_in_process_s": round(n_chunks * c, 1),
         "results_to_client_mb": round(result_mb, 1),
-        "note": "per scenario of this size; startup and the client's aggregation not included",
+        "note": "one scenario of this size; cluster start-up (s) and the client's aggregation "
+        "(concatenation, quantiles: < 1 s for 10^6) not included",
     }
+    out["load_average_1min_at_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(out, indent=2))
 
 

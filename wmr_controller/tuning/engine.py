@@ -102,10 +102,14 @@ class Engine:
                 reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
                 raise ConfigError(f"--scheduler: cannot connect to {target}: {reason}") from None
             return
-        self.cluster = LocalCluster(
-            n_workers=self.workers, threads_per_worker=1, processes=True,
-            dashboard_address=None, silence_logs=logging.ERROR,
-        )  # fmt: skip
+        try:
+            self.cluster = LocalCluster(
+                n_workers=self.workers, threads_per_worker=1, processes=True,
+                dashboard_address=None, silence_logs=logging.ERROR,
+            )  # fmt: skip
+        except (RuntimeError, OSError, TimeoutError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ConfigError(f"engine: cannot start a local cluster: {reason}") from None
         self.client = Client(self.cluster, set_as_default=False)
 
     def close(self) -> None:
