@@ -111,16 +111,19 @@ class LoggedChunk:
 
 
 def marks(folder):
-    """[(chunk i0, pid, key, finished)] of every execution started."""
+    """[(chunk i0, pid, key, finished, start ns)] of every execution started (CLOCK_MONOTONIC
+    is one clock for every process of the machine)."""
     out = []
     for start in Path(folder).glob("*.start"):
-        i0, pid, _ = start.stem.split("-")
-        out.append((int(i0), int(pid), start.stem, start.with_suffix(".end").exists()))
+        i0, pid, ns = start.stem.split("-")
+        done = start.with_suffix(".end").exists()
+        out.append((int(i0), int(pid), start.stem, done, int(ns)))
     return out
 
 
 def test_a_worker_killed_mid_sweep_costs_only_its_chunk(files, tmp_path):
     scenario, _ = files
+    scenario.write_text(SCENARIO.replace("duration: 3.0", "duration: 12.0"))
     data = yaml.safe_load(DISTRIBUTION)
     data.update(count=1600, chunk_size=200)  # 8 chunks of ~0.3 s (more under load)
     spec = core.parse_spec(data)
@@ -135,8 +138,9 @@ def test_a_worker_killed_mid_sweep_costs_only_its_chunk(files, tmp_path):
         if done != 1 or killed:
             return
         deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:  # a worker that is inside a chunk right now
-            running = [m for m in marks(log) if not m[3]]
+        while time.monotonic() < deadline:  # a worker that has just started a chunk
+            now = time.monotonic_ns()
+            running = [m for m in marks(log) if not m[3] and now - m[4] < 50_000_000]
             if running:
                 killed.update(pid=running[0][1], chunk=running[0][0])
                 os.kill(running[0][1], signal.SIGKILL)
