@@ -170,6 +170,10 @@ def write_plots(out: Path, case, m: dict, report: dict, reruns: list) -> list:
             e = result.error
             axes[0].plot(result.t, np.hypot(e[:, 0], e[:, 1]), label=label, lw=1)
             axes[1].plot(result.t, e[:, 2], label=label, lw=1)
+        if case.scenario.metrics_from > 0:
+            for ax in axes:
+                ax.axvline(case.scenario.metrics_from, color="0.5", ls="--", lw=0.8)
+            axes[0].annotate("metrics from", (case.scenario.metrics_from, 0), fontsize=8)
         axes[0].set_ylabel("|(e_x, e_y)| [m]")
         axes[1].set_ylabel("e_theta [rad]")
         axes[1].set_xlabel("t [s]")
