@@ -444,3 +444,33 @@ def test_scenario_loop_effect_keys_are_checked(files):
     data["measurement_noise"] = {"std": [0.1] * 5, "seed": 1}
     with pytest.raises(ConfigError, match=r"^measurement_noise\.std: expected 6 numbers"):
         parse_scenario(data)
+
+
+BOMB = 'a: &a ["x","x","x","x","x","x","x","x","x","x"]\n' + "".join(
+    f"{c}: &{c} [*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p}]\n"
+    for p, c in zip("abcdefgh", "bcdefghi", strict=True)
+)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (BOMB, "is refused"),
+        (b"\xff\xfe\x00garbage", "not a UTF-8 text file"),
+        ("", "expected a mapping"),
+        ("- 1\n- 2\n", "expected a mapping"),
+        ("count: [1\n", "not valid YAML at line"),
+        ("count: 10\nseed: 0\nvary: {mass: {uniform: [.nan, 0.1]}}\n", "must be finite"),
+        ("count: 10\nseed: 0\nvary: []\n", "vary: expected a mapping"),
+        ("count: 10\nseed: 0\nvary: {mass: 0.1}\n", "vary.mass: expected a mapping"),
+    ],
+)
+def test_hostile_distribution_files_are_one_line(files, tmp_path, capsys, content, message):
+    scenario, _ = files
+    bad = tmp_path / "hostile.yaml"
+    bad.write_bytes(content if isinstance(content, bytes) else content.encode())
+    argv = [str(scenario), "--distribution", str(bad), "--output", str(tmp_path / "o")]
+    assert cli.main([*argv, "--in-process"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sweep: ") and err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "o").exists()
