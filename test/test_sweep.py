@@ -263,6 +263,13 @@ def test_jitter_must_stay_below_each_scenarios_sample_period(files):
         core.prepare_case(load_scenario(scenario), core.parse_spec(data), "short")
 
 
+def test_a_chunk_too_large_for_memory_is_refused(files):
+    scenario, _ = files  # 3 s at T = 20 ms: 151 samples x 56 bytes per variation
+    data = dict(yaml.safe_load(DISTRIBUTION), count=10**6, chunk_size=200_000)
+    with pytest.raises(ConfigError, match=r"^chunk_size: 200000 variations of short hold 1\.6 GiB"):
+        core.prepare_case(load_scenario(scenario), core.parse_spec(data), "short")
+
+
 def test_a_variation_is_the_same_whatever_the_chunk_it_is_drawn_in():
     spec = core.parse_spec(yaml.safe_load(DISTRIBUTION))
     whole, part = core.draw(spec, 0, 20), core.draw(spec, 7, 12)

@@ -75,6 +75,7 @@ SPEC_KEYS = {
 QUANTILES = (0.5, 0.9, 0.99, 0.999)
 RANK_METRICS = ("max_position",) + tuple(f"{m}_{a}" for m in ("max_abs", "rms") for a in AXES)
 MAX_COUNT = 100_000_000
+MAX_CHUNK_BYTES = 2**30  # per chunk: its noise (48 B) and delay (8 B) per sample and variation
 
 
 @dataclass(frozen=True)
@@ -363,6 +364,14 @@ def prepare_case(scenario: Scenario, spec: SweepSpec, source: str, params=None) 
     if n_steps % ratio:
         raise ConfigError(
             f"{source}: duration {scenario.duration} is not whole samples of {period}"
+        )
+    n_rows = (n_steps // ratio + 1) * min(spec.chunk_size, spec.count)
+    chunk_bytes = n_rows * (48 * any(k in spec.vary for k in NOISE) + 8)  # noise, delays
+    if chunk_bytes > MAX_CHUNK_BYTES:
+        raise ConfigError(
+            f"chunk_size: {spec.chunk_size} variations of {source} hold "
+            f"{chunk_bytes / 2**30:.1f} GiB of noise and delays per chunk (limit "
+            f"{MAX_CHUNK_BYTES / 2**30:g} GiB): take a smaller chunk_size"
         )
     if "sample_jitter" in spec.vary:
         hi = spec.vary["sample_jitter"].support()[1]
