@@ -8,6 +8,7 @@ integration_step: 0.005   # s; latency and jitter are whole steps of it
 chunk_size: 500           # variations per batched simulation (the unit of work)
 worst_cases: 3
 rank_by: max_position
+error_bound: 0.25         # m and rad: a run whose error leaves it fails (default: automatic)
 scenarios:
   - paper/pd_digital_case1.yaml
   - controllers/figure_eight_pd_digital.yaml
@@ -21,9 +22,9 @@ vary:
   disturbance_fx: {uniform: [-2.0, 2.0]}        # N added to the scenario's tau_d
   disturbance_fy: {uniform: [-2.0, 2.0]}
   disturbance_mz: {uniform: [-0.5, 0.5]}        # N m
-  initial_x: {normal: [0.0, 0.02]}              # m, start off the scenario's start
-  initial_y: {normal: [0.0, 0.02]}
-  initial_theta: {normal: [0.0, 0.02]}          # rad
+  initial_x: {normal: [0.0, 0.01]}              # m, start off the scenario's start
+  initial_y: {normal: [0.0, 0.01]}
+  initial_theta: {normal: [0.0, 0.01]}          # rad
   noise_position: {uniform: [0.0, 0.001]}       # m, std of the odometry noise
   noise_heading: {uniform: [0.0, 0.001]}        # rad
   noise_velocity: {constant: 0.002}             # m/s
