@@ -103,9 +103,10 @@ class Engine:
                 raise ConfigError(f"--scheduler: cannot connect to {target}: {reason}") from None
             return
         try:
-            self.cluster = LocalCluster(
-                n_workers=self.workers, threads_per_worker=1, processes=True,
+            self.cluster = LocalCluster(  # on loopback only, no dashboard
+                n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                 dashboard_address=None, silence_logs=logging.ERROR,
+                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
             )  # fmt: skip
         except (RuntimeError, OSError, TimeoutError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
