@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectory
 from wmr_controller.common import topics
 from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.laws.parameters import law_parameter_names
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns
@@ -30,7 +31,7 @@ from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.nodes.reference_msgs import sampled_from_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.controller import Reference, TrackingController
-from wmr_controller.runtime.controller_params import build_law, controller_spec, law_parameter_names
+from wmr_controller.runtime.controller_params import build_law, controller_spec
 from wmr_controller.runtime.lockstep import command_label
 from wmr_controller.runtime.tick_stats import TickStats
 from wmr_controller.runtime.warnings import ThrottledWarnings

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.sim.loop_effects import wrap_law
 from wmr_controller.sim.metrics import tracking_metrics
+from wmr_controller.sim.sampling import steps_per_sample
 from wmr_controller.sim.scenario import Scenario
 from wmr_sim.integrator import RobotState, rk4_step_scalar
 from wmr_sim.model import DiffDriveModel
@@ -37,16 +39,6 @@ class SimulationResult:
         return tracking_metrics(self.t, self.error, t_from)
 
 
-def _steps_per_sample(control_period: float, integration_step: float) -> int:
-    ratio = round(control_period / integration_step)
-    if ratio < 1 or abs(ratio * integration_step - control_period) > 1e-9 * control_period:
-        raise ConfigError(
-            f"integration_step: {integration_step} must divide the sample period "
-            f"{control_period} into whole steps"
-        )
-    return ratio
-
-
 def simulate(
     plant_model: DiffDriveModel,
     law,
@@ -63,7 +55,7 @@ def simulate(
     if not (integration_step > 0.0 and math.isfinite(integration_step)):
         raise ConfigError(f"integration_step: must be > 0, got {integration_step!r}")
     period = control_period or law.sample_period or integration_step
-    ratio = _steps_per_sample(period, integration_step)
+    ratio = steps_per_sample(period, integration_step)
     h = period / ratio  # the plant node's Plant.advance(period) uses this very step
     n = round(duration / h)
     state = (initial_state or RobotState()).as_tuple()
@@ -136,8 +128,10 @@ def check_size(duration: float, integration_step: float, limit: int = MAX_SIMULA
 
 
 def run_scenario(scenario: Scenario, duration: float | None = None):
+    """The scenario offline: its law (with its odometry noise and actuation delay, if any)
+    on its plant, from its start state."""
     trajectory = scenario.trajectory()
-    law = scenario.law()
+    law = wrap_law(scenario.law(), scenario, duration or scenario.duration)
     return simulate(
         DiffDriveModel(scenario.plant),
         law,

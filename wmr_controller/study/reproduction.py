@@ -4,7 +4,7 @@
     python -m wmr_controller.study.reproduction --no-figures  # the document only (the test's)
     python -m wmr_controller.study.reproduction --check       # exit 1 if the document is stale
 
-Every experiment is a scenario file of config/paper/ run by ``experiment.run_scenario``; the
+Every experiment is a scenario file of config/paper/ run by ``sim.closed_loop.run_scenario``; the
 explanations (``reproduction_explain``) are measured with further runs, never asserted. The
 output is deterministic: no timestamps, numbers to 3 significant digits.
 """

@@ -1,7 +1,7 @@
 """The experiments of docs/reproduction.md and their runs.
 
 ``GROUPS`` lists the scenario files of config/paper/ in the paper's order; ``Runs`` runs each
-one (through ``experiment.run_scenario``, as the ``experiment`` command does) or a variant of
+one (through ``sim.closed_loop.run_scenario``, as the ``experiment`` command does) or a variant of
 it (another CG offset, amplitude, start, kp, trajectory or a wrapped law), each only once.
 """
 

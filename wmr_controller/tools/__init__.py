@@ -1,1 +1,1 @@
-"""tools"""
+"""Command-line tools (thin: argument checks, files, plots; the work is in the cores)."""

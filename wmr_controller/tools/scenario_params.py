@@ -19,7 +19,7 @@ from pathlib import Path
 import yaml
 
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.runtime.controller_params import parameters_of_law
+from wmr_controller.laws.parameters import parameters_of_law
 from wmr_controller.runtime.path_params import parameters_of_trajectory
 from wmr_controller.sim.scenario import Scenario, load_scenario
 from wmr_sim.model import RobotParameters
@@ -38,6 +38,9 @@ def node_parameters(
 ) -> dict:
     """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher (and
     the recorder's lockstep part when ``recording``)."""
+    for key in ("measurement_noise", "actuation_delay"):  # offline-only loop effects
+        if getattr(scenario, key, None) is not None:
+            raise ConfigError(f"{key}: the ROS nodes do not simulate it (offline: experiment)")
     controller = parameters_of_law(scenario.controller)
     period = controller["sample_period"]
     sim_time = clock_mode != "realtime"
