@@ -38,10 +38,11 @@ def _descriptor(kind: int, description: str) -> ParameterDescriptor:
 
 
 def message_class(type_name: str):
-    """The Python class of 'pkg/msg/Type'; None when its package is not installed."""
-    package, type_base = schemas.split_type_name(type_name)
+    """The Python class of 'pkg/msg/Type' or of a service event 'pkg/srv/Name_Event'; None
+    when its package is not installed."""
+    module, class_name = schemas.python_class_path(type_name)
     try:
-        return getattr(importlib.import_module(f"{package}.msg"), type_base)
+        return getattr(importlib.import_module(module), class_name)
     except (ImportError, AttributeError):
         return None
 
