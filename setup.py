@@ -34,6 +34,7 @@ setup(
             "bag_report = wmr_controller.bag_report:main",
             "link = wmr_controller.link_node:main",
             "replay_check = wmr_controller.replay_check:main",
+            "bag_reindex = wmr_controller.tools.bag_reindex:main",
         ],
     },
 )

@@ -3,12 +3,20 @@
 ``BagReader(path)`` iterates ``BagMessage(topic, type_name, data, log_time_ns,
 publish_time_ns)`` in file order (for a recording: receive order). A truncated or damaged
 file gives every message before the damage and one warning saying where and why it
-stopped; it never raises for bad content. Only a path with no bag at all raises
-``BagReadError``.
+stopped; it never raises for bad content. Only a path with no bag at all, or a bag it
+cannot read by design (message-compressed), raises ``BagReadError``.
+
+File-compressed bags (rosbag2 ``compression_mode: FILE``: ``<name>.mcap.zstd`` or
+``.mcap.lz4``, recognised by their magic bytes) read like plain ones: each file is inflated
+once, on first use, into a private temporary folder (``$TMPDIR``), removed by ``close()``
+(or when the reader is garbage collected). Inflation stops short of filling that disk.
 """
 
 import logging
 import os
+import shutil
+import tempfile
+import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import NamedTuple
@@ -16,6 +24,12 @@ from typing import NamedTuple
 from . import mcap_scan
 from .bag_metadata import METADATA_FILE_NAME, read_metadata_file
 from .mcap_scan import ChannelInfo, DamagedRecordError, ScanState
+
+# First bytes of a zstd frame and of an LZ4 frame: a whole file compressed by rosbag2.
+COMPRESSED_MAGIC = {b"\x28\xb5\x2f\xfd": "zstd", b"\x04\x22\x4d\x18": "lz4"}
+COMPRESSED_SUFFIXES = {".zstd": "zstd", ".lz4": "lz4"}
+INFLATE_BLOCK_BYTES = 1 << 20
+DISK_RESERVE_BYTES = 256 << 20  # never leave less than this free while inflating
 
 _logger = logging.getLogger(__name__)
 
@@ -37,10 +51,26 @@ class TopicInfo(NamedTuple):
     type_name: str
     message_encoding: str
     metadata: dict[str, str]
+    message_count: int = 0  # from the summary statistics, else counted by a scan
+
+
+def compression_of(path) -> tuple[str, str]:
+    """(compression_mode, compression_format) of a bag folder per its metadata.yaml, lower
+    case: ('', '') for none or no readable metadata, ('file', 'zstd'), ('message', 'zstd')."""
+    path = Path(path)
+    if not (path.is_dir() and (path / METADATA_FILE_NAME).exists()):
+        return "", ""
+    try:
+        info = read_metadata_file(path)
+    except (ValueError, OSError):
+        return "", ""
+    mode = str(info.get("compression_mode") or "").strip().lower()
+    return ("" if mode == "none" else mode), str(info.get("compression_format") or "").lower()
 
 
 def find_mcap_files(path) -> list[Path]:
-    """The MCAP files of a bag folder (per metadata.yaml when it is readable) or [path]."""
+    """The MCAP files (plain or file-compressed) of a bag folder (per metadata.yaml when it is
+    readable) or [path]."""
     path = Path(path)
     if path.is_file():
         return [path]
@@ -54,39 +84,126 @@ def find_mcap_files(path) -> list[Path]:
         except (ValueError, OSError, TypeError):  # unreadable metadata, or unusable names
             files = []
     if not files:
-        files = sorted(path.glob("*.mcap"))
+        files = sorted(
+            p
+            for pattern in ("*.mcap", *(f"*.mcap{suffix}" for suffix in COMPRESSED_SUFFIXES))
+            for p in path.glob(pattern)
+        )
     if not files:
         raise BagReadError(f"no .mcap file in {path}")
     return files
 
 
+def file_compression(file_path: Path) -> str:
+    """'zstd' or 'lz4' for a whole-file-compressed MCAP file (by its magic bytes), else ''."""
+    try:
+        with open(file_path, "rb") as stream:
+            return COMPRESSED_MAGIC.get(stream.read(4), "")
+    except OSError:
+        return ""
+
+
+def _decompressing_stream(compression: str, stream):
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().stream_reader(stream, read_across_frames=True)
+    import lz4.frame
+
+    return lz4.frame.LZ4FrameFile(stream, mode="rb")
+
+
+def inflate_file(source: Path, compression: str, target: Path) -> str | None:
+    """Decompress ``source`` into ``target``; None, or why it stopped early (damaged stream,
+    disk nearly full: ``target`` then holds what was inflated so far)."""
+    with open(source, "rb") as raw, open(target, "wb") as out:
+        free = shutil.disk_usage(target.parent).free - DISK_RESERVE_BYTES
+        written = 0
+        try:
+            with _decompressing_stream(compression, raw) as inflated:
+                while block := inflated.read(INFLATE_BLOCK_BYTES):
+                    if written + len(block) > free:
+                        return f"stopped inflating after {written} bytes: {target.parent} is full"
+                    out.write(block)
+                    written += len(block)
+        except Exception as exc:  # zstd/lz4 raise their own error types on corrupt frames
+            return f"{compression} stream damaged after {written} bytes: {exc}"
+    return None
+
+
 class BagReader:
     """Iterable over the messages of a bag; see module docstring.
 
-    ``on_warning`` receives each warning text (default: this module's logger);
-    ``warnings`` keeps them all.
+    ``on_warning`` receives each warning text (default: this module's logger; it may be
+    replaced at any time); ``warnings`` keeps them all.
     """
 
     def __init__(self, path, on_warning: Callable[[str], None] | None = None):
         self.path = Path(path)
+        mode, compression = compression_of(self.path)
+        if mode == "message":
+            raise BagReadError(
+                f"{self.path}: message-compressed bag (compression_mode MESSAGE, "
+                f"{compression or 'unknown format'}) is not supported, as in rosbag2 Jazzy "
+                "for MCAP storage; record with MCAP chunk compression or compression_mode FILE"
+            )
         self.files = find_mcap_files(self.path)
         self.warnings: list[str] = []
-        self._on_warning = on_warning or _logger.warning
+        self.on_warning = on_warning or _logger.warning
         self.message_count = 0
+        self._inflated: dict[Path, Path] = {}  # file-compressed file -> its inflated copy
+        self._temporary: str | None = None
+        self._cleanup = None
 
     def _warn(self, text: str) -> None:
         self.warnings.append(text)
-        self._on_warning(text)
+        self.on_warning(text)
+
+    def close(self) -> None:
+        """Remove the inflated copies of file-compressed files (if any)."""
+        if self._cleanup is not None:
+            self._cleanup()
+        self._inflated.clear()
+        self._temporary = self._cleanup = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self.close()
+
+    def _plain_file(self, file_path: Path) -> Path:
+        """``file_path`` itself, or for a file-compressed one its inflated copy."""
+        if file_path in self._inflated:
+            return self._inflated[file_path]
+        compression = file_compression(file_path)
+        if not compression:
+            return file_path
+        if self._temporary is None:
+            self._temporary = tempfile.mkdtemp(prefix="wmr_bag_")
+            self._cleanup = weakref.finalize(
+                self, shutil.rmtree, self._temporary, ignore_errors=True
+            )
+        target = Path(self._temporary) / f"{len(self._inflated)}_{file_path.stem}"
+        try:
+            problem = inflate_file(file_path, compression, target)
+        except OSError as exc:
+            problem = f"cannot inflate: {exc.strerror or exc}"
+        if problem:
+            self._warn(f"{file_path}: {problem}")
+        self._inflated[file_path] = target
+        return target
 
     def __iter__(self) -> Iterator[BagMessage]:
         for file_path in self.files:
             yield from self._read_file(file_path)
 
     def _read_file(self, file_path: Path) -> Iterator[BagMessage]:
+        plain_path = self._plain_file(file_path)
         # Channels from an intact summary let messages after a damaged chunk be used.
-        state = _read_summary_channels(file_path) or ScanState()
+        state = _read_summary_channels(plain_path) or ScanState()
         try:
-            stream = open(file_path, "rb")
+            stream = open(plain_path, "rb")
         except OSError as exc:
             self._warn(f"{file_path}: cannot open: {exc.strerror}")
             return
@@ -135,28 +252,35 @@ class BagReader:
         return schema.name if schema is not None else ""
 
     def topics(self) -> dict[str, TopicInfo]:
-        """Topics of the bag, read from the summary when present, else by a full scan."""
+        """Topics of the bag with their message counts, read from the summary when it has
+        statistics, else by a full scan. Counts add up over the files of the bag."""
         found: dict[str, TopicInfo] = {}
         for file_path in self.files:
-            state = _read_summary_channels(file_path)
-            if state is None:
-                state = ScanState()
+            plain_path = self._plain_file(file_path)
+            state = _read_summary_channels(plain_path)
+            counts = state.channel_message_counts if state is not None else None
+            if state is None or counts is None:
+                state, counts = ScanState(), {}
                 try:
-                    with open(file_path, "rb") as stream:
+                    with open(plain_path, "rb") as stream:
                         size = os.fstat(stream.fileno()).st_size
                         for opcode, body in mcap_scan.scan_file(stream, size, state):
-                            _note_definition(state, opcode, body)
+                            if opcode == mcap_scan.OP_MESSAGE and len(body) >= 2:
+                                channel_id = int.from_bytes(body[:2], "little")
+                                counts[channel_id] = counts.get(channel_id, 0) + 1
+                            else:
+                                _note_definition(state, opcode, body)
                 except (DamagedRecordError, OSError):
                     pass
             for channel in state.channels.values():
-                found.setdefault(
+                known = found.get(channel.topic)
+                count = counts.get(channel.id, 0) + (known.message_count if known else 0)
+                found[channel.topic] = TopicInfo(
                     channel.topic,
-                    TopicInfo(
-                        channel.topic,
-                        self._type_of(state, channel),
-                        channel.message_encoding,
-                        channel.metadata,
-                    ),
+                    known.type_name if known else self._type_of(state, channel),
+                    known.message_encoding if known else channel.message_encoding,
+                    known.metadata if known else channel.metadata,
+                    count,
                 )
         return found
 
@@ -198,6 +322,8 @@ def _read_summary_channels(file_path: Path) -> ScanState | None:
             elif opcode == mcap_scan.OP_SCHEMA:
                 schema = mcap_scan.parse_schema(body)
                 state.schemas[schema.id] = schema
+            elif opcode == mcap_scan.OP_STATISTICS:
+                state.channel_message_counts = mcap_scan.parse_statistics_counts(body)
         return state
     except (OSError, DamagedRecordError):
         return None

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
-OP_DATA_END = 0x0F
+OP_STATISTICS, OP_DATA_END = 0x0B, 0x0F
 _RECORD_PREFIX = struct.Struct("<BQ")
 _MESSAGE_PREFIX = struct.Struct("<HIQQ")
 _CHUNK_PREFIX = struct.Struct("<QQQI")
@@ -56,6 +56,7 @@ class ScanState:
     stop_reason: str | None = None
     stop_offset: int = 0
     skipped: list[str] = field(default_factory=list)  # damaged chunks skipped over
+    channel_message_counts: dict[int, int] | None = None  # from a summary's Statistics
 
 
 class _Cursor:
@@ -100,6 +101,18 @@ def parse_schema(body: bytes) -> SchemaInfo:
 def parse_channel(body: bytes) -> ChannelInfo:
     c = _Cursor(body)
     return ChannelInfo(c.u16(), c.u16(), c.string(), c.string(), c.string_map())
+
+
+def parse_statistics_counts(body: bytes) -> dict[int, int]:
+    """channel id -> message count of a Statistics record body."""
+    c = _Cursor(body)
+    c.take(8 + 2 + 4 + 4 + 4 + 4 + 8 + 8)  # totals, then first and last message time
+    inner = _Cursor(c.take(c.u32()))
+    counts = {}
+    while inner.pos < len(inner.data):
+        channel_id = inner.u16()
+        counts[channel_id] = inner.u64()
+    return counts
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:

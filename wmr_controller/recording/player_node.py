@@ -1,8 +1,12 @@
 """``player``: replay a bag's raw messages to their topics on the recorded schedule.
 
 Run: ``player --ros-args -p bag:=bag_run1 -p rate:=2.0 -p remap:="['/odom:=/odom_replay']"``.
-Publishers offer the recorded durability/reliability (so /desired_path stays latched). The
-node exits when the bag is played; a damaged bag plays what is recoverable, with a warning.
+Publishers offer the recorded durability/reliability (so /desired_path stays latched). It
+plays once every topic it will publish has matched its subscribers (``wait_for_subscribers``
+per topic, and/or the nodes in ``wait_for_nodes``; see ``player_wait``), or exits 1 when they
+do not come within ``wait_timeout``. At the end it waits (``ack_timeout``) until reliable
+subscribers acknowledged everything and reports, per topic, the messages published and the
+subscriptions matched. A damaged bag plays what is recoverable, with a warning.
 """
 
 import signal
@@ -15,16 +19,25 @@ from rclpy.duration import Duration
 from rclpy.exceptions import InvalidTopicNameException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSCompatibility,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_check_compatible,
+)
 from rosgraph_msgs.msg import Clock
 
 from wmr_sim.node_main import init_or_report, one_line
 
-from . import playback, qos_profiles
+from . import playback, player_wait, qos_profiles
 from .bag_reader import BagReader, BagReadError
 from .recorder_node import message_class
 
 PUBLISHER_DEPTH = 1000
+PUBLISHABLE_ENCODINGS = frozenset({"cdr"})  # what rclpy publishes raw
+WAIT_POLL_S = 0.02  # graph and match counts are sampled this often while waiting
 
 
 def publisher_qos(channel_metadata: dict[str, str]) -> QoSProfile:
@@ -65,8 +78,32 @@ class PlayerNode(Node):
         remap_entries = (
             self._declare("remap", untyped, p.PARAMETER_STRING_ARRAY, "Renames 'from:=to'.") or []
         )
+        min_subscribers = self._declare(
+            "wait_for_subscribers",
+            1,
+            p.PARAMETER_INTEGER,
+            "Play once every published topic has matched this many subscriptions; 0 = no wait.",
+        )
+        node_entries = (
+            self._declare(
+                "wait_for_nodes",
+                untyped,
+                p.PARAMETER_STRING_ARRAY,
+                "Also wait until these nodes' subscriptions on the played topics are matched.",
+            )
+            or []
+        )
+        self.wait_timeout_s = self._declare(
+            "wait_timeout", 5.0, p.PARAMETER_DOUBLE, "Give up waiting (exit 1) after this, s."
+        )
+        self.ack_timeout_s = self._declare(
+            "ack_timeout",
+            5.0,
+            p.PARAMETER_DOUBLE,
+            "At the end, wait this long at most for reliable subscribers to acknowledge, s.",
+        )
         self.start_delay_s = self._declare(
-            "start_delay", 0.5, p.PARAMETER_DOUBLE, "Wait this long for subscribers, s."
+            "start_delay", 0.0, p.PARAMETER_DOUBLE, "Extra wait once subscribers matched, s."
         )
         self.realtime_priority = self._declare(
             "realtime_priority",
@@ -79,6 +116,9 @@ class PlayerNode(Node):
             ("clock_frequency", clock_frequency, 1e-3, 1e6),
             ("start_delay", self.start_delay_s, 0.0, 3600.0),
             ("realtime_priority", self.realtime_priority, 0, 99),
+            ("wait_for_subscribers", min_subscribers, 0, 1000),
+            ("wait_timeout", self.wait_timeout_s, 0.0, 3600.0),
+            ("ack_timeout", self.ack_timeout_s, 0.0, 3600.0),
         )
         for name, value, lo, hi in limits:
             if not lo <= value <= hi:  # False for NaN
@@ -93,6 +133,9 @@ class PlayerNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f"ignoring remap: {exc}")
             self.remaps = {}
+        self.wait = player_wait.WaitRequirement(
+            min_subscribers, player_wait.parse_node_names(node_entries)
+        )
         self.topic_filter = {t for t in only if t}
         if not self.bag_path:
             raise BagReadError("parameter 'bag' (bag folder or .mcap file) is required")
@@ -101,10 +144,18 @@ class PlayerNode(Node):
         self.stop_requested = False
         self.publishers_by_topic: dict[str, object] = {}
         self.skipped_topics: dict[str, str] = {}  # topic -> why it is not played
+        self.wait_failure: str | None = None  # why the player did not start, if it did not
+        self.published_by_topic: dict[str, int] = {}  # bag topic -> messages published
+        self.report: dict[
+            str, dict
+        ] = {}  # published topic -> published, matched (at start), acknowledged
+        self._qos_by_topic: dict[str, QoSProfile] = {}
+        self._messages_by_topic: dict[str, int] = {}
         self._create_publishers()
-        self._clock_publisher = (
-            self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
-        )
+        self._clock_publisher = None
+        if self.publish_clock:
+            self._clock_publisher = self.create_publisher(Clock, "/clock", 10)
+            self._qos_by_topic[_CLOCK] = QoSProfile(depth=10)
 
     def _declare(self, name, default, kind, description):
         # read once at start: a later change could not take effect, so it is refused
@@ -124,16 +175,77 @@ class PlayerNode(Node):
                 message_type = None
             target = self.remaps.get(topic, topic)
             reason = f"message type {info.type_name or '?'} is not installed"
-            if message_type is not None:
+            if info.message_encoding not in PUBLISHABLE_ENCODINGS:
+                reason = (
+                    f"message encoding {info.message_encoding!r} cannot be published "
+                    f"(only {', '.join(sorted(PUBLISHABLE_ENCODINGS))})"
+                )
+            elif message_type is not None:
+                qos = publisher_qos(info.metadata)
                 try:
                     self.publishers_by_topic[topic] = self.create_publisher(
-                        message_type, target, publisher_qos(info.metadata)
+                        message_type, target, qos
                     )
+                    self._qos_by_topic[topic] = qos
+                    self._messages_by_topic[topic] = info.message_count
                     continue
                 except (InvalidTopicNameException, RuntimeError) as exc:  # a hostile name
                     reason = f"cannot publish on {target!r}: {one_line(exc)}"
             self.skipped_topics[topic] = reason
             self.get_logger().warning(f"skipping {topic!r}: {reason}")
+
+    def _played_publishers(self) -> dict[str, object]:
+        """Bag topic (or _CLOCK) -> publisher, for the topics that have messages to play."""
+        played = {
+            topic: publisher
+            for topic, publisher in self.publishers_by_topic.items()
+            if self._messages_by_topic.get(topic, 1) > 0
+        }
+        if self._clock_publisher is not None and played:
+            played[_CLOCK] = self._clock_publisher
+        return played
+
+    def topic_matches(self) -> list[player_wait.TopicMatch]:
+        """The match state of every played topic, as ``player_wait`` wants it."""
+        matches = []
+        for topic, publisher in self._played_publishers().items():
+            nodes = []
+            if self.wait.nodes:
+                offered = self._qos_by_topic[topic]
+                for info in self.get_subscriptions_info_by_topic(publisher.topic_name):
+                    compatibility, _ = qos_check_compatible(offered, info.qos_profile)
+                    if compatibility != QoSCompatibility.ERROR:
+                        nodes.append(
+                            player_wait.fully_qualified(info.node_name, info.node_namespace)
+                        )
+            matches.append(
+                player_wait.TopicMatch(
+                    publisher.topic_name, publisher.get_subscription_count(), tuple(nodes)
+                )
+            )
+        return matches
+
+    def wait_for_subscribers(self) -> bool:
+        """Block until ``self.wait`` is met (True), or until ``wait_timeout`` passed or a stop
+        was requested (False, ``wait_failure`` says what was missing)."""
+        if not self.wait.waits:
+            return True
+        start = time.monotonic()
+        deadline = start + self.wait_timeout_s
+        while True:
+            missing = player_wait.unmet(self.wait, self.topic_matches())
+            if not missing:
+                self.get_logger().info(
+                    f"subscribers matched after {time.monotonic() - start:.2f} s: playing"
+                )
+                return True
+            if self.stop_requested or time.monotonic() >= deadline:
+                why = "stopped" if self.stop_requested else f"none within {self.wait_timeout_s} s"
+                self.wait_failure = f"not played, subscribers missing ({why}): " + "; ".join(
+                    missing
+                )
+                return False
+            time.sleep(WAIT_POLL_S)
 
     def _playable(self):
         next_clock_ns = None
@@ -153,31 +265,69 @@ class PlayerNode(Node):
             clock = Clock()
             clock.clock.sec, clock.clock.nanosec = divmod(message.log_time_ns, 1_000_000_000)
             self._clock_publisher.publish(clock)
+            topic = _CLOCK
         else:
-            self.publishers_by_topic[message.topic].publish(message.data)
+            topic = message.topic
+            self.publishers_by_topic[topic].publish(message.data)
+        self.published_by_topic[topic] = self.published_by_topic.get(topic, 0) + 1
+
+    def _wait_for_acks(self) -> dict[str, bool]:
+        """Bag topic -> whether every matched reliable subscription acknowledged everything
+        within ``ack_timeout`` (shared by all topics)."""
+        deadline = time.monotonic() + self.ack_timeout_s
+        acknowledged = {}
+        for topic, publisher in self._played_publishers().items():
+            remaining = max(0.0, deadline - time.monotonic())
+            acknowledged[topic] = publisher.wait_for_all_acked(Duration(seconds=remaining))
+        return acknowledged
 
     def run(self) -> playback.TimingStats:
-        """Play the whole bag (blocking); returns the timing statistics."""
+        """Wait for subscribers, then play the whole bag (blocking); returns the timing
+        statistics. When the subscribers did not come, nothing is played and
+        ``wait_failure`` says why."""
         playback.reduce_timer_slack()
+        if not self.wait_for_subscribers():
+            return self.stats
         if self.start_delay_s > 0:
             playback.wait_until(
                 time.perf_counter_ns() + int(self.start_delay_s * 1e9),
                 should_stop=lambda: self.stop_requested,
             )
+        matched_at_start = {
+            topic: publisher.get_subscription_count()
+            for topic, publisher in self._played_publishers().items()
+        }
         with playback.RealtimePriority(self.realtime_priority) as priority:
             if priority.error:
                 self.get_logger().warning(f"realtime_priority not applied: {priority.error}")
             self.stats = playback.play(
                 self._playable(), self._publish, self.rate, should_stop=lambda: self.stop_requested
             )
-        for publisher in self.publishers_by_topic.values():
-            publisher.wait_for_all_acked(Duration(seconds=0.5))
+        acknowledged = self._wait_for_acks()
+        played = self._played_publishers()
+        for topic, publisher in played.items():
+            self.report[publisher.topic_name] = {
+                "published": self.published_by_topic.get(topic, 0),
+                "matched": matched_at_start[topic],
+                "acknowledged": acknowledged[topic],
+            }
         s = self.stats.summary()
         self.get_logger().info(
-            f"played {s['messages']} messages; timing error p50 {s['p50_us']:.0f} us, "
-            f"p99 {s['p99_us']:.0f} us, max {s['max_us']:.0f} us"
+            f"played {s['messages']} messages on {len(played)} topics; timing error "
+            f"p50 {s['p50_us']:.0f} us, p99 {s['p99_us']:.0f} us, max {s['max_us']:.0f} us"
         )
+        for topic, entry in self.report.items():
+            line = (
+                f"{topic}: published {entry['published']}, {entry['matched']} subscriptions matched"
+            )
+            if entry["acknowledged"]:
+                self.get_logger().info(line)
+            else:
+                self.get_logger().warning(f"{line}, NOT all acknowledged in {self.ack_timeout_s} s")
         return self.stats
+
+
+_CLOCK = "/clock (publish_clock)"  # key of the player's own /clock in per-topic tables
 
 
 class _ClockTick:
@@ -194,7 +344,12 @@ def main(args=None) -> int:
     try:
         node = PlayerNode()
         damage: list[str] = []  # a bag with not one readable message is an error, said once
-        if next(iter(BagReader(node.bag_path, on_warning=damage.append)), None) is None:
+        node.reader.on_warning, say = damage.append, node.reader.on_warning
+        try:
+            first = next(iter(node.reader), None)
+        finally:
+            node.reader.on_warning = say
+        if first is None:
             raise BagReadError(damage[0] if damage else f"{node.bag_path}: no message to play")
     except (BagReadError, ParameterException, ValueError) as exc:
         print(f"player: {one_line(exc)}", file=sys.stderr)
@@ -210,10 +365,13 @@ def main(args=None) -> int:
     signal.signal(signal.SIGTERM, request_stop)
     try:
         node.run()
+        if node.wait_failure:
+            print(f"player: {node.wait_failure}", file=sys.stderr)
     finally:
+        node.reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return 1 if node.wait_failure else 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,82 @@
+"""When may the player start? Its subscribers, counted per published topic: no ROS here.
+
+The node samples, for each topic it will publish, how many subscriptions its publisher has
+matched and which nodes the graph shows with a QoS-compatible subscription on that topic
+(``TopicMatch``); ``unmet`` says what is still missing, so the node plays once it is empty.
+
+Two requirements, both optional (``WaitRequirement``):
+
+- ``min_subscribers``: every published topic has matched at least this many subscriptions
+  (default 1; 0 = do not count).
+- ``nodes``: each named node (``name`` or fully qualified ``/ns/name``) has a compatible
+  subscription on at least one published topic, and on each such topic the publisher has
+  matched every compatible subscription the graph shows (the graph cannot say which
+  subscription was matched, so all of them must be: a conservative test).
+
+A publisher that has matched a reliable subscription delivers every message it publishes
+from then on (retransmitting until acknowledged), so matching is the condition to wait for.
+"""
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class WaitRequirement:
+    min_subscribers: int = 1
+    nodes: tuple[str, ...] = ()
+
+    @property
+    def waits(self) -> bool:
+        return self.min_subscribers > 0 or bool(self.nodes)
+
+
+@dataclass(frozen=True)
+class TopicMatch:
+    """One published topic: matched subscription count and compatible subscriber nodes."""
+
+    topic: str
+    matched: int
+    subscriber_nodes: tuple[str, ...] = ()  # fully qualified, one entry per subscription
+
+
+def fully_qualified(name: str, namespace: str) -> str:
+    """``('listener', '/robot')`` -> ``'/robot/listener'``; ``('a', '/')`` -> ``'/a'``."""
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def _is(node: str, wanted: str) -> bool:
+    return node == wanted if wanted.startswith("/") else node.rsplit("/", 1)[-1] == wanted
+
+
+def unmet(requirement: WaitRequirement, matches: list[TopicMatch]) -> list[str]:
+    """What is still missing, one short phrase each; empty when the player may start."""
+    missing = []
+    if requirement.min_subscribers > 0:
+        for m in matches:
+            if m.matched < requirement.min_subscribers:
+                missing.append(f"{m.topic} has {m.matched}/{requirement.min_subscribers}")
+    for wanted in requirement.nodes:
+        topics = [m for m in matches if any(_is(n, wanted) for n in m.subscriber_nodes)]
+        if not topics:
+            missing.append(f"node {wanted} subscribes to none of the topics")
+            continue
+        for m in topics:
+            if m.matched < len(m.subscriber_nodes):
+                missing.append(
+                    f"{m.topic} has {m.matched}/{len(m.subscriber_nodes)} (node {wanted})"
+                )
+    return missing
+
+
+def parse_node_names(entries) -> tuple[str, ...]:
+    """Non-empty node names, stripped; ValueError naming an entry that is not a node name."""
+    names = []
+    for entry in entries:
+        name = str(entry).strip()
+        if not name:
+            continue
+        base = name.rstrip("/").rsplit("/", 1)[-1]
+        if not base or not all(c.isalnum() or c == "_" for c in base) or base[0].isdigit():
+            raise ValueError(f"wait_for_nodes: {entry!r} is not a node name")
+        names.append(name)
+    return tuple(names)

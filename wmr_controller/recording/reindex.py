@@ -1,0 +1,510 @@
+"""Rewrite a crashed or damaged bag into complete MCAP files and a fresh ``metadata.yaml``.
+
+A recorder killed with SIGKILL leaves MCAP files without summary and footer (and often a
+cut record at the end): only a tolerant reader opens them. ``reindex(bag)`` scans each file
+front to back (``mcap_scan``: everything up to the damage), copies header, schemas,
+channels, messages (times, sequence numbers and bytes unchanged), attachments and metadata
+records into a new chunked, indexed MCAP file with summary and footer, and writes
+``metadata.yaml`` (rosbag2 version 9) describing exactly what was recovered.
+
+Safety: a rewritten file is first written beside the original (``<name>.reindex.tmp``), then
+validated by an independent reader (``mcap.reader.make_reader``: the summary is there, its
+statistics count every message, and reading the file back through its indexes gives the
+same messages, compared by a digest), fsynced, and only then renamed over the original
+(``os.replace``: atomic). With ``output`` the bag is written to a new folder instead and the
+input is never touched. Files that are already complete and undamaged are kept as they are
+(copied, with ``output``). Any failure raises ``ReindexError`` and leaves the input as it was.
+
+A rewritten file loses only what the crash lost: the unfinished chunk at its end.
+File- or message-compressed bags (rosbag2 ``compression_mode``) are refused.
+"""
+
+import hashlib
+import os
+import shutil
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from . import mcap_scan, qos_profiles
+from .bag_metadata import BagSummary, TopicRecord, read_metadata_file, write_metadata_file
+from .bag_reader import BagReadError, compression_of, file_compression, find_mcap_files
+from .bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
+
+OP_HEADER, OP_ATTACHMENT, OP_METADATA = 0x01, 0x09, 0x0C
+TEMPORARY_SUFFIX = ".reindex.tmp"
+ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record in which rosbag2 keeps its BagMetadata
+_MESSAGE = struct.Struct("<HIQQ")
+_DISTRO_KEYS = ("custom_data", "ros_distro")
+
+
+class ReindexError(RuntimeError):
+    """The bag cannot be reindexed; the message says why. The input is unchanged."""
+
+
+@dataclass
+class FileReport:
+    """What was done to one MCAP file of the bag."""
+
+    name: str
+    action: str  # 'rewritten' or 'kept' (already complete and undamaged)
+    messages: int
+    problem: str = ""  # where and why the original file stopped being readable
+
+
+@dataclass
+class _MultiFileSummary(BagSummary):
+    """BagSummary over several files: ``files`` entries, one per MCAP file."""
+
+    file_entries: list[dict] = field(default_factory=list)
+
+    def to_node(self) -> dict:
+        node = super().to_node()
+        node["relative_file_paths"] = [entry["path"] for entry in self.file_entries]
+        node["files"] = [dict(entry) for entry in self.file_entries]
+        return node
+
+
+class _Digest:
+    """Order-sensitive digest of messages (channel topic, times, sequence, bytes)."""
+
+    def __init__(self):
+        self.hash, self.count = hashlib.blake2b(digest_size=16), 0
+
+    def add(self, topic: str, log_time: int, publish_time: int, sequence: int, data) -> None:
+        self.hash.update(struct.pack("<QQIQ", log_time, publish_time, sequence, len(data)))
+        self.hash.update(topic.encode("utf-8", "replace") + b"\x00")
+        self.hash.update(data)
+        self.count += 1
+
+
+@dataclass
+class _FileContent:
+    """What one scanned file holds, for metadata.yaml."""
+
+    channels: dict[int, mcap_scan.ChannelInfo] = field(default_factory=dict)
+    schemas: dict[int, mcap_scan.SchemaInfo] = field(default_factory=dict)
+    counts: dict[int, int] = field(default_factory=dict)  # channel id -> messages
+    first_ns: int | None = None
+    last_ns: int | None = None
+    rosbag2_record: str = ""  # serialized_metadata of the last "rosbag2" record seen
+
+    @property
+    def messages(self) -> int:
+        return sum(self.counts.values())
+
+    def count(self, channel_id: int, log_time: int) -> None:
+        self.counts[channel_id] = self.counts.get(channel_id, 0) + 1
+        self.first_ns = log_time if self.first_ns is None else min(self.first_ns, log_time)
+        self.last_ns = log_time if self.last_ns is None else max(self.last_ns, log_time)
+
+
+def _string(body: bytes, pos: int) -> tuple[str, int]:
+    (length,) = struct.unpack_from("<I", body, pos)
+    if pos + 4 + length > len(body):
+        raise mcap_scan.DamagedRecordError("string overruns its record")
+    return body[pos + 4 : pos + 4 + length].decode("utf-8", "replace"), pos + 4 + length
+
+
+def _parse_header(body: bytes) -> tuple[str, str]:
+    profile, pos = _string(body, 0)
+    library, _ = _string(body, pos)
+    return profile, library
+
+
+def _parse_metadata(body: bytes) -> tuple[str, dict[str, str]]:
+    name, pos = _string(body, 0)
+    (length,) = struct.unpack_from("<I", body, pos)
+    pos, end, pairs = pos + 4, pos + 4 + length, {}
+    if end > len(body):
+        raise mcap_scan.DamagedRecordError("metadata map overruns its record")
+    while pos < end:
+        key, pos = _string(body, pos)
+        pairs[key], pos = _string(body, pos)
+    return name, pairs
+
+
+def _parse_attachment(body: bytes) -> tuple[int, int, str, str, bytes]:
+    log_time, create_time = struct.unpack_from("<QQ", body, 0)
+    name, pos = _string(body, 16)
+    media_type, pos = _string(body, pos)
+    (length,) = struct.unpack_from("<Q", body, pos)
+    if pos + 8 + length > len(body):
+        raise mcap_scan.DamagedRecordError("attachment data overruns its record")
+    return log_time, create_time, name, media_type, bytes(body[pos + 8 : pos + 8 + length])
+
+
+def scan_state(path: Path) -> mcap_scan.ScanState:
+    """Scan a whole file (definitions only kept); tells whether it is complete and intact."""
+    state = mcap_scan.ScanState()
+    with open(path, "rb") as stream:
+        size = os.fstat(stream.fileno()).st_size
+        try:
+            for _record in mcap_scan.scan_file(stream, size, state):
+                pass
+        except (mcap_scan.DamagedRecordError, OSError) as exc:
+            state.stop_reason = state.stop_reason or str(exc)
+    return state
+
+
+def _is_complete(path: Path) -> tuple[bool, str]:
+    """(whether the file is a complete, undamaged MCAP file that mcap's reader opens, why not)."""
+    state = scan_state(path)
+    if not state.finished:
+        where = f" at byte {state.stop_offset}" if state.stop_offset else ""
+        return False, f"{state.stop_reason or 'incomplete'}{where}"
+    if state.skipped:
+        return False, f"damaged {state.skipped[0]}"
+    if not state.footer_intact:
+        return False, "summary/footer damaged"
+    try:
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as stream:
+            if make_reader(stream).get_summary() is None:
+                return False, "no summary"
+    except Exception as exc:  # mcap raises its own error types for a damaged summary
+        return False, f"summary unreadable: {exc}"
+    return True, ""
+
+
+def _read_content(path: Path) -> _FileContent:
+    """Channels, schemas and message counts of a (complete) file, by a full scan."""
+    content = _FileContent()
+    state = mcap_scan.ScanState()
+    with open(path, "rb") as stream:
+        size = os.fstat(stream.fileno()).st_size
+        for opcode, body in mcap_scan.scan_file(stream, size, state):
+            _note(content, opcode, body)
+    return content
+
+
+def _note(content: _FileContent, opcode: int, body: bytes) -> None:
+    if opcode == mcap_scan.OP_MESSAGE:
+        channel_id, _sequence, log_time, _publish = _MESSAGE.unpack_from(body, 0)
+        if channel_id in content.channels:
+            content.count(channel_id, log_time)
+    elif opcode == mcap_scan.OP_CHANNEL:
+        channel = mcap_scan.parse_channel(body)
+        content.channels.setdefault(channel.id, channel)
+    elif opcode == mcap_scan.OP_SCHEMA:
+        schema = mcap_scan.parse_schema(body)
+        content.schemas.setdefault(schema.id, schema)
+    elif opcode == OP_METADATA:
+        name, pairs = _parse_metadata(body)
+        if name == ROSBAG2_RECORD:
+            content.rosbag2_record = pairs.get("serialized_metadata", "")
+
+
+class _Rewriter:
+    """Copies the recoverable records of one MCAP file into a new, complete one."""
+
+    def __init__(self, source: Path, target: Path, compression: str, chunk_size: int):
+        self.source, self.target = source, target
+        self.compression, self.chunk_size = compression, chunk_size
+        self.content = _FileContent()
+        self.digest = _Digest()
+        self.problem = ""
+        self.skipped_messages = 0
+
+    def run(self) -> None:
+        from mcap import writer as mcap_writer
+
+        state = mcap_scan.ScanState()
+        schema_ids: dict[int, int] = {0: 0}  # old id -> new id (0: no schema)
+        channel_ids: dict[int, int] = {}
+        header = ("", "")
+        with open(self.source, "rb") as stream, open(self.target, "xb") as out:
+            size = os.fstat(stream.fileno()).st_size
+            writer = mcap_writer.Writer(
+                out,
+                chunk_size=self.chunk_size,
+                compression=COMPRESSIONS[self.compression],
+                index_types=mcap_writer.IndexType.ALL,
+                use_chunking=True,
+                use_statistics=True,
+                use_summary_offsets=True,
+            )
+            started = False
+            try:
+                for opcode, body in mcap_scan.scan_file(stream, size, state):
+                    if opcode == OP_HEADER and not started:
+                        header = _parse_header(body)
+                        continue
+                    if not started:
+                        library = "; ".join(filter(None, [header[1], "reindexed: bag_reindex"]))
+                        writer.start(header[0] or "ros2", library)
+                        started = True
+                    self._copy(writer, opcode, body, schema_ids, channel_ids)
+            except (mcap_scan.DamagedRecordError, struct.error) as exc:
+                state.stop_reason = state.stop_reason or f"damaged record: {exc}"
+            if not started:
+                if state.stop_reason and "bad magic" in state.stop_reason:
+                    raise ReindexError(f"{self.source}: not an MCAP file (bad magic)")
+                writer.start(header[0] or "ros2", "reindexed: bag_reindex")
+            if self.content.rosbag2_record or self.content.messages:
+                writer.add_metadata(ROSBAG2_RECORD, {"serialized_metadata": self._record_text()})
+            writer.finish()
+            out.flush()
+            os.fsync(out.fileno())
+        problems = [f"damaged {text}" for text in state.skipped]
+        if not state.finished:
+            where = f" at byte {state.stop_offset} of {size}" if state.stop_offset else ""
+            problems.append(f"{state.stop_reason or 'incomplete'}{where}")
+        elif not state.footer_intact:
+            problems.append("summary/footer damaged")
+        if self.skipped_messages:
+            problems.append(f"{self.skipped_messages} messages of undeclared channels dropped")
+        self.problem = "; ".join(problems)
+
+    def _copy(self, writer, opcode, body, schema_ids, channel_ids) -> None:
+        if opcode == mcap_scan.OP_MESSAGE:
+            channel_id, sequence, log_time, publish_time = _MESSAGE.unpack_from(body, 0)
+            if channel_id not in channel_ids:
+                self.skipped_messages += 1
+                return
+            data = body[_MESSAGE.size :]
+            writer.add_message(channel_ids[channel_id], log_time, data, publish_time, sequence)
+            self.content.count(channel_id, log_time)
+            topic = self.content.channels[channel_id].topic
+            self.digest.add(topic, log_time, publish_time, sequence, data)
+        elif opcode == mcap_scan.OP_SCHEMA:
+            schema = mcap_scan.parse_schema(body)
+            if schema.id not in schema_ids:
+                schema_ids[schema.id] = writer.register_schema(
+                    schema.name, schema.encoding, schema.data
+                )
+                self.content.schemas[schema.id] = schema
+        elif opcode == mcap_scan.OP_CHANNEL:
+            channel = mcap_scan.parse_channel(body)
+            if channel.id not in channel_ids and channel.schema_id in schema_ids:
+                channel_ids[channel.id] = writer.register_channel(
+                    channel.topic,
+                    channel.message_encoding,
+                    schema_ids[channel.schema_id],
+                    dict(channel.metadata),
+                )
+                self.content.channels[channel.id] = channel
+        elif opcode == OP_ATTACHMENT:
+            log_time, create_time, name, media_type, data = _parse_attachment(body)
+            writer.add_attachment(create_time, log_time, name, media_type, data)
+        elif opcode == OP_METADATA:
+            name, pairs = _parse_metadata(body)
+            if name == ROSBAG2_RECORD:  # stale counts: replaced by a fresh one at the end
+                self.content.rosbag2_record = pairs.get("serialized_metadata", "")
+            else:
+                writer.add_metadata(name, pairs)
+        # message indexes and any other data-section record: rebuilt or not needed
+
+    def _record_text(self) -> str:
+        summary = _summary_of([(self.target.name.removesuffix(TEMPORARY_SUFFIX), self.content)])
+        _carry_over(summary, self.content.rosbag2_record)
+        return yaml.safe_dump(summary.to_node(), sort_keys=False)
+
+
+def validate(path: Path, expected: _Digest) -> None:
+    """Raise ReindexError unless mcap's own reader finds a summary counting every message
+    and reads back, through the indexes, exactly the messages written."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as stream:
+            reader = make_reader(stream)
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                raise ReindexError(f"{path}: validation failed: no summary statistics")
+            if summary.statistics.message_count != expected.count:
+                raise ReindexError(
+                    f"{path}: validation failed: summary counts "
+                    f"{summary.statistics.message_count} messages, {expected.count} written"
+                )
+            digest = _Digest()
+            for _schema, channel, message in reader.iter_messages(log_time_order=False):
+                digest.add(
+                    channel.topic,
+                    message.log_time,
+                    message.publish_time,
+                    message.sequence,
+                    message.data,
+                )
+    except ReindexError:
+        raise
+    except Exception as exc:  # mcap's reader raises its own error types
+        raise ReindexError(f"{path}: validation failed: {exc}") from None
+    if digest.count != expected.count or digest.hash.digest() != expected.hash.digest():
+        raise ReindexError(
+            f"{path}: validation failed: read back {digest.count} messages that differ "
+            f"from the {expected.count} written"
+        )
+
+
+def _fsync_folder(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _summary_of(files: list[tuple[str, _FileContent]]) -> _MultiFileSummary:
+    """The bag-level summary (topics with counts, times, file entries) of scanned files."""
+    summary = _MultiFileSummary(files[0][0] if files else "")
+    for name, content in files:
+        for channel_id, channel in content.channels.items():
+            record = summary.topics.get(channel.topic)
+            if record is None:
+                schema = content.schemas.get(channel.schema_id)
+                try:
+                    offered = qos_profiles.parse_qos_profiles(
+                        channel.metadata.get("offered_qos_profiles", "")
+                    )
+                except ValueError:
+                    offered = []
+                record = TopicRecord(
+                    channel.topic,
+                    schema.name if schema is not None else "",
+                    tuple(offered),
+                    channel.metadata.get("topic_type_hash", ""),
+                    0,
+                    channel.message_encoding,
+                )
+                summary.topics[channel.topic] = record
+            record.message_count += content.counts.get(channel_id, 0)
+        if content.messages:
+            if summary.message_count == 0:
+                summary.starting_time_ns, summary.ending_time_ns = content.first_ns, content.last_ns
+            else:
+                summary.starting_time_ns = min(summary.starting_time_ns, content.first_ns)
+                summary.ending_time_ns = max(summary.ending_time_ns, content.last_ns)
+            summary.message_count += content.messages
+        summary.file_entries.append(
+            {
+                "path": name,
+                "starting_time": {"nanoseconds_since_epoch": content.first_ns or 0},
+                "duration": {"nanoseconds": (content.last_ns or 0) - (content.first_ns or 0)},
+                "message_count": content.messages,
+            }
+        )
+    return summary
+
+
+def _carry_over(summary: BagSummary, *sources) -> None:
+    """custom_data and ros_distro from the first source (a metadata mapping or YAML) that
+    has them."""
+    for source in sources:
+        info = source
+        if isinstance(source, str):
+            try:
+                info = yaml.safe_load(source) if source.strip() else None
+            except yaml.YAMLError:
+                info = None
+        if isinstance(info, dict) and "rosbag2_bagfile_information" in info:
+            info = info["rosbag2_bagfile_information"]
+        if not isinstance(info, dict):
+            continue
+        custom = info.get("custom_data")
+        if isinstance(custom, dict):
+            summary.custom_data = {str(k): str(v) for k, v in custom.items()}
+        if info.get("ros_distro"):
+            summary.ros_distro = str(info["ros_distro"])
+        return
+
+
+def _old_metadata(folder: Path):
+    try:
+        return read_metadata_file(folder)
+    except (ValueError, OSError):
+        return None
+
+
+def reindex(
+    bag,
+    output=None,
+    compression: str = "zstd",
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+) -> list[FileReport]:
+    """Make ``bag`` (a bag folder or one .mcap file) complete; see the module docstring.
+
+    ``output``: a new bag folder to write instead (must not exist or be empty); the input
+    is then left untouched. ``compression``/``chunk_size`` apply to rewritten files.
+    Returns one FileReport per MCAP file; raises ReindexError.
+    """
+    if compression not in COMPRESSIONS:
+        raise ReindexError(f"compression must be one of {sorted(COMPRESSIONS)}")
+    if not 0 < chunk_size <= mcap_scan.MAX_CHUNK_BYTES:
+        raise ReindexError(f"chunk size must be in [1, {mcap_scan.MAX_CHUNK_BYTES}]")
+    bag = Path(bag)
+    mode, _format = compression_of(bag)
+    try:
+        files = find_mcap_files(bag)
+    except BagReadError as exc:
+        raise ReindexError(str(exc)) from None
+    compressed = [f.name for f in files if file_compression(f)]
+    if mode or compressed:
+        raise ReindexError(
+            f"{bag}: compressed bag (compression_mode {mode or 'FILE'}): not supported, "
+            "decompress its files first"
+        )
+    in_folder = bag.is_dir()
+    folder = Path(output) if output is not None else (bag if in_folder else None)
+    if output is not None:
+        if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+            raise ReindexError(f"output {folder} exists and is not an empty folder")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ReindexError(f"cannot create {folder}: {exc.strerror or exc}") from None
+    reports, contents = [], []
+    for source in files:
+        target_folder = folder if folder is not None else source.parent
+        final = target_folder / source.name
+        try:
+            report, content = _reindex_file(source, final, compression, chunk_size)
+        except OSError as exc:
+            raise ReindexError(
+                f"{source}: {exc.strerror or exc}{f' ({exc.filename})' if exc.filename else ''}"
+            ) from None
+        reports.append(report)
+        contents.append((source.name, content))
+    if folder is not None:
+        summary = _summary_of(contents)
+        _carry_over(
+            summary,
+            _old_metadata(bag) if in_folder else None,
+            *(content.rosbag2_record for _, content in contents),
+        )
+        try:
+            write_metadata_file(folder, summary)
+        except OSError as exc:
+            raise ReindexError(str(exc)) from None
+    return reports
+
+
+def _reindex_file(
+    source: Path, final: Path, compression: str, chunk_size: int
+) -> tuple[FileReport, _FileContent]:
+    complete, why = _is_complete(source)
+    if complete:
+        if final != source:
+            temporary = final.with_name(final.name + TEMPORARY_SUFFIX)
+            shutil.copyfile(source, temporary)
+            os.replace(temporary, final)
+        content = _read_content(final)
+        return FileReport(source.name, "kept", content.messages), content
+    temporary = final.with_name(final.name + TEMPORARY_SUFFIX)
+    temporary.unlink(missing_ok=True)  # left by an earlier, interrupted run
+    rewriter = _Rewriter(source, temporary, compression, chunk_size)
+    try:
+        rewriter.run()
+        validate(temporary, rewriter.digest)
+        os.replace(temporary, final)
+        _fsync_folder(final.parent)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    report = FileReport(
+        source.name, "rewritten", rewriter.content.messages, rewriter.problem or why
+    )
+    return report, rewriter.content
