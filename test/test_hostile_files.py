@@ -271,7 +271,8 @@ def bags(tmp_path_factory):
                 [path, "--output", tmp / "r", "--no-plots"],
             )
         )
-        player = ["--ros-args", "-p", f"bag:={path}", "-p", "rate:=0.0", "-p", "start_delay:=0.0"]
+        player = ["--ros-args", "-p", f"bag:={path}", "-p", "rate:=0.0"]
+        player += ["-p", "wait_for_subscribers:=0"]  # nobody listens: play anyway
         jobs.append((("player", name), "wmr_controller.recording.player_node", player))
     (tmp / "a_file").write_text("")
     full = tmp / "not_empty"
@@ -447,11 +448,13 @@ def test_player_skips_topics_it_cannot_publish(ros_context, tmp_path):
             channel = writer.register_channel(topic, "cdr", schema)
             writer.add_message(channel, 1, empty_string, 1)
         writer.finish()
-    overrides = [Parameter("bag", value=str(tmp_path / "names.mcap"))]
+    overrides = [
+        Parameter("bag", value=str(tmp_path / "names.mcap")),
+        Parameter("wait_for_subscribers", value=0),
+    ]
     node = PlayerNode(context=ros_context, parameter_overrides=overrides)
     assert set(node.skipped_topics) == {"bad topic!", "/typo"}
     assert "cannot publish" in node.skipped_topics["bad topic!"]
     assert list(node.publishers_by_topic) == ["/fine"]
-    node.start_delay_s = 0.0
     assert node.run().summary()["messages"] == 1
     node.destroy_node()

@@ -245,7 +245,7 @@ def _synthetic_bag(folder, count, period_ns, topics=("/odom",)):
 
 
 def _player(ros_context, bag, **parameters):
-    overrides = [Parameter("bag", value=str(bag)), Parameter("start_delay", value=0.0)]
+    overrides = [Parameter("bag", value=str(bag)), Parameter("wait_for_subscribers", value=0)]
     overrides += [Parameter(name, value=value) for name, value in parameters.items()]
     return PlayerNode(context=ros_context, parameter_overrides=overrides)
 
