@@ -113,9 +113,24 @@ def _decompressing_stream(compression: str, stream):
     return lz4.frame.LZ4FrameFile(stream, mode="rb")
 
 
+def _declared_size(compression: str, source: Path) -> int | None:
+    """The decompressed size a zstd frame header declares (single-frame files), else None."""
+    if compression != "zstd":
+        return None  # an LZ4 frame reports its own truncation
+    import zstandard
+
+    try:
+        with open(source, "rb") as raw:
+            size = zstandard.frame_content_size(raw.read(18))
+    except (OSError, zstandard.ZstdError):
+        return None
+    return size if size >= 0 else None
+
+
 def inflate_file(source: Path, compression: str, target: Path) -> str | None:
-    """Decompress ``source`` into ``target``; None, or why it stopped early (damaged stream,
-    disk nearly full: ``target`` then holds what was inflated so far)."""
+    """Decompress ``source`` into ``target``; None, or why it stopped early (damaged or cut
+    stream, disk nearly full: ``target`` then holds what was inflated so far)."""
+    declared = _declared_size(compression, source)
     with open(source, "rb") as raw, open(target, "wb") as out:
         free = shutil.disk_usage(target.parent).free - DISK_RESERVE_BYTES
         written = 0
@@ -128,6 +143,8 @@ def inflate_file(source: Path, compression: str, target: Path) -> str | None:
                     written += len(block)
         except Exception as exc:  # zstd/lz4 raise their own error types on corrupt frames
             return f"{compression} stream damaged after {written} bytes: {exc}"
+    if declared is not None and written < declared:
+        return f"{compression} stream ends after {written} of {declared} bytes (cut short)"
     return None
 
 

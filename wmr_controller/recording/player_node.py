@@ -19,30 +19,26 @@ from rclpy.duration import Duration
 from rclpy.exceptions import InvalidTopicNameException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSCompatibility,
-    QoSProfile,
-    ReliabilityPolicy,
-    qos_check_compatible,
-)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from wmr_sim.node_main import init_or_report, one_line
 
 from . import playback, player_wait, qos_profiles
 from .bag_reader import BagReader, BagReadError
-from .recorder_node import message_class
+from .recorder_node import message_class, serves
 
-PUBLISHER_DEPTH = 1000
+PUBLISHER_DEPTH = 1000  # KEEP_LAST history of each publisher: what a slow subscriber can lag...
+MAX_PUBLISHER_DEPTH = 10_000  # ...raised to a topic's message count, up to this
 PUBLISHABLE_ENCODINGS = frozenset({"cdr"})  # what rclpy publishes raw
 WAIT_POLL_S = 0.02  # graph and match counts are sampled this often while waiting
 
 
-def publisher_qos(channel_metadata: dict[str, str]) -> QoSProfile:
+def publisher_qos(channel_metadata: dict[str, str], message_count: int = 0) -> QoSProfile:
     """Offer what the recorded publishers offered: reliable unless all were best effort,
-    transient local only if all were."""
+    transient local only if all were. The history holds the topic's messages (at least
+    PUBLISHER_DEPTH, at most MAX_PUBLISHER_DEPTH), so that a subscriber that falls behind
+    gets them retransmitted instead of losing the oldest."""
     try:
         offered = qos_profiles.parse_qos_profiles(channel_metadata.get("offered_qos_profiles", ""))
     except ValueError:
@@ -51,7 +47,7 @@ def publisher_qos(channel_metadata: dict[str, str]) -> QoSProfile:
     latched = bool(offered) and all(p.durability == "transient_local" for p in offered)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=PUBLISHER_DEPTH,
+        depth=min(max(PUBLISHER_DEPTH, message_count), MAX_PUBLISHER_DEPTH),
         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
@@ -98,7 +94,7 @@ class PlayerNode(Node):
         )
         self.ack_timeout_s = self._declare(
             "ack_timeout",
-            5.0,
+            30.0,
             p.PARAMETER_DOUBLE,
             "At the end, wait this long at most for reliable subscribers to acknowledge, s.",
         )
@@ -181,7 +177,7 @@ class PlayerNode(Node):
                     f"(only {', '.join(sorted(PUBLISHABLE_ENCODINGS))})"
                 )
             elif message_type is not None:
-                qos = publisher_qos(info.metadata)
+                qos = publisher_qos(info.metadata, info.message_count)
                 try:
                     self.publishers_by_topic[topic] = self.create_publisher(
                         message_type, target, qos
@@ -213,8 +209,9 @@ class PlayerNode(Node):
             if self.wait.nodes:
                 offered = self._qos_by_topic[topic]
                 for info in self.get_subscriptions_info_by_topic(publisher.topic_name):
-                    compatibility, _ = qos_check_compatible(offered, info.qos_profile)
-                    if compatibility != QoSCompatibility.ERROR:
+                    # reliability and durability decide a match here (deadline, liveliness
+                    # are never set by the player)
+                    if serves(offered, info.qos_profile):
                         nodes.append(
                             player_wait.fully_qualified(info.node_name, info.node_namespace)
                         )
@@ -363,15 +360,23 @@ def main(args=None) -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
+    unacknowledged: list[str] = []
     try:
         node.run()
+        unacknowledged = [t for t, entry in node.report.items() if not entry["acknowledged"]]
         if node.wait_failure:
             print(f"player: {node.wait_failure}", file=sys.stderr)
+        elif unacknowledged:
+            print(
+                f"player: played, but not acknowledged by every subscriber within "
+                f"{node.ack_timeout_s} s (messages may be lost): {', '.join(unacknowledged)}",
+                file=sys.stderr,
+            )
     finally:
         node.reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 1 if node.wait_failure else 0
+    return 1 if node.wait_failure else 2 if unacknowledged else 0
 
 
 if __name__ == "__main__":
