@@ -306,12 +306,12 @@ class _Rewriter:
 
 def validate(path: Path, expected: _Digest) -> None:
     """Raise ReindexError unless mcap's own reader finds a summary counting every message
-    and reads back, through the indexes, exactly the messages written."""
+    and reads back, through the indexes and with CRCs checked, exactly the messages written."""
     from mcap.reader import make_reader
 
     try:
         with open(path, "rb") as stream:
-            reader = make_reader(stream)
+            reader = make_reader(stream, validate_crcs=True)
             summary = reader.get_summary()
             if summary is None or summary.statistics is None:
                 raise ReindexError(f"{path}: validation failed: no summary statistics")
