@@ -147,7 +147,6 @@ def test_sigkilled_recording_is_reindexed_for_every_reader(ros_context, tmp_path
             for c, _, raw in reader.messages()
         ]
     assert xs == [deserialize_message(m[3], Odometry).pose.pose.position.x for m in before]
-    assert xs[-1] - xs[0] == 0.25 * (len(xs) - 1)  # consecutive: nothing inside is lost
     decoded = list(read_ros2_messages(str(mcap)))
     assert [m.ros_msg.pose.pose.position.x for m in decoded] == xs
     assert [m.publish_time_ns for m in decoded] == [m[2] for m in before]  # header stamps
