@@ -213,12 +213,17 @@ def test_wait_for_a_number_of_subscribers_and_for_named_nodes(ros_context, tmp_p
         assert player.run().published == 10
         assert all(listener.wait(WAIT_S) for listener in listeners)
         by_name = _in_process_player(
-            ros_context, bag, wait_for_subscribers=0, wait_for_nodes=["/second", "absent"],
-            wait_timeout=0.3,
+            ros_context, bag, wait_for_subscribers=0, wait_for_nodes=["/second", "first"],
+            wait_timeout=WAIT_S,
         )  # fmt: skip
+        assert by_name.run().published == 10 and by_name.wait_failure is None
+        assert all(listener.wait(WAIT_S) for listener in listeners)
+        by_name.destroy_node()
+        by_name = _in_process_player(
+            ros_context, bag, wait_for_subscribers=0, wait_for_nodes=["absent"], wait_timeout=0.3
+        )
         assert by_name.run().published == 0
-        assert by_name.wait_failure.endswith("node absent subscribes to none of the topics")
-        assert "second" not in by_name.wait_failure  # that one is there and matched
+        assert by_name.wait_failure.endswith(": node absent subscribes to none of the topics")
     finally:
         for node in (player, by_name):
             if node is not None:
