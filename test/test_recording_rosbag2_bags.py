@@ -7,6 +7,7 @@ the tests that need them skip, saying so, when that folder is absent.
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -119,7 +120,7 @@ def test_player_process_delivers_every_message_to_a_listener_started_with_it(tmp
     received = {t: [bytes.fromhex(p) for p in v] for t, v in json.loads(out.read_text()).items()}
     assert_every_message_arrived(expected, received)
     for topic, payloads in expected.items():  # the report names each topic and its count
-        assert f"{topic}: published {len(payloads)}, 1 subscriptions matched" in player_err
+        assert re.search(f"{topic}: published {len(payloads)}, [1-9]\\d* subscriptions", player_err)
 
 
 @needs_test_bags
@@ -180,7 +181,8 @@ def _small_bag(folder, topics=("/odom",), count=5, compression="zstd"):
 
 
 def test_player_process_exits_1_with_one_line_when_nobody_comes(tmp_path):
-    bag = _small_bag(tmp_path / "bag", topics=("/odom", "/odom2"))
+    unheard = f"/unheard_{os.getpid()}"  # no other test (or suite on this domain) uses it
+    bag = _small_bag(tmp_path / "bag", topics=(f"{unheard}/a", f"{unheard}/b"))
     command = [sys.executable, "-m", "wmr_controller.recording.player_node", "--ros-args"]
     command += ["-p", f"bag:={bag}", "-p", "wait_timeout:=0.5"]
     result = subprocess.run(
@@ -190,7 +192,7 @@ def test_player_process_exits_1_with_one_line_when_nobody_comes(tmp_path):
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
     assert lines[-1].startswith("player: not played, subscribers missing (none within 0.5 s)")
-    assert "/odom has 0/1" in lines[-1] and "/odom2 has 0/1" in lines[-1]
+    assert f"{unheard}/a has 0/1" in lines[-1] and f"{unheard}/b has 0/1" in lines[-1]
     assert "Traceback" not in result.stderr
 
 
@@ -201,13 +203,14 @@ def _in_process_player(ros_context, bag, **parameters):
 
 
 def test_wait_for_a_number_of_subscribers_and_for_named_nodes(ros_context, tmp_path):
-    bag = _small_bag(tmp_path / "bag", topics=("/odom", "/odom2"))
+    a, b = f"/waited_{os.getpid()}/a", f"/waited_{os.getpid()}/b"  # nobody else's topics
+    bag = _small_bag(tmp_path / "bag", topics=(a, b))
     listeners = [BagListener(ros_context, bag, node_name="first")]
     player = _in_process_player(ros_context, bag, wait_for_subscribers=2, wait_timeout=0.3)
     by_name = None
     try:
         assert player.run().published == 0  # one listener of the two asked for
-        assert "/odom has 1/2" in player.wait_failure and "/odom2 has 1/2" in player.wait_failure
+        assert f"{a} has 1/2" in player.wait_failure and f"{b} has 1/2" in player.wait_failure
         listeners.append(BagListener(ros_context, bag, node_name="second"))
         player.wait_failure, player.wait_timeout_s = None, WAIT_S
         assert player.run().published == 10
