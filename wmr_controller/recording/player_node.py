@@ -142,9 +142,8 @@ class PlayerNode(Node):
         self.skipped_topics: dict[str, str] = {}  # topic -> why it is not played
         self.wait_failure: str | None = None  # why the player did not start, if it did not
         self.published_by_topic: dict[str, int] = {}  # bag topic -> messages published
-        self.report: dict[
-            str, dict
-        ] = {}  # published topic -> published, matched (at start), acknowledged
+        # published topic -> messages published, subscriptions matched at the start, acknowledged
+        self.report: dict[str, dict] = {}
         self._qos_by_topic: dict[str, QoSProfile] = {}
         self._messages_by_topic: dict[str, int] = {}
         self._create_publishers()
