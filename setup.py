@@ -37,6 +37,7 @@ setup(
             "link = wmr_controller.nodes.link_node:main",
             "replay_check = wmr_controller.tools.replay_check:main",
             "foxglove_bridge = wmr_controller.nodes.foxglove_bridge_node:main",
+            "bag_reindex = wmr_controller.tools.bag_reindex:main",
         ],
     },
 )

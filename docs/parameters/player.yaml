@@ -42,10 +42,46 @@ player:
     default_value: []
     description: Renames 'from:=to'
     read_only: true
+  wait_for_subscribers:
+    type: int
+    default_value: 1
+    description: Play once every played topic has matched this many subscriptions;
+      0 = no wait
+    read_only: true
+    validation:
+      bounds<>:
+      - 0
+      - 1000
+  wait_for_nodes:
+    type: string_array
+    default_value: []
+    description: Also wait until these nodes (name or /ns/name) subscribe to a played
+      topic and every compatible subscription on it is matched
+    read_only: true
+  wait_timeout:
+    type: double
+    default_value: 5.0
+    description: Give up waiting for subscribers (play nothing, exit 1) after this
+      [s]
+    read_only: true
+    validation:
+      bounds<>:
+      - 0.0
+      - 3600.0
+  ack_timeout:
+    type: double
+    default_value: 30.0
+    description: At the end, wait at most this long for reliable subscribers to acknowledge
+      (else exit 3) [s]
+    read_only: true
+    validation:
+      bounds<>:
+      - 0.0
+      - 3600.0
   start_delay:
     type: double
-    default_value: 0.5
-    description: Wait this long for subscribers [s]
+    default_value: 0.0
+    description: Extra wait once subscribers matched [s]
     read_only: true
     validation:
       bounds<>:

@@ -9,7 +9,7 @@ from geometry_msgs.msg import Quaternion
 
 from wmr_controller.common.angles import quaternion_yaw, yaw_quaternion
 from wmr_controller.common.constants import NS
-from wmr_controller.recording.schemas import split_type_name
+from wmr_controller.recording.schemas import python_class_path
 
 
 def stamp_to_ns(stamp) -> int:
@@ -32,10 +32,11 @@ def quaternion_to_yaw(q) -> float | None:
 
 
 def message_class(type_name: str):
-    """The Python class of 'pkg/msg/Type' (or 'pkg/Type'); None when its package is not
-    installed; UnknownMessageTypeError when the name is not of that form."""
-    package, type_base = split_type_name(type_name)
+    """The Python class of 'pkg/msg/Type' (or 'pkg/Type') or of a service event
+    'pkg/srv/Name_Event'; None when its package is not installed; UnknownMessageTypeError
+    when the name is not of such a form."""
+    module, class_name = python_class_path(type_name)
     try:
-        return getattr(importlib.import_module(f"{package}.msg"), type_base)
+        return getattr(importlib.import_module(module), class_name)
     except (ImportError, AttributeError):
         return None
