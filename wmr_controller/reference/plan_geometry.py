@@ -1,0 +1,304 @@
+"""Plans as geometry: validated poses, duplicates dropped, a drivable path within a corridor.
+
+Pose convention: a plan's poses are the AXLE MIDPOINT A (Nav2's base_link of a diff-drive
+robot), so its orientation is the robot's heading and the path is what the wheels' axle
+follows; the CG reference is then [A + d h(theta), theta] (see planned.py).
+
+Smoothing, within the corridor c (a hard bound on the distance from every point of the
+driven path to the plan's polyline):
+
+1. Douglas-Peucker simplification with tolerance eps = SIMPLIFY_SHARE c. Every plan point
+   lies within eps of the simplified polyline and every point of it within eps of the plan's
+   polyline (its chords span sub-polylines that stay in their eps band).
+2. Each inner vertex of turn phi gets a fillet of length l: curvature
+       kappa(s) = phi (1 - cos(2 pi s / l)) / l,      0 <= s <= l
+   (zero with zero slope at both ends, so curvature and its rate are continuous: the yaw
+   acceleration demanded has no step). The heading is theta0 + phi g(s / l),
+   g(x) = x - sin(2 pi x) / (2 pi). The fillet starts and ends D(phi) l from the vertex on
+   the two legs and comes delta(phi) l from them at most (both from the unit fillet); l is
+   the largest with delta l <= FILLET_SHARE c and D l <= the share of the legs it may use.
+   So the path stays within (SIMPLIFY_SHARE + FILLET_SHARE) c of the plan's polyline.
+
+The result is a ``CurvePath``: lines and fillets, parameterized by exact arc length s, with
+analytic heading, curvature and curvature rate; positions by Gauss-Legendre quadrature of
+the heading (exact to rounding for these smooth integrands).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wmr_sim.errors import ConfigError
+
+MAX_COORDINATE = 1e6  # m: plan coordinates beyond this are refused (numbers, not places)
+SIMPLIFY_SHARE = 0.45  # of the corridor, for the simplification
+FILLET_SHARE = 0.45  # of the corridor, for the fillets (the rest is left for tracking)
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(20)
+GL_X = 0.5 * (_GL_NODES + 1.0)  # nodes on [0, 1]
+GL_W = 0.5 * _GL_WEIGHTS  # weights summing to 1
+
+
+class PlanRefused(ConfigError):
+    """A plan that cannot be driven; the message is the reason, in one line."""
+
+
+def wrap(angle):
+    """Angle(s) into (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
+
+
+def plan_poses(poses) -> np.ndarray:
+    """(n, 3) float array [x, y, yaw] of a plan, or PlanRefused naming the bad pose."""
+    try:
+        a = np.asarray(poses, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanRefused("poses: expected numbers [x, y, yaw]") from None
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise PlanRefused(f"poses: expected shape (n, 3) [x, y, yaw], got {a.shape}")
+    if len(a) == 0:
+        raise PlanRefused("poses: empty plan")
+    bad = ~np.all(np.isfinite(a), axis=1) | np.any(np.abs(a[:, :2]) > MAX_COORDINATE, axis=1)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise PlanRefused(
+            f"poses[{i}]: {a[i].tolist()} not finite or beyond {MAX_COORDINATE:g} m in magnitude"
+        )
+    return a
+
+
+def drop_near_duplicates(poses: np.ndarray, min_spacing: float) -> np.ndarray:
+    """Indices of the poses kept: each at least min_spacing from the previous kept one.
+
+    The last pose is always kept (it is the goal): the kept pose before it is dropped
+    instead when the two are too close.
+    """
+    xy = poses[:, :2]
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    distinct = np.concatenate([[True], step > 0.0])  # exact duplicates: vectorized
+    idx = np.flatnonzero(distinct)
+    if min_spacing > 0.0 and len(idx) > 1:
+        pts = xy[idx].tolist()
+        keep = [0]
+        lx, ly = pts[0]
+        for j in range(1, len(pts)):
+            x, y = pts[j]
+            if math.hypot(x - lx, y - ly) >= min_spacing:
+                keep.append(j)
+                lx, ly = x, y
+        idx = idx[keep]
+    last = len(poses) - 1
+    if idx[-1] != last:
+        if len(idx) > 1 and np.hypot(*(xy[last] - xy[idx[-1]])) < min_spacing:
+            idx = idx[:-1]
+        idx = np.append(idx, last)
+    if len(idx) > 1 and np.hypot(*(xy[idx[-1]] - xy[idx[-2]])) < min_spacing:
+        idx = np.delete(idx, -2)
+    return idx
+
+
+def simplify(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """Douglas-Peucker: indices of the vertices kept (first and last always)."""
+    n = len(points)
+    if n <= 2 or tolerance <= 0.0:
+        return np.arange(n)
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b = points[i], points[j]
+        mid = points[i + 1 : j]
+        ab = b - a
+        L2 = float(ab @ ab)
+        if L2 > 0.0:
+            t = np.clip(((mid - a) @ ab) / L2, 0.0, 1.0)
+            dist = np.hypot(*(mid - a - t[:, None] * ab).T)
+        else:
+            dist = np.hypot(*(mid - a).T)
+        k = int(np.argmax(dist))
+        if dist[k] > tolerance:
+            m = i + 1 + k
+            keep[m] = True
+            stack.append((i, m))
+            stack.append((m, j))
+    return np.flatnonzero(keep)
+
+
+def unit_fillet(phi):
+    """(D, delta, end) of the unit-length fillet turning phi (array): distance from its ends
+    to the vertex, its largest distance from the two legs, and its end point (n, 2)."""
+    phi = np.atleast_1d(np.asarray(phi, dtype=float))
+    a = np.abs(phi)
+    x = GL_X[None, :]
+    th = a[:, None] * (x - np.sin(2 * np.pi * x) / (2 * np.pi))
+    ex, ey = np.cos(th) @ GL_W, np.sin(th) @ GL_W
+    small = a < 1e-6
+    D = np.where(small, 0.5, ey / np.where(small, 1.0, np.sin(a)))
+    xh = 0.5 * x  # the midpoint, closest to the vertex (see the module doc)
+    thh = a[:, None] * (xh - np.sin(2 * np.pi * xh) / (2 * np.pi))
+    delta = 0.5 * (np.sin(thh) @ GL_W)
+    return D, delta, np.stack([ex, np.sign(phi) * ey], 1)
+
+
+class CurvePath:
+    """Lines and fillets by arc length s in [0, length]; beyond the ends, the end tangents.
+
+    Pieces (arrays, one entry each): start s0, length, start point p0 (n, 2), start heading
+    th0 (the path's tangent angle, continuous), turn phi (0 for a line).
+    """
+
+    def __init__(self, s0, length, p0, th0, phi):
+        self.s0 = np.asarray(s0, dtype=float)
+        self.piece_length = np.asarray(length, dtype=float)
+        self.p0 = np.asarray(p0, dtype=float).reshape(-1, 2)
+        self.th0 = np.asarray(th0, dtype=float)
+        self.phi = np.asarray(phi, dtype=float)
+        self.length = float(self.s0[-1] + self.piece_length[-1])
+        end = self.evaluate(np.array([self.length]), extrapolate=False)
+        self.start_point, self.start_heading = self.p0[0].copy(), float(self.th0[0])
+        self.end_point, self.end_heading = end[0][0], float(end[1][0])
+
+    @classmethod
+    def from_polyline(cls, vertices, fillet_budget: float, leg_share=0.5) -> CurvePath:
+        """Fillets at the inner vertices of ``vertices`` (m, 2), each deviating at most
+        fillet_budget from the legs and using at most leg_share of an inner leg (all of the
+        first and last legs' remaining length)."""
+        v = np.asarray(vertices, dtype=float)
+        seg = np.diff(v, axis=0)
+        L = np.hypot(*seg.T)
+        if np.any(L <= 0.0):
+            raise PlanRefused("path: two consecutive vertices coincide")
+        heading = np.arctan2(seg[:, 1], seg[:, 0])
+        turn = wrap(np.diff(heading))
+        m = len(v)
+        if m == 2:
+            return cls([0.0], [L[0]], v[:1], [heading[0]], [0.0])
+        D, delta, _ = unit_fillet(turn)
+        share = np.full(len(L), leg_share)
+        share[0] = share[-1] = 1.0  # the end legs serve one fillet each
+        avail = np.minimum(L[:-1] * share[:-1], L[1:] * share[1:])
+        by_corridor = fillet_budget / np.maximum(delta, 1e-300)
+        ell = np.where(np.abs(turn) < 1e-12, 0.0, np.minimum(avail / D, by_corridor))
+        Dl = D * ell
+        # build pieces
+        s0, lens, p0, th0, phi = [], [], [], [], []
+        s = 0.0
+        cur = v[0]
+        cur_th = heading[0]
+        for i in range(m - 1):
+            # line from cur to the entry of the fillet at vertex i+1 (or to the end)
+            if i < m - 2:
+                entry = v[i + 1] - Dl[i] * np.array([math.cos(heading[i]), math.sin(heading[i])])
+            else:
+                entry = v[-1]
+            line_len = float(np.hypot(*(entry - cur)))
+            if line_len > 1e-12:
+                s0.append(s)
+                lens.append(line_len)
+                p0.append(cur)
+                th0.append(cur_th)
+                phi.append(0.0)
+                s += line_len
+            if i < m - 2 and ell[i] > 0.0:
+                s0.append(s)
+                lens.append(float(ell[i]))
+                p0.append(entry)
+                th0.append(cur_th)
+                phi.append(float(turn[i]))
+                s += float(ell[i])
+                cur = v[i + 1] + Dl[i] * np.array(
+                    [math.cos(heading[i + 1]), math.sin(heading[i + 1])]
+                )
+            else:
+                cur = entry
+            if i < m - 2:
+                cur_th = cur_th + float(turn[i])
+        return cls(s0, lens, np.array(p0), th0, phi)
+
+    @classmethod
+    def line(cls, start, end) -> CurvePath:
+        d = np.asarray(end, dtype=float) - np.asarray(start, dtype=float)
+        return cls([0.0], [math.hypot(*d)], [start], [math.atan2(d[1], d[0])], [0.0])
+
+    def pieces_at(self, s):
+        return np.clip(np.searchsorted(self.s0, s, side="right") - 1, 0, len(self.s0) - 1)
+
+    def evaluate(self, s, extrapolate=True):
+        """(p (n, 2), theta, kappa, kappa_rate) at arc lengths s (n,): the tangent angle theta
+        (continuous along the path), curvature 1/m and its rate d kappa / ds 1/m^2."""
+        s = np.asarray(s, dtype=float)
+        k = self.pieces_at(s)
+        sig = s - self.s0[k]
+        ell = self.piece_length[k]
+        ph = self.phi[k]
+        th0 = self.th0[k]
+        beyond = sig > ell
+        before = sig < 0.0
+        sig_in = np.clip(sig, 0.0, ell)
+        safe = np.where(ell > 0.0, ell, 1.0)
+        x = sig_in / safe
+        th = th0 + ph * (x - np.sin(2 * np.pi * x) / (2 * np.pi))
+        kap = ph * (1.0 - np.cos(2 * np.pi * x)) / safe
+        kr = 2 * np.pi * ph * np.sin(2 * np.pi * x) / safe**2
+        xs = x[:, None] * GL_X[None, :]
+        ths = th0[:, None] + ph[:, None] * (xs - np.sin(2 * np.pi * xs) / (2 * np.pi))
+        p = self.p0[k] + sig_in[:, None] * np.stack([np.cos(ths) @ GL_W, np.sin(ths) @ GL_W], 1)
+        if extrapolate:  # straight on along the end tangents (only lines reach the ends)
+            out = beyond | before
+            extra = np.where(beyond, sig - ell, np.where(before, sig, 0.0))
+            p = p + extra[:, None] * np.stack([np.cos(th), np.sin(th)], 1)
+            kap = np.where(out, 0.0, kap)
+            kr = np.where(out, 0.0, kr)
+        return p, th, kap, kr
+
+    def sample_parameters(self, spacing: float, per_fillet: int = 16) -> np.ndarray:
+        """Arc lengths every ``spacing`` plus per_fillet points in each fillet, sorted."""
+        n = max(2, int(math.ceil(self.length / spacing)) + 1)
+        grid = [np.linspace(0.0, self.length, n)]
+        fil = self.phi != 0.0
+        if np.any(fil):
+            x = np.arange(1, per_fillet) / per_fillet
+            grid.append((self.s0[fil, None] + self.piece_length[fil, None] * x).ravel())
+        return np.unique(np.concatenate(grid))
+
+    def nearest(self, point, spacing=0.01):
+        """(s, distance) of the point of the path nearest ``point``."""
+        s = self.sample_parameters(spacing, 8)
+        p, _, _, _ = self.evaluate(s, extrapolate=False)
+        d = np.hypot(*(p - point).T)
+        k = int(np.argmin(d))
+        best_s = float(s[k])
+        for _ in range(4):  # Newton on the tangential component
+            pk, th, kap, _ = self.evaluate(np.array([best_s]), extrapolate=False)
+            t = np.array([math.cos(th[0]), math.sin(th[0])])
+            r = point - pk[0]
+            g = float(r @ t)
+            h = 1.0 - kap[0] * float(r @ np.array([-t[1], t[0]]))
+            best_s = float(np.clip(best_s + g / (h if h > 0.1 else 1.0), 0.0, self.length))
+        pk = self.evaluate(np.array([best_s]), extrapolate=False)[0][0]
+        dist = float(np.hypot(*(pk - point)))
+        if dist > d[k]:
+            return float(s[k]), float(d[k])
+        return best_s, dist
+
+
+def polyline_distance(points, polyline, chunk=2048) -> np.ndarray:
+    """Distance from each point (n, 2) to the polyline (m, 2), exact (all segments)."""
+    points = np.asarray(points, dtype=float)
+    a = np.asarray(polyline, dtype=float)
+    if len(a) == 1:
+        return np.hypot(*(points - a[0]).T)
+    a0, ab = a[:-1], np.diff(a, axis=0)
+    L2 = np.maximum((ab * ab).sum(1), 1e-300)
+    out = np.empty(len(points))
+    step = max(1, chunk * 256 // max(1, len(a0)))
+    for i in range(0, len(points), step):
+        p = points[i : i + step, None, :]
+        t = np.clip(((p - a0) * ab).sum(-1) / L2, 0.0, 1.0)
+        d = p - a0 - t[..., None] * ab
+        out[i : i + step] = np.sqrt((d * d).sum(-1).min(1))
+    return out

@@ -1,0 +1,241 @@
+"""Time law s(t) along a path under speed, acceleration, curvature and yaw limits.
+
+1. Bounds on the grid s_i: the speed bound
+       v_lim = min(v_max, sqrt(a_lat / |kappa|), omega_max / |kappa|, sqrt(alpha_1 / |kappa'|))
+   (lateral acceleration v^2 kappa, yaw rate kappa v, yaw acceleration's share kappa' v^2) and
+   the acceleration bound a_lim = min(a_max, alpha_2 / |kappa|) (the yaw acceleration's other
+   share, kappa s''), alpha_1 = alpha_2 = alpha_max / 2. Both are taken as their worst over
+   +-v_max tau around each point (erosion): see 3.
+2. The fastest profile under them, in x = v^2 (linear between grid points: constant
+   acceleration per cell): forward x_{i+1} <= x_i + 2 a_lim ds, backward the same towards the
+   rest at the end, each one cumulative minimum (vectorized). The start speed is v0 (a plan
+   joined while moving) and the motion before 0 is taken as cruising at v0.
+3. The acceleration a(t) of that profile is piecewise constant; the law used is its moving
+   average over tau (``smoothing_time``), computed exactly from the integrals of the
+   profile (v, s, and the integral of s are piecewise polynomials):
+       a~(t) = (v(t + tau/2) - v(t - tau/2)) / tau,  v~ = (s(t+..) - s(t-..)) / tau,
+       s~(t) = (S(t + tau/2) - S(t - tau/2)) / tau,  S = int s dt.
+   So the acceleration is continuous (the jerk is bounded by 2 a_max / tau), s~ runs from
+   0 to the end at rest, and the limits still hold: v~ and a~ are means of values the
+   profile takes within tau, at arc lengths within v_max tau of s~, where (by the erosion)
+   the bounds are no larger than at s~.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmr_sim.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits of the reference, SI units (the torque check is in planned.py)."""
+
+    max_speed: float = 0.5  # m/s
+    max_acceleration: float = 0.5  # m/s^2, along the path
+    max_lateral_acceleration: float = 0.5  # m/s^2, v^2 kappa
+    max_yaw_rate: float = 1.0  # rad/s
+    max_yaw_acceleration: float = 1.0  # rad/s^2
+    smoothing_time: float = 0.5  # s, tau: the acceleration's moving-average window
+
+    def __post_init__(self):
+        for name, value in self.__dict__.items():
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"plan.{name}: expected a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"plan.{name}: must be finite and > 0, got {value!r}")
+
+    def scaled(self, accel_factor: float) -> Limits:
+        """Accelerations times accel_factor, speeds times its square root (a slower law)."""
+        f, g = accel_factor, math.sqrt(accel_factor)
+        return Limits(
+            self.max_speed * g,
+            self.max_acceleration * f,
+            self.max_lateral_acceleration * f,
+            self.max_yaw_rate * g,
+            self.max_yaw_acceleration * f,
+            self.smoothing_time,
+        )
+
+
+def window_extreme(s, values, half_width, maximum=False):
+    """min (or max) of values over the grid points within half_width of each s_i."""
+    values = np.asarray(values, dtype=float)
+    if maximum:
+        return -window_extreme(s, -values, half_width)
+    lo = np.searchsorted(s, s - half_width, side="left")
+    hi = np.searchsorted(s, s + half_width, side="right") - 1
+    count = hi - lo + 1
+    levels = [values]
+    span = 1
+    while 2 * span <= count.max():
+        prev = levels[-1]
+        levels.append(np.minimum(prev[:-span], prev[span:]))
+        span *= 2
+    k = np.floor(np.log2(count)).astype(int)
+    out = np.empty_like(values)
+    for j, table in enumerate(levels):
+        sel = k == j
+        if np.any(sel):
+            w = 1 << j
+            out[sel] = np.minimum(table[lo[sel]], table[hi[sel] - w + 1])
+    return out
+
+
+class TimeLaw:
+    """s(t), v, a, jerk of a path of ``length`` (see the module doc); t from 0 to duration.
+
+    s_grid: increasing arc lengths from 0 to length; v_limit (n,), a_limit (n,) at them.
+    """
+
+    def __init__(self, s_grid, v_limit, a_limit, tau, v0=0.0, erosion=None):
+        s = np.asarray(s_grid, dtype=float)
+        if len(s) < 2 or s[0] != 0.0 or np.any(np.diff(s) <= 0.0):
+            raise ValueError("s_grid: need increasing arc lengths from 0")
+        v_limit = np.asarray(v_limit, dtype=float)
+        a_limit = np.asarray(a_limit, dtype=float)
+        if erosion is not None:
+            v_limit = window_extreme(s, v_limit, erosion)
+            a_limit = window_extreme(s, a_limit, erosion)
+        self.length = float(s[-1])
+        self.tau = float(tau)
+        ds = np.diff(s)
+        c = 2.0 * np.minimum(a_limit[:-1], a_limit[1:]) * ds
+        m = v_limit**2
+        m[0] = v0 * v0
+        m[-1] = 0.0
+        C = np.concatenate([[0.0], np.cumsum(c)])
+        fwd = C + np.minimum.accumulate(m - C)
+        B = np.concatenate([np.cumsum(c[::-1])[::-1], [0.0]])
+        bwd = B + np.minimum.accumulate((m - B)[::-1])[::-1]
+        x = np.maximum(np.minimum(fwd, bwd), 0.0)
+        v = np.sqrt(x)
+        self.start_speed = float(v[0])  # < v0 when the path asks to brake harder than a_lim
+        vs = v[:-1] + v[1:]
+        if np.any(vs <= 0.0):
+            raise ConfigError("plan: a speed limit of zero on the path; cannot time it")
+        dt = 2.0 * ds / vs
+        T = np.concatenate([[0.0], np.cumsum(dt)])
+        a = np.diff(v) / dt
+        S3 = np.concatenate([[0.0], np.cumsum(s[:-1] * dt + v[:-1] * dt**2 / 2 + a * dt**3 / 6)])
+        self._T, self._S, self._V, self._A, self._S3 = T, s, v, a, S3
+        self._end = float(T[-1])
+        self.t_start = -0.5 * self.tau if v[0] == 0.0 else 0.0
+        self.duration = self._end + 0.5 * self.tau - self.t_start
+        self.profile_duration = self._end
+
+    def _raw(self, t):
+        """Unsmoothed a, v, s, S at profile times t (array)."""
+        T, S, V, A, S3 = self._T, self._S, self._V, self._A, self._S3
+        k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(A) - 1)
+        u = t - T[k]
+        a = A[k]
+        v = V[k] + a * u
+        s = S[k] + V[k] * u + 0.5 * a * u * u
+        s3 = S3[k] + S[k] * u + 0.5 * V[k] * u * u + a * u**3 / 6
+        before = t < 0.0
+        v0 = V[0]
+        a = np.where(before, 0.0, a)
+        v = np.where(before, v0, v)
+        s = np.where(before, v0 * t, s)
+        s3 = np.where(before, 0.5 * v0 * t * t, s3)
+        after = t > self._end
+        a = np.where(after, 0.0, a)
+        v = np.where(after, 0.0, v)
+        s = np.where(after, self.length, s)
+        s3 = np.where(after, S3[-1] + self.length * (t - self._end), s3)
+        return a, v, s, s3
+
+    def speed_at(self, s):
+        """The unsmoothed profile's speed at arc lengths s (the grid's, interpolated)."""
+        return np.interp(s, self._S, self._V)
+
+    def sample_times(self, per_knot=2):
+        """Times (from 0) dense enough to check limits: per_knot per profile cell, both
+        shifted by +-tau/2 (where the smoothed law's pieces join), and the ends."""
+        T = self._T
+        inner = (T[:-1, None] + np.diff(T)[:, None] * (np.arange(per_knot) / per_knot)).ravel()
+        h = 0.5 * self.tau
+        t = np.concatenate([inner - h, inner + h, [self._end + h]]) - self.t_start
+        return np.unique(np.clip(t, 0.0, self.duration))
+
+    def __call__(self, t):
+        """(s, v, a, jerk) at times t (array, 0 = the start): smoothed (module doc, 3)."""
+        t = np.asarray(t, dtype=float) + self.t_start
+        h = 0.5 * self.tau
+        a1, v1, s1, S1 = self._raw(t + h)
+        a0, v0, s0, S0 = self._raw(t - h)
+        tau = self.tau
+        s = np.minimum((S1 - S0) / tau, self.length)
+        return s, (s1 - s0) / tau, (v1 - v0) / tau, (a1 - a0) / tau
+
+
+def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> TimeLaw:
+    """The TimeLaw of ``path`` (a CurvePath) from arc length s_start, starting at speed v0.
+
+    Its s counts from s_start. spacing: the grid step, coarsened for long paths so the grid
+    keeps at most ~400 000 points. The erosion width v_max tau of the module doc is safe but
+    slows a long stretch around every tight corner; so a second law erodes only by tau times
+    the first law's highest speed nearby (what it can cover in tau there), and is used when
+    its limits hold on a dense sample; else the first.
+    """
+    spacing = max(spacing, path.length / 400_000)
+    s = path.sample_parameters(spacing)
+    s = s[s > s_start + 1e-9]
+    s = np.concatenate([[s_start], s])
+    _, _, kap, kr = path.evaluate(s, extrapolate=False)
+    ak, ar = np.abs(kap), np.abs(kr)
+    L = limits
+    half = 0.5 * L.max_yaw_acceleration
+    with np.errstate(divide="ignore"):
+        v_lim = np.minimum.reduce(
+            [
+                np.full_like(s, L.max_speed),
+                np.sqrt(L.max_lateral_acceleration / ak),
+                L.max_yaw_rate / ak,
+                np.sqrt(half / ar),
+            ]
+        )
+        a_lim = np.minimum(L.max_acceleration, half / ak)
+    local = s - s_start
+    wide = L.max_speed * L.smoothing_time
+    safe = TimeLaw(local, v_lim, a_lim, L.smoothing_time, v0, wide)
+    speed = np.maximum(safe.speed_at(local), v0)
+    narrow = L.smoothing_time * window_extreme(local, speed, wide, maximum=True)
+    fast = TimeLaw(local, v_lim, a_lim, L.smoothing_time, v0, narrow)
+    if fast.duration < safe.duration and _within(fast, path, s_start, L):
+        return fast
+    return safe
+
+
+def _within(law, path, s_start, limits: Limits, rel=1e-6) -> bool:
+    """Whether the smoothed law keeps the limits on a dense sample of its times."""
+    t = law.sample_times()
+    s, v, a, _ = law(t)
+    _, _, kap, kr = path.evaluate(s + s_start, extrapolate=False)
+    L, ok = limits, 1.0 + rel
+    return bool(
+        v.max() <= L.max_speed * ok
+        and np.abs(a).max() <= L.max_acceleration * ok
+        and (v * v * np.abs(kap)).max() <= L.max_lateral_acceleration * ok
+        and (np.abs(kap) * v).max() <= L.max_yaw_rate * ok
+        and np.abs(kr * v * v + kap * a).max() <= L.max_yaw_acceleration * ok
+    )
+
+
+def turn_time_law(angle: float, limits: Limits) -> TimeLaw:
+    """Rest-to-rest TimeLaw of an in-place turn by |angle| rad (s is the angle turned)."""
+    a = abs(angle)
+    n = max(2, int(math.ceil(a / 0.01)) + 1)
+    s = np.linspace(0.0, a, n)
+    L = limits
+    return TimeLaw(
+        s,
+        np.full(n, L.max_yaw_rate),
+        np.full(n, L.max_yaw_acceleration),
+        L.smoothing_time,
+    )
