@@ -273,11 +273,12 @@ class BacksteppingComputedTorque(NonholonomicComputedTorque):
         e1, e2, e3 = c * ex + s * ey, -s * ex + c * ey, wrap_angle(thd - q[2])
         kx, ky, kth = self.k_x, self.k_y, self.k_theta
         se, ce = math.sin(e3), math.cos(e3)
+        avr, svr = abs(vr), (1.0 if vr >= 0.0 else -1.0)  # |v_r|: stable in reverse too
         v_c = vr * ce + kx * e1  # (BS4)
-        w_c = wr + vr * (ky * e2 + kth * se)
+        w_c = wr + vr * ky * e2 + avr * kth * se
         de1 = omega * e2 + c * va[0] + s * va[1] - v  # (BS5)
         de2 = -omega * e1 - s * va[0] + c * va[1]
         de3 = wr - omega
         dv_c = dvr * ce - vr * se * de3 + kx * de1  # (BS6)
-        dw_c = dwr + dvr * (ky * e2 + kth * se) + vr * (ky * de2 + kth * ce * de3)
+        dw_c = dwr + dvr * (ky * e2 + svr * kth * se) + vr * ky * de2 + avr * kth * ce * de3
         return dv_c + self.k_v * (v_c - v), dw_c + self.k_omega * (w_c - omega)  # (BS7)

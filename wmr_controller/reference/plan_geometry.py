@@ -40,7 +40,7 @@ GL_X = 0.5 * (_GL_NODES + 1.0)  # nodes on [0, 1]
 GL_W = 0.5 * _GL_WEIGHTS  # weights summing to 1
 
 
-class PlanRefused(ConfigError):
+class PlanRefusedError(ConfigError):
     """A plan that cannot be driven; the message is the reason, in one line."""
 
 
@@ -50,19 +50,19 @@ def wrap(angle):
 
 
 def plan_poses(poses) -> np.ndarray:
-    """(n, 3) float array [x, y, yaw] of a plan, or PlanRefused naming the bad pose."""
+    """(n, 3) float array [x, y, yaw] of a plan, or PlanRefusedError naming the bad pose."""
     try:
         a = np.asarray(poses, dtype=float)
     except (TypeError, ValueError):
-        raise PlanRefused("poses: expected numbers [x, y, yaw]") from None
+        raise PlanRefusedError("poses: expected numbers [x, y, yaw]") from None
     if a.ndim != 2 or a.shape[1] != 3:
-        raise PlanRefused(f"poses: expected shape (n, 3) [x, y, yaw], got {a.shape}")
+        raise PlanRefusedError(f"poses: expected shape (n, 3) [x, y, yaw], got {a.shape}")
     if len(a) == 0:
-        raise PlanRefused("poses: empty plan")
+        raise PlanRefusedError("poses: empty plan")
     bad = ~np.all(np.isfinite(a), axis=1) | np.any(np.abs(a[:, :2]) > MAX_COORDINATE, axis=1)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
-        raise PlanRefused(
+        raise PlanRefusedError(
             f"poses[{i}]: {a[i].tolist()} not finite or beyond {MAX_COORDINATE:g} m in magnitude"
         )
     return a
@@ -98,11 +98,13 @@ def drop_near_duplicates(poses: np.ndarray, min_spacing: float) -> np.ndarray:
     return idx
 
 
-def simplify(points: np.ndarray, tolerance: float) -> np.ndarray:
-    """Douglas-Peucker: indices of the vertices kept (first and last always)."""
+def simplify(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, float]:
+    """Douglas-Peucker: (indices of the vertices kept (first and last always), the largest
+    distance of a dropped point from the simplified polyline)."""
     n = len(points)
     if n <= 2 or tolerance <= 0.0:
-        return np.arange(n)
+        return np.arange(n), 0.0
+    deviation = 0.0
     keep = np.zeros(n, dtype=bool)
     keep[0] = keep[-1] = True
     stack = [(0, n - 1)]
@@ -125,7 +127,9 @@ def simplify(points: np.ndarray, tolerance: float) -> np.ndarray:
             keep[m] = True
             stack.append((i, m))
             stack.append((m, j))
-    return np.flatnonzero(keep)
+        else:
+            deviation = max(deviation, float(dist[k]))
+    return np.flatnonzero(keep), deviation
 
 
 def unit_fillet(phi):
@@ -171,7 +175,7 @@ class CurvePath:
         seg = np.diff(v, axis=0)
         L = np.hypot(*seg.T)
         if np.any(L <= 0.0):
-            raise PlanRefused("path: two consecutive vertices coincide")
+            raise PlanRefusedError("path: two consecutive vertices coincide")
         heading = np.arctan2(seg[:, 1], seg[:, 0])
         turn = wrap(np.diff(heading))
         m = len(v)
@@ -257,7 +261,7 @@ class CurvePath:
 
     def sample_parameters(self, spacing: float, per_fillet: int = 16) -> np.ndarray:
         """Arc lengths every ``spacing`` plus per_fillet points in each fillet, sorted."""
-        n = max(2, int(math.ceil(self.length / spacing)) + 1)
+        n = max(3, int(math.ceil(self.length / spacing)) + 1)  # >= 3: see TimeLaw
         grid = [np.linspace(0.0, self.length, n)]
         fil = self.phi != 0.0
         if np.any(fil):

@@ -37,9 +37,9 @@ class Limits:
 
     max_speed: float = 0.5  # m/s
     max_acceleration: float = 0.5  # m/s^2, along the path
-    max_lateral_acceleration: float = 0.5  # m/s^2, v^2 kappa
-    max_yaw_rate: float = 1.0  # rad/s
-    max_yaw_acceleration: float = 1.0  # rad/s^2
+    max_lateral_acceleration: float = 1.0  # m/s^2, v^2 kappa
+    max_yaw_rate: float = 1.5  # rad/s
+    max_yaw_acceleration: float = 3.0  # rad/s^2
     smoothing_time: float = 0.5  # s, tau: the acceleration's moving-average window
 
     def __post_init__(self):
@@ -230,7 +230,7 @@ def _within(law, path, s_start, limits: Limits, rel=1e-6) -> bool:
 def turn_time_law(angle: float, limits: Limits) -> TimeLaw:
     """Rest-to-rest TimeLaw of an in-place turn by |angle| rad (s is the angle turned)."""
     a = abs(angle)
-    n = max(2, int(math.ceil(a / 0.01)) + 1)
+    n = max(3, int(math.ceil(a / 0.01)) + 1)  # >= 3: a rest-to-rest profile needs a middle
     s = np.linspace(0.0, a, n)
     L = limits
     return TimeLaw(

@@ -1,0 +1,139 @@
+"""Offline closed loop under a navigation stack: plans in at 1 Hz, the simulator between.
+
+``run_plan`` drives the plant (wmr_controller.simulation.simulate, one piece per planning
+period) with a control law tracking the PlanReference, and at every period either keeps the
+first plan ("once"), re-sends it unchanged ("resend") or re-plans from the robot's position
+("replan", with the case's planner). It logs what the tests and docs measure: the robot's
+axle path, cross-track from the plan in force, clearance, wheel torques, time to goal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmr_controller.reference.plan_geometry import polyline_distance
+from wmr_controller.reference.planned import PlanReference, PlanSettings
+from wmr_controller.simulation import simulate
+from wmr_controller.trajectories import Hold, Trajectory
+from wmr_sim.integrator import RobotState
+from wmr_sim.model import DiffDriveModel
+
+MODES = ("once", "resend", "replan")
+GOAL_POSITION_TOLERANCE = 0.02  # m
+GOAL_YAW_TOLERANCE = 0.06  # rad
+
+
+class _Window(Trajectory):
+    """trajectory(t + shift): a piece of the reference from the simulator's own t = 0."""
+
+    def __init__(self, trajectory, shift):
+        self.trajectory, self.shift = trajectory, shift
+
+    def _evaluate(self, t):
+        return self.trajectory.evaluate(t + self.shift)
+
+
+@dataclass
+class PlanRun:
+    t: np.ndarray  # (n,) s
+    axle: np.ndarray  # (n, 2) robot's axle point
+    theta: np.ndarray  # (n,)
+    tau: np.ndarray  # (n, 2) wheel torques applied
+    cross_track: np.ndarray  # (n,) m, from the plan in force
+    outcomes: list  # (t, status, reason) per plan sent
+    time_to_goal: float  # s, math.inf if never
+    reference_end: float  # s: when the last reference ends
+
+
+def robot_state_of(q, dq) -> RobotState:
+    c, s = math.cos(q[2]), math.sin(q[2])
+    return RobotState(float(q[0]), float(q[1]), float(q[2]), c * dq[0] + s * dq[1], float(dq[2]))
+
+
+def run_plan(
+    model: DiffDriveModel,
+    law,
+    plan,
+    replan=None,
+    mode="once",
+    settings: PlanSettings | None = None,
+    period=1.0,
+    control_period=0.02,
+    integration_step=0.002,
+    settle=3.0,
+    max_time=600.0,
+    seed=0,
+    goal_yaw=None,
+) -> PlanRun:
+    """Drive ``plan`` (poses (n, 3)) from rest at its first pose, heading along its start."""
+    if mode not in MODES:
+        raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+    plan = np.asarray(plan, dtype=float)
+    d = model.d
+    xy0 = plan[0, :2]
+    k = int(np.argmax(np.hypot(*(plan[:, :2] - xy0).T) > 0.05))
+    th0 = math.atan2(*(plan[k, :2] - xy0)[::-1])
+    if plan[0, 2] != 0.0 and math.cos(plan[0, 2] - th0) < 0.0:
+        th0 = th0 + math.pi  # a plan starting in reverse
+    q0 = [xy0[0] + d * math.cos(th0), xy0[1] + d * math.sin(th0), th0]
+    state = RobotState(*q0)
+    ref = PlanReference(model, settings)
+    ref.set_reference(Hold(q0), 0.0)
+    rng = np.random.default_rng(seed)
+    out = ref.plan(plan, 0.0, state)
+    outcomes = [(0.0, out.status, out.reason)]
+    current_plan = plan[:, :2]
+    logs = {"t": [], "q": [], "tau": [], "ct": []}
+    t = 0.0
+    while t < max_time:
+        piece = _Window(ref.trajectory, t - ref.origin)
+        res = simulate(model, law, piece, period, integration_step, state, control_period)
+        sl = slice(0 if not logs["t"] else 1, None)
+        logs["t"].append(res.t[sl] + t)
+        logs["q"].append(res.q[sl])
+        logs["tau"].append(res.tau_wheels[sl])
+        axle = res.q[sl, :2] - d * np.column_stack([np.cos(res.q[sl, 2]), np.sin(res.q[sl, 2])])
+        logs["ct"].append(polyline_distance(axle, current_plan))
+        state = robot_state_of(res.q[-1], res.dq[-1])
+        t += period
+        end = ref.origin + (ref.trajectory.duration or 0.0)
+        if t > end + settle:
+            break
+        robot_axle = np.array(
+            [state.x - d * math.cos(state.theta), state.y - d * math.sin(state.theta)]
+        )
+        if mode == "resend":
+            new = plan
+        elif mode == "replan":
+            new = replan(robot_axle, rng)
+        else:
+            continue
+        out = ref.plan(new, t, state)
+        outcomes.append((t, out.status, out.reason))
+        if out.status == "accepted":
+            current_plan = np.asarray(new)[:, :2]
+    tt = np.concatenate(logs["t"])
+    q = np.concatenate(logs["q"])
+    axle = q[:, :2] - d * np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2])])
+    goal = plan[-1]
+    ok = np.hypot(*(axle - goal[:2]).T) <= GOAL_POSITION_TOLERANCE
+    if goal_yaw is not None:
+        ok &= np.abs(np.angle(np.exp(1j * (q[:, 2] - goal_yaw)))) <= GOAL_YAW_TOLERANCE
+    bad = np.flatnonzero(~ok)
+    if not ok[-1]:
+        ttg = math.inf
+    else:
+        ttg = float(tt[bad[-1] + 1]) if len(bad) else float(tt[0])
+    return PlanRun(
+        tt,
+        axle,
+        q[:, 2],
+        np.concatenate(logs["tau"]),
+        np.concatenate(logs["ct"]),
+        outcomes,
+        ttg,
+        ref.origin + (ref.trajectory.duration or 0.0),
+    )

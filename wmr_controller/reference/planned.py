@@ -1,0 +1,660 @@
+"""The reference for a navigation plan, joined to the reference being tracked.
+
+``PlanReference`` (pure, no rclpy) keeps the current reference and turns each plan (poses
+[x, y, yaw] of the AXLE MIDPOINT, see plan_geometry) into a ``PlannedTrajectory``:
+
+* geometry: near-duplicates dropped, direction from the orientations (plan_direction),
+  legs split at cusps, each leg simplified and filleted within ``corridor``, in-place turns
+  at corners sharper than ``pivot_angle``, between legs whose headings do not meet and for
+  the goal yaw (beyond ``goal_yaw_tolerance``);
+* timing: each drive under the Limits (plan_timing), then checked against the wheel
+  torque the reference demands through the model's inverse dynamics: where it exceeds
+  ``torque_fraction`` of max_wheel_torque (the rest is left for feedback), every
+  acceleration limit is scaled down and the plan re-timed;
+* joining (plan_join): the new motion starts at the point of the new path nearest the
+  current reference, at the current reference speed, blended in over ``blend_time``; when
+  that cannot be smooth (reverse start, heading off by more than ``blend_max_heading``,
+  speed near zero) the current reference first brakes to rest on its own path. A robot
+  farther than ``rejoin_distance`` from the reference is joined from its own state; a plan
+  farther than ``max_join_distance`` from the join point is refused. A plan equal to the
+  current one (``same_tolerance``) changes nothing.
+
+Times: a PlannedTrajectory's t = 0 is the switch; ``PlanReference.origin`` is that instant
+on the caller's clock (s), so the reference at clock time c is trajectory.evaluate(c - origin).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
+
+import numpy as np
+
+from wmr_controller.nonholonomic_laws import inverse_dynamics
+from wmr_controller.reference.plan_direction import (
+    orientations_informative,
+    segment_directions,
+    split_legs,
+)
+from wmr_controller.reference.plan_geometry import (
+    FILLET_SHARE,
+    SIMPLIFY_SHARE,
+    CurvePath,
+    PlanRefusedError,
+    drop_near_duplicates,
+    plan_poses,
+    simplify,
+    wrap,
+)
+from wmr_controller.reference.plan_join import blend, same_plan
+from wmr_controller.reference.plan_timing import (
+    Limits,
+    TimeLaw,
+    path_time_law,
+    turn_time_law,
+)
+from wmr_controller.trajectories import Trajectory
+from wmr_sim.errors import ConfigError
+from wmr_sim.model import DiffDriveModel
+
+REST_SPEED = 1e-6  # m/s, rad/s: below this the reference is at rest
+CUSP_CHOICES = ("stop", "refuse")
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """How plans become references; SI units, angles in rad (docs/navigation.md)."""
+
+    limits: Limits = field(default_factory=Limits)
+    corridor: float = 0.04  # m: the driven path stays this close to the plan's polyline
+    min_spacing: float = 1e-3  # m: poses closer than this to the previous one are dropped
+    pivot_angle: float = 2.0  # rad: sharper corners are in-place turns, not fillets
+    goal_yaw_tolerance: float = 0.05  # rad: goal yaw farther than this: turn in place
+    cusps: str = "stop"  # "stop": stop and reverse at a cusp; "refuse": refuse such plans
+    same_tolerance: float = 1e-3  # m and rad: a plan this close to the current one is kept
+    max_join_distance: float = 1.0  # m: a plan farther from the join point is refused
+    rejoin_distance: float = 0.25  # m: robot this far from the reference: join from robot
+    blend_time: float = 1.0  # s
+    blend_min_speed: float = 0.05  # m/s: slower than this during a blend: brake instead
+    blend_max_heading: float = 0.5  # rad: larger heading change at a join: brake, turn
+    torque_fraction: float = 0.5  # of max_wheel_torque the reference may demand
+    max_poses: int = 1_000_000
+
+    def __post_init__(self):
+        if not isinstance(self.limits, Limits):
+            raise ConfigError("plan.limits: expected a Limits")
+        if self.cusps not in CUSP_CHOICES:
+            raise ConfigError(f"plan.cusps: expected one of {CUSP_CHOICES}, got {self.cusps!r}")
+        for name in (
+            "corridor",
+            "min_spacing",
+            "pivot_angle",
+            "goal_yaw_tolerance",
+            "same_tolerance",
+            "max_join_distance",
+            "rejoin_distance",
+            "blend_time",
+            "blend_min_speed",
+            "blend_max_heading",
+            "torque_fraction",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"plan.{name}: expected a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"plan.{name}: must be finite and > 0, got {value!r}")
+        if not 0.0 < self.pivot_angle <= math.pi:
+            raise ConfigError(f"plan.pivot_angle: must be in (0, pi], got {self.pivot_angle!r}")
+        if self.torque_fraction > 1.0:
+            raise ConfigError(f"plan.torque_fraction: must be <= 1, got {self.torque_fraction!r}")
+        if not isinstance(self.max_poses, int) or self.max_poses < 1:
+            raise ConfigError(f"plan.max_poses: must be an integer >= 1, got {self.max_poses!r}")
+
+
+# ---- motion segments -----------------------------------------------------------------------
+def _motion(p, dp, d2p, d3p, heading, omega, alpha, speed, dspeed):
+    return SimpleNamespace(
+        p=p,
+        dp=dp,
+        d2p=d2p,
+        d3p=d3p,
+        heading=heading,
+        omega=omega,
+        alpha=alpha,
+        speed=speed,
+        dspeed=dspeed,
+    )
+
+
+class DriveSegment:
+    """Along ``path`` from arc length s_offset by ``law`` (from t0), forwards or reversed.
+
+    heading = path tangent angle + heading_offset (pi, +- 2 pi k, in reverse)."""
+
+    kind = "drive"
+
+    def __init__(self, t0, path: CurvePath, s_offset, law: TimeLaw, reverse, heading_offset):
+        self.t0, self.path, self.s_offset, self.law = float(t0), path, float(s_offset), law
+        self.reverse, self.heading_offset = bool(reverse), float(heading_offset)
+        self.t1 = self.t0 + law.duration
+
+    def shifted(self, dt):
+        return DriveSegment(
+            self.t0 + dt, self.path, self.s_offset, self.law, self.reverse, self.heading_offset
+        )
+
+    def motion(self, t):
+        s, v, a, j = self.law(np.asarray(t) - self.t0)
+        p, th, k, kr = self.path.evaluate(self.s_offset + s)
+        T = np.stack([np.cos(th), np.sin(th)], 1)
+        N = np.stack([-T[:, 1], T[:, 0]], 1)
+        c = lambda x: x[:, None]  # noqa: E731
+        d3 = c(kr * v**3 + 3 * k * v * a) * N + c(j - k * k * v**3) * T
+        sign = -1.0 if self.reverse else 1.0
+        return _motion(
+            p,
+            c(v) * T,
+            c(k * v * v) * N + c(a) * T,
+            d3,
+            th + self.heading_offset,
+            k * v,
+            kr * v * v + k * a,
+            sign * v,
+            sign * a,
+        )
+
+    def end_pose(self):
+        p, th, _, _ = self.path.evaluate(np.array([self.s_offset + self.law.length]))
+        return p[0], float(th[0] + self.heading_offset)
+
+
+class TurnSegment:
+    """In place at ``point``: heading from theta0 by ``angle`` (signed) by ``law``."""
+
+    kind = "turn"
+
+    def __init__(self, t0, point, theta0, angle, law: TimeLaw):
+        self.t0, self.point, self.theta0, self.angle = float(t0), np.asarray(point), theta0, angle
+        self.law, self.t1 = law, float(t0) + law.duration
+
+    def shifted(self, dt):
+        return TurnSegment(self.t0 + dt, self.point, self.theta0, self.angle, self.law)
+
+    def motion(self, t):
+        s, v, a, _ = self.law(np.asarray(t) - self.t0)
+        sign = 1.0 if self.angle >= 0.0 else -1.0
+        n = len(s)
+        zero = np.zeros((n, 2))
+        return _motion(
+            zero + self.point,
+            zero,
+            zero.copy(),
+            zero.copy(),
+            self.theta0 + sign * s,
+            sign * v,
+            sign * a,
+            np.zeros(n),
+            np.zeros(n),
+        )
+
+    def end_pose(self):
+        return self.point, self.theta0 + self.angle
+
+
+class PlannedTrajectory(Trajectory):
+    """Segments in time from 0 (the switch) to ``duration``, at rest at the end pose after
+    it; optionally a blend from an old motion over [0, blend_time] (plan_join)."""
+
+    def __init__(self, segments, cg_offset, start_pose, old_axle=None, blend_time=0.0):
+        self.segments = list(segments)
+        self.cg_offset = float(cg_offset)
+        self.start_pose = (np.asarray(start_pose[0], dtype=float), float(start_pose[1]))
+        self.old_axle, self.blend_time = old_axle, float(blend_time)
+        self.duration = self.segments[-1].t1 if self.segments else 0.0
+        self._t1 = np.array([s.t1 for s in self.segments])
+        self.end_pose = self.segments[-1].end_pose() if self.segments else self.start_pose
+
+    def segment_index(self, t):
+        return np.clip(np.searchsorted(self._t1, t, side="right"), 0, len(self.segments) - 1)
+
+    def motion(self, t):
+        """Axle point p and its first three derivatives (n, 2), heading, yaw rate and
+        acceleration, signed speed and its rate, at trajectory times t (n,)."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, None)
+        n = len(t)
+        if not self.segments:
+            zero = np.zeros((n, 2))
+            p, th = self.start_pose
+            z = np.zeros(n)
+            return _motion(zero + p, zero, zero, zero, z + th, z, z, z, z)
+        t = np.minimum(t, self.duration)
+        k = self.segment_index(t)
+        out = None
+        for j in np.unique(k):
+            sel = k == j
+            m = self.segments[j].motion(t[sel])
+            if out is None:
+                out = {key: np.empty((n,) + val.shape[1:]) for key, val in vars(m).items()}
+            for key, val in vars(m).items():
+                out[key][sel] = val
+        out = SimpleNamespace(**out)
+        if self.old_axle is not None:
+            inside = t < self.blend_time
+            if np.any(inside):
+                self._blend(out, t, inside)
+        return out
+
+    def _blend(self, out, t, inside):
+        ti = t[inside]
+        old = self.old_axle(ti)
+        new = (out.p[inside], out.dp[inside], out.d2p[inside], out.d3p[inside])
+        p, dp, d2p, d3p = blend(old, new, ti / self.blend_time, self.blend_time)
+        cross = lambda a, b: a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]  # noqa: E731
+        sq = (dp * dp).sum(1)
+        speed = np.sqrt(sq)
+        reverse = out.speed[inside] < 0.0
+        th = np.arctan2(dp[:, 1], dp[:, 0]) + np.where(reverse, np.pi, 0.0)
+        th = th + 2 * np.pi * np.round((out.heading[inside] - th) / (2 * np.pi))
+        w = cross(dp, d2p) / sq
+        alpha = cross(dp, d3p) / sq - 2.0 * cross(dp, d2p) * (dp * d2p).sum(1) / sq**2
+        sign = np.where(reverse, -1.0, 1.0)
+        out.p[inside], out.dp[inside], out.d2p[inside], out.d3p[inside] = p, dp, d2p, d3p
+        out.heading[inside], out.omega[inside], out.alpha[inside] = th, w, alpha
+        out.speed[inside] = sign * speed
+        out.dspeed[inside] = sign * (dp * d2p).sum(1) / speed
+
+    def axle(self, t):
+        """(p, dp, d2p, d3p) of the axle point at times t: the old motion of a blend."""
+        m = self.motion(t)
+        return m.p, m.dp, m.d2p, m.d3p
+
+    def _evaluate(self, t):
+        return cg_reference(self.motion(t), self.cg_offset)
+
+    def sample_times(self):
+        """Times dense enough to check limits on (each segment's and the blend's)."""
+        parts = [seg.law.sample_times() + seg.t0 for seg in self.segments]
+        if self.old_axle is not None:
+            parts.append(np.linspace(0.0, self.blend_time, 201))
+        return np.unique(np.clip(np.concatenate(parts or [np.zeros(1)]), 0.0, self.duration))
+
+
+def cg_reference(m, d):
+    """(q, dq, d2q) of the CG, d ahead of the axle point, from an axle motion."""
+    h = np.stack([np.cos(m.heading), np.sin(m.heading)], 1)
+    n = np.stack([-h[:, 1], h[:, 0]], 1)
+    w, a = m.omega[:, None], m.alpha[:, None]
+    xy = m.p + d * h
+    dxy = m.dp + d * w * n
+    d2xy = m.d2p + d * a * n - d * w * w * h
+    return (
+        np.column_stack([xy, m.heading]),
+        np.column_stack([dxy, m.omega]),
+        np.column_stack([d2xy, m.alpha]),
+    )
+
+
+def axle_from_cg(q, dq, d2q, d):
+    """Axle p, dp, d2p (each (2,)) and heading, yaw rate, signed speed of a CG reference."""
+    th, w, a = q[2], dq[2], d2q[2]
+    h, n = np.array([math.cos(th), math.sin(th)]), np.array([-math.sin(th), math.cos(th)])
+    p = q[:2] - d * h
+    dp = dq[:2] - d * w * n
+    d2p = d2q[:2] - d * a * n + d * w * w * h
+    return p, dp, d2p, float(th), float(w), float(h @ dp)
+
+
+class Taylor:
+    """An axle motion extrapolated from its value and two derivatives at t = 0."""
+
+    def __init__(self, p, dp, d2p):
+        self.p, self.dp, self.d2p = (np.asarray(x, dtype=float) for x in (p, dp, d2p))
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)[:, None]
+        zero = np.zeros_like(t) + np.zeros(2)
+        return (
+            self.p + self.dp * t + 0.5 * self.d2p * t * t,
+            self.dp + self.d2p * t,
+            zero + self.d2p,
+            zero,
+        )
+
+
+def wheel_torque_peak(trajectory: PlannedTrajectory, model: DiffDriveModel, t=None) -> float:
+    """Largest |wheel torque| the reference demands (inverse dynamics, model's friction)."""
+    t = trajectory.sample_times() if t is None else t
+    m = trajectory.motion(t)
+    tl, tr = inverse_dynamics(model, m.speed, m.omega, m.dspeed, m.alpha)
+    return float(max(np.abs(tl).max(), np.abs(tr).max()))
+
+
+# ---- the core ------------------------------------------------------------------------------
+@dataclass
+class PlanOutcome:
+    """What a plan did: status 'accepted', 'unchanged' or 'refused' (reason says why)."""
+
+    status: str
+    reason: str = ""
+    trajectory: Trajectory | None = None
+    origin: float = 0.0
+    info: dict = field(default_factory=dict)
+
+
+@dataclass
+class _Join:
+    """Where the new motion starts: time (trajectory time of the new one is 0 = now),
+    axle point, heading, signed speed; how to blend (old axle motion) or a prefix."""
+
+    point: np.ndarray
+    heading: float
+    speed: float
+    old_axle: object = None
+    prefix: list = field(default_factory=list)  # segments before the plan (shifted)
+    t0: float = 0.0  # where the plan's own segments start
+
+
+class PlanReference:
+    """The reference under a navigation stack: current trajectory + origin, and plans in."""
+
+    def __init__(self, model: DiffDriveModel, settings: PlanSettings | None = None):
+        self.model = model
+        self.settings = settings or PlanSettings()
+        self.trajectory: Trajectory | None = None
+        self.origin = 0.0
+        self._plan_xy = self._plan_yaw = None
+
+    def set_reference(self, trajectory: Trajectory, origin: float) -> None:
+        """A reference that is not a plan (an analytic one, a hold)."""
+        self.trajectory, self.origin = trajectory, float(origin)
+        self._plan_xy = self._plan_yaw = None
+
+    # -- public -----------------------------------------------------------------------------
+    def plan(self, poses, now: float, robot=None) -> PlanOutcome:
+        """Take a plan (n, 3) [x, y, yaw] of the axle point at clock time now (s); robot:
+        the robot's state (x, y, theta of the CG, v, omega), or None to trust the
+        reference. A refused plan leaves the reference as it was (see ``stop``)."""
+        s = self.settings
+        try:
+            poses = plan_poses(poses)
+            if len(poses) > s.max_poses:
+                raise PlanRefusedError(f"poses: {len(poses)} poses, more than {s.max_poses}")
+            keep = drop_near_duplicates(poses, s.min_spacing)
+            xy, yaw = poses[keep, :2], poses[keep, 2]
+            if same_plan(xy, yaw, self._plan_xy, self._plan_yaw, s.same_tolerance):
+                return PlanOutcome(
+                    "unchanged", "same as the current plan", self.trajectory, self.origin
+                )
+            traj = self._build(xy, yaw, bool(orientations_informative(poses[:, 2])), now, robot)
+        except PlanRefusedError as exc:
+            return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
+        self.trajectory, self.origin = traj, float(now)
+        self._plan_xy, self._plan_yaw = xy, yaw
+        return PlanOutcome(
+            "accepted", "", traj, self.origin, {"duration": traj.duration, "poses": len(xy)}
+        )
+
+    def stop(self, now: float, robot=None) -> PlanOutcome:
+        """Brake to rest on the current path (a refused plan, with the node's 'stop')."""
+        join = self._join_state(now, robot)
+        segs, rest, old = self._brake(join, now, self.settings.limits)
+        traj = PlannedTrajectory(
+            segs, self.model.d, (join.point, join.heading), old, self._blend_time()
+        )
+        self.trajectory, self.origin = traj, float(now)
+        self._plan_xy = self._plan_yaw = None
+        return PlanOutcome("accepted", "stopping", traj, self.origin)
+
+    # -- join state --------------------------------------------------------------------------
+    def _blend_time(self):
+        return self.settings.blend_time
+
+    def _join_state(self, now, robot) -> _Join:
+        d = self.model.d
+        tau = now - self.origin
+        ref = None
+        if self.trajectory is not None:
+            if isinstance(self.trajectory, PlannedTrajectory):
+                m = self.trajectory.motion(np.array([tau]))
+                ref = _Join(m.p[0], float(m.heading[0]), float(m.speed[0]), self._old_planned(tau))
+                self._ref_motion = m
+            else:
+                q, dq, d2q = self.trajectory.evaluate(tau)
+                p, dp, d2p, th, _, v = axle_from_cg(q, dq, d2q, d)
+                ref = _Join(p, th, v, Taylor(p, dp, d2p))
+                self._ref_motion = None
+        if robot is not None:
+            x, y, th, v, w = (float(getattr(robot, k)) for k in ("x", "y", "theta", "v", "omega"))
+            p_rob = np.array([x - d * math.cos(th), y - d * math.sin(th)])
+            if ref is None or float(np.hypot(*(p_rob - ref.point))) > self.settings.rejoin_distance:
+                h = np.array([math.cos(th), math.sin(th)])
+                n = np.array([-h[1], h[0]])
+                self._ref_motion = None
+                return _Join(p_rob, th, v, Taylor(p_rob, v * h, v * w * n))
+        if ref is None:
+            raise PlanRefusedError("no reference and no robot state to join the plan from")
+        return ref
+
+    def _old_planned(self, tau):
+        old = self.trajectory
+        return lambda t: old.axle(np.asarray(t) + tau)
+
+    # -- braking and deferring ---------------------------------------------------------------
+    def _current_segment(self, now):
+        if not isinstance(self.trajectory, PlannedTrajectory) or not self.trajectory.segments:
+            return None, 0.0
+        tau = now - self.origin
+        traj = self.trajectory
+        if tau >= traj.duration:
+            return None, tau
+        return traj.segments[int(traj.segment_index(np.array([tau]))[0])], tau
+
+    def _brake(self, join: _Join, now, limits: Limits):
+        """(segments from trajectory time 0 = now bringing the current reference to rest,
+        the join state at rest after them, the old axle motion to blend the first with)."""
+        seg, tau = self._current_segment(now)
+        if abs(join.speed) <= REST_SPEED:
+            if seg is not None and seg.kind == "turn":  # let a turn under way finish
+                p, th = seg.end_pose()
+                return [seg.shifted(-tau)], _Join(p, th, 0.0), None
+            return [], _Join(join.point, join.heading, 0.0), None
+        if seg is None or seg.kind != "drive" or self._ref_motion is None:
+            # not our own drive (an analytic reference, the robot's state): stop where it is
+            return [], _Join(join.point, join.heading, 0.0), None
+        v0 = abs(join.speed)
+        s_now = seg.s_offset + float(seg.law(np.array([tau - seg.t0]))[0][0])
+        need = v0 * self._blend_time() + v0 * v0 / limits.max_acceleration
+        need += v0 * limits.smoothing_time
+        if seg.path.length - s_now <= need:  # it stops at its own end soon: keep it
+            p, th = seg.end_pose()
+            return [seg.shifted(-tau)], _Join(p, th, 0.0), None
+        sub = _OffsetPath(seg.path, s_now, need)
+        law = path_time_law(sub, limits, 0.0, v0)
+        brake = DriveSegment(0.0, sub, 0.0, law, seg.reverse, seg.heading_offset)
+        p, th = brake.end_pose()
+        return [brake], _Join(p, th, 0.0), join.old_axle
+
+    # -- building ----------------------------------------------------------------------------
+    def _build(self, xy, yaw, informative, now, robot) -> PlannedTrajectory:
+        s = self.settings
+        join = self._join_state(now, robot)
+        limits = s.limits
+        allowed = s.torque_fraction * self.model.max_wheel_torque
+        for _ in range(8):
+            traj = self._attempt(xy, yaw, informative, join, now, limits)
+            peak = wheel_torque_peak(traj, self.model)
+            if peak <= allowed:
+                return traj
+            limits = limits.scaled(0.95 * allowed / peak)
+        raise PlanRefusedError(
+            f"plan: the reference would need {peak:.1f} N m at a wheel, more than "
+            f"plan.torque_fraction x max_wheel_torque = {allowed:.1f} N m"
+        )
+
+    def _attempt(self, xy, yaw, informative, join, now, limits):
+        if abs(join.speed) > REST_SPEED:
+            try:
+                return self._build_from(xy, yaw, informative, join, limits)
+            except _CannotBlendError:
+                pass
+        segs, rest, old = self._brake(join, now, limits)
+        rest.prefix, rest.t0, rest.old_axle = segs, (segs[-1].t1 if segs else 0.0), old
+        return self._build_from(xy, yaw, informative, rest, limits)
+
+    def _build_from(self, xy, yaw, informative, join: _Join, L: Limits) -> PlannedTrajectory:
+        s = self.settings
+        moving = abs(join.speed) > REST_SPEED
+        if len(xy) == 1:
+            k, e = -1, float(np.hypot(*(xy[0] - join.point)))
+        else:
+            k, e = _nearest_segment(xy, join.point)
+        if e > s.max_join_distance:
+            raise PlanRefusedError(
+                f"plan: {e:.2f} m from the robot's reference, more than plan.max_join_distance "
+                f"{s.max_join_distance:g} m"
+            )
+        pts = np.concatenate([join.point[None, :], xy[k + 1 :]])
+        yaws = np.concatenate([[join.heading], yaw[k + 1 :]])
+        poses = np.column_stack([pts, yaws])
+        keep = drop_near_duplicates(poses, s.min_spacing)
+        if len(keep) > 1 and np.hypot(*(pts[keep[0]] - join.point)) > 0.0:
+            keep = np.concatenate([[0], keep])
+        pts, yaws = pts[keep], yaws[keep]
+        if len(pts) >= 2 and np.hypot(*(pts[-1] - pts[0])) < s.min_spacing and len(pts) == 2:
+            pts, yaws = pts[:1], yaws[-1:]
+        goal_yaw = float(yaw[-1]) if (informative or yaw[-1] != 0.0) else None
+        motions = self._motions(pts, yaws if informative else np.zeros(len(pts)), informative)
+        # time them
+        segs = list(join.prefix)
+        t = join.t0
+        heading = join.heading
+        point = join.point
+        first = True
+        for kind, a, b in motions:
+            if kind == "turn":
+                delta = float(wrap(b - heading))
+                if abs(delta) > 1e-9:
+                    segs.append(TurnSegment(t, point, heading, delta, turn_time_law(delta, L)))
+                    t = segs[-1].t1
+                    heading += delta
+                first = False
+                continue
+            path, reverse = a, b
+            start = path.start_heading + (math.pi if reverse else 0.0)
+            delta = float(wrap(start - heading))
+            if first and moving:
+                if (join.speed < 0.0) != reverse or abs(delta) > s.blend_max_heading:
+                    raise _CannotBlendError()
+                law = path_time_law(path, L, 0.0, abs(join.speed))
+            else:
+                if abs(delta) > 1e-9:
+                    segs.append(TurnSegment(t, point, heading, delta, turn_time_law(delta, L)))
+                    t = segs[-1].t1
+                law = path_time_law(path, L)
+            offset = heading + delta - path.start_heading
+            segs.append(DriveSegment(t, path, 0.0, law, reverse, offset))
+            t = segs[-1].t1
+            point, heading = segs[-1].end_pose()
+            first = False
+        if goal_yaw is not None:
+            delta = float(wrap(goal_yaw - heading))
+            if abs(delta) > s.goal_yaw_tolerance:
+                segs.append(TurnSegment(t, point, heading, delta, turn_time_law(delta, L)))
+        old = join.old_axle if (moving or join.prefix) else None
+        traj = PlannedTrajectory(segs, self.model.d, (join.point, join.heading), old, s.blend_time)
+        if old is not None and not join.prefix:
+            self._check_blend(traj, old)
+        return traj
+
+    def _check_blend(self, traj, old):
+        s = self.settings
+        t = np.linspace(0.0, s.blend_time, 101)
+        m = traj.motion(t)
+        speeds = [np.hypot(*old(t)[1].T), np.abs(m.speed)]
+        if min(float(x.min()) for x in speeds) < s.blend_min_speed:
+            raise _CannotBlendError()
+        dh = np.abs(np.diff(m.heading))
+        if dh.max() > s.blend_max_heading / 10:
+            raise _CannotBlendError()
+
+    def _motions(self, pts, yaws, informative):
+        """[('drive', CurvePath, reverse) | ('turn', None, heading)] for the polyline."""
+        s = self.settings
+        if len(pts) < 2:
+            return []
+        dirs = segment_directions(pts, yaws) if informative else np.ones(len(pts) - 1)
+        legs = split_legs(dirs)
+        if len(legs) > 1 and s.cusps == "refuse":
+            c = pts[legs[1].first]
+            raise PlanRefusedError(
+                f"plan: a cusp (change of driving direction) at ({c[0]:.3f}, {c[1]:.3f}) and "
+                "plan.cusps is 'refuse'"
+            )
+        out = []
+        eps = SIMPLIFY_SHARE * s.corridor
+        for leg in legs:
+            leg_pts = pts[leg.first : leg.last + 1]
+            keep, deviation = simplify(leg_pts, eps)
+            verts = leg_pts[keep]
+            budget = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor - deviation
+            seg = np.diff(verts, axis=0)
+            heading = np.arctan2(seg[:, 1], seg[:, 0])
+            turn = np.abs(wrap(np.diff(heading)))
+            cuts = np.flatnonzero(turn > s.pivot_angle) + 1  # vertices where to turn in place
+            bounds = np.concatenate([[0], cuts, [len(verts) - 1]])
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+                path = CurvePath.from_polyline(verts[a : b + 1], budget)
+                out.append(("drive", path, leg.reverse))
+        return out
+
+
+class _CannotBlendError(Exception):
+    """The new motion cannot be blended in smoothly from the current one."""
+
+
+def _nearest_segment(xy, point):
+    """(index k of the polyline segment nearest point, its distance)."""
+    a0, ab = xy[:-1], np.diff(xy, axis=0)
+    L2 = np.maximum((ab * ab).sum(1), 1e-300)
+    t = np.clip(((point - a0) * ab).sum(1) / L2, 0.0, 1.0)
+    d = np.hypot(*(a0 + t[:, None] * ab - point).T)
+    k = int(np.argmin(d))
+    return k, float(d[k])
+
+
+class _OffsetPath:
+    """A window [s_from, s_from + length] of a CurvePath, as a path from 0 (same API)."""
+
+    def __init__(self, path, s_from, length):
+        self.base, self.s_from, self.length = path, float(s_from), float(length)
+        self.phi, self.s0 = path.phi, path.s0 - s_from
+        self.piece_length = path.piece_length
+        p, th, _, _ = path.evaluate(np.array([s_from, s_from + length]), extrapolate=False)
+        self.start_point, self.start_heading = p[0], float(th[0])
+        self.end_point, self.end_heading = p[1], float(th[1])
+
+    def evaluate(self, s, extrapolate=True):
+        return self.base.evaluate(np.asarray(s) + self.s_from, extrapolate)
+
+    def pieces_at(self, s):
+        return self.base.pieces_at(np.asarray(s) + self.s_from)
+
+    def sample_parameters(self, spacing, per_fillet=16):
+        s = self.base.sample_parameters(spacing, per_fillet) - self.s_from
+        s = s[(s > 0.0) & (s < self.length)]
+        return np.concatenate([[0.0], s, [self.length]])
+
+
+__all__ = [
+    "DriveSegment",
+    "Limits",
+    "PlanOutcome",
+    "PlanReference",
+    "PlanSettings",
+    "PlannedTrajectory",
+    "TurnSegment",
+    "cg_reference",
+    "replace",
+    "wheel_torque_peak",
+]
