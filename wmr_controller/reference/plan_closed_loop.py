@@ -105,6 +105,9 @@ def run_plan(
         robot_axle = np.array(
             [state.x - d * math.cos(state.theta), state.y - d * math.sin(state.theta)]
         )
+        pending = ref.update(t, state)
+        if pending is not None:
+            outcomes.append((t, pending.status, pending.reason))
         if mode == "resend":
             new = plan
         elif mode == "replan":

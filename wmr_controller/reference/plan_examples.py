@@ -226,15 +226,22 @@ def remaining_plan(poses, robot_xy, rng=None, noise=0.0) -> np.ndarray:
 
 
 def example_cases(resolutions=(0.5, 0.05)):
-    """{name: (plan, replan(robot_xy, rng) -> plan, world)} for the whole suite."""
+    """{name: (plan, replan(robot_xy, rng) -> plan, world)} for the whole suite.
+
+    Re-planning keeps each case's route: the robot's position, then the rest of the plan
+    (re-noised for the noisy polyline). A grid planner re-run from the robot's own cell
+    (``GridPlanner.plan``) can pick another route of equal cost through a neighbouring cell,
+    a different plan, not a re-plan of the same one.
+    """
     world = World()
     cases = {}
     for res in resolutions:
         grid = GridPlanner(world, res, goal=(18.5, 18.5), goal_yaw=0.5 * math.pi)
         start = (1.5, 1.5)
+        plan = grid.plan(start)
         cases[f"grid_{int(round(res * 100))}cm"] = (
-            grid.plan(start),
-            lambda xy, rng, g=grid: g.plan(tuple(xy)),
+            plan,
+            lambda xy, rng, p=plan: remaining_plan(p, xy),
             world,
         )
     noisy = noisy_polyline()

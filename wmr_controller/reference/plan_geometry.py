@@ -132,6 +132,39 @@ def simplify(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, float]:
     return np.flatnonzero(keep), deviation
 
 
+def _chord_deviation(points, i, j):
+    """Largest distance of points[i+1:j] from the segment points[i] -> points[j]."""
+    if j - i < 2:
+        return 0.0
+    a, b, mid = points[i], points[j], points[i + 1 : j]
+    ab = b - a
+    L2 = float(ab @ ab)
+    t = np.clip(((mid - a) @ ab) / L2, 0.0, 1.0) if L2 > 0.0 else np.zeros(len(mid))
+    return float(np.hypot(*(mid - a - t[:, None] * ab).T).max())
+
+
+def merge_short_legs(points, keep, min_length, tolerance):
+    """Drop kept inner vertices that leave a leg shorter than min_length, where the chord
+    replacing them stays within tolerance of the points it covers. (kept indices, the
+    largest deviation of a point from its chord)."""
+    keep = list(keep)
+    k = 1
+    while k < len(keep) - 1:
+        prev, cur, nxt = keep[k - 1], keep[k], keep[k + 1]
+        short = min(np.hypot(*(points[cur] - points[prev])), np.hypot(*(points[nxt] - points[cur])))
+        if short < min_length and _chord_deviation(points, prev, nxt) <= tolerance:
+            del keep[k]
+            k = max(1, k - 1)
+        else:
+            k += 1
+    keep = np.array(keep)
+    deviation = max(
+        (_chord_deviation(points, a, b) for a, b in zip(keep[:-1], keep[1:], strict=True)),
+        default=0.0,
+    )
+    return keep, deviation
+
+
 def unit_fillet(phi):
     """(D, delta, end) of the unit-length fillet turning phi (array): distance from its ends
     to the vertex, its largest distance from the two legs, and its end point (n, 2)."""

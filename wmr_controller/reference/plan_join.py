@@ -57,3 +57,22 @@ def same_plan(new_xy, new_yaw, old_xy, old_yaw, tolerance) -> bool:
     tail_xy, tail_yaw = old_xy[len(old_xy) - len(new_xy) :], old_yaw[len(old_yaw) - len(new_yaw) :]
     dyaw = np.abs(np.angle(np.exp(1j * (new_yaw - tail_yaw))))
     return bool(np.abs(new_xy - tail_xy).max() <= tolerance and dyaw.max() <= tolerance)
+
+
+class BlendedLaw:
+    """Two time laws on one path coordinate, blended over ``duration`` from the first
+    (``old``) to the second (``new``): callables t -> (s, v, a, jerk), s on the same path;
+    new_law: the TimeLaw behind ``new`` (its duration, length and sample times)."""
+
+    def __init__(self, old, new, duration, new_law):
+        self.old, self.new, self.blend_time = old, new, float(duration)
+        self.duration, self.length = new_law.duration, new_law.length
+        self._new_law = new_law
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        return blend(self.old(t), self.new(t), t / self.blend_time, self.blend_time)
+
+    def sample_times(self):
+        blend_t = np.linspace(0.0, self.blend_time, 201)
+        return np.unique(np.concatenate([self._new_law.sample_times(), blend_t]))

@@ -25,6 +25,7 @@ on the caller's clock (s), so the reference at clock time c is trajectory.evalua
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
@@ -43,11 +44,13 @@ from wmr_controller.reference.plan_geometry import (
     CurvePath,
     PlanRefusedError,
     drop_near_duplicates,
+    merge_short_legs,
     plan_poses,
+    polyline_distance,
     simplify,
     wrap,
 )
-from wmr_controller.reference.plan_join import blend, same_plan
+from wmr_controller.reference.plan_join import BlendedLaw, blend, same_plan
 from wmr_controller.reference.plan_timing import (
     Limits,
     TimeLaw,
@@ -58,6 +61,7 @@ from wmr_controller.trajectories import Trajectory
 from wmr_sim.errors import ConfigError
 from wmr_sim.model import DiffDriveModel
 
+MIN_LEG = 5.0  # corridors: shorter legs between simplified vertices are merged if they can be
 REST_SPEED = 1e-6  # m/s, rad/s: below this the reference is at rest
 CUSP_CHOICES = ("stop", "refuse")
 
@@ -75,10 +79,11 @@ class PlanSettings:
     same_tolerance: float = 1e-3  # m and rad: a plan this close to the current one is kept
     max_join_distance: float = 1.0  # m: a plan farther from the join point is refused
     rejoin_distance: float = 0.25  # m: robot this far from the reference: join from robot
-    blend_time: float = 1.0  # s
+    blend_time: float = 2.0  # s
     blend_min_speed: float = 0.05  # m/s: slower than this during a blend: brake instead
     blend_max_heading: float = 0.5  # rad: larger heading change at a join: brake, turn
     torque_fraction: float = 0.5  # of max_wheel_torque the reference may demand
+    max_defer: float = 5.0  # s: a plan that cannot be blended in yet is retried this long
     max_poses: int = 1_000_000
 
     def __post_init__(self):
@@ -98,6 +103,7 @@ class PlanSettings:
             "blend_min_speed",
             "blend_max_heading",
             "torque_fraction",
+            "max_defer",
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
@@ -140,9 +146,10 @@ class DriveSegment:
         self.t1 = self.t0 + law.duration
 
     def shifted(self, dt):
-        return DriveSegment(
-            self.t0 + dt, self.path, self.s_offset, self.law, self.reverse, self.heading_offset
-        )
+        """The same motion dt later."""
+        out = copy.copy(self)
+        out.t0, out.t1 = self.t0 + dt, self.t1 + dt
+        return out
 
     def motion(self, t):
         s, v, a, j = self.law(np.asarray(t) - self.t0)
@@ -165,7 +172,8 @@ class DriveSegment:
         )
 
     def end_pose(self):
-        p, th, _, _ = self.path.evaluate(np.array([self.s_offset + self.law.length]))
+        s_end = self.s_offset + float(self.law(np.array([self.law.duration]))[0][0])
+        p, th, _, _ = self.path.evaluate(np.array([s_end]))
         return p[0], float(th[0] + self.heading_offset)
 
 
@@ -179,7 +187,10 @@ class TurnSegment:
         self.law, self.t1 = law, float(t0) + law.duration
 
     def shifted(self, dt):
-        return TurnSegment(self.t0 + dt, self.point, self.theta0, self.angle, self.law)
+        """The same motion dt later."""
+        out = copy.copy(self)
+        out.t0, out.t1 = self.t0 + dt, self.t1 + dt
+        return out
 
     def motion(self, t):
         s, v, a, _ = self.law(np.asarray(t) - self.t0)
@@ -206,11 +217,14 @@ class PlannedTrajectory(Trajectory):
     """Segments in time from 0 (the switch) to ``duration``, at rest at the end pose after
     it; optionally a blend from an old motion over [0, blend_time] (plan_join)."""
 
-    def __init__(self, segments, cg_offset, start_pose, old_axle=None, blend_time=0.0):
+    def __init__(
+        self, segments, cg_offset, start_pose, old_axle=None, blend_time=0.0, blend_t0=0.0
+    ):
         self.segments = list(segments)
         self.cg_offset = float(cg_offset)
         self.start_pose = (np.asarray(start_pose[0], dtype=float), float(start_pose[1]))
         self.old_axle, self.blend_time = old_axle, float(blend_time)
+        self.blend_t0 = float(blend_t0)  # the blend runs over [blend_t0, blend_t0 + blend_time]
         self.duration = self.segments[-1].t1 if self.segments else 0.0
         self._t1 = np.array([s.t1 for s in self.segments])
         self.end_pose = self.segments[-1].end_pose() if self.segments else self.start_pose
@@ -240,7 +254,7 @@ class PlannedTrajectory(Trajectory):
                 out[key][sel] = val
         out = SimpleNamespace(**out)
         if self.old_axle is not None:
-            inside = t < self.blend_time
+            inside = (t >= self.blend_t0) & (t < self.blend_t0 + self.blend_time)
             if np.any(inside):
                 self._blend(out, t, inside)
         return out
@@ -249,9 +263,15 @@ class PlannedTrajectory(Trajectory):
         ti = t[inside]
         old = self.old_axle(ti)
         new = (out.p[inside], out.dp[inside], out.d2p[inside], out.d3p[inside])
-        p, dp, d2p, d3p = blend(old, new, ti / self.blend_time, self.blend_time)
+        x = (ti - self.blend_t0) / self.blend_time
+        p, dp, d2p, d3p = blend(old, new, x, self.blend_time)
         cross = lambda a, b: a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]  # noqa: E731
         sq = (dp * dp).sum(1)
+        if np.any(sq <= 0.0):  # at rest inside a blend (not built so): the new motion
+            keep = sq > 0.0
+            inside = inside.copy()
+            inside[np.flatnonzero(inside)[~keep]] = False
+            ti, p, dp, d2p, d3p, sq = ti[keep], p[keep], dp[keep], d2p[keep], d3p[keep], sq[keep]
         speed = np.sqrt(sq)
         reverse = out.speed[inside] < 0.0
         th = np.arctan2(dp[:, 1], dp[:, 0]) + np.where(reverse, np.pi, 0.0)
@@ -276,7 +296,7 @@ class PlannedTrajectory(Trajectory):
         """Times dense enough to check limits on (each segment's and the blend's)."""
         parts = [seg.law.sample_times() + seg.t0 for seg in self.segments]
         if self.old_axle is not None:
-            parts.append(np.linspace(0.0, self.blend_time, 201))
+            parts.append(np.linspace(0.0, self.blend_time, 201) + self.blend_t0)
         return np.unique(np.clip(np.concatenate(parts or [np.zeros(1)]), 0.0, self.duration))
 
 
@@ -353,6 +373,7 @@ class _Join:
     old_axle: object = None
     prefix: list = field(default_factory=list)  # segments before the plan (shifted)
     t0: float = 0.0  # where the plan's own segments start
+    blend_t0: float = 0.0  # where the blend from old_axle starts
 
 
 class PlanReference:
@@ -364,6 +385,8 @@ class PlanReference:
         self.trajectory: Trajectory | None = None
         self.origin = 0.0
         self._plan_xy = self._plan_yaw = None
+        self._pending = None
+        self._may_defer = False
 
     def set_reference(self, trajectory: Trajectory, origin: float) -> None:
         """A reference that is not a plan (an analytic one, a hold)."""
@@ -386,21 +409,71 @@ class PlanReference:
                 return PlanOutcome(
                     "unchanged", "same as the current plan", self.trajectory, self.origin
                 )
-            traj = self._build(xy, yaw, bool(orientations_informative(poses[:, 2])), now, robot)
+            if self._same_route_from_here(xy, yaw, now, robot):
+                return PlanOutcome(
+                    "unchanged",
+                    "the current plan's remaining poses from the robot's position",
+                    self.trajectory,
+                    self.origin,
+                )
+            informative = bool(orientations_informative(poses[:, 2]))
         except PlanRefusedError as exc:
             return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
+        self._pending = None
+        return self._take(xy, yaw, informative, now, robot, now)
+
+    def update(self, now: float, robot=None) -> PlanOutcome | None:
+        """Retry a deferred plan (call it periodically); None when there is none."""
+        if self._pending is None:
+            return None
+        xy, yaw, informative, since = self._pending
+        return self._take(xy, yaw, informative, now, robot, since)
+
+    def _take(self, xy, yaw, informative, now, robot, since) -> PlanOutcome:
+        self._may_defer = now - since < self.settings.max_defer
+        try:
+            traj = self._build(xy, yaw, informative, now, robot)
+        except PlanRefusedError as exc:
+            self._pending = None
+            return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
+        except _DeferError as exc:
+            self._pending = (xy, yaw, informative, since)
+            return PlanOutcome("deferred", str(exc), self.trajectory, self.origin)
+        self._pending = None
         self.trajectory, self.origin = traj, float(now)
         self._plan_xy, self._plan_yaw = xy, yaw
         return PlanOutcome(
             "accepted", "", traj, self.origin, {"duration": traj.duration, "poses": len(xy)}
         )
 
+    def _same_route_from_here(self, xy, yaw, now, robot) -> bool:
+        """The new plan is its first pose (where the robot is, as planners start) and then
+        the current plan's last poses; that pose within 2 corridors of the current plan,
+        the robot within rejoin_distance of the reference."""
+        s = self.settings
+        old = self._plan_xy
+        if old is None or len(xy) < 2 or len(xy) > len(old) + 1:
+            return False
+        if not same_plan(xy[1:], yaw[1:], old, self._plan_yaw, s.same_tolerance):
+            return False
+        before = old[: len(old) - len(xy) + 2]
+        if polyline_distance(xy[:1], before)[0] > 2.0 * s.corridor:
+            return False
+        if robot is not None and isinstance(self.trajectory, PlannedTrajectory):
+            d = self.model.d
+            th = float(robot.theta)
+            p = np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
+            ref = self.trajectory.motion(np.array([now - self.origin])).p[0]
+            return float(np.hypot(*(p - ref))) <= s.rejoin_distance
+        return robot is None
+
     def stop(self, now: float, robot=None) -> PlanOutcome:
         """Brake to rest on the current path (a refused plan, with the node's 'stop')."""
         join = self._join_state(now, robot)
-        segs, rest, old = self._brake(join, now, self.settings.limits)
+        segs, rest, overlay = self._brake(join, now, self.settings.limits)
+        old, t0 = overlay if overlay else (None, 0.0)
         traj = PlannedTrajectory(
-            segs, self.model.d, (join.point, join.heading), old, self._blend_time()
+            segs, self.model.d, (join.point, join.heading), old, self._blend_time(), t0
         )
         self.trajectory, self.origin = traj, float(now)
         self._plan_xy = self._plan_yaw = None
@@ -438,6 +511,8 @@ class PlanReference:
 
     def _old_planned(self, tau):
         old = self.trajectory
+        if old.old_axle is not None and tau >= old.blend_t0 + old.blend_time:  # over: drop it,
+            old = PlannedTrajectory(old.segments, old.cg_offset, old.start_pose)  # no chain
         return lambda t: old.axle(np.asarray(t) + tau)
 
     # -- braking and deferring ---------------------------------------------------------------
@@ -452,28 +527,65 @@ class PlanReference:
 
     def _brake(self, join: _Join, now, limits: Limits):
         """(segments from trajectory time 0 = now bringing the current reference to rest,
-        the join state at rest after them, the old axle motion to blend the first with)."""
+        the join state at rest after them, (old axle motion, start) of a blend overlay or
+        None). Sets _brake_kind: 'rest', 'finish' (the current segment to its end: it stops
+        there by itself) or 'brake' (to rest on the current path)."""
         seg, tau = self._current_segment(now)
+        traj = self.trajectory
+        carry = None  # the current reference's own blend, if still under way: kept
+        if isinstance(traj, PlannedTrajectory) and traj.old_axle is not None:
+            if tau < traj.blend_t0 + traj.blend_time:
+                carry = (lambda t, f=traj.old_axle: f(np.asarray(t) + tau), traj.blend_t0 - tau)
+        self._brake_kind = "finish"
         if abs(join.speed) <= REST_SPEED:
             if seg is not None and seg.kind == "turn":  # let a turn under way finish
                 p, th = seg.end_pose()
                 return [seg.shifted(-tau)], _Join(p, th, 0.0), None
+            self._brake_kind = "rest"
             return [], _Join(join.point, join.heading, 0.0), None
         if seg is None or seg.kind != "drive" or self._ref_motion is None:
             # not our own drive (an analytic reference, the robot's state): stop where it is
+            self._brake_kind = "rest"
             return [], _Join(join.point, join.heading, 0.0), None
         v0 = abs(join.speed)
         s_now = seg.s_offset + float(seg.law(np.array([tau - seg.t0]))[0][0])
         need = v0 * self._blend_time() + v0 * v0 / limits.max_acceleration
         need += v0 * limits.smoothing_time
+        finish = [seg.shifted(-tau)], _Join(*seg.end_pose(), 0.0), carry
         if seg.path.length - s_now <= need:  # it stops at its own end soon: keep it
-            p, th = seg.end_pose()
-            return [seg.shifted(-tau)], _Join(p, th, 0.0), None
+            return finish
+        # The brake: no faster than now (so it lasts the blend at least), to rest `need`
+        # ahead, blended in from the current motion: on the path coordinate when that is
+        # the current segment's law, else (a blend under way) in the plane.
         sub = _OffsetPath(seg.path, s_now, need)
-        law = path_time_law(sub, limits, 0.0, v0)
-        brake = DriveSegment(0.0, sub, 0.0, law, seg.reverse, seg.heading_offset)
+        capped = replace(limits, max_speed=min(v0, limits.max_speed))
+        brake_law = path_time_law(sub, capped, 0.0, v0)
+        t_check = np.linspace(0.0, self._blend_time(), 101)
+        if carry is None:
+            old_law = seg.law
+
+            def old_s(t, tau=tau, seg=seg):
+                s, v, a, j = old_law(np.asarray(t) + tau - seg.t0)
+                return seg.s_offset + s, v, a, j
+
+            def new_s(t):
+                s, v, a, j = brake_law(t)
+                return s_now + s, v, a, j
+
+            law = BlendedLaw(old_s, new_s, self._blend_time(), brake_law)
+            if law(t_check)[1].min() < 0.0:
+                return finish
+            brake = DriveSegment(0.0, seg.path, 0.0, law, seg.reverse, seg.heading_offset)
+            overlay = None
+        else:
+            brake = DriveSegment(0.0, sub, 0.0, brake_law, seg.reverse, seg.heading_offset)
+            overlay = (join.old_axle, 0.0)
+            old_speed = np.hypot(*join.old_axle(t_check)[1].T)
+            if old_speed.min() < self.settings.blend_min_speed:
+                return finish
+        self._brake_kind = "brake"
         p, th = brake.end_pose()
-        return [brake], _Join(p, th, 0.0), join.old_axle
+        return [brake], _Join(p, th, 0.0), overlay
 
     # -- building ----------------------------------------------------------------------------
     def _build(self, xy, yaw, informative, now, robot) -> PlannedTrajectory:
@@ -495,11 +607,17 @@ class PlanReference:
     def _attempt(self, xy, yaw, informative, join, now, limits):
         if abs(join.speed) > REST_SPEED:
             try:
-                return self._build_from(xy, yaw, informative, join, limits)
-            except _CannotBlendError:
-                pass
-        segs, rest, old = self._brake(join, now, limits)
-        rest.prefix, rest.t0, rest.old_axle = segs, (segs[-1].t1 if segs else 0.0), old
+                traj = self._build_from(xy, yaw, informative, join, limits)
+                self.last_join = "blend"
+                return traj
+            except _CannotBlendError as exc:
+                self.last_join_problem = str(exc)
+                if exc.slow and self._may_defer:
+                    raise _DeferError(f"deferred: {exc}") from None
+        segs, rest, overlay = self._brake(join, now, limits)
+        self.last_join = self._brake_kind
+        rest.prefix, rest.t0 = segs, (segs[-1].t1 if segs else 0.0)
+        rest.old_axle, rest.blend_t0 = overlay if overlay else (None, 0.0)
         return self._build_from(xy, yaw, informative, rest, limits)
 
     def _build_from(self, xy, yaw, informative, join: _Join, L: Limits) -> PlannedTrajectory:
@@ -514,17 +632,33 @@ class PlanReference:
                 f"plan: {e:.2f} m from the robot's reference, more than plan.max_join_distance "
                 f"{s.max_join_distance:g} m"
             )
-        pts = np.concatenate([join.point[None, :], xy[k + 1 :]])
-        yaws = np.concatenate([[join.heading], yaw[k + 1 :]])
-        poses = np.column_stack([pts, yaws])
-        keep = drop_near_duplicates(poses, s.min_spacing)
-        if len(keep) > 1 and np.hypot(*(pts[keep[0]] - join.point)) > 0.0:
-            keep = np.concatenate([[0], keep])
-        pts, yaws = pts[keep], yaws[keep]
-        if len(pts) >= 2 and np.hypot(*(pts[-1] - pts[0])) < s.min_spacing and len(pts) == 2:
-            pts, yaws = pts[:1], yaws[-1:]
+        on_plan = moving and len(xy) > 1 and e <= s.corridor
+        if on_plan:  # the path behind the join, then the plan ahead; enter it where nearest
+            back = self._context_behind(join)
+            ahead = np.arange(k + 1, len(xy))
+            near = np.hypot(*(xy[ahead] - join.point).T) < 2.0 * s.corridor
+            first = int(np.argmin(near)) if not near.all() else len(ahead) - 1
+            ahead = ahead[first:]
+            pts = np.concatenate([back, xy[ahead]])
+            yaws = np.concatenate([np.full(len(back), join.heading), yaw[ahead]])
+            keep = drop_near_duplicates(np.column_stack([pts, yaws]), s.min_spacing)
+            pts, yaws = pts[keep], yaws[keep]
+        else:  # start exactly at the join point: it becomes the plan's first vertex
+            pts = np.concatenate([join.point[None, :], xy[k + 1 :]])
+            yaws = np.concatenate([[join.heading], yaw[k + 1 :]])
+            keep = drop_near_duplicates(np.column_stack([pts, yaws]), s.min_spacing)
+            if keep[0] != 0:
+                keep = np.concatenate([[0], keep])
+            pts, yaws = pts[keep], yaws[keep]
+            if len(pts) == 2 and np.hypot(*(pts[-1] - pts[0])) < s.min_spacing:
+                pts, yaws = pts[:1], yaws[-1:]
         goal_yaw = float(yaw[-1]) if (informative or yaw[-1] != 0.0) else None
         motions = self._motions(pts, yaws if informative else np.zeros(len(pts)), informative)
+        s_join = 0.0
+        if on_plan and motions:
+            s_join, gap = motions[0][1].nearest(join.point)
+            if gap > s.corridor:
+                raise _CannotBlendError(f"new path {gap:.3f} m from the reference")
         # time them
         segs = list(join.prefix)
         t = join.t0
@@ -541,19 +675,21 @@ class PlanReference:
                 first = False
                 continue
             path, reverse = a, b
-            start = path.start_heading + (math.pi if reverse else 0.0)
+            s0 = s_join if first else 0.0
+            tangent = path.start_heading if s0 == 0.0 else float(path.evaluate([s0])[1][0])
+            start = tangent + (math.pi if reverse else 0.0)
             delta = float(wrap(start - heading))
             if first and moving:
                 if (join.speed < 0.0) != reverse or abs(delta) > s.blend_max_heading:
-                    raise _CannotBlendError()
-                law = path_time_law(path, L, 0.0, abs(join.speed))
+                    raise _CannotBlendError(f"direction or heading ({delta:.3f} rad)")
+                law = path_time_law(path, L, s0, abs(join.speed))
             else:
                 if abs(delta) > 1e-9:
                     segs.append(TurnSegment(t, point, heading, delta, turn_time_law(delta, L)))
                     t = segs[-1].t1
                 law = path_time_law(path, L)
-            offset = heading + delta - path.start_heading
-            segs.append(DriveSegment(t, path, 0.0, law, reverse, offset))
+            offset = heading + delta - tangent
+            segs.append(DriveSegment(t, path, s0, law, reverse, offset))
             t = segs[-1].t1
             point, heading = segs[-1].end_pose()
             first = False
@@ -562,21 +698,38 @@ class PlanReference:
             if abs(delta) > s.goal_yaw_tolerance:
                 segs.append(TurnSegment(t, point, heading, delta, turn_time_law(delta, L)))
         old = join.old_axle if (moving or join.prefix) else None
-        traj = PlannedTrajectory(segs, self.model.d, (join.point, join.heading), old, s.blend_time)
+        traj = PlannedTrajectory(
+            segs, self.model.d, (join.point, join.heading), old, s.blend_time, join.blend_t0
+        )
         if old is not None and not join.prefix:
-            self._check_blend(traj, old)
+            self._check_blend(traj, old, L)
         return traj
 
-    def _check_blend(self, traj, old):
+    def _context_behind(self, join: _Join) -> np.ndarray:
+        """Axle points of the current reference over the last JOIN_CONTEXT m it drove in its
+        present direction, ending at the join point (m, 2)."""
+        v = max(abs(join.speed), self.settings.blend_min_speed)
+        t = np.linspace(-min(JOIN_CONTEXT / v, 10.0), 0.0, 41)
+        p, dp, _, _ = join.old_axle(t)
+        same = (dp @ dp[-1]) > 0.0
+        start = len(same) - int(np.argmin(same[::-1])) if not same.all() else 0
+        return p[start:]
+
+    def _check_blend(self, traj, old, limits):
+        """_CannotBlendError unless the blend keeps moving (a heading) and within the
+        torque allowed and twice the yaw acceleration limit."""
         s = self.settings
         t = np.linspace(0.0, s.blend_time, 101)
         m = traj.motion(t)
         speeds = [np.hypot(*old(t)[1].T), np.abs(m.speed)]
-        if min(float(x.min()) for x in speeds) < s.blend_min_speed:
-            raise _CannotBlendError()
-        dh = np.abs(np.diff(m.heading))
-        if dh.max() > s.blend_max_heading / 10:
-            raise _CannotBlendError()
+        slowest = min(float(x.min()) for x in speeds)
+        if slowest < s.blend_min_speed:
+            raise _CannotBlendError(f"speed {slowest:.3f} m/s during the blend", slow=True)
+        peak = wheel_torque_peak(traj, self.model, t)
+        if peak > s.torque_fraction * self.model.max_wheel_torque:
+            raise _CannotBlendError(f"{peak:.1f} N m during the blend")
+        if np.abs(m.alpha).max() > 2.0 * limits.max_yaw_acceleration:
+            raise _CannotBlendError("yaw acceleration during the blend")
 
     def _motions(self, pts, yaws, informative):
         """[('drive', CurvePath, reverse) | ('turn', None, heading)] for the polyline."""
@@ -596,6 +749,8 @@ class PlanReference:
         for leg in legs:
             leg_pts = pts[leg.first : leg.last + 1]
             keep, deviation = simplify(leg_pts, eps)
+            if len(keep) > 2:  # no legs much shorter than the corridor's turn radius
+                keep, deviation = merge_short_legs(leg_pts, keep, MIN_LEG * s.corridor, 1.5 * eps)
             verts = leg_pts[keep]
             budget = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor - deviation
             seg = np.diff(verts, axis=0)
@@ -610,7 +765,27 @@ class PlanReference:
 
 
 class _CannotBlendError(Exception):
-    """The new motion cannot be blended in smoothly from the current one."""
+    """The new motion cannot be blended in smoothly from the current one (slow: only
+    because the reference is too slow now: retrying later may do)."""
+
+    def __init__(self, message, slow=False):
+        super().__init__(message)
+        self.slow = slow
+
+
+class _DeferError(Exception):
+    """Join the plan later (PlanReference.update)."""
+
+
+JOIN_CONTEXT = 1.0  # m of the plan behind the join point kept when smoothing it
+
+
+def _back_from(xy, k, distance):
+    """The largest index i <= k with the polyline from pose i to pose k >= distance long."""
+    step = np.hypot(*np.diff(xy[: k + 1], axis=0).T)
+    behind = np.cumsum(step[::-1])
+    far = np.flatnonzero(behind >= distance)
+    return int(k - 1 - far[0]) if len(far) else 0
 
 
 def _nearest_segment(xy, point):
