@@ -5,20 +5,20 @@
    (lateral acceleration v^2 kappa, yaw rate kappa v, yaw acceleration's share kappa' v^2) and
    the acceleration bound a_lim = min(a_max, alpha_2 / |kappa|) (the yaw acceleration's other
    share, kappa s''), alpha_1 = alpha_2 = alpha_max / 2. Both are taken as their worst over
-   +-v_max tau around each point (erosion): see 3.
+   +-2 v_max tau around each point (erosion): see 3.
 2. The fastest profile under them, in x = v^2 (linear between grid points: constant
    acceleration per cell): forward x_{i+1} <= x_i + 2 a_lim ds, backward the same towards the
    rest at the end, each one cumulative minimum (vectorized). The start speed is v0 (a plan
    joined while moving) and the motion before 0 is taken as cruising at v0.
 3. The acceleration a(t) of that profile is piecewise constant; the law used is its moving
-   average over tau (``smoothing_time``), computed exactly from the integrals of the
-   profile (v, s, and the integral of s are piecewise polynomials):
-       a~(t) = (v(t + tau/2) - v(t - tau/2)) / tau,  v~ = (s(t+..) - s(t-..)) / tau,
-       s~(t) = (S(t + tau/2) - S(t - tau/2)) / tau,  S = int s dt.
-   So the acceleration is continuous (the jerk is bounded by 2 a_max / tau), s~ runs from
-   0 to the end at rest, and the limits still hold: v~ and a~ are means of values the
-   profile takes within tau, at arc lengths within v_max tau of s~, where (by the erosion)
-   the bounds are no larger than at s~.
+   average over tau (``smoothing_time``) taken twice (a triangular window of 2 tau),
+   computed exactly from the repeated integrals of the profile (piecewise polynomials):
+       s~(t) = (S4(t + tau) - 2 S4(t) + S4(t - tau)) / tau^2,   S4 = int int s dt dt,
+   and its derivatives the same second difference of S3 = int s, s, v (the jerk) and a.
+   So acceleration and jerk are continuous (|jerk| <= 2 a_max / tau), s~ runs from 0 to
+   the end at rest, and the limits still hold: v~ and a~ are weighted means of values the
+   profile takes within +-tau, at arc lengths within 2 v_max tau of s~, where (by the
+   erosion) the bounds are no larger than at s~.
 """
 
 from __future__ import annotations
@@ -122,33 +122,43 @@ class TimeLaw:
         T = np.concatenate([[0.0], np.cumsum(dt)])
         a = np.diff(v) / dt
         S3 = np.concatenate([[0.0], np.cumsum(s[:-1] * dt + v[:-1] * dt**2 / 2 + a * dt**3 / 6)])
-        self._T, self._S, self._V, self._A, self._S3 = T, s, v, a, S3
+        S4 = np.concatenate(
+            [
+                [0.0],
+                np.cumsum(S3[:-1] * dt + s[:-1] * dt**2 / 2 + v[:-1] * dt**3 / 6 + a * dt**4 / 24),
+            ]
+        )
+        self._T, self._S, self._V, self._A, self._S3, self._S4 = T, s, v, a, S3, S4
         self._end = float(T[-1])
-        self.t_start = -0.5 * self.tau if v[0] == 0.0 else 0.0
-        self.duration = self._end + 0.5 * self.tau - self.t_start
+        self.t_start = -self.tau if v[0] == 0.0 else 0.0
+        self.duration = self._end + self.tau - self.t_start
         self.profile_duration = self._end
 
     def _raw(self, t):
         """Unsmoothed a, v, s, S at profile times t (array)."""
-        T, S, V, A, S3 = self._T, self._S, self._V, self._A, self._S3
+        T, S, V, A, S3, S4 = self._T, self._S, self._V, self._A, self._S3, self._S4
         k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(A) - 1)
         u = t - T[k]
         a = A[k]
         v = V[k] + a * u
         s = S[k] + V[k] * u + 0.5 * a * u * u
         s3 = S3[k] + S[k] * u + 0.5 * V[k] * u * u + a * u**3 / 6
+        s4 = S4[k] + S3[k] * u + 0.5 * S[k] * u * u + V[k] * u**3 / 6 + a * u**4 / 24
         before = t < 0.0
         v0 = V[0]
         a = np.where(before, 0.0, a)
         v = np.where(before, v0, v)
         s = np.where(before, v0 * t, s)
         s3 = np.where(before, 0.5 * v0 * t * t, s3)
+        s4 = np.where(before, v0 * t**3 / 6, s4)
         after = t > self._end
+        w = t - self._end
         a = np.where(after, 0.0, a)
         v = np.where(after, 0.0, v)
         s = np.where(after, self.length, s)
-        s3 = np.where(after, S3[-1] + self.length * (t - self._end), s3)
-        return a, v, s, s3
+        s3 = np.where(after, S3[-1] + self.length * w, s3)
+        s4 = np.where(after, S4[-1] + S3[-1] * w + 0.5 * self.length * w * w, s4)
+        return a, v, s, s3, s4
 
     def speed_at(self, s):
         """The unsmoothed profile's speed at arc lengths s (the grid's, interpolated)."""
@@ -159,19 +169,22 @@ class TimeLaw:
         shifted by +-tau/2 (where the smoothed law's pieces join), and the ends."""
         T = self._T
         inner = (T[:-1, None] + np.diff(T)[:, None] * (np.arange(per_knot) / per_knot)).ravel()
-        h = 0.5 * self.tau
-        t = np.concatenate([inner - h, inner + h, [self._end + h]]) - self.t_start
+        h = self.tau
+        t = np.concatenate([inner - h, inner, inner + h, [self._end + h]]) - self.t_start
         return np.unique(np.clip(t, 0.0, self.duration))
 
     def __call__(self, t):
         """(s, v, a, jerk) at times t (array, 0 = the start): smoothed (module doc, 3)."""
         t = np.asarray(t, dtype=float) + self.t_start
-        h = 0.5 * self.tau
-        a1, v1, s1, S1 = self._raw(t + h)
-        a0, v0, s0, S0 = self._raw(t - h)
         tau = self.tau
-        s = np.minimum((S1 - S0) / tau, self.length)
-        return s, (s1 - s0) / tau, (v1 - v0) / tau, (a1 - a0) / tau
+        hi, mid, lo = self._raw(t + tau), self._raw(t), self._raw(t - tau)
+        a, v, s, s3, s4 = (
+            (h - 2.0 * m + low) / (tau * tau) for h, m, low in zip(hi, mid, lo, strict=True)
+        )
+        done = t - tau >= self._end  # at rest at the end: exactly (no rounding of differences)
+        s4 = np.where(done, self.length, np.minimum(s4, self.length))
+        s3 = np.where(done, 0.0, np.maximum(s3, 0.0))
+        return s4, s3, np.where(done, 0.0, s), np.where(done, 0.0, v)
 
 
 def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> TimeLaw:
@@ -202,10 +215,10 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
         )
         a_lim = np.minimum(L.max_acceleration, half / ak)
     local = s - s_start
-    wide = L.max_speed * L.smoothing_time
+    wide = 2.0 * L.max_speed * L.smoothing_time
     safe = TimeLaw(local, v_lim, a_lim, L.smoothing_time, v0, wide)
     speed = np.maximum(safe.speed_at(local), v0)
-    narrow = L.smoothing_time * window_extreme(local, speed, wide, maximum=True)
+    narrow = 2.0 * L.smoothing_time * window_extreme(local, speed, wide, maximum=True)
     fast = TimeLaw(local, v_lim, a_lim, L.smoothing_time, v0, narrow)
     if fast.duration < safe.duration and _within(fast, path, s_start, L):
         return fast

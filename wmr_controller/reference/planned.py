@@ -374,6 +374,7 @@ class _Join:
     prefix: list = field(default_factory=list)  # segments before the plan (shifted)
     t0: float = 0.0  # where the plan's own segments start
     blend_t0: float = 0.0  # where the blend from old_axle starts
+    from_robot: bool = False  # joined from the robot's state, not from the reference
 
 
 class PlanReference:
@@ -405,11 +406,12 @@ class PlanReference:
                 raise PlanRefusedError(f"poses: {len(poses)} poses, more than {s.max_poses}")
             keep = drop_near_duplicates(poses, s.min_spacing)
             xy, yaw = poses[keep, :2], poses[keep, 2]
-            if same_plan(xy, yaw, self._plan_xy, self._plan_yaw, s.same_tolerance):
+            near = self._robot_near_reference(now, robot)
+            if near and same_plan(xy, yaw, self._plan_xy, self._plan_yaw, s.same_tolerance):
                 return PlanOutcome(
                     "unchanged", "same as the current plan", self.trajectory, self.origin
                 )
-            if self._same_route_from_here(xy, yaw, now, robot):
+            if near and self._same_route_from_here(xy, yaw):
                 return PlanOutcome(
                     "unchanged",
                     "the current plan's remaining poses from the robot's position",
@@ -446,10 +448,18 @@ class PlanReference:
             "accepted", "", traj, self.origin, {"duration": traj.duration, "poses": len(xy)}
         )
 
-    def _same_route_from_here(self, xy, yaw, now, robot) -> bool:
+    def _robot_near_reference(self, now, robot) -> bool:
+        """No robot state given, or its axle point within rejoin_distance of the reference."""
+        if robot is None or not isinstance(self.trajectory, PlannedTrajectory):
+            return True
+        d, th = self.model.d, float(robot.theta)
+        p = np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
+        ref = self.trajectory.motion(np.array([now - self.origin])).p[0]
+        return float(np.hypot(*(p - ref))) <= self.settings.rejoin_distance
+
+    def _same_route_from_here(self, xy, yaw) -> bool:
         """The new plan is its first pose (where the robot is, as planners start) and then
-        the current plan's last poses; that pose within 2 corridors of the current plan,
-        the robot within rejoin_distance of the reference."""
+        the current plan's last poses; that pose within 2 corridors of the current plan."""
         s = self.settings
         old = self._plan_xy
         if old is None or len(xy) < 2 or len(xy) > len(old) + 1:
@@ -457,15 +467,7 @@ class PlanReference:
         if not same_plan(xy[1:], yaw[1:], old, self._plan_yaw, s.same_tolerance):
             return False
         before = old[: len(old) - len(xy) + 2]
-        if polyline_distance(xy[:1], before)[0] > 2.0 * s.corridor:
-            return False
-        if robot is not None and isinstance(self.trajectory, PlannedTrajectory):
-            d = self.model.d
-            th = float(robot.theta)
-            p = np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
-            ref = self.trajectory.motion(np.array([now - self.origin])).p[0]
-            return float(np.hypot(*(p - ref))) <= s.rejoin_distance
-        return robot is None
+        return bool(polyline_distance(xy[:1], before)[0] <= 2.0 * s.corridor)
 
     def stop(self, now: float, robot=None) -> PlanOutcome:
         """Brake to rest on the current path (a refused plan, with the node's 'stop')."""
@@ -504,7 +506,7 @@ class PlanReference:
                 h = np.array([math.cos(th), math.sin(th)])
                 n = np.array([-h[1], h[0]])
                 self._ref_motion = None
-                return _Join(p_rob, th, v, Taylor(p_rob, v * h, v * w * n))
+                return _Join(p_rob, th, v, Taylor(p_rob, v * h, v * w * n), from_robot=True)
         if ref is None:
             raise PlanRefusedError("no reference and no robot state to join the plan from")
         return ref
@@ -531,6 +533,9 @@ class PlanReference:
         None). Sets _brake_kind: 'rest', 'finish' (the current segment to its end: it stops
         there by itself) or 'brake' (to rest on the current path)."""
         seg, tau = self._current_segment(now)
+        if join.from_robot:  # the reference is not where the robot is: start from the robot
+            self._brake_kind = "rest"
+            return [], _Join(join.point, join.heading, 0.0), None
         traj = self.trajectory
         carry = None  # the current reference's own blend, if still under way: kept
         if isinstance(traj, PlannedTrajectory) and traj.old_axle is not None:
@@ -676,6 +681,8 @@ class PlanReference:
                 continue
             path, reverse = a, b
             s0 = s_join if first else 0.0
+            if path.length - s0 < 1e-6:  # joined at its very end
+                raise _CannotBlendError("joined at the end of a leg")
             tangent = path.start_heading if s0 == 0.0 else float(path.evaluate([s0])[1][0])
             start = tangent + (math.pi if reverse else 0.0)
             delta = float(wrap(start - heading))
