@@ -375,6 +375,7 @@ class _Join:
     t0: float = 0.0  # where the plan's own segments start
     blend_t0: float = 0.0  # where the blend from old_axle starts
     from_robot: bool = False  # joined from the robot's state, not from the reference
+    under_way: bool = False  # inside a drive of the reference (moving, however slowly)
 
 
 class PlanReference:
@@ -610,7 +611,15 @@ class PlanReference:
         )
 
     def _attempt(self, xy, yaw, informative, join, now, limits):
-        if abs(join.speed) > REST_SPEED:
+        seg, tau = self._current_segment(now)
+        under_way = (
+            not join.from_robot
+            and seg is not None
+            and seg.kind == "drive"
+            and seg.t0 + 1e-9 < tau < seg.t1 - 1e-9
+        )  # inside a drive, even while still slow, it is not at rest: blend or defer
+        if abs(join.speed) > REST_SPEED or under_way:
+            join.under_way = True
             try:
                 traj = self._build_from(xy, yaw, informative, join, limits)
                 self.last_join = "blend"
@@ -627,7 +636,7 @@ class PlanReference:
 
     def _build_from(self, xy, yaw, informative, join: _Join, L: Limits) -> PlannedTrajectory:
         s = self.settings
-        moving = abs(join.speed) > REST_SPEED
+        moving = abs(join.speed) > REST_SPEED or join.under_way
         if len(xy) == 1:
             k, e = -1, float(np.hypot(*(xy[0] - join.point)))
         else:
