@@ -56,11 +56,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
     repeat = 1 if args.quick else 3
     sizes = (1_000, 10_000) if args.quick else (1_000, 10_000, 100_000)
-    out = {"unit": "s (best of %d)" % repeat, "plan_reference": {}, "waypoint_trajectory": {}}
+    out = {"unit": f"s (best of {repeat})", "plan_reference": {}, "waypoint_trajectory": {}}
     for n in sizes:
         poses = dense_plan(n)
 
-        def build():
+        def build(poses=poses):
             ref = PlanReference(MODEL)
             ref.set_reference(Hold([MODEL.d, 0.0, 0.0]), 0.0)
             result = ref.plan(poses, 0.0)
