@@ -173,6 +173,14 @@ class DiffDriveModel:
             (moment - md * omega * v) / self.reduced_inertia,
         )
 
+    def inverse_reduced_dynamics(self, v, omega, dv, domega):
+        """[tau_left, tau_right] giving d[v, omega]/dt = [dv, domega] with no disturbance: the
+        inverse of ``reduced_acceleration`` (floats or arrays)."""
+        md, r, b, f = self.m * self.d, self.r, self.b, self.f_wheel
+        total = r * (self.reduced_mass * dv - md * omega * omega + f * v)
+        diff = (r / b) * (self.reduced_inertia * domega + md * omega * v + f * b * b * omega)
+        return 0.5 * (total - diff), 0.5 * (total + diff)
+
     def projected_disturbance(self, theta, tau_d):
         """g_d = S(q)^T tau_d for a generalized disturbance tau_d = [f_x, f_y, m_z]."""
         c, s = math.cos(theta), math.sin(theta)

@@ -19,7 +19,6 @@ from wmr_controller.laws.base import Gains
 from wmr_controller.laws.nonholonomic import (
     BacksteppingComputedTorque,
     PointComputedTorque,
-    inverse_dynamics,
 )
 from wmr_controller.laws.paper import PdComputedTorque, PdDigitalComputedTorque, PidComputedTorque
 from wmr_controller.laws.registry import LAW_TYPES, make_law
@@ -75,7 +74,7 @@ def test_inverse_dynamics_inverts_the_reduced_dynamics_and_matches_the_paper_for
     for d in (0.0, 0.1, 0.35):
         model = DiffDriveModel(dataclasses.replace(BEARCAT, cg_offset=d))
         for v, w, dv, dw, th in rng.uniform(-2.0, 2.0, (20, 5)):
-            tl, tr = inverse_dynamics(model, v, w, dv, dw)
+            tl, tr = model.inverse_reduced_dynamics(v, w, dv, dw)
             assert model.reduced_acceleration(v, w, tl, tr) == pytest.approx((dv, dw), abs=1e-12)
             # second formulation: (S^T B)^-1 S^T (M d2q + N), d2q = S dnu + dS nu
             q = (0.3, -0.2, th)

@@ -33,15 +33,6 @@ from wmr_sim.model import DiffDriveModel
 RESYNC_HEADING = 1e-4  # rad: projected and given heading this close: use the reference again
 
 
-def inverse_dynamics(model: DiffDriveModel, v, omega, dv, domega) -> tuple[float, float]:
-    """[tau_left, tau_right] giving d[v, omega]/dt = [dv, domega] (inverse of
-    ``model.reduced_acceleration`` without disturbance): (ID1), (ID2)."""
-    md, r, b, f = model.m * model.d, model.r, model.b, model.f_wheel
-    total = r * (model.reduced_mass * dv - md * omega * omega + f * v)  # (ID1)
-    diff = (r / b) * (model.reduced_inertia * domega + md * omega * v + f * b * b * omega)  # (ID2)
-    return 0.5 * (total - diff), 0.5 * (total + diff)
-
-
 def scale_to_limit(tau_left, tau_right, limit) -> tuple[float, float, bool]:
     """Both torques times min(1, limit / max |tau|): ratio (curvature) kept (SAT)."""
     peak = max(abs(tau_left), abs(tau_right))
@@ -130,7 +121,7 @@ class NonholonomicComputedTorque(LawSpec):
         c, s = math.cos(q[2]), math.sin(q[2])
         v, omega = c * dq[0] + s * dq[1], dq[2]
         dv, domega = self.accelerations(q, v, omega, ref, dt)
-        tl, tr = inverse_dynamics(model, v, omega, dv, domega)
+        tl, tr = model.inverse_reduced_dynamics(v, omega, dv, domega)  # (ID1), (ID2)
         tl, tr, saturated = scale_to_limit(tl, tr, model.max_wheel_torque)
         self.after_output(saturated)
         total, diff = (tl + tr) / model.r, model.b * (tr - tl) / model.r
@@ -238,11 +229,12 @@ class BacksteppingComputedTorque(NonholonomicComputedTorque):
         e1, e2, e3 = c * ex + s * ey, -s * ex + c * ey, wrap_angle(thd - q[2])
         kx, ky, kth = self.k_x, self.k_y, self.k_theta
         se, ce = math.sin(e3), math.cos(e3)
+        avr, svr = abs(vr), (1.0 if vr >= 0.0 else -1.0)  # |v_r|: stable in reverse too
         v_c = vr * ce + kx * e1  # (BS4)
-        w_c = wr + vr * (ky * e2 + kth * se)
+        w_c = wr + vr * ky * e2 + avr * kth * se
         de1 = omega * e2 + c * va[0] + s * va[1] - v  # (BS5)
         de2 = -omega * e1 - s * va[0] + c * va[1]
         de3 = wr - omega
         dv_c = dvr * ce - vr * se * de3 + kx * de1  # (BS6)
-        dw_c = dwr + dvr * (ky * e2 + kth * se) + vr * (ky * de2 + kth * ce * de3)
+        dw_c = dwr + dvr * (ky * e2 + svr * kth * se) + vr * ky * de2 + avr * kth * ce * de3
         return dv_c + self.k_v * (v_c - v), dw_c + self.k_omega * (w_c - omega)  # (BS7)
