@@ -31,9 +31,16 @@ def _domain_range() -> tuple[int, int]:
     return lo, hi
 
 
+_cycle: list[int] = []
+
+
 def fresh_domain_id() -> int:
-    lo, hi = _domain_range()
-    return _rng.randint(lo, hi)
+    """The next domain of a shuffled cycle through the range: a test never gets the domain of
+    the tests just before it, whose processes may still be winding down."""
+    if not _cycle:
+        lo, hi = _domain_range()
+        _cycle.extend(_rng.sample(range(lo, hi + 1), hi - lo + 1))
+    return _cycle.pop()
 
 
 @pytest.fixture
