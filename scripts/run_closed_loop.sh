@@ -1,38 +1,54 @@
 #!/usr/bin/env bash
-# Run path_publisher, ct_controller and plant_sim (and the recorder) closed-loop as separate
-# processes, each as `ros2 run wmr_controller <exe> --ros-args --params-file ...` (or, with no
-# ros2 CLI, the very same executables from the colcon install prefix); stop them cleanly at the
-# end or on Ctrl-C, then print the tracking metrics.
+# Run path_publisher, ct_controller and plant_sim (and the recorder, and with --live the
+# Foxglove bridge) closed-loop as separate processes, each as
+# `ros2 run wmr_controller <exe> --ros-args --params-file ...` (or, with no ros2 CLI, the very
+# same executables from the colcon install prefix). The run ends when the plant reaches the
+# duration, when a node fails (one line names it and the robot time, with the tail of its
+# log), or on Ctrl-C; then the bag is closed (and repaired if the recorder did not close it)
+# and the tracking metrics of what ran are printed. Exit 0 only when the run completed.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
 usage() {
   cat <<USAGE
 Usage: scripts/run_closed_loop.sh [options]
-  --scenario FILE   scenario YAML (default config/paper/pd_digital_case1.yaml)
-  --duration S      seconds of robot time (default: the scenario's)
-  --clock MODE      realtime | fast | lockstep (default lockstep)
-  --output DIR      where params, logs, metrics (and the bag) go (default runs/closed_loop)
-  --no-record       do not record a bag
-  -h, --help        this text
+  --scenario FILE      scenario: a path, or one under config/ (default paper/pd_digital_case1.yaml)
+  --duration S         seconds of robot time, > 0 (default: the scenario's)
+  --clock MODE         realtime | fast | lockstep (default lockstep)
+  --params-file FILE   ROS parameter file applied after the scenario's (repeatable), e.g. the
+                       output of tune
+  --output DIR         folder of this run (params, logs, metrics, bag, report); it must not
+                       exist or be empty (default: a new runs/closed_loop/<date-time>, linked
+                       from runs/closed_loop/latest)
+  --force              reuse a non-empty --output DIR (its content is replaced)
+  --no-record          do not record a bag
+  --live               also serve the topics to Foxglove (ws://localhost:8765)
+  -h, --help           this text
+Example: scripts/run_closed_loop.sh --scenario controllers/figure_eight_backstepping_ct.yaml --duration 20
 USAGE
 }
 
-scenario="$ROOT/config/paper/pd_digital_case1.yaml"; duration=""; clock=lockstep
-output="$ROOT/runs/closed_loop"; record=1
+fail() { echo "run_closed_loop: $*" >&2; exit 2; }
+need_value() { [[ $# -ge 2 && -n "$2" && "$2" != --* ]] || fail "$1 needs a value (see --help)"; }
+
+scenario="paper/pd_digital_case1.yaml"; duration=""; clock=lockstep; output=""; force=0
+record=1; live=0; overrides=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
-    --scenario) scenario="$2"; shift 2 ;;
-    --duration) duration="$2"; shift 2 ;;
-    --clock) clock="$2"; shift 2 ;;
-    --output) output="$2"; shift 2 ;;
+    --scenario) need_value "$@"; scenario="$2"; shift 2 ;;
+    --duration) need_value "$@"; duration="$2"; shift 2 ;;
+    --clock) need_value "$@"; clock="$2"; shift 2 ;;
+    --params-file) need_value "$@"; overrides+=(--params-file "$2"); shift 2 ;;
+    --output) need_value "$@"; output="$2"; shift 2 ;;
+    --force) force=1; shift ;;
     --no-record) record=0; shift ;;
+    --live) live=1; shift ;;
     -h|--help) usage; exit 0 ;;
-    *) echo "run_closed_loop: unknown option $1 (see --help)" >&2; exit 2 ;;
+    *) fail "unknown option $1 (see --help)" ;;
   esac
 done
 case "$clock" in realtime|fast|lockstep) ;; *)
-  echo "run_closed_loop: --clock must be realtime, fast or lockstep, got '$clock'" >&2; exit 2 ;;
+  fail "--clock must be realtime, fast or lockstep, got '$clock'" ;;
 esac
 
 if [[ -z "${ROS_DISTRO:-}" || ! -x "$(command -v ros2 2>/dev/null)" ]]; then
@@ -43,64 +59,82 @@ prefix="$ROOT/install/wmr_controller/lib/wmr_controller"
 if command -v ros2 >/dev/null 2>&1; then
   launch() { exec ros2 run wmr_controller "$@"; }
 else
-  [[ -x "$prefix/plant_sim" ]] || { echo "run_closed_loop: no install at $prefix; run scripts/setup.sh" >&2; exit 2; }
+  [[ -x "$prefix/plant_sim" ]] || fail "no install at $prefix; run scripts/setup.sh"
   launch() { local exe="$1"; shift; exec "$prefix/$exe" "$@"; }
 fi
 
-mkdir -p "$output/logs" || { echo "run_closed_loop: cannot create $output" >&2; exit 2; }
-[[ -x "$prefix/recorder" ]] && python -c "import wmr_controller.nodes.recorder_node" 2>/dev/null || record=0
-params="$output/params.yaml"
+# ---- validate everything before touching anything --------------------------------------------
+staging="$(mktemp -d)" || fail "cannot create a temporary folder"
+trap 'rm -rf "$staging"' EXIT
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $record -eq 1 ]] && extra+=(--recording)
-python -m wmr_controller.tools.scenario_params "$scenario" --clock "$clock" --output "$params" "${extra[@]}" || exit 2
+[[ $live -eq 1 ]] && extra+=(--live)
+python -m wmr_controller.tools.scenario_params "$scenario" --clock "$clock" \
+  --output "$staging/params.yaml" "${extra[@]}" "${overrides[@]}" || exit 2
+if [[ -z "$output" ]]; then
+  output="$ROOT/runs/closed_loop/$(date +%Y%m%d-%H%M%S)"
+  while [[ -e "$output" ]]; do output="${output%-[0-9]}-$((RANDOM % 10))"; done
+  latest="$ROOT/runs/closed_loop/latest"
+elif [[ -e "$output" && ! -d "$output" ]]; then
+  fail "--output $output exists and is not a folder"
+elif [[ -d "$output" && -n "$(ls -A "$output" 2>/dev/null)" && $force -eq 0 ]]; then
+  fail "--output $output is not empty (a previous run?): choose another folder or add --force"
+fi
+# valid: from here on the run's folder is ours
+[[ -d "$output" && $force -eq 1 ]] && rm -rf "${output:?}"/*
+mkdir -p "$output/logs" || fail "cannot create $output"
+output="$(cd "$output" && pwd)"
+mv "$staging/params.yaml" "$output/params.yaml"
+params="$output/params.yaml"
+[[ -n "${latest:-}" ]] && ln -sfn "$output" "$latest"
 
-pids=()
-cleanup() {
-  trap - INT TERM EXIT
-  for pid in "${pids[@]}"; do kill -INT "$pid" 2>/dev/null; done
+# ---- the nodes -------------------------------------------------------------------------------
+names=(); pids=()
+start() {  # start NAME ARGS...: a node in the background, its log in logs/NAME.log
+  local name="$1"; shift
+  RCUTILS_LOGGING_BUFFERED_STREAM=0 launch "$name" --ros-args --params-file "$params" "$@" \
+    >"$output/logs/$name.log" 2>&1 &
+  names+=("$name"); pids+=($!)
+}
+stop_all() {  # continue stopped ones, SIGINT, then SIGKILL after 5 s
+  for pid in "${pids[@]}"; do kill -CONT "$pid" 2>/dev/null; kill -INT "$pid" 2>/dev/null; done
   for _ in $(seq 50); do
     alive=0; for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
     [[ $alive -eq 0 ]] && break; sleep 0.1
   done
   for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null; done
-  wait 2>/dev/null
 }
-trap 'cleanup; exit 130' INT TERM
-trap cleanup EXIT
+codes=(); ended=""; ended_name=""; ended_code=0
+collect() {  # exit codes of every node, by name (after stop_all); the first to end, first
+  codes=()
+  [[ -n "$ended" ]] && codes+=("$ended_name=$ended_code")
+  for i in "${!pids[@]}"; do
+    [[ ${pids[$i]} == "$ended" ]] && continue
+    wait "${pids[$i]}" 2>/dev/null; codes+=("${names[$i]}=$?")
+  done
+}
+report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report
+  python -m wmr_controller.tools.run_report "$output" --status "$1" "${codes[@]}"
+}
+interrupted() {
+  trap - INT TERM
+  echo "run_closed_loop: interrupted; stopping the nodes" >&2
+  stop_all; collect; report interrupted; exit 130
+}
+trap interrupted INT TERM
 
-start() {  # start NAME ARGS...: a node in the background, its log in logs/NAME.log
-  local name="$1"; shift
-  launch "$name" --ros-args --params-file "$params" "$@" >"$output/logs/$name.log" 2>&1 &
-  pids+=($!)
-}
 sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
-if [[ $record -eq 1 ]]; then
-  rm -rf "$output/bag"
-  start recorder -p output:="$output/bag" "${sim_time[@]}"
-fi
+[[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}"
+[[ $live -eq 1 ]] && start foxglove_bridge "${sim_time[@]}"
 start path_publisher
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
 start plant_sim
-plant_pid=${pids[-1]}
-echo "run_closed_loop: $clock run of $(basename "$scenario"), logs in $output/logs"
-wait "$plant_pid"; rc=$?
-if [[ $rc -ne 0 ]]; then
-  echo "run_closed_loop: plant_sim exited with $rc; its log:" >&2; tail -5 "$output/logs/plant_sim.log" >&2
-fi
-cleanup
-for name in path_publisher ct_controller recorder; do
-  if grep -q "Traceback" "$output/logs/$name.log" 2>/dev/null; then
-    echo "run_closed_loop: $name failed; see $output/logs/$name.log" >&2; rc=1
-  fi
-done
-python - "$output/controller_metrics.json" <<'PY' || rc=1
-import json, sys
-from wmr_controller.tools.report import metrics_table
-data = json.load(open(sys.argv[1]))
-print(f"controller: {data['samples']} samples, {data['zero_torque_samples']} with zero torque")
-print(metrics_table(data["metrics"]))
-PY
-if [[ $record -eq 1 && -x "$prefix/bag_report" ]]; then
-  "$prefix/bag_report" "$output/bag" --output "$output/report" || rc=1
-fi
-exit $rc
+echo "run_closed_loop: $clock run of $scenario in $output"
+
+# the first node to end ends the run: the plant at its duration (exit 0), or a failure
+wait -n -p ended "${pids[@]}"; ended_code=$?
+for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$i]}; done
+status=completed
+[[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"
+stop_all; collect
+report "$status"

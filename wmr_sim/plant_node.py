@@ -188,6 +188,25 @@ class PlantNode(Node):
                 + (" (refused in lockstep)" if self.mode == "lockstep" else ""),
                 ",".join(others),
             )
+        own = self.get_name()
+        for topic in (topics.ODOM,) + ((topics.CLOCK,) if self.clock_pub is not None else ()):
+            rivals = sorted(
+                {
+                    i.node_name
+                    for i in self.get_publishers_info_by_topic(topic)
+                    if i.node_name != own
+                }
+            )
+            if rivals and self.mode == "lockstep" and not self.finished:
+                self._fail(
+                    f"lockstep: {', '.join(rivals)} also publishes {topic}: a second simulation "
+                    "on this ROS_DOMAIN_ID would corrupt the run"
+                )
+                return
+            if rivals:
+                self.warnings.warn(
+                    "rival_publishers", f"{', '.join(rivals)} also publishes {topic}", topic
+                )
         if self.mode == "lockstep" and self.started and not self.finished:
             controllers = [
                 i

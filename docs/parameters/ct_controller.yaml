@@ -50,6 +50,16 @@ ct_controller:
     type: string
     default_value: ''
     description: Write the tracking metrics as JSON here at shutdown
+  metrics_from:
+    type: double
+    default_value: 0.0
+    description: Tracking metrics from this long after the first controlled sample
+      (a scenario's metrics_from) [s]
+    read_only: true
+    validation:
+      bounds<>:
+      - 0.0
+      - 10000000.0
   use_sim_time:
     type: bool
     default_value: false

@@ -178,6 +178,16 @@ path_publisher:
       default_value: 0.1
       description: CG ahead of the axle, for the feasible families [m]
       read_only: true
+  use_sim_time:
+    type: bool
+    default_value: false
+    description: Run on /clock (fast and lockstep runs)
+  start_on_odometry:
+    type: bool
+    default_value: true
+    description: 'The analytic reference starts with the robot, at the first /odom
+      stamp (false: at this node''s start)'
+    read_only: true
   lockstep:
     participate:
       type: bool

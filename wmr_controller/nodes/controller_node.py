@@ -46,7 +46,7 @@ class ControllerNode(Node):
         values = self.params.values
         self.period = values["sample_period"]
         self.core = TrackingController(
-            build_law(values), values["input_timeout"], values["trigger"]
+            build_law(values), values["input_timeout"], values["trigger"], values["metrics_from"]
         )
         self.warnings = ThrottledWarnings(self.get_logger())
         self.stats = TickStats(self.period)
@@ -170,6 +170,7 @@ class ControllerNode(Node):
             return
         payload = {
             "metrics": self.core.metrics.as_dict(),
+            "metrics_window": f", from {self.params.values['metrics_from']:g} s after the first",
             "samples": self.core.samples,
             "zero_torque_samples": self.core.zero_samples,
             "timing": self.stats.summary(),

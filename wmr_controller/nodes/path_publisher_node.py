@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 
-from nav_msgs.msg import Path
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.task import Future
 from trajectory_msgs.msg import JointTrajectory
@@ -24,6 +24,7 @@ from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
+from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.nodes.reference_msgs import path_msg, waypoints_from_path, window_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
@@ -59,6 +60,8 @@ class PathPublisherNode(Node):
             Path, topics.DESIRED_PATH, contract_qos(topics.DESIRED_PATH)
         )
         self.create_subscription(Path, topics.PLAN, self._on_plan, contract_qos(topics.PLAN))
+        self._waiting_for_robot = v["start_on_odometry"]
+        self._odom_sub = self.create_subscription(Odometry, topics.ODOM, self._on_odom, 1)
         self.params.on_change(self._on_params_set)
         self.windows_published = 0
         self.exit_code = 0
@@ -107,6 +110,17 @@ class PathPublisherNode(Node):
         if self.lockstep is not None:
             self.lockstep.allow(self._covered_ns)
 
+    def _on_odom(self, msg: Odometry):
+        """The robot's first odometry starts the analytic reference (start_on_odometry)."""
+        if not self._waiting_for_robot:
+            return
+        self._waiting_for_robot = False
+        stamp = stamp_to_ns(msg.header.stamp)
+        if stamp != self.reference.origin_ns:
+            self.reference.restart(stamp)
+            self._publish_display()
+            self._publish_window()
+
     def _on_plan(self, msg: Path):
         """A planner's path: poses of the axle midpoint (base_link of a diff-drive robot)."""
         v = self.params.values
@@ -119,6 +133,7 @@ class PathPublisherNode(Node):
             self.warnings.warn("bad_plan", f"/plan refused, keeping the current reference: {exc}")
             return
         self.get_logger().info(f"/plan: {len(points)} points, {traj.duration:.2f} s")
+        self._waiting_for_robot = False  # the plan is the reference from now on
         self.reference.replace(traj, self.get_clock().now().nanoseconds)
         self._publish_display()
         self._publish_window()

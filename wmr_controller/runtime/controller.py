@@ -81,7 +81,8 @@ def odometry_from_body_twist(stamp_ns, x, y, yaw, vx_body, vy_body, omega) -> Od
 
 
 class TrackingMetrics:
-    """Online per-axis max |e|, RMS, ISE and min/max of the tracking error."""
+    """Online per-axis max |e|, RMS, ISE and min/max of the tracking error: the definition of
+    ``sim.metrics.tracking_metrics``, accumulated sample by sample."""
 
     def __init__(self):
         self.n = 0
@@ -127,8 +128,10 @@ INFEASIBLE_NOTICE = (
 class TrackingController:
     """Holds the latest inputs and runs one law at each sample instant."""
 
-    def __init__(self, law, input_timeout: float, trigger: str = "timer"):
+    def __init__(self, law, input_timeout: float, trigger: str = "timer", metrics_from=0.0):
         self.law = law
+        self.metrics_from_ns = int(round(metrics_from * NS))  # after the first controlled sample
+        self.first_controlled_ns: int | None = None
         self.input_timeout_ns = int(round(input_timeout * NS))
         self.trigger = trigger
         self.odometry: Odometry | None = None
@@ -229,7 +232,10 @@ class TrackingController:
         if not all(math.isfinite(v) for v in (*out.tau_wheels, *out.error)):
             text = f"law output not finite: {out.tau_wheels}"
             return self._refuse_output(now_ns, Fault("law_output", text))
-        self.metrics.add(now_ns / NS, out.error)
+        if self.first_controlled_ns is None:
+            self.first_controlled_ns = now_ns
+        if now_ns - self.first_controlled_ns >= self.metrics_from_ns:
+            self.metrics.add((now_ns - self.first_controlled_ns) / NS, out.error)
         infeasible = getattr(self.law, "infeasible_reference_seen", False)
         notice = INFEASIBLE_NOTICE if infeasible and not self._told_infeasible else None
         self._told_infeasible = infeasible

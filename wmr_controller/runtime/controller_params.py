@@ -59,6 +59,16 @@ def controller_spec() -> NodeSpec:
             read_only=True,
         ),
         string("metrics_file", "", "Write the tracking metrics as JSON here at shutdown"),
+        double(
+            "metrics_from",
+            0.0,
+            "Tracking metrics from this long after the first controlled sample (a scenario's "
+            "metrics_from)",
+            "s",
+            0.0,
+            1e7,
+            read_only=True,
+        ),
         boolean("use_sim_time", False, "Run on /clock (fast and lockstep runs)"),
         *participant_specs(),
     ]

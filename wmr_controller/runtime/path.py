@@ -31,6 +31,10 @@ class ReferencePublisher:
         self.trajectory, self.origin_ns = trajectory, int(origin_ns)
         self.spacing_ns, self.horizon_ns = int(spacing_ns), int(horizon_ns)
 
+    def restart(self, origin_ns: int) -> None:
+        """The same reference from ``origin_ns`` (the grid moves with it)."""
+        self.origin_ns = int(origin_ns)
+
     def replace(self, trajectory, now_ns: int) -> None:
         """A new reference from the grid instant at or before now_ns."""
         self.trajectory = trajectory

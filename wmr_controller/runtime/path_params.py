@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD, NS
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.params import NodeSpec, ParamSpec, choice, double, string
+from wmr_controller.common.params import NodeSpec, ParamSpec, boolean, choice, double, string
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
 from wmr_controller.runtime.lockstep import participant_specs
 from wmr_controller.runtime.path import MAX_WINDOW_POINTS
@@ -112,6 +112,14 @@ def path_spec() -> NodeSpec:
             robot_from_parameter_file().cg_offset,
             "CG ahead of the axle, for the feasible families",
             "m",
+            read_only=True,
+        ),
+        boolean("use_sim_time", False, "Run on /clock (fast and lockstep runs)"),
+        boolean(
+            "start_on_odometry",
+            True,
+            "The analytic reference starts with the robot, at the first /odom stamp (false: at "
+            "this node's start)",
             read_only=True,
         ),
         *participant_specs(),

@@ -36,7 +36,14 @@ class SimulationResult:
     integration_step: float
 
     def metrics(self, t_from: float = 0.0) -> dict:
+        """Over every logged step (the paper's continuous-time figures)."""
         return tracking_metrics(self.t, self.error, t_from)
+
+    def sample_metrics(self, sample_period: float, t_from: float = 0.0) -> dict:
+        """At the sample instants t = k T only, as ct_controller and bag_report compute them
+        (T: the law's sample period; a continuous law is sampled at the node's T)."""
+        stride = steps_per_sample(sample_period, self.integration_step)
+        return tracking_metrics(self.t[::stride], self.error[::stride], t_from)
 
 
 def simulate(

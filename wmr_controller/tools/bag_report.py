@@ -2,9 +2,11 @@
 
     ros2 run wmr_controller bag_report runs/closed_loop/bag --output runs/closed_loop/report
 
-Reads /odom (the actual q) and /tracking_error (e, de, tau3 per sample, stamped with the
-sample instant); the desired q_d = q + e at each sample. The metrics are the ones
-``experiment`` prints for an offline run (max |e|, RMS, ISE, min..max per axis).
+Reads /tracking_error (e, de, tau3 per controller sample, stamped with the sample instant)
+and /odom (the actual q): each sample is paired with the odometry it was computed from (the
+last /odom at or before its stamp), so the desired q_d = q + e. The metrics are those of
+``experiment`` and of the controller: at the controller's samples, from ``--metrics-from`` s
+after the first (sim.metrics.tracking_metrics).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
 
     warnings: list[str] = []
     reader = BagReader(bag_path, on_warning=warnings.append)
-    poses, errors, commands = {}, {}, []
+    poses, errors, commands = {}, [], []  # every sample kept, even two at one stamp (fast)
     undecodable: dict[str, int] = {}
     types = {odom_topic: Odometry, error_topic: JointState, COMMANDS: Float64MultiArray}
     for m in reader:
@@ -63,19 +65,32 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
                 poses[stamp_to_ns(msg.header.stamp)] = (p.x, p.y, yaw)
         elif m.topic == error_topic:
             if len(msg.position) == 3 and len(msg.effort) == 3:
-                errors[stamp_to_ns(msg.header.stamp)] = (list(msg.position), list(msg.effort))
+                errors.append((stamp_to_ns(msg.header.stamp), list(msg.position), list(msg.effort)))
         else:
             commands.append((m.log_time_ns, list(msg.data)))
     warnings += [f"{topic}: skipped {n} undecodable messages" for topic, n in undecodable.items()]
-    stamps = sorted(set(poses) & set(errors))
-    if not stamps:
+    errors.sort(key=lambda sample: sample[0])  # stable: samples in the order they came
+    stamps, odom_stamps = [s for s, _, _ in errors], sorted(poses)
+    used = pair_with_odometry(stamps, odom_stamps)
+    kept = [(e, o) for e, o in zip(errors, used, strict=True) if o is not None]
+    if not kept:
         why = f" ({warnings[0]})" if warnings else ""
-        raise BagReadError(f"{bag_path}: no sample has both {odom_topic} and {error_topic}{why}")
-    t = (np.array(stamps) - stamps[0]) / 1e9
-    q = np.array([poses[s] for s in stamps])
-    error = np.array([errors[s][0] for s in stamps])
-    tau3 = np.array([errors[s][1] for s in stamps])
+        raise BagReadError(
+            f"{bag_path}: no {error_topic} sample has an {odom_topic} at or before it{why}"
+        )
+    t = (np.array([e[0] for e, _ in kept]) - kept[0][0][0]) / 1e9
+    q = np.array([poses[o] for _, o in kept])
+    error = np.array([e[1] for e, _ in kept])
+    tau3 = np.array([e[2] for e, _ in kept])
     return RunData(t, q, error, tau3, commands, warnings)
+
+
+def pair_with_odometry(sample_stamps, odom_stamps) -> list:
+    """For each controller sample (its /tracking_error stamp), the stamp of the odometry it
+    was computed from: the last /odom stamped at or before it (in lockstep the one stamped at
+    it; in realtime and fast the latest the controller had). None when there is none."""
+    positions = np.searchsorted(np.asarray(odom_stamps, dtype=np.int64), sample_stamps, "right")
+    return [odom_stamps[i - 1] if i > 0 else None for i in positions.tolist()]
 
 
 def main(argv=None) -> int:
@@ -87,17 +102,26 @@ def main(argv=None) -> int:
         default=None,
         help="folder for metrics.json and the PNGs (default <bag>/report)",
     )
+    parser.add_argument(
+        "--metrics-from",
+        type=float,
+        default=0.0,
+        help="metrics from this long after the first sample [s] (the scenario's metrics_from)",
+    )
     parser.add_argument("--no-plots", action="store_true")
     args = parser.parse_args(argv)
     output = args.output or Path(args.bag) / "report"
     try:
         run = read_run(args.bag)
-        metrics = tracking_metrics(run.t, run.error)
+        if not 0.0 <= args.metrics_from < float("inf"):
+            raise ValueError(f"--metrics-from: must be >= 0 and finite, got {args.metrics_from}")
+        metrics = tracking_metrics(run.t, run.error, args.metrics_from)
         write_metrics_json(
             output / "metrics.json",
             {
                 "bag": str(args.bag),
                 "samples": len(run.t),
+                "metrics_from": args.metrics_from,
                 "duration": float(run.t[-1]),
                 "metrics": metrics,
                 "reader_warnings": run.warnings,
@@ -114,6 +138,10 @@ def main(argv=None) -> int:
     for w in run.warnings:
         print(f"bag_report: warning: {w}", file=sys.stderr)
     print(f"bag {args.bag}: {len(run.t)} samples over {run.t[-1]:.2f} s")
+    print(
+        "tracking error from the bag, at the controller's samples, from "
+        f"{args.metrics_from:g} s after the first:"
+    )
     print(metrics_table(metrics))
     print(f"wrote {output / 'metrics.json'}" + "".join(f"\nwrote {p}" for p in plots))
     return 0

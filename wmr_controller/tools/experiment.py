@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.sim.closed_loop import check_size, run_scenario
 from wmr_controller.sim.scenario import load_scenario
@@ -38,7 +39,8 @@ def main(argv=None) -> int:
         start = time.perf_counter()
         result = run_scenario(scenario, args.duration)
         elapsed = time.perf_counter() - start
-        metrics = result.metrics(scenario.metrics_from)
+        sample_period = scenario.controller.get("sample_period") or DEFAULT_SAMPLE_PERIOD
+        metrics = result.sample_metrics(sample_period, scenario.metrics_from)
         output = args.output or Path("runs") / scenario.name
         payload = {
             "scenario": scenario.name,
@@ -49,6 +51,7 @@ def main(argv=None) -> int:
             "integration_step": result.integration_step,
             "saturated_fraction": float(result.saturated.mean()),
             "metrics_from": scenario.metrics_from,
+            "metrics_sample_period": sample_period,
             "metrics": metrics,
             "wall_time_s": elapsed,
         }
@@ -66,6 +69,8 @@ def main(argv=None) -> int:
         f"{result.t[-1]:.2f} s, control period {result.control_period * 1e3:g} ms, "
         f"saturated {100 * payload['saturated_fraction']:.1f} % of the time"
     )
+    window = f"t = k {sample_period:g} s, from {scenario.metrics_from:g} s"
+    print(f"tracking error at the samples {window}:")
     print(metrics_table(metrics))
     print(f"wrote {output / 'metrics.json'}" + "".join(f"\nwrote {p}" for p in plots))
     return 0

@@ -19,11 +19,16 @@ from pathlib import Path
 import yaml
 
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.laws.parameters import parameters_of_law
-from wmr_controller.runtime.path_params import parameters_of_trajectory
+from wmr_controller.common.numbers import positive
+from wmr_controller.common.yaml_io import load_yaml
+from wmr_controller.laws.parameters import flatten, parameters_of_law
+from wmr_controller.runtime.controller_params import controller_spec
+from wmr_controller.runtime.live_bridge import bridge_spec
+from wmr_controller.runtime.path_params import parameters_of_trajectory, path_spec
+from wmr_controller.runtime.recording_params import recorder_spec
 from wmr_controller.sim.scenario import Scenario, load_scenario
 from wmr_sim.model import RobotParameters
-from wmr_sim.plant_params import STATE_UNITS
+from wmr_sim.plant_params import STATE_UNITS, plant_spec
 
 
 def _robot(params: RobotParameters) -> dict:
@@ -35,9 +40,10 @@ def node_parameters(
     clock_mode: str = "lockstep",
     duration: float | None = None,
     recording: bool = False,
+    live: bool = False,
 ) -> dict:
     """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher (and
-    the recorder's lockstep part when ``recording``)."""
+    the recorder when ``recording``, the Foxglove bridge when ``live``)."""
     for key in ("measurement_noise", "actuation_delay"):  # offline-only loop effects
         if getattr(scenario, key, None) is not None:
             raise ConfigError(f"{key}: the ROS nodes do not simulate it (offline: experiment)")
@@ -53,7 +59,7 @@ def node_parameters(
         "integration_step": scenario.integration_step,
         "publish_period": period,
         "duration": float(duration if duration is not None else scenario.duration),
-        "min_odom_subscribers": 2 if recording else 1,
+        "min_odom_subscribers": 1 + recording + live,  # robot time starts once all listen
         **{f"initial_state.{k}": float(getattr(state, k)) for k in STATE_UNITS},
         **_robot(scenario.plant),
     }
@@ -61,6 +67,7 @@ def node_parameters(
         plant["lockstep.participants"] = participants
     controller.update(
         use_sim_time=sim_time,
+        metrics_from=scenario.metrics_from,
         trigger="odom" if lockstep else "timer",
         **{"lockstep.participate": lockstep},
         **_robot(scenario.controller_robot),
@@ -75,6 +82,52 @@ def node_parameters(
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
     if recording:
         out["recorder"] = {"use_sim_time": sim_time, "lockstep.participate": lockstep}
+    if live:
+        out["foxglove_bridge"] = {"use_sim_time": sim_time, "plant_clock_mode": clock_mode}
+    return out
+
+
+def node_specs() -> dict:
+    """The spec of every node a run may start, by node name."""
+    return {
+        spec.node: spec
+        for spec in (
+            plant_spec(),
+            controller_spec(),
+            path_spec(),
+            recorder_spec(),
+            bridge_spec(),
+        )
+    }
+
+
+def apply_parameter_files(params: dict, files) -> dict:
+    """``params`` updated with ROS parameter files (``node: ros__parameters: ...``; ``/**``
+    for every node), in order; each node's result is checked by its spec, so a bad file is
+    refused here, with the file and the parameter named, before any node starts."""
+    specs = node_specs()
+    out = {node: dict(values) for node, values in params.items()}
+    for path in files:
+        data = load_yaml(path, "--params-file")
+        if not isinstance(data, dict):
+            raise ConfigError(f"--params-file: {path}: expected node: ros__parameters: ...")
+        for node, section in data.items():
+            values = section.get("ros__parameters") if isinstance(section, dict) else None
+            if not isinstance(values, dict):
+                raise ConfigError(f"--params-file: {path}: {node}: no ros__parameters mapping")
+            targets = list(out) if node in ("/**", "**") else [node.lstrip("/")]
+            for target in targets:
+                if target not in out:
+                    raise ConfigError(
+                        f"--params-file: {path}: {node}: not a node of this run "
+                        f"(expected one of: {', '.join(out)})"
+                    )
+                out[target].update(flatten(values))
+    for node, values in out.items():
+        try:
+            specs[node].validate(values)
+        except ConfigError as exc:
+            raise ConfigError(f"{node}: {exc}") from None
     return out
 
 
@@ -86,15 +139,33 @@ def params_file_text(params: dict) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="scenario_params", description=__doc__.splitlines()[0])
-    parser.add_argument("scenario")
+    parser.add_argument("scenario", help="scenario YAML: a path, or one under config/")
     parser.add_argument("--clock", choices=("realtime", "fast", "lockstep"), default="lockstep")
-    parser.add_argument("--duration", type=float, default=None)
-    parser.add_argument("--recording", action="store_true")
-    parser.add_argument("--output", type=Path, required=True)
+    parser.add_argument(
+        "--duration", default=None, help="robot time [s], > 0 (default: the scenario's)"
+    )
+    parser.add_argument("--recording", action="store_true", help="a recorder takes part")
+    parser.add_argument("--live", action="store_true", help="a Foxglove bridge listens too")
+    parser.add_argument(
+        "--params-file",
+        action="append",
+        default=[],
+        type=Path,
+        help="ROS parameter file applied after the scenario's (repeatable)",
+    )
+    parser.add_argument("--output", type=Path, required=True, help="the params file to write")
     args = parser.parse_args(argv)
     try:
+        duration = None
+        if args.duration is not None:
+            try:
+                duration = float(args.duration)
+            except ValueError:
+                raise ConfigError(f"--duration: expected seconds, got {args.duration!r}") from None
+            positive(duration, "--duration")
         scenario = load_scenario(args.scenario)
-        params = node_parameters(scenario, args.clock, args.duration, args.recording)
+        params = node_parameters(scenario, args.clock, duration, args.recording, args.live)
+        params = apply_parameter_files(params, args.params_file)
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(params_file_text(params))
     except (ConfigError, OSError) as exc:

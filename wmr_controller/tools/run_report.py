@@ -1,0 +1,167 @@
+"""The end of a ``run_closed_loop.sh`` run: its verdict in one line, the metrics of what ran,
+the bag (repaired when the recorder did not close it) and its report.
+
+    python -m wmr_controller.tools.run_report RUN_DIR --status completed|failed|interrupted \
+        plant_sim=0 ct_controller=0 ...
+
+Node exit codes are as bash reports them (128 + N: killed by signal N). Exit 0 only for a run
+that completed with every node ending cleanly and a readable bag; 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.yaml_io import load_yaml
+from wmr_controller.tools.report import metrics_table
+
+ERROR_LINE = re.compile(r"\[(?:ERROR|FATAL)\][^:]*\]: (.*)")
+LOG_TAIL = 5
+
+
+def describe_exit(code: int) -> str:
+    if code == 0:
+        return "ended cleanly"
+    if code > 128:
+        try:
+            name = signal.Signals(code - 128).name
+        except ValueError:
+            name = f"signal {code - 128}"
+        return f"was killed by {name}"
+    return f"exited with {code}"
+
+
+def last_error(log: Path) -> str | None:
+    """The last ERROR/FATAL line a node logged (its one-line reason), or a traceback's end."""
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        match = ERROR_LINE.search(line)
+        if match:
+            return match.group(1)
+    if any(line.startswith("Traceback") for line in lines):
+        return "Traceback: " + next((x for x in reversed(lines) if x.strip()), "")
+    return next((x for x in reversed(lines) if x.strip() and not x.startswith("[")), None)
+
+
+def tail(log: Path, n: int = LOG_TAIL) -> list[str]:
+    try:
+        return log.read_text(errors="replace").splitlines()[-n:]
+    except OSError:
+        return []
+
+
+def verdict(run: Path, status: str, codes: dict[str, int]) -> tuple[int, list[str]]:
+    """(exit code, lines for the terminal)."""
+    logs = run / "logs"
+    out = []
+    if status == "interrupted":
+        return 130, ["run_closed_loop: interrupted: the metrics below cover what ran"]
+    first = next(iter(codes), None)
+    if status == "failed" and first is not None:
+        reason = last_error(logs / f"{first}.log") or "no reason in its log"
+        out.append(f"run_closed_loop: {first} {describe_exit(codes[first])}: {reason}")
+        named = [n for n in codes if n != first and n in reason]
+        for name in named or [n for n in codes if n != first and codes[n] > 128]:
+            out.append(f"  {name} {describe_exit(codes[name])}; the end of its log:")
+            out += [f"    {line}" for line in tail(logs / f"{name}.log")]
+        return 1, out
+    bad = {n: c for n, c in codes.items() if c != 0}
+    if bad:
+        for name, code in bad.items():
+            reason = last_error(logs / f"{name}.log") or "no reason in its log"
+            out.append(f"run_closed_loop: {name} {describe_exit(code)}: {reason}")
+        return 1, out
+    return 0, out
+
+
+def controller_metrics(run: Path) -> list[str]:
+    path = run / "controller_metrics.json"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return ["controller: no metrics (it did not write controller_metrics.json)"]
+    lines = [
+        f"controller: {data['samples']} samples, {data['zero_torque_samples']} with zero torque"
+    ]
+    if data.get("metrics"):
+        window = data.get("metrics_window", "")
+        lines.append(f"tracking error at the controller's samples{window}:")
+        lines.append(metrics_table(data["metrics"]))
+    return lines
+
+
+def metrics_from(run: Path) -> float:
+    try:
+        params = load_yaml(run / "params.yaml", "params")
+        return float(params["ct_controller"]["ros__parameters"].get("metrics_from", 0.0))
+    except (ConfigError, KeyError, TypeError, ValueError):
+        return 0.0
+
+
+def finish_bag(run: Path, codes: dict[str, int]) -> tuple[int, list[str]]:
+    """Repair the bag if the recorder did not close it, then report it."""
+    bag = run / "bag"
+    if not bag.exists():
+        return 0, []
+    out, rc = [], 0
+    if codes.get("recorder", 0) != 0 or not (bag / "metadata.yaml").exists():
+        repair = subprocess.run(
+            [sys.executable, "-m", "wmr_controller.tools.bag_reindex", str(bag)],
+            capture_output=True,
+            text=True,
+        )
+        if repair.returncode == 0:
+            out.append("run_closed_loop: the recorder did not close the bag: repaired it")
+        else:
+            out.append(f"run_closed_loop: bag not repaired: {repair.stderr.strip()}")
+            rc = 1
+    report = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "wmr_controller.tools.bag_report",
+            str(bag),
+            "--output",
+            str(run / "report"),
+            "--metrics-from",
+            str(metrics_from(run)),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    out += report.stdout.rstrip().splitlines() + report.stderr.rstrip().splitlines()
+    return rc or (1 if report.returncode else 0), out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="run_report", description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="the run's folder")
+    parser.add_argument("--status", choices=("completed", "failed", "interrupted"), required=True)
+    parser.add_argument("codes", nargs="*", help="NODE=EXIT_CODE, the first node to end first")
+    args = parser.parse_intermixed_args(argv)
+    codes = {}
+    for item in args.codes:
+        name, _, code = item.partition("=")
+        codes[name] = int(code) if code.lstrip("-").isdigit() else 1
+    rc, lines = verdict(args.run, args.status, codes)
+    if lines:
+        print("\n".join(lines), file=sys.stderr if rc else sys.stdout)
+    print("\n".join(controller_metrics(args.run)))
+    bag_rc, bag_lines = finish_bag(args.run, codes)
+    if bag_lines:
+        print("\n".join(bag_lines))
+    return rc or bag_rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
