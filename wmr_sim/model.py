@@ -42,6 +42,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from wmr_controller.common.angles import quaternion_yaw, yaw_quaternion
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import number
 
@@ -104,6 +105,13 @@ class RobotParameters:
         for name, factor in factors.items():
             values[name] *= factor
         return RobotParameters(**values)
+
+
+def velocity_from_body_twist(yaw, vx_body, vy_body, omega):
+    """dq = [R(yaw) [vx, vy], omega]: the world velocity of a point moving at (vx, vy) in the
+    body frame."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * vx_body - s * vy_body, s * vx_body + c * vy_body, omega
 
 
 class DiffDriveModel:
@@ -201,6 +209,18 @@ class DiffDriveModel:
         """nu from dq (least squares: exact when dq is admissible)."""
         c, s = math.cos(theta), math.sin(theta)
         return c * dq[0] + s * dq[1], dq[2]
+
+    def body_twist(self, v, omega):
+        """The CG's twist in base_link (the frame at the CG, x forward): what /odom carries.
+        The CG, d ahead of the axle, moves sideways at d omega."""
+        return v, self.d * omega, omega
+
+    def measured(self, x, y, theta, v, omega):
+        """(q, dq) of the CG as a controller reconstructs them from /odom: the yaw through its
+        unit quaternion, dq from the body twist (velocity_from_body_twist). The offline loop
+        measures the same way, so that lockstep runs equal it to the last bit."""
+        yaw = quaternion_yaw(*yaw_quaternion(theta))
+        return (x, y, yaw), velocity_from_body_twist(yaw, *self.body_twist(v, omega))
 
     def wheel_rates(self, v, omega):
         return (v - self.b * omega) / self.r, (v + self.b * omega) / self.r

@@ -272,9 +272,7 @@ class PlantNode(Node):
         odom.pose.pose.position.x, odom.pose.pose.position.y = s.x, s.y
         odom.pose.pose.orientation = yaw_to_quaternion(s.theta)
         twist = odom.twist.twist
-        twist.linear.x = s.v
-        twist.linear.y = model.d * s.omega  # the CG is ahead of the axle
-        twist.angular.z = s.omega
+        twist.linear.x, twist.linear.y, twist.angular.z = model.body_twist(s.v, s.omega)
         self.odom_pub.publish(odom)
         if self.clock_pub is not None:
             self.clock_pub.publish(ClockMsg(clock=stamp))

@@ -21,7 +21,6 @@ from wmr_controller.reference.paper import Hold
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.closed_loop import run_scenario, simulate
 from wmr_controller.sim.loop_effects import DelayedNoisyLaw, delay_steps, noise_sequence
-from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_controller.tools import experiment
 from wmr_controller.tools import sweep as cli
@@ -104,9 +103,9 @@ def scalar_laws(kind):
     return out
 
 
-# ---- the batched loop with delays, per-step metrics, per-robot radius and motor limit ----------
+# ---- the batched loop with delays, per-robot radius and motor limit ---------------------------
 @pytest.mark.parametrize("kind", ["pd_digital", "pid_ct"])
-def test_batch_delays_and_step_metrics_reproduce_scalar_simulate(kind):
+def test_batch_delays_reproduce_scalar_simulate(kind):
     """Robot i of the batch = simulate with DelayedNoisyLaw (applied step by step) around the
     scalar law: same plant (radius, motor limit), disturbance, noise and delay schedule."""
     duration, metrics_from = 3.0, 0.4
@@ -136,7 +135,6 @@ def test_batch_delays_and_step_metrics_reproduce_scalar_simulate(kind):
         disturbance=DISTURBANCES,
         measurement_noise=noise,
         metrics_from=metrics_from,
-        step_metrics=True,
         actuation_delay=delays[:n_s],
     )
     assert len(set(np.ptp(delays, axis=0))) > 1 and delays[:, 2].min() > ratio
@@ -152,7 +150,7 @@ def test_batch_delays_and_step_metrics_reproduce_scalar_simulate(kind):
             disturbance=DISTURBANCES[i],
         )
         np.testing.assert_allclose(run.final_state[i, :3], res.q[-1], rtol=0, atol=1e-9)
-        expected = tracking_metrics(res.t, res.error, metrics_from)  # every step, as experiment
+        expected = res.sample_metrics(PERIOD, metrics_from)  # at the samples, as experiment
         for j, axis in enumerate(AXES):
             e = expected[axis]
             assert run.ise[i, j] == pytest.approx(e["ise"], rel=1e-9, abs=1e-15)
@@ -350,10 +348,10 @@ def test_report_quantiles_chunks_and_worst_cases_reproduced_by_experiment(files,
                     w["metrics"][axis][key], rel=1e-9, abs=1e-14
                 )
         res = run_scenario(load_scenario(path))
-        keep = res.t >= load_scenario(path).metrics_from - 1e-12
-        assert np.max(np.hypot(*res.error[keep, :2].T)) == pytest.approx(
-            w["max_position"], rel=1e-9
-        )
+        stride = round(res.control_period / res.integration_step)
+        t, error = res.t[::stride], res.error[::stride]  # the samples, as experiment
+        keep = t >= load_scenario(path).metrics_from - 1e-12
+        assert np.max(np.hypot(*error[keep, :2].T)) == pytest.approx(w["max_position"], rel=1e-9)
         text = path.read_text()
         assert "measurement_noise" in text and "actuation_delay" in text  # the loop effects too
         assert w["experiment_check"]["max_rel_diff"] < 1e-9

@@ -27,6 +27,7 @@ from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.base import ControlOutput
 from wmr_controller.reference.sampled import SampledTrajectory
+from wmr_sim.model import velocity_from_body_twist
 
 # Largest |value| accepted in an input (m, rad, m/s, rad/s, m/s^2): no robot's state, yet
 # small enough that no product in a law (gains <= 1e6, squared speeds) comes near overflow.
@@ -74,10 +75,7 @@ def odometry_from_body_twist(stamp_ns, x, y, yaw, vx_body, vy_body, omega) -> Od
     values = (x, y, yaw, vx_body, vy_body, omega)
     if not all(abs(v) <= MAX_INPUT_MAGNITUDE for v in values):  # False for NaN too
         return None
-    c, s = math.cos(yaw), math.sin(yaw)
-    return Odometry(
-        stamp_ns, (x, y, yaw), (c * vx_body - s * vy_body, s * vx_body + c * vy_body, omega)
-    )
+    return Odometry(stamp_ns, (x, y, yaw), velocity_from_body_twist(yaw, vx_body, vy_body, omega))
 
 
 class TrackingMetrics:

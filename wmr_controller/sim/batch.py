@@ -14,11 +14,9 @@ position error |(e_x, e_y)|, the torque effort int(tau_l^2 + tau_r^2) dt of the 
 turns non-finite or whose error leaves ``error_bound`` is marked failed at that time and put
 back on the reference so the arrays stay finite; its metrics are then not meaningful.
 
-Two options serve ``sweep`` (docs/tuning.md): ``step_metrics`` puts the error metrics on every
-integration step instead of the sample grid (as ``experiment``'s tracking_metrics of
-``simulate``), and ``actuation_delay`` delays each robot's commands by whole integration steps
-(latency and sample jitter, sim/loop_effects.py); the effort is then that of the torques the
-wheels actually get, step by step. Without them the loop is the one above, unchanged.
+``actuation_delay`` (for ``sweep``, docs/tuning.md) delays each robot's commands by whole
+integration steps (latency and sample jitter, sim/loop_effects.py); the effort is then that of
+the torques the wheels actually get, step by step. Without it the loop is the one above.
 """
 
 from __future__ import annotations
@@ -30,7 +28,7 @@ import numpy as np
 
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.paper_batch import wrap_angle
-from wmr_controller.sim.sampling import steps_per_sample
+from wmr_controller.sim.sampling import step_times, steps_per_sample
 
 
 @dataclass
@@ -109,15 +107,14 @@ class _ReducedRk4:
 
 
 class _Metrics:
-    """Online per-robot metrics from ``metrics_from`` on: the error ones on the grid ``t``
-    (spacing ``dt``: the samples, or every integration step), the input ones on the samples."""
+    """Online per-robot metrics on the samples ``t`` (``period`` apart) from ``metrics_from``
+    on: the definition of sim.metrics.tracking_metrics, plus effort and saturation."""
 
-    def __init__(self, n, t, keep, dt, sample_keep, period):
+    def __init__(self, n, t, keep, period):
         self.keep, self.n_kept = keep, int(keep.sum())
-        self.sample_keep, self.n_kept_samples = sample_keep, int(sample_keep.sum())
         first = int(np.argmax(keep))
         self.span = float(t[-1] - t[first])
-        self.weight = np.where(keep, dt, 0.0)  # trapezoid weights on the kept grid points
+        self.weight = np.where(keep, period, 0.0)  # trapezoid weights on the kept samples
         self.weight[first] *= 0.5
         self.weight[-1] *= 0.5
         self.period = period
@@ -137,17 +134,17 @@ class _Metrics:
             np.maximum(self.max_pos2, pos2, out=self.max_pos2)
 
     def add_input(self, k, tl, tr, saturated):
-        if self.sample_keep[k]:
+        if self.keep[k]:
             self.effort += (tl * tl + tr * tr) * self.period
             self.n_sat += saturated
 
     def add_saturation(self, k, saturated):
-        if self.sample_keep[k]:
+        if self.keep[k]:
             self.n_sat += saturated
 
     def add_applied(self, k, tl, tr, h):
         """Torques applied over one integration step of sample interval k."""
-        if self.sample_keep[k]:
+        if self.keep[k]:
             self.effort += (tl * tl + tr * tr) * h
 
 
@@ -205,16 +202,14 @@ def simulate_batch(
     metrics_from: float = 0.0,
     error_bound: float = math.inf,
     record: bool = False,
-    step_metrics: bool = False,
     actuation_delay=None,
 ) -> BatchRun:
     """N robots: ``plant_model`` with scalar or (N,) parameters, ``initial_states`` (N, 5) or
     (5,) [x, y, theta, v, omega], ``disturbance`` tau_d (N, 3) or (3,), ``measurement_noise``
     (n_samples, G, 6) added to [q, dq] measured by robot i from group i % G (N % G == 0).
     Failure: non-finite state, |(e_x, e_y)| > error_bound or |e_theta| > error_bound (checked
-    at the samples). ``step_metrics``: error metrics on every integration step.
-    ``actuation_delay`` (n_samples, N): integration steps from sample k to the arrival of its
-    command at robot i's wheels (see _DelayedCommands)."""
+    at the samples). ``actuation_delay`` (n_samples, N): integration steps from sample k to
+    the arrival of its command at robot i's wheels (see _DelayedCommands)."""
     if not (duration > 0.0 and math.isfinite(duration)):
         raise ConfigError(f"duration: must be > 0, got {duration!r}")
     period = control_period or law.sample_period or integration_step
@@ -234,17 +229,12 @@ def simulate_batch(
         noise.ndim != 3 or noise.shape[0] < n_s or noise.shape[2] != 6 or n % noise.shape[1]
     ):
         raise ConfigError(f"measurement_noise: expected ({n_s}, G, 6), N % G == 0")
-    t = np.arange(n_s + 1) * ratio * h  # the same instants as simulate's arange(n + 1) * h
+    t = step_times(n_s + 1, ratio * h)  # the sample instants of simulate (and of the nodes)
     keep = t >= metrics_from - 1e-12
     if keep.sum() < 2:
         raise ConfigError(f"metrics_from: {metrics_from} leaves less than two samples")
-    if step_metrics:  # the reference on every step, as simulate evaluates it
-        t_grid, stride = np.arange(n_steps + 1) * h, ratio
-        metrics = _Metrics(n, t_grid, t_grid >= metrics_from - 1e-12, h, keep, period)
-    else:
-        t_grid, stride = t, 1
-        metrics = _Metrics(n, t, keep, period, keep, period)
-    ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t_grid))
+    metrics = _Metrics(n, t, keep, period)
+    ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t))
     delayed = None
     if actuation_delay is not None:
         delayed = _DelayedCommands(actuation_delay, n, n_s, ratio)
@@ -258,7 +248,7 @@ def simulate_batch(
             c, s = np.cos(th), np.sin(th)
             dw = d * w
             dq = (v * c - dw * s, v * s + dw * c, w)
-            qd = ref_q[k * stride]
+            qd = ref_q[k]
             e = (qd[0] - x, qd[1] - y, wrap_angle(qd[2] - th))
             pos2 = e[0] * e[0] + e[1] * e[1]
             ok = (pos2 <= error_bound**2) & (np.abs(e[2]) <= error_bound) & np.isfinite(v + w)
@@ -270,7 +260,7 @@ def simulate_batch(
                 dq = tuple(np.where(bad, 0.0, a) for a in dq)
                 e = tuple(np.where(bad, 0.0, a) for a in e)
                 pos2 = np.where(bad, 0.0, pos2)
-            metrics.add_error(k * stride, e, pos2)
+            metrics.add_error(k, e, pos2)
             if record:
                 rec["q"].append((x.copy(), y.copy(), th.copy()))
                 rec["dq"].append(dq)
@@ -280,8 +270,7 @@ def simulate_batch(
             mq, mdq = (x, y, th), dq
             if noise is not None:
                 mq, mdq = _with_noise(mq, noise[k], 0), _with_noise(dq, noise[k], 3)
-            ks = k * stride
-            out = law.compute(mq, mdq, qd, ref_dq[ks], ref_ddq[ks], period)
+            out = law.compute(mq, mdq, qd, ref_dq[k], ref_ddq[k], period)
             tl, tr = np.clip(out.tau_left, -lim, lim), np.clip(out.tau_right, -lim, lim)
             if delayed is None:
                 metrics.add_input(k, tl, tr, out.saturated)
@@ -296,10 +285,6 @@ def simulate_batch(
             for j in range(ratio):
                 if j:
                     c, s = np.cos(th), np.sin(th)
-                    if step_metrics:
-                        qs = ref_q[k * ratio + j]
-                        e = (qs[0] - x, qs[1] - y, wrap_angle(qs[2] - th))
-                        metrics.add_error(k * ratio + j, e, e[0] * e[0] + e[1] * e[1])
                 if delayed is not None:
                     tl, tr = delayed.applied(k * ratio + j)
                     metrics.add_applied(k, tl, tr, h)
@@ -326,7 +311,7 @@ def simulate_batch(
         rms=np.sqrt(m.sum_sq.T / m.n_kept),
         max_position=np.sqrt(m.max_pos2),
         effort=m.effort,
-        saturated_fraction=m.n_sat / max(1, m.n_kept_samples - 1),
+        saturated_fraction=m.n_sat / max(1, m.n_kept - 1),
         failed_at=failed_at,
         record=rec,
         error_min=m.lo.T.copy(),

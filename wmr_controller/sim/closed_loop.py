@@ -15,7 +15,7 @@ import numpy as np
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.sim.loop_effects import wrap_law
 from wmr_controller.sim.metrics import tracking_metrics
-from wmr_controller.sim.sampling import steps_per_sample
+from wmr_controller.sim.sampling import step_times, steps_per_sample
 from wmr_controller.sim.scenario import Scenario
 from wmr_sim.integrator import RobotState, rk4_step_scalar
 from wmr_sim.model import DiffDriveModel
@@ -34,6 +34,7 @@ class SimulationResult:
     saturated: np.ndarray  # (n,) bool
     control_period: float
     integration_step: float
+    state: np.ndarray | None = None  # (n, 7) the plant's own state: q, v, omega, wheel angles
 
     def metrics(self, t_from: float = 0.0) -> dict:
         """Over every logged step (the paper's continuous-time figures)."""
@@ -68,7 +69,7 @@ def simulate(
     state = (initial_state or RobotState()).as_tuple()
     if not all(math.isfinite(v) for v in state):
         raise ConfigError("initial_state: must be finite")
-    t = np.arange(n + 1) * h
+    t = step_times(n + 1, h)
     ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t))
     law.reset()
     log_state = [state]
@@ -81,9 +82,9 @@ def simulate(
     step = rk4_step_scalar
     for k in range(n):
         x, y, th, v, w = state[:5]
-        if k % ratio == 0:
-            dq = plant_model.velocity_from_twist(th, v, w)
-            out = law.compute((x, y, th), dq, ref_q[k], ref_dq[k], ref_ddq[k], period)
+        if k % ratio == 0:  # the law sees the state as /odom carries it
+            q_meas, dq = plant_model.measured(x, y, th, v, w)
+            out = law.compute(q_meas, dq, ref_q[k], ref_dq[k], ref_ddq[k], period)
             tau, tau3, sat = out.tau_wheels, out.tau3, out.saturated
             tl, tr = plant_model.saturate(*tau)  # the motor limit, as Plant.advance applies it
         if disturbed:
@@ -117,6 +118,7 @@ def simulate(
         np.array(log_sat),
         period,
         h,
+        states,
     )
 
 

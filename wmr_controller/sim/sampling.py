@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
+
+from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 
 
@@ -14,3 +17,10 @@ def steps_per_sample(control_period: float, integration_step: float) -> int:
             f"{control_period} into whole steps"
         )
     return ratio
+
+
+def step_times(count: int, step: float) -> np.ndarray:
+    """The instants k step, k = 0..count-1, as the nodes compute them: integer nanoseconds
+    over 1e9 (k * step in floating point can differ in the last bit, and a lockstep run must
+    see exactly the offline reference)."""
+    return (np.arange(count, dtype=np.int64) * round(step * NS)) / NS

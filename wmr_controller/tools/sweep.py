@@ -122,7 +122,7 @@ def reproduction(case, worst: dict, scenario, result) -> dict:
         out = (np.hypot(e[:, 0], e[:, 1]) > case.error_bound) | (np.abs(e[:, 2]) > case.error_bound)
         k = int(np.argmax(out)) if out.any() else None
         return {"failed_at": None if k is None else float(result.t[::ratio][k])}
-    metrics = result.metrics(scenario.metrics_from)
+    metrics = result.sample_metrics(case.period, scenario.metrics_from)  # as experiment does
     diff = 0.0
     for axis, values in worst["metrics"].items():
         for key, value in values.items():

@@ -26,7 +26,7 @@ from wmr_controller.laws.parameters import flatten, law_mapping
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.loop_effects import delay_steps, noise_sequence
-from wmr_controller.sim.sampling import steps_per_sample
+from wmr_controller.sim.sampling import step_times, steps_per_sample
 from wmr_controller.sim.scenario import Scenario
 from wmr_sim.integrator import batch_model
 from wmr_sim.model import DiffDriveModel, RobotParameters
@@ -332,7 +332,7 @@ def controller_from_params(path) -> tuple[dict, RobotParameters]:
 def automatic_bound(trajectory, start, duration, period) -> float:
     """tune's: max(0.1, 2 x the largest error of a robot that stays at its start)."""
     n = round(duration / period)
-    q, _, _ = trajectory.evaluate(np.arange(n + 1) * period)
+    q, _, _ = trajectory.evaluate(step_times(n + 1, period))
     still = max(
         np.max(np.hypot(q[:, 0] - start[0], q[:, 1] - start[1])),
         np.max(np.abs(np.angle(np.exp(1j * (q[:, 2] - start[2]))))),
@@ -447,7 +447,7 @@ def simulate_variations(case: SweepCase, spec: SweepSpec, u: dict, record: bool 
     return simulate_batch(
         plants, law, case.trajectory(), scenario.duration, h, start, control_period=period,
         disturbance=dist, measurement_noise=noise, metrics_from=scenario.metrics_from,
-        error_bound=case.error_bound, record=record, step_metrics=True, actuation_delay=delays,
+        error_bound=case.error_bound, record=record, actuation_delay=delays,
     )  # fmt: skip
 
 
