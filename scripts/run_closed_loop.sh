@@ -132,7 +132,7 @@ start plant_sim
 echo "run_closed_loop: $clock run of $scenario in $output"
 
 # the first node to end ends the run: the plant at its duration (exit 0), or a failure
-wait -n -p ended "${pids[@]}"; ended_code=$?
+wait -n -p ended "${pids[@]}" 2>/dev/null; ended_code=$?
 for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$i]}; done
 status=completed
 [[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"

@@ -21,7 +21,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory
 
 from wmr_controller.common import topics
-from wmr_controller.common.constants import AXES
+from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.parameters import law_parameter_names
 from wmr_controller.nodes.lockstep import LockstepParticipant
@@ -172,6 +172,7 @@ class ControllerNode(Node):
             "metrics": self.core.metrics.as_dict(),
             "metrics_window": f", from {self.params.values['metrics_from']:g} s after the first",
             "samples": self.core.samples,
+            "last_sample_s": None if self.core.answered_ns is None else self.core.answered_ns / NS,
             "zero_torque_samples": self.core.zero_samples,
             "timing": self.stats.summary(),
             "warnings": dict(self.warnings.counts),

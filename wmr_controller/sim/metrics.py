@@ -8,11 +8,14 @@ from wmr_controller.common.constants import AXES
 
 
 def tracking_metrics(t, error, t_from: float = 0.0) -> dict:
-    """Per axis: max |e|, RMS, ISE (trapezoid), and the min/max range the paper reports."""
+    """Per axis: max |e|, RMS, ISE (trapezoid), and the min/max range the paper reports, over
+    the samples from ``t_from`` on; {} when there is none (a run that ended before)."""
     t = np.asarray(t)
     error = np.asarray(error)
     keep = t >= t_from - 1e-12
     t, error = t[keep], error[keep]
+    if len(t) == 0:
+        return {}
     out = {}
     for i, axis in enumerate(AXES):
         e = error[:, i]

@@ -142,7 +142,7 @@ def main(argv=None) -> int:
         "tracking error from the bag, at the controller's samples, from "
         f"{args.metrics_from:g} s after the first:"
     )
-    print(metrics_table(metrics))
+    print(metrics_table(metrics) if metrics else "(no sample from then on: the run ended before)")
     print(f"wrote {output / 'metrics.json'}" + "".join(f"\nwrote {p}" for p in plots))
     return 0
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.yaml_io import load_yaml
+from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.tools.report import metrics_table
 
 ERROR_LINE = re.compile(r"\[(?:ERROR|FATAL)\][^:]*\]: (.*)")
@@ -69,6 +70,8 @@ def verdict(run: Path, status: str, codes: dict[str, int]) -> tuple[int, list[st
     first = next(iter(codes), None)
     if status == "failed" and first is not None:
         reason = last_error(logs / f"{first}.log") or "no reason in its log"
+        if not re.search(r"t = \d", reason):
+            reason += robot_time(run)
         out.append(f"run_closed_loop: {first} {describe_exit(codes[first])}: {reason}")
         named = [n for n in codes if n != first and n in reason]
         for name in named or [n for n in codes if n != first and codes[n] > 128]:
@@ -84,6 +87,24 @@ def verdict(run: Path, status: str, codes: dict[str, int]) -> tuple[int, list[st
     return 0, out
 
 
+def robot_time(run: Path) -> str:
+    """`` (robot time t = X s)``: the last /clock of the bag, else the controller's last
+    sample (from its metrics), else ''."""
+    last = None
+    if (run / "bag").exists():
+        try:
+            clocks = [m.log_time_ns for m in BagReader(run / "bag", lambda text: None)]
+            last = max(clocks) / 1e9 if clocks else None
+        except BagReadError:
+            last = None
+    if last is None:
+        try:
+            last = json.loads((run / "controller_metrics.json").read_text())["last_sample_s"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return ""
+    return "" if last is None else f" (robot time t = {last:.3f} s)"
+
+
 def controller_metrics(run: Path) -> list[str]:
     path = run / "controller_metrics.json"
     try:
@@ -93,10 +114,13 @@ def controller_metrics(run: Path) -> list[str]:
     lines = [
         f"controller: {data['samples']} samples, {data['zero_torque_samples']} with zero torque"
     ]
-    if data.get("metrics"):
-        window = data.get("metrics_window", "")
-        lines.append(f"tracking error at the controller's samples{window}:")
-        lines.append(metrics_table(data["metrics"]))
+    window = data.get("metrics_window", "")
+    lines.append(f"tracking error at the controller's samples{window}:")
+    lines.append(
+        metrics_table(data["metrics"])
+        if data.get("metrics")
+        else "(no sample from then on: the run ended before)"
+    )
     return lines
 
 
@@ -153,11 +177,11 @@ def main(argv=None) -> int:
     for item in args.codes:
         name, _, code = item.partition("=")
         codes[name] = int(code) if code.lstrip("-").isdigit() else 1
+    bag_rc, bag_lines = finish_bag(args.run, codes)  # first: the verdict reads the bag's time
     rc, lines = verdict(args.run, args.status, codes)
     if lines:
         print("\n".join(lines), file=sys.stderr if rc else sys.stdout)
     print("\n".join(controller_metrics(args.run)))
-    bag_rc, bag_lines = finish_bag(args.run, codes)
     if bag_lines:
         print("\n".join(bag_lines))
     return rc or bag_rc

@@ -30,6 +30,8 @@ from wmr_controller.sim.scenario import Scenario, load_scenario
 from wmr_sim.model import RobotParameters
 from wmr_sim.plant_params import STATE_UNITS, plant_spec
 
+RUN_CHUNK_SIZE = 64 * 1024  # B: a closed-loop run's bag loses at most ~1 s if killed
+
 
 def _robot(params: RobotParameters) -> dict:
     return {f"robot.{f.name}": float(getattr(params, f.name)) for f in fields(params)}
@@ -81,7 +83,11 @@ def node_parameters(
     }
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
     if recording:
-        out["recorder"] = {"use_sim_time": sim_time, "lockstep.participate": lockstep}
+        out["recorder"] = {
+            "use_sim_time": sim_time,
+            "lockstep.participate": lockstep,
+            "chunk_size": RUN_CHUNK_SIZE,
+        }
     if live:
         out["foxglove_bridge"] = {"use_sim_time": sim_time, "plant_clock_mode": clock_mode}
     return out
