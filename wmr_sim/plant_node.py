@@ -220,6 +220,9 @@ class PlantNode(Node):
                 )
 
     def _start(self):
+        self._watch_graph()  # who else publishes commands, odometry or /clock: said at t = 0
+        if self.finished:
+            return
         self.started = True
         v = self.params.values
         if self.mode == "realtime":

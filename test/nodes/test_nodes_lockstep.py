@@ -6,7 +6,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from nav_msgs.msg import Odometry  # noqa: E402
-from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
+from nodes_harness import NODE_CLASSES, executor_with, make_nodes, overrides, spin_until  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -99,3 +99,53 @@ def test_lockstep_equals_offline_simulator(ros_context, name):
     assert np.max(np.abs(dth)) <= 1e-9
     np.testing.assert_allclose(np.array(commands), offline.tau_wheels[:-1:20], atol=1e-8)
     executor.shutdown()
+
+
+@pytest.mark.timeout(120)
+def test_a_foreign_command_publisher_is_refused_counted_and_changes_nothing(ros_context):
+    """Another node publishing [0, 0] on the wheel command topic all along a lockstep run:
+    the plant takes only the controller's labelled answers, counts the others per source, and
+    the run is the offline simulation still, bit for bit."""
+    duration = 2.0
+    scenario = parse_scenario(
+        {**SCENARIOS["pid_figure_eight"], "duration": duration, "integration_step": 0.001}
+    )
+    params = node_parameters(scenario, "lockstep", duration)
+    params["plant_sim"]["min_odom_subscribers"] = 2
+    nodes = make_nodes(ros_context, params)
+    intruder = Node("teleop", context=ros_context)
+    pub = intruder.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands", 10)
+    intruder.create_timer(0.002, lambda: pub.publish(Float64MultiArray(data=[0.0, 0.0])))
+    listener = Node("listener", context=ros_context)
+    odom = []
+    listener.create_subscription(Odometry, "/odom", odom.append, 1000)
+    executor = executor_with(ros_context, [*nodes.values(), intruder, listener])
+    plant = nodes["plant_sim"]
+    assert spin_until(executor, lambda: plant.finished, 90.0), "lockstep run did not finish"
+    spin_until(executor, lambda: len(odom) >= plant.samples_published, 2.0)
+    executor.shutdown()
+    assert plant.failure is None
+    refused = plant.handshake.refused
+    assert refused.get("an unlabelled publisher", 0) > 0, refused
+    assert plant.warnings.counts["foreign_command"] == sum(refused.values())
+    assert plant.warnings.counts["foreign_publishers"] > 0  # the graph names it too
+    offline = run_scenario(scenario, duration)
+    rows = offline.state[::20]
+    ros = np.array([[m.pose.pose.position.x, m.twist.twist.linear.x] for m in odom])
+    assert np.array_equal(ros, rows[:, [0, 3]])  # bit for bit
+
+
+@pytest.mark.timeout(120)
+def test_two_controllers_on_one_lockstep_loop_is_a_configuration_error(ros_context):
+    params = node_parameters(
+        parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 30.0}), "lockstep", 30.0
+    )
+    nodes = make_nodes(ros_context, params)
+    second = NODE_CLASSES["ct_controller"](
+        context=ros_context, parameter_overrides=overrides(params["ct_controller"])
+    )
+    executor = executor_with(ros_context, [*nodes.values(), second])
+    plant = nodes["plant_sim"]
+    assert spin_until(executor, lambda: plant.finished, 60.0)
+    executor.shutdown()
+    assert plant.exit_code == 3 and "2 nodes named ct_controller" in plant.failure, plant.failure

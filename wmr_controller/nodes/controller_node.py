@@ -71,7 +71,11 @@ class ControllerNode(Node):
         self.lockstep = None
         if values["lockstep.participate"]:
             self.lockstep = LockstepParticipant(
-                self, self._idle, self._lockstep_failed, values["lockstep.silence_timeout"]
+                self,
+                self._idle,
+                self._lockstep_failed,
+                values["lockstep.silence_timeout"],
+                matched=self._matched,
             )
         self.timer = self.create_timer(self.period, self._on_timer)
         self.get_logger().info(
@@ -153,6 +157,14 @@ class ControllerNode(Node):
             err.effort = [float(v) for v in out.tau3]
             self.err_pub.publish(err)
         self.stats.add(start, time.perf_counter() - start)
+
+    def _matched(self) -> bool:
+        """Ready for t = 0: the plant's odometry and clock seen, our commands matched to it."""
+        return (
+            self.count_publishers(topics.ODOM) >= 1
+            and self.count_publishers(topics.CLOCK) >= 1
+            and self.cmd_pub.get_subscription_count() >= 1
+        )
 
     def _idle(self) -> bool:
         """Nothing to answer: the last odometry is answered (the plant's move)."""

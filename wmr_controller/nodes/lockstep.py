@@ -20,10 +20,15 @@ class LockstepParticipant:
     """Makes ``node`` a participant: call ``allow(t_ns)`` when robot time may go to t_ns;
     ``idle()`` says whether the node waits for nothing (its own work is done); ``on_failure``
     gets the one-line reason when the plant went silent; ``allow_at_start()`` what it allows
-    before the first sample (default t = 0)."""
+    before the first sample (default t = 0); ``matched()`` when it may say it is ready."""
 
-    def __init__(self, node, idle, on_failure, silence_timeout: float, allow_at_start=None):
+    def __init__(
+        self, node, idle, on_failure, silence_timeout: float, allow_at_start=None, matched=None
+    ):
         self.node = node
+        # ready once this holds (default: the plant's /clock is seen); each node adds what it
+        # must have matched for t = 0 to lose nothing
+        self._matched = matched or (lambda: node.count_publishers(topics.CLOCK) >= 1)
         self.core = Participant(node.get_name(), silence_timeout)
         self._idle, self._on_failure = idle, on_failure
         self._allow_at_start = allow_at_start
@@ -50,8 +55,7 @@ class LockstepParticipant:
         robot_ns = self.node.get_clock().now().nanoseconds
         if robot_ns > 0:
             self.core.sample(robot_ns, now)
-        matched = self.node.count_publishers(topics.CLOCK) >= 1
-        if self.core.ready_due(now, matched):
+        if self.core.ready_due(now, self._matched()):
             allowed = self._allow_at_start() if self._allow_at_start else 0
             self._send(READY, 0 if allowed is None else allowed)
         reason = self.core.silence(now, self._idle())

@@ -75,6 +75,10 @@ class PathPublisherNode(Node):
                 self._lockstep_failed,
                 v["lockstep.silence_timeout"],
                 allow_at_start=lambda: self._covered_ns,
+                matched=lambda: (
+                    self.count_publishers(topics.CLOCK) >= 1
+                    and self.traj_pub.get_subscription_count() >= 1
+                ),
             )
         self._publish_display()
         self._publish_window()

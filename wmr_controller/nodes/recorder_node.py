@@ -15,7 +15,12 @@ from rclpy.task import Future
 from wmr_controller.common.topics import (
     CLOCK,
     CONTRACT_TOPICS,
+    DESIRED_TRAJECTORY,
+    JOINT_STATES,
+    ODOM,
     RECORDED_TOPICS,
+    TRACKING_ERROR,
+    WHEEL_COMMANDS,
 )
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
@@ -32,6 +37,7 @@ from wmr_controller.runtime.recording_params import recorder_spec
 
 DISCOVERY_PERIOD_S = 0.25
 DRAIN_S = 0.5  # at the end, wall time to take the messages still on their way
+LOOP_TOPICS = (ODOM, JOINT_STATES, WHEEL_COMMANDS, TRACKING_ERROR, CLOCK, DESIRED_TRAJECTORY)
 # Deep enough to ride out a chunk compression stall at >10k msg/s without the DDS reader
 # history overwriting samples.
 SUBSCRIPTION_DEPTH = 1000
@@ -111,7 +117,11 @@ class RecorderNode(Node):
         self.lockstep = None
         if v["lockstep.participate"]:
             self.lockstep = LockstepParticipant(
-                self, lambda: True, self._lockstep_failed, v["lockstep.silence_timeout"]
+                self,
+                lambda: True,
+                self._lockstep_failed,
+                v["lockstep.silence_timeout"],
+                matched=self._loop_topics_seen,
             )
         self.recorded_subscriptions: dict[str, object] = {}
         self._provisional: dict[str, str] = {}  # contract subscriptions not yet seen matched
@@ -222,6 +232,16 @@ class RecorderNode(Node):
                 acknowledge(header_stamp_ns(data))  # a Clock's CDR starts with its Time
 
         return on_message
+
+    def _loop_topics_seen(self) -> bool:
+        """Ready for t = 0: every loop topic we record has a publisher we have seen (so our
+        subscription matched it), and is subscribed: nothing of t = 0 is lost."""
+        for topic, name in self.requested_names.items():
+            if name in LOOP_TOPICS and (
+                topic not in self.recorded_subscriptions or self.count_publishers(topic) < 1
+            ):
+                return False
+        return True
 
     def _fail(self, reason: str, code: int) -> None:
         self.failure = reason
