@@ -12,6 +12,7 @@ from wmr_controller.common.params import (
     integer_param,
     string,
 )
+from wmr_controller.runtime.lockstep import realtime_specs
 from wmr_sim.robot_file import robot_param_specs
 
 CLOCK_MODES = ("realtime", "fast", "lockstep")
@@ -102,6 +103,7 @@ def plant_spec() -> NodeSpec:
         string("left_wheel_joint", "left_wheel_joint", "Joint name of the left wheel"),
         string("right_wheel_joint", "right_wheel_joint", "Joint name of the right wheel"),
         boolean("use_sim_time", False, "Run on /clock (never for the plant: it publishes it)"),
+        *realtime_specs(),
     ]
     params += [
         double(f"initial_state.{n}", 0.0, f"Initial {n} of the CG", unit, read_only=True)

@@ -81,6 +81,22 @@ ct_controller:
         bounds<>:
         - 0.1
         - 3600.0
+  thread_priority:
+    type: int
+    default_value: 0
+    description: 'SCHED_FIFO priority (1-99) of all the node''s threads, against tick
+      jitter under load; 0: the normal scheduler. Needs CAP_SYS_NICE (else one warning)'
+    read_only: true
+    validation:
+      bounds<>:
+      - 0
+      - 99
+  lock_memory:
+    type: bool
+    default_value: false
+    description: Lock the process's memory (mlockall), so no page fault delays a tick.
+      Needs CAP_IPC_LOCK or a large enough RLIMIT_MEMLOCK (else one warning)
+    read_only: true
   gains:
     x:
       p:

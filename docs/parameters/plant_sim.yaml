@@ -122,6 +122,22 @@ plant_sim:
     type: bool
     default_value: false
     description: 'Run on /clock (never for the plant: it publishes it)'
+  thread_priority:
+    type: int
+    default_value: 0
+    description: 'SCHED_FIFO priority (1-99) of all the node''s threads, against tick
+      jitter under load; 0: the normal scheduler. Needs CAP_SYS_NICE (else one warning)'
+    read_only: true
+    validation:
+      bounds<>:
+      - 0
+      - 99
+  lock_memory:
+    type: bool
+    default_value: false
+    description: Lock the process's memory (mlockall), so no page fault delays a tick.
+      Needs CAP_IPC_LOCK or a large enough RLIMIT_MEMLOCK (else one warning)
+    read_only: true
   initial_state:
     x:
       type: double

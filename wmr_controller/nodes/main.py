@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import gc
 import os
 import re
@@ -55,6 +56,33 @@ def init_or_report(prog: str, args=None) -> bool:
     return False
 
 
+def apply_realtime_scheduling(node) -> None:
+    """A node's ``thread_priority`` and ``lock_memory`` (if it has them): SCHED_FIFO for every
+    thread of the process (the DDS threads too, created with the node), mlockall. A refusal
+    is one warning; the node runs on, normally scheduled."""
+    params = getattr(node, "params", None)
+    values = params.values if params is not None else {}
+    priority, lock = values.get("thread_priority", 0), values.get("lock_memory", False)
+    log = node.get_logger()
+    if priority > 0:
+        try:
+            for tid in os.listdir("/proc/self/task"):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+            log.info(f"SCHED_FIFO priority {priority} for all threads")
+        except (OSError, AttributeError, ValueError) as exc:
+            log.warning(f"thread_priority {priority} not applied: {exc} (needs CAP_SYS_NICE)")
+    if lock:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+            error = os.strerror(ctypes.get_errno())
+            log.warning(f"lock_memory not applied: {error} (needs CAP_IPC_LOCK)")
+        else:
+            log.info("memory locked")
+
+
+MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
+
+
 def _drain(executor, node, seconds: float) -> None:
     """Keep taking messages for up to ``seconds`` after the stop, until none came for 0.1 s
     (``node.last_message_wall``): what the last samples sent is still on its way."""
@@ -99,6 +127,7 @@ def run_node(
         print(f"{name}: {one_line(exc)}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    apply_realtime_scheduling(node)
     stop = Future()
 
     def request_stop(signum, _frame=None):

@@ -10,7 +10,7 @@ from wmr_controller.common.params import NodeSpec, boolean, choice, double, stri
 from wmr_controller.laws.base import GAIN_LIMIT, GAIN_TERMS, SAMPLE_PERIOD
 from wmr_controller.laws.parameters import GAIN_DEFAULTS, law_mapping
 from wmr_controller.laws.registry import LAW_TYPES, make_law
-from wmr_controller.runtime.lockstep import participant_specs
+from wmr_controller.runtime.lockstep import participant_specs, realtime_specs
 from wmr_sim.model import DiffDriveModel
 from wmr_sim.robot_file import robot_from_parameters, robot_param_specs
 
@@ -71,6 +71,7 @@ def controller_spec() -> NodeSpec:
         ),
         boolean("use_sim_time", False, "Run on /clock (fast and lockstep runs)"),
         *participant_specs(),
+        *realtime_specs(),
     ]
     for axis in AXES:
         for term, (suffix, unit, what) in GAIN_TERMS.items():

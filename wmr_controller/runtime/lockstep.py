@@ -10,7 +10,7 @@ wall seconds, the plant is gone or stalled and the run ends with that said.
 from __future__ import annotations
 
 from wmr_controller.common.constants import NS
-from wmr_controller.common.params import boolean, double
+from wmr_controller.common.params import boolean, double, integer_param
 
 READY_PERIOD = 0.1  # s between "ready" announcements before the first sample
 READY, ALLOW = "ready", "allow"  # the two kinds of acknowledgement (header.frame_id)
@@ -84,6 +84,30 @@ def participant_specs():
             "s",
             0.1,
             3600.0,
+            read_only=True,
+        ),
+    )
+
+
+def realtime_specs():
+    """The scheduling parameters of a node on the control path (as ros2_control's
+    controller_manager has them): SCHED_FIFO priority for all its threads, memory locked."""
+    return (
+        integer_param(
+            "thread_priority",
+            0,
+            "SCHED_FIFO priority (1-99) of all the node's threads, against tick jitter under "
+            "load; 0: the normal scheduler. Needs CAP_SYS_NICE (else one warning)",
+            "",
+            0,
+            99,
+            read_only=True,
+        ),
+        boolean(
+            "lock_memory",
+            False,
+            "Lock the process's memory (mlockall), so no page fault delays a tick. Needs "
+            "CAP_IPC_LOCK or a large enough RLIMIT_MEMLOCK (else one warning)",
             read_only=True,
         ),
     )

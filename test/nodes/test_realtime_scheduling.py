@@ -1,0 +1,61 @@
+"""thread_priority / lock_memory (ct_controller, plant_sim): SCHED_FIFO for every thread of the
+node's process when the machine grants it; one warning, and a normally scheduled node, when
+it does not."""
+
+import os
+import shutil
+import tempfile
+import time
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+
+def wait_for_log(log_path, text, timeout=60.0) -> str:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        content = log_path.read_text(errors="replace") if log_path.exists() else ""
+        if text in content:
+            return content
+        time.sleep(0.1)
+    raise AssertionError(f"{text!r} never logged: {content[-500:]}")
+
+
+@pytest.mark.timeout(120)
+def test_granted_priority_reaches_every_thread(processes):
+    proc = processes.start("ct_controller", "-p", "thread_priority:=10", "-p", "lock_memory:=true")
+    log = wait_for_log(processes.logs["ct_controller"], "memory locked")
+    assert "SCHED_FIFO priority 10 for all threads" in log
+    threads = os.listdir(f"/proc/{proc.pid}/task")
+    assert len(threads) > 1  # rclpy and the DDS threads
+    assert all(os.sched_getscheduler(int(t)) == os.SCHED_FIFO for t in threads)
+    assert all(os.sched_getparam(int(t)).sched_priority == 10 for t in threads)
+    status = open(f"/proc/{proc.pid}/status").read()
+    assert "VmLck:" in status and int(status.split("VmLck:")[1].split()[0]) > 0
+
+
+@pytest.mark.timeout(120)
+def test_refused_priority_is_one_warning_and_the_node_runs_on(processes):
+    if os.geteuid() != 0 or shutil.which("setpriv") is None:
+        pytest.skip("needs root and setpriv to run the node without CAP_SYS_NICE")
+    home = tempfile.mkdtemp(prefix="wmr_nobody_")  # where the unprivileged node may write
+    os.chmod(home, 0o777)
+    env = dict(processes.env, HOME=home, ROS_LOG_DIR=home)
+    prefix = ("setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "--inh-caps=-all")
+    proc = processes.start(
+        "ct_controller",
+        "-p",
+        "thread_priority:=10",
+        "-p",
+        "lock_memory:=true",
+        prefix=prefix,
+        env=env,
+    )
+    log = wait_for_log(processes.logs["ct_controller"], "lock_memory not applied")
+    assert log.count("thread_priority 10 not applied") == 1
+    assert "zero torque" in wait_for_log(processes.logs["ct_controller"], "zero torque")
+    assert proc.poll() is None  # still running, normally scheduled
+    threads = os.listdir(f"/proc/{proc.pid}/task")
+    assert all(os.sched_getscheduler(int(t)) == os.SCHED_OTHER for t in threads)
+    shutil.rmtree(home, ignore_errors=True)
