@@ -32,7 +32,13 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=60.0, help="robot time per run [s]")
     parser.add_argument("--hogs", type=int, default=os.cpu_count(), help="busy loops (0: none)")
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
+    parser.add_argument(
+        "--domains",
+        default=os.environ.get("WMR_TEST_DOMAINS", "1-200"),
+        help="ROS_DOMAIN_IDs to draw from, lo-hi (keep other runs on this machine out of them)",
+    )
     args = parser.parse_args(argv)
+    lo, hi = (int(v) for v in args.domains.split("-"))
     expected = lockstep_check.expected_odometry(args.scenario, args.duration)
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
     results, first_bytes = [], None
@@ -40,7 +46,7 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             for k in range(args.runs):
                 start = time.monotonic()
-                domain = random.Random(os.getpid() + k).randint(1, 200)
+                domain = random.Random(os.getpid() + k).randint(lo, hi)
                 proc = lockstep_check.run_lockstep(
                     args.scenario, args.duration, Path(tmp) / f"run{k}", domain
                 )

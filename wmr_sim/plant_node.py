@@ -189,18 +189,18 @@ class PlantNode(Node):
                 ",".join(others),
             )
         own = self.get_name()
-        for topic in (topics.ODOM,) + ((topics.CLOCK,) if self.clock_pub is not None else ()):
-            rivals = sorted(
-                {
-                    i.node_name
-                    for i in self.get_publishers_info_by_topic(topic)
-                    if i.node_name != own
-                }
-            )
+        allowed = {topics.ODOM: {own}, topics.CLOCK: {own}}
+        if self.mode == "lockstep":  # the loop's reference comes from its path publisher only
+            allowed[topics.DESIRED_TRAJECTORY] = set(self.handshake.allowing()) | {own}
+        if self.clock_pub is None:
+            del allowed[topics.CLOCK]
+        for topic, owners in allowed.items():
+            publishers = self.get_publishers_info_by_topic(topic)
+            rivals = sorted({i.node_name for i in publishers if i.node_name not in owners})
             if rivals and self.mode == "lockstep" and not self.finished:
                 self._fail(
-                    f"lockstep: {', '.join(rivals)} also publishes {topic}: a second simulation "
-                    "on this ROS_DOMAIN_ID would corrupt the run"
+                    f"lockstep: {', '.join(rivals)} also publishes {topic}: another run on this "
+                    "ROS_DOMAIN_ID would corrupt this one"
                 )
                 return
             if rivals:

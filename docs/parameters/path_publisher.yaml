@@ -185,8 +185,9 @@ path_publisher:
   start_on_odometry:
     type: bool
     default_value: true
-    description: 'The analytic reference starts with the robot, at the first /odom
-      stamp (false: at this node''s start)'
+    description: 'On the wall clock, the analytic reference starts with the robot,
+      at the first /odom stamp (false: at this node''s start); on sim time both start
+      at 0'
     read_only: true
   lockstep:
     participate:

@@ -60,7 +60,9 @@ class PathPublisherNode(Node):
             Path, topics.DESIRED_PATH, contract_qos(topics.DESIRED_PATH)
         )
         self.create_subscription(Path, topics.PLAN, self._on_plan, contract_qos(topics.PLAN))
-        self._waiting_for_robot = v["start_on_odometry"]
+        # on sim time the robot's time starts at 0 with this reference already; on the wall
+        # clock the reference waits for the robot
+        self._waiting_for_robot = v["start_on_odometry"] and not v["use_sim_time"]
         self._odom_sub = self.create_subscription(Odometry, topics.ODOM, self._on_odom, 1)
         self.params.on_change(self._on_params_set)
         self.windows_published = 0

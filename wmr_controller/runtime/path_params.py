@@ -118,8 +118,8 @@ def path_spec() -> NodeSpec:
         boolean(
             "start_on_odometry",
             True,
-            "The analytic reference starts with the robot, at the first /odom stamp (false: at "
-            "this node's start)",
+            "On the wall clock, the analytic reference starts with the robot, at the first /odom "
+            "stamp (false: at this node's start); on sim time both start at 0",
             read_only=True,
         ),
         *participant_specs(),
