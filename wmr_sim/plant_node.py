@@ -156,6 +156,11 @@ class PlantNode(Node):
             return
         now = time.monotonic()
         if not self.started:
+            if self.mode != "lockstep":  # presence is enough: robot time does not wait later
+                present = set(self.get_node_names())
+                for name in self.handshake.not_ready():
+                    if name in present:
+                        self.handshake.participant_ready(name)
             matched = (
                 self.odom_pub.get_subscription_count() >= self.params.values["min_odom_subscribers"]
                 and self.count_publishers(topics.WHEEL_COMMANDS) >= 1

@@ -80,9 +80,10 @@ plant_sim:
     participants:
       type: string_array
       default_value: []
-      description: 'Nodes robot time waits for: before t = 0 until each is ready,
-        and in lockstep at each sample (the controller by its answer, path_publisher
-        and recorder by what they allow); each runs with lockstep.participate'
+      description: 'Nodes robot time waits for: before t = 0 until each is ready (realtime,
+        fast: until each is on the graph), and in lockstep at each sample (the controller
+        by its answer, path_publisher and recorder by what they allow; each runs with
+        lockstep.participate)'
       read_only: true
     timeout:
       type: double

@@ -9,7 +9,6 @@ import os
 import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
 from conftest import fresh_domain_id
 
@@ -80,20 +79,42 @@ def check_replay(bag):
     assert replay_check([str(bag), "--set", "gains.y.p:=5.0"]) == 1
 
 
-@pytest.mark.timeout(120)
-def test_realtime_run_of_a_few_seconds_tracks(tmp_path):
+SPEED_MAX = 0.5  # m/s: the figure-eight's peak reference speed
+
+
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("clock", ["realtime", "fast"])
+def test_realtime_and_fast_runs_finish_green_and_their_tables_agree(tmp_path, clock):
+    """A recorded realtime or fast run exits 0 with its report; the controller's table and the
+    bag's are computed at the same samples (each paired with the odometry it used) and agree
+    exactly; against offline, the errors differ by at most what the odometry's age can add:
+    the robot is where the reference was v_max (odometry age + command delay) ago."""
     path = REPO / "config" / "controllers" / "figure_eight_pd_digital.yaml"
-    proc = run_script(
-        tmp_path, "--scenario", str(path), "--duration", "3", "--clock", "realtime", "--no-record"
-    )
+    proc = run_script(tmp_path, "--scenario", str(path), "--duration", "6", "--clock", clock)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    data = json.loads((tmp_path / "controller_metrics.json").read_text())
-    # 3 s of robot time at 50 Hz on the wall clock: each tick of the controller's timer either
-    # ran a sample on fresh odometry or was one the loaded machine made it skip (counted)
-    ran = data["samples"] - data["zero_torque_samples"]
-    assert ran + data["timing"]["missed_ticks"] >= 0.9 * 3.0 / 0.02 and ran > 0.5 * 3.0 / 0.02
-    errors = np.array([data["metrics"][a]["max_abs"] for a in ("x", "y", "theta")])
-    assert np.all(np.isfinite(errors)) and errors.max() < 0.5
+    assert "tracking error from the bag, at the controller's samples" in proc.stdout
+    controller = json.loads((tmp_path / "controller_metrics.json").read_text())
+    report = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    assert report["samples"] == controller["samples"] - controller["zero_torque_samples"]
+    assert set(report["metrics"]) == set(controller["metrics"])
+    for axis in report["metrics"]:
+        for key in ("max_abs", "rms", "min", "max"):
+            assert report["metrics"][axis][key] == pytest.approx(
+                controller["metrics"][axis][key], rel=1e-12, abs=1e-15
+            ), (axis, key)
+    if clock == "fast":
+        # fast mode's plant does not wait for the controller: on a loaded machine it skips
+        # samples (the run says how many it ran), so no bound against offline holds there
+        return
+    # the controller sees q_d(t_k) - q(t_k - age), the odometry age at most its measured max,
+    # and its command acts after a delay of the same DDS path back: the errors it sees differ
+    # from offline by at most v_max (2 age_max + T), plus 2 mm of sampling phase
+    scenario = load_scenario(path)
+    offline = run_scenario(scenario, 6.0).sample_metrics(0.02, scenario.metrics_from)
+    bound = SPEED_MAX * (2 * controller["odometry_age_max_s"] + 0.02) + 0.002
+    for axis in ("x", "y"):
+        measured = controller["metrics"][axis]["max_abs"]
+        assert abs(measured - offline[axis]["max_abs"]) <= bound, (axis, measured, offline)
 
 
 def test_bad_option_is_one_line_and_exit_2(tmp_path):

@@ -186,6 +186,7 @@ class ControllerNode(Node):
             "samples": self.core.samples,
             "last_sample_s": None if self.core.answered_ns is None else self.core.answered_ns / NS,
             "zero_torque_samples": self.core.zero_samples,
+            "odometry_age_max_s": self.core.odometry_age_max_ns / NS,
             "timing": self.stats.summary(),
             "warnings": dict(self.warnings.counts),
         }

@@ -137,6 +137,7 @@ class TrackingController:
         self.faulted = True  # no sample run yet: the first good one starts from reset state
         self.answered_ns: int | None = None  # the odometry stamp last answered (odom trigger)
         self.metrics = TrackingMetrics()
+        self.odometry_age_max_ns = 0  # of the odometry each controlled sample used
         self.samples = 0
         self.zero_samples = 0
         self._told_infeasible = False
@@ -230,6 +231,7 @@ class TrackingController:
         if not all(math.isfinite(v) for v in (*out.tau_wheels, *out.error)):
             text = f"law output not finite: {out.tau_wheels}"
             return self._refuse_output(now_ns, Fault("law_output", text))
+        self.odometry_age_max_ns = max(self.odometry_age_max_ns, now_ns - odom.stamp_ns)
         if self.first_controlled_ns is None:
             self.first_controlled_ns = now_ns
         if now_ns - self.first_controlled_ns >= self.metrics_from_ns:

@@ -65,8 +65,7 @@ def node_parameters(
         **{f"initial_state.{k}": float(getattr(state, k)) for k in STATE_UNITS},
         **_robot(scenario.plant),
     }
-    if lockstep:
-        plant["lockstep.participants"] = participants
+    plant["lockstep.participants"] = participants  # realtime and fast: present before t = 0
     controller.update(
         use_sim_time=sim_time,
         metrics_from=scenario.metrics_from,
