@@ -23,19 +23,16 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "test", "model"))
+
+from rk4_reference import BatchPlant, rk4_step  # noqa: E402
 
 from wmr_controller.laws.base import Gains  # noqa: E402
 from wmr_controller.laws.paper import PdComputedTorque, PidComputedTorque  # noqa: E402
 from wmr_controller.reference.flat import FigureEight  # noqa: E402
 from wmr_controller.sim.closed_loop import simulate  # noqa: E402
-from wmr_sim.integrator import (  # noqa: E402
-    BatchPlant,
-    RobotState,
-    batch_model,
-    rk4_step,
-    rk4_step_scalar,
-)
-from wmr_sim.model import DiffDriveModel  # noqa: E402
+from wmr_sim.integrator import RobotState, rk4_step_scalar  # noqa: E402
+from wmr_sim.model import DiffDriveModel, batch_model  # noqa: E402
 from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 PARAMS = robot_from_parameter_file()

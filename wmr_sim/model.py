@@ -32,13 +32,16 @@ with m_v = m + 2 J / r^2, I_w = I_z + m d^2 + 2 J b^2 / r^2 and g_d = S^T tau_d.
 the plant integrates; M, N, B, A, S are exposed for the computed-torque laws and for tests, which
 check that S^T (M (S dnu + dS nu) + N) reproduces them.
 
-Scalar methods use ``math`` (a single robot, fast); ``*_batch`` functions take numpy arrays.
+Scalar methods use ``math`` (a single robot, fast). The reduced dynamics and their inverse are
+plain arithmetic: they take floats or numpy arrays alike, and ``batch_model`` makes a model whose
+parameters are (N,) arrays, one robot each (the batched laws and simulation use it).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -191,18 +194,17 @@ class DiffDriveModel:
 
     def projected_disturbance(self, theta, tau_d):
         """g_d = S(q)^T tau_d for a generalized disturbance tau_d = [f_x, f_y, m_z]."""
-        c, s = math.cos(theta), math.sin(theta)
-        return (
-            c * tau_d[0] + s * tau_d[1],
-            self.d * (-s * tau_d[0] + c * tau_d[1]) + tau_d[2],
-        )
+        return self.projected_at(math.cos(theta), math.sin(theta), tau_d)
 
     def kinetic_energy(self, v, omega):
         return 0.5 * (self.reduced_mass * v * v + self.reduced_inertia * omega * omega)
 
     def velocity_from_twist(self, theta, v, omega):
         """dq = S(q) nu."""
-        c, s = math.cos(theta), math.sin(theta)
+        return self.velocity_at(math.cos(theta), math.sin(theta), v, omega)
+
+    def velocity_at(self, c, s, v, omega):
+        """dq = S(q) nu with c, s = cos, sin of the heading given (floats or arrays)."""
         return (v * c - self.d * omega * s, v * s + self.d * omega * c, omega)
 
     def twist_from_velocity(self, theta, dq):
@@ -227,8 +229,11 @@ class DiffDriveModel:
 
     # ---- computed torque -------------------------------------------------------------------
     def generalized_force(self, q, dq, accel):
-        """tau3 = M(q) accel + N(q, dq): the paper's eq. 4-6 before the wheel mapping (scalar)."""
-        c, s = math.cos(q[2]), math.sin(q[2])
+        """tau3 = M(q) accel + N(q, dq): the paper's eq. 4-6 before the wheel mapping."""
+        return self.generalized_force_at(math.cos(q[2]), math.sin(q[2]), dq, accel)
+
+    def generalized_force_at(self, c, s, dq, accel):
+        """generalized_force with c, s = cos, sin of the heading given (floats or arrays)."""
         dx, dy, dth = dq
         ax, ay, ath = accel
         k, f, b = self.k_wheel, self.f_wheel, self.b
@@ -247,12 +252,31 @@ class DiffDriveModel:
         S^T tau3 is the part of the generalized force that does work on admissible motions;
         the remainder, along A^T, is absorbed by the constraint (the tyres' lateral grip).
         """
-        c, s = math.cos(theta), math.sin(theta)
-        g1 = c * tau3[0] + s * tau3[1]
-        g2 = self.d * (-s * tau3[0] + c * tau3[1]) + tau3[2]
+        return self.wheel_torques_at(math.cos(theta), math.sin(theta), tau3)
+
+    def wheel_torques_at(self, c, s, tau3):
+        """wheel_torques with c, s = cos, sin of the heading given (floats or arrays)."""
+        g1, g2 = self.projected_at(c, s, tau3)
         half_r = 0.5 * self.r
         return half_r * (g1 - g2 / self.b), half_r * (g1 + g2 / self.b)
+
+    def projected_at(self, c, s, tau3):
+        """S(q)^T tau3: a generalized force [f_x, f_y, m_z] on the admissible motions [v, omega]
+        (c, s = cos, sin of the heading; floats or arrays)."""
+        return c * tau3[0] + s * tau3[1], self.d * (-s * tau3[0] + c * tau3[1]) + tau3[2]
+
+    def input_force_at(self, c, s, tau_left, tau_right):
+        """B(q) tau: the generalized force of the wheel torques [left, right]."""
+        total, diff = (tau_left + tau_right) / self.r, self.b * (tau_right - tau_left) / self.r
+        return total * c, total * s, diff
 
     def saturate(self, tau_left, tau_right):
         lim = self.max_wheel_torque
         return min(max(tau_left, -lim), lim), min(max(tau_right, -lim), lim)
+
+
+def batch_model(params_list) -> DiffDriveModel:
+    """One DiffDriveModel whose parameters are (N,) arrays, one entry per RobotParameters."""
+    names = [f.name for f in fields(RobotParameters)]
+    arrays = {n: np.array([getattr(p, n) for p in params_list], dtype=float) for n in names}
+    return DiffDriveModel(SimpleNamespace(**arrays))

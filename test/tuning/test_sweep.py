@@ -25,8 +25,8 @@ from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_controller.tools import experiment
 from wmr_controller.tools import sweep as cli
 from wmr_controller.tuning import sweep as core
-from wmr_sim.integrator import RobotState, batch_model
-from wmr_sim.model import DiffDriveModel
+from wmr_sim.integrator import RobotState
+from wmr_sim.model import DiffDriveModel, batch_model
 from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()

@@ -124,8 +124,7 @@ class NonholonomicComputedTorque(LawSpec):
         tl, tr = model.inverse_reduced_dynamics(v, omega, dv, domega)  # (ID1), (ID2)
         tl, tr, saturated = scale_to_limit(tl, tr, model.max_wheel_torque)
         self.after_output(saturated)
-        total, diff = (tl + tr) / model.r, model.b * (tr - tl) / model.r
-        tau3 = (total * c, total * s, diff)  # B(q) tau: the generalized force applied
+        tau3 = model.input_force_at(c, s, tl, tr)  # B(q) tau: the generalized force applied
         e = (q_d[0] - q[0], q_d[1] - q[1], wrap_angle(q_d[2] - q[2]))
         de = (dq_d[0] - dq[0], dq_d[1] - dq[1], dq_d[2] - dq[2])
         return ControlOutput((tl, tr), tau3, e, de, saturated)

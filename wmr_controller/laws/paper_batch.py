@@ -3,7 +3,7 @@
 The same equations as ``wmr_controller.laws``, written for arrays of shape (N,): candidate i
 has its own gains ``kp[i], kv[i], ki[i]`` (arrays (N, 3), columns x, y, theta) and possibly its
 own controller model (a ``DiffDriveModel`` whose parameters are (N,) arrays, see
-``wmr_sim.integrator.batch_model``; a scalar model is shared by all). ``test/test_batch.py``
+``wmr_sim.model.batch_model``; a scalar model is shared by all). ``test/test_batch.py``
 checks this second formulation against the scalar laws in closed loop.
 
     tau3 = M(q) (d2q_d + u_fb) + N(q, dq)                                           # eq. 4
@@ -21,9 +21,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wmr_controller.common.angles import wrap_angles
 from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
-from wmr_sim.integrator import batch_model
+from wmr_sim.model import batch_model
 
 TWO_PI = 2.0 * math.pi
 
@@ -34,12 +35,6 @@ class BatchOutput(NamedTuple):
     tau3: tuple  # 3 x (N,) generalized force of eq. 4
     error: tuple  # 3 x (N,) e = q_d - q, heading wrapped to (-pi, pi]
     saturated: np.ndarray  # (N,) bool
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """``wmr_controller.common.angles.wrap_angle`` for arrays: angle in (-pi, pi]."""
-    wrapped = angle - TWO_PI * np.floor((angle + math.pi) / TWO_PI)
-    return np.where(wrapped <= -math.pi, wrapped + TWO_PI, wrapped)
 
 
 def gain_columns(values, name: str, n: int | None = None) -> tuple:
@@ -56,31 +51,6 @@ def gain_columns(values, name: str, n: int | None = None) -> tuple:
         if np.any(col < 0.0):
             raise ConfigError(f"{name}.{axis}: must be >= 0.0, got {col.min()!r}")
     return tuple(np.ascontiguousarray(arr[:, i]) for i in range(3))
-
-
-def generalized_force(model, th, dq, accel):
-    """tau3 = M(q) accel + N(q, dq) (``DiffDriveModel.generalized_force`` for arrays)."""
-    c, s = np.cos(th), np.sin(th)
-    dx, dy, dth = dq
-    ax, ay, ath = accel
-    k, f, b = model.k_wheel, model.f_wheel, model.b
-    v_h = c * dx + s * dy
-    w_h = -s * dx + c * dy
-    a_h = k * (c * ax + s * ay)
-    tau3 = (
-        model.m * ax + a_h * c + k * dth * (-s * v_h + c * w_h) + f * v_h * c,
-        model.m * ay + a_h * s + k * dth * (c * v_h + s * w_h) + f * v_h * s,
-        (model.params.inertia_z + k * b * b) * ath - k * v_h * w_h + f * b * b * dth,
-    )
-    return tau3, c, s
-
-
-def wheel_torques(model, c, s, tau3):
-    """tau_w = (S^T B)^-1 S^T tau3 given cos/sin of the heading."""
-    g1 = c * tau3[0] + s * tau3[1]
-    g2 = model.d * (-s * tau3[0] + c * tau3[1]) + tau3[2]
-    half_r = 0.5 * model.r
-    return half_r * (g1 - g2 / model.b), half_r * (g1 + g2 / model.b)
 
 
 class BatchPdComputedTorque:
@@ -106,12 +76,13 @@ class BatchPdComputedTorque:
         return tuple(kv[i] * de[i] + kp[i] * e[i] for i in range(3))
 
     def compute(self, q, dq, q_d, dq_d, d2q_d, dt: float = 0.0) -> BatchOutput:
-        e = (q_d[0] - q[0], q_d[1] - q[1], wrap_angle(q_d[2] - q[2]))
+        e = (q_d[0] - q[0], q_d[1] - q[1], wrap_angles(q_d[2] - q[2]))
         de = (dq_d[0] - dq[0], dq_d[1] - dq[1], dq_d[2] - dq[2])
         fb = self.feedback(e, de, dt)
         accel = (d2q_d[0] + fb[0], d2q_d[1] + fb[1], d2q_d[2] + fb[2])
-        tau3, c, s = generalized_force(self.model, q[2], dq, accel)
-        tl, tr = wheel_torques(self.model, c, s, tau3)
+        c, s = np.cos(q[2]), np.sin(q[2])
+        tau3 = self.model.generalized_force_at(c, s, dq, accel)  # eq. 4, the model's own
+        tl, tr = self.model.wheel_torques_at(c, s, tau3)
         lim = self.model.max_wheel_torque
         sl, sr = np.clip(tl, -lim, lim), np.clip(tr, -lim, lim)
         saturated = (sl != tl) | (sr != tr)
@@ -179,14 +150,8 @@ BATCH_FORMS = {
 
 
 def batch_form(kind: str):
-    """The batch class for a law name of ``scenario.LAW_TYPES``, or None. A law class may
-    provide its own as the attribute ``batch_form``."""
-    from wmr_controller.laws.registry import LAW_TYPES  # noqa: PLC0415 (scenario imports laws)
-
-    cls = LAW_TYPES.get(kind)
-    if cls is None:
-        return None
-    return getattr(cls, "batch_form", None) or BATCH_FORMS.get(kind)
+    """The batch class of a law name, or None when the law has no batched form."""
+    return BATCH_FORMS.get(kind)
 
 
 def make_batch_law(kind, model, kp, kv, ki=None, sample_period=None, integral_limit=None):

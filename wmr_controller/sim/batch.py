@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wmr_controller.common.angles import wrap_angles
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.laws.paper_batch import wrap_angle
 from wmr_controller.sim.sampling import step_times, steps_per_sample
 
 
@@ -239,17 +239,16 @@ def simulate_batch(
     if actuation_delay is not None:
         delayed = _DelayedCommands(actuation_delay, n, n_s, ratio)
     rk4 = _ReducedRk4(plant_model, h)
-    d, lim = plant_model.d, plant_model.max_wheel_torque
+    lim = plant_model.max_wheel_torque
     failed_at = np.full(n, np.nan)
     rec = {k: [] for k in ("q", "dq", "error", "tau", "saturated")} if record else None
     law.reset()
     with np.errstate(over="ignore", invalid="ignore"):
         for k in range(n_s + 1):
             c, s = np.cos(th), np.sin(th)
-            dw = d * w
-            dq = (v * c - dw * s, v * s + dw * c, w)
+            dq = plant_model.velocity_at(c, s, v, w)  # S(q) nu
             qd = ref_q[k]
-            e = (qd[0] - x, qd[1] - y, wrap_angle(qd[2] - th))
+            e = (qd[0] - x, qd[1] - y, wrap_angles(qd[2] - th))
             pos2 = e[0] * e[0] + e[1] * e[1]
             ok = (pos2 <= error_bound**2) & (np.abs(e[2]) <= error_bound) & np.isfinite(v + w)
             if not ok.all():  # failed: note when, put back at rest on the reference
@@ -291,9 +290,7 @@ def simulate_batch(
                     if not has_dist:
                         fv, fw = rk4.inputs(tl, tr)
                 if has_dist:  # g_d = S(q)^T tau_d at the step's start, held over it
-                    g1 = c * fx + s * fy
-                    g2 = d * (-s * fx + c * fy) + mz
-                    fv, fw = rk4.inputs(tl, tr, g1, g2)
+                    fv, fw = rk4.inputs(tl, tr, *plant_model.projected_at(c, s, (fx, fy, mz)))
                 x, y, th, v, w = rk4.step(x, y, th, v, w, c, s, fv, fw)
     if record:
         sat = np.stack(rec.pop("saturated"))

@@ -28,8 +28,7 @@ from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.loop_effects import delay_steps, noise_sequence
 from wmr_controller.sim.sampling import step_times, steps_per_sample
 from wmr_controller.sim.scenario import Scenario
-from wmr_sim.integrator import batch_model
-from wmr_sim.model import DiffDriveModel, RobotParameters
+from wmr_sim.model import DiffDriveModel, RobotParameters, batch_model
 from wmr_sim.robot_file import robot_from_parameter_file
 
 # name: (how u enters, unit, what must hold). relative: nominal x (1 + u); offset: nominal + u;
