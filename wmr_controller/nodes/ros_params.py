@@ -1,9 +1,9 @@
 """A node's ``NodeSpec`` declared on an rclpy node: descriptors, start-up and set-time checks.
 
 Everything is generated from the spec (wmr_controller.common.params): the descriptor's text,
-range and read-only flag, the check of the initial values (parameter file, ``-p``) and of every
-later ``ros2 param set``. Doubles are declared with dynamic typing so that an integer literal
-(``-p rate:=5``) is accepted; the spec's own check then refuses anything that is not a number
+range (as ``additional_constraints``) and read-only flag, the check of the initial values
+(parameter file, ``-p``) and of every later ``ros2 param set``. Doubles are declared with
+dynamic typing so that an integer literal (``-p rate:=5``) is accepted; the spec's own check then refuses anything that is not a number
 (a bool, a string) and turns the value into a float.
 """
 
@@ -11,12 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 from wmr_controller.common.errors import ConfigError
@@ -24,31 +19,18 @@ from wmr_controller.common.params import NodeSpec, ParamSpec
 
 
 def descriptor(p: ParamSpec) -> ParameterDescriptor:
+    """The rclpy descriptor: the description, the range in ``additional_constraints`` (the
+    spec checks it, so every refusal has the spec's words, offline and here), read-only, and
+    dynamic typing for a double (an int literal is a number too)."""
     text = p.description_text()
     if p.choices:
         text += f" One of: {', '.join(p.choices)}."
-    d = ParameterDescriptor(description=text, read_only=p.read_only)
-    limits = p.limits()
-    lo, hi = limits.get("minimum"), limits.get("maximum")
-    if p.type == "double":
-        d.dynamic_typing = True  # an int literal is a number too; the spec checks the type
-        if lo is not None or hi is not None:
-            d.floating_point_range = [
-                FloatingPointRange(
-                    from_value=float(-1e300 if lo is None else lo),
-                    to_value=float(1e300 if hi is None else hi),
-                    step=0.0,
-                )
-            ]
-    elif p.type == "int" and (lo is not None or hi is not None):
-        d.integer_range = [
-            IntegerRange(
-                from_value=int(-(2**62) if lo is None else lo),
-                to_value=int(2**62 if hi is None else hi),
-                step=1,
-            )
-        ]
-    return d
+    return ParameterDescriptor(
+        description=text,
+        additional_constraints=p.range_text(),
+        read_only=p.read_only,
+        dynamic_typing=p.type == "double",
+    )
 
 
 class DeclaredParameters:
