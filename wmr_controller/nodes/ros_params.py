@@ -3,8 +3,8 @@
 Everything is generated from the spec (wmr_controller.common.params): the descriptor's text,
 range (as ``additional_constraints``) and read-only flag, the check of the initial values
 (parameter file, ``-p``) and of every later ``ros2 param set``. Doubles are declared with
-dynamic typing so that an integer literal (``-p rate:=5``) is accepted; the spec's own check then refuses anything that is not a number
-(a bool, a string) and turns the value into a float.
+dynamic typing so that an integer literal (``-p rate:=5``) is accepted; the spec's own check
+then refuses anything that is not a number (a bool, a string) and turns the value into a float.
 """
 
 from __future__ import annotations
