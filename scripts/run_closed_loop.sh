@@ -107,9 +107,10 @@ stop_all() {  # continue stopped ones, SIGINT, then SIGKILL after 5 s
 codes=(); ended=""; ended_name=""; ended_code=0
 collect() {  # exit codes of every node, by name (after stop_all); the first to end, first
   codes=()
-  [[ -n "$ended" ]] && codes+=("$ended_name=$ended_code")
+  # (wait -n -p unsets its variable when a signal interrupts it)
+  [[ -n "${ended:-}" ]] && codes+=("$ended_name=$ended_code")
   for i in "${!pids[@]}"; do
-    [[ ${pids[$i]} == "$ended" ]] && continue
+    [[ ${pids[$i]} == "${ended:-}" ]] && continue
     wait "${pids[$i]}" 2>/dev/null; codes+=("${names[$i]}=$?")
   done
 }

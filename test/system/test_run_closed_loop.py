@@ -6,7 +6,9 @@ bag report's numbers equal the offline simulator's at the sample instants.
 
 import json
 import os
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -123,3 +125,67 @@ def test_bad_option_is_one_line_and_exit_2(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "--clock" in proc.stderr
+
+
+@pytest.mark.timeout(300)
+def test_bad_options_leave_the_previous_run_intact(tmp_path):
+    """Each bad option is one line, exit 2, and touches nothing: the previous run's folder is
+    byte for byte what it was; an existing run is only replaced with --force."""
+    run = tmp_path / "run"
+    first = run_script(run, "--duration", "1", "--no-record")
+    assert first.returncode == 0, first.stdout + first.stderr
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    params = tmp_path / "params.yaml"
+    params.write_text("ct_controller:\n  ros__parameters:\n    gains:\n      x:\n        p: abc\n")
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("teleop:\n  ros__parameters:\n    speed: 1.0\n")
+    cases = [
+        (["--duration", "-1"], "--duration"),
+        (["--duration", "0"], "--duration"),
+        (["--duration", "nan"], "--duration"),
+        (["--duration", "inf"], "--duration"),
+        (["--duration", "soon"], "--duration"),
+        (["--duration"], "--duration needs a value"),
+        (["--scenario", "no_such_scenario.yaml"], "no_such_scenario"),
+        (["--clock", "warp"], "--clock"),
+        (["--params-file", str(params)], "gains.x.p"),
+        (["--params-file", str(unknown)], "teleop"),
+        (["--params-file", str(tmp_path / "missing.yaml")], "missing.yaml"),
+        (["--bogus"], "unknown option"),
+        ([], "not empty"),  # the previous run, without --force
+    ]
+    for args, words in cases:
+        proc = run_script(run, *args, timeout=60)
+        assert proc.returncode == 2, (args, proc.stdout + proc.stderr)
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], (args, proc.stderr)
+        assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before, args
+    again = run_script(run, "--duration", "1", "--no-record", "--force")
+    assert again.returncode == 0, again.stdout + again.stderr
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_prints_the_metrics_of_what_ran(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    command = ["bash", str(SCRIPT), "--output", str(tmp_path / "run"), "--clock", "realtime"]
+    command += ["--duration", "60", "--no-record"]
+    # bash ignores SIGINT in background jobs it starts; a new session lets us send it as a
+    # terminal would (to the whole foreground group)
+    proc = subprocess.Popen(
+        command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+    log = tmp_path / "run" / "logs" / "plant_sim.log"
+    deadline = time.monotonic() + 60
+    while not (log.exists() and "realtime clock" in log.read_text()):
+        assert time.monotonic() < deadline and proc.poll() is None, "the run never started"
+        time.sleep(0.2)
+    time.sleep(3.0)  # some seconds of control to report
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr.decode()
+    assert "controller: " in stdout.decode() and "max|e|" in stdout.decode()
+    leftovers = subprocess.run(
+        ["pgrep", "-f", f"params-file {tmp_path}/run/params.yaml"], capture_output=True, text=True
+    ).stdout.split()
+    assert not leftovers
