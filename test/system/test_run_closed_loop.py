@@ -189,3 +189,56 @@ def test_ctrl_c_prints_the_metrics_of_what_ran(tmp_path):
         ["pgrep", "-f", f"params-file {tmp_path}/run/params.yaml"], capture_output=True, text=True
     ).stdout.split()
     assert not leftovers
+
+
+@pytest.mark.timeout(180)
+def test_live_serves_the_run_to_a_foxglove_client(tmp_path):
+    """--live: a Foxglove WebSocket client connected while the robot runs gets /odom and the
+    tracking errors; every /odom message it gets is, byte for byte, one the bag recorded."""
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    import re
+    import socket
+
+    from live_client import LiveClient
+    from websockets.exceptions import ConnectionClosed
+
+    from wmr_controller.recording.bag_reader import BagReader
+
+    with socket.socket() as probe:  # a free port for this run's bridge
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    params = tmp_path / "bridge.yaml"
+    params.write_text(f"foxglove_bridge:\n  ros__parameters:\n    port: {port}\n")
+    run = tmp_path / "run"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    command = ["bash", str(SCRIPT), "--output", str(run), "--clock", "realtime"]
+    command += ["--duration", "8", "--live", "--params-file", str(params)]
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    log = run / "logs" / "foxglove_bridge.log"
+    deadline = time.monotonic() + 60
+    topics = ["/odom", "/tracking_error"]
+    # connect once the bridge serves both topics (foxglove-sdk 0.x advertises a channel a
+    # moment before it accepts subscriptions to it: "subscribe to unknown channel")
+    served = [rf"serving ws://\S+:{port}", *(rf"serving {t} \[" for t in topics)]
+    while not (log.exists() and all(re.search(s, log.read_text()) for s in served)):
+        assert time.monotonic() < deadline and proc.poll() is None, "the bridge never served"
+        time.sleep(0.2)
+    with LiveClient(f"ws://127.0.0.1:{port}") as client:
+        assert client.wait_for(lambda: all(client.channel_for(t) for t in topics), 20)
+        client.subscribe(topics)
+        try:  # until the run ends and the bridge with it
+            while True:
+                client.pump(timeout=0.05)
+        except ConnectionClosed:
+            pass
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stdout.decode() + stderr.decode()
+    got = [data for _, data in client.messages["/odom"]]
+    assert len(got) >= 50 and client.messages["/tracking_error"]  # seconds of a 50 Hz plant
+    recorded = [m.data for m in BagReader(run / "bag") if m.topic == "/odom"]
+    it = iter(recorded)
+    assert all(data in it for data in got)  # in the bag, in the same order
+    stamps = [client.decode("/odom", d).header.stamp for d in got]
+    ns = [s.sec * 10**9 + s.nanosec for s in stamps]
+    assert all(b > a for a, b in zip(ns, ns[1:], strict=False))  # wall-clock stamps, in order
