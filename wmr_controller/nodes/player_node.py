@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from wmr_controller.common.constants import NS
 from wmr_controller.nodes.main import one_line, run_node
 from wmr_controller.nodes.messages import message_class
 from wmr_controller.nodes.recorder_node import serves
@@ -64,7 +65,7 @@ class PlayerNode(Node):
         self.bag_path = v["bag"]
         self.rate = 0.0 if v["fast"] else v["rate"]
         self.publish_clock = v["publish_clock"]
-        self.clock_period_ns = int(1e9 / v["clock_frequency"])
+        self.clock_period_ns = int(NS / v["clock_frequency"])
         only, remap_entries = v["topics"], v["remap"]
         min_subscribers, node_entries = v["wait_for_subscribers"], v["wait_for_nodes"]
         self.wait_timeout_s, self.ack_timeout_s = v["wait_timeout"], v["ack_timeout"]
@@ -210,7 +211,7 @@ class PlayerNode(Node):
     def _publish(self, message) -> None:
         if isinstance(message, _ClockTick):
             clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = divmod(message.log_time_ns, 1_000_000_000)
+            clock.clock.sec, clock.clock.nanosec = divmod(message.log_time_ns, NS)
             self._clock_publisher.publish(clock)
             topic = _CLOCK
         else:
@@ -246,7 +247,7 @@ class PlayerNode(Node):
             return self.stats
         if self.start_delay_s > 0:
             playback.wait_until(
-                time.perf_counter_ns() + int(self.start_delay_s * 1e9), should_stop=stop
+                time.perf_counter_ns() + int(self.start_delay_s * NS), should_stop=stop
             )
         matched_at_start = {
             topic: publisher.get_subscription_count()

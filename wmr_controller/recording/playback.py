@@ -12,6 +12,8 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
+from wmr_controller.common.constants import NS
+
 # Spin-wait this long before each target instead of sleeping. Short: on a busy machine a
 # long spin uses up the time slice and gets the process preempted at the worst moment.
 SPIN_TAIL_NS = 200_000
@@ -94,7 +96,7 @@ def wait_until(target_ns: int, now_ns=time.perf_counter_ns, should_stop=lambda: 
             break
         if should_stop():
             return False
-        time.sleep(min((remaining - SPIN_TAIL_NS) / 1e9, MAX_SLEEP_S))
+        time.sleep(min((remaining - SPIN_TAIL_NS) / NS, MAX_SLEEP_S))
     while now_ns() < target_ns:
         pass
     return True

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import yaml
 
+from wmr_controller.common.constants import NS
 from wmr_controller.common.yaml_io import safe_load_bounded
 
 INFINITE_NS = 9_223_372_036_854_775_807
@@ -41,7 +42,7 @@ class QosProfileRecord:
 
 
 def _duration_node(ns: int) -> dict[str, int]:
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+    return {"sec": ns // NS, "nsec": ns % NS}
 
 
 def to_yaml_nodes(profiles) -> list[dict]:
@@ -79,7 +80,7 @@ def _policy(value, old_names: dict[int, str]) -> str:
 def _duration_ns(node) -> int:
     if not isinstance(node, dict):
         return INFINITE_NS
-    ns = int(node.get("sec", 0)) * 1_000_000_000 + int(node.get("nsec", 0))
+    ns = int(node.get("sec", 0)) * NS + int(node.get("nsec", 0))
     return min(ns, INFINITE_NS)
 
 

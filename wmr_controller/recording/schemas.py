@@ -17,6 +17,8 @@ import json
 import re
 from pathlib import Path
 
+from wmr_controller.common.constants import NS
+
 SEPARATOR = "=" * 80
 
 PRIMITIVE_TYPES = frozenset(
@@ -247,7 +249,7 @@ def header_stamp_ns(cdr: bytes) -> int | None:
     order = "little" if cdr[1] & 1 else "big"
     sec = int.from_bytes(cdr[4:8], order, signed=True)
     nanosec = int.from_bytes(cdr[8:12], order, signed=False)
-    return sec * 1_000_000_000 + nanosec
+    return sec * NS + nanosec
 
 
 def clear_caches() -> None:

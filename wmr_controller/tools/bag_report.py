@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import deserialize_message
 
+from wmr_controller.common.constants import NS
 from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.sim.metrics import tracking_metrics
@@ -78,7 +79,7 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
         raise BagReadError(
             f"{bag_path}: no {error_topic} sample has an {odom_topic} at or before it{why}"
         )
-    t = (np.array([e[0] for e, _ in kept]) - kept[0][0][0]) / 1e9
+    t = (np.array([e[0] for e, _ in kept]) - kept[0][0][0]) / NS
     q = np.array([poses[o] for _, o in kept])
     error = np.array([e[1] for e, _ in kept])
     tau3 = np.array([e[2] for e, _ in kept])

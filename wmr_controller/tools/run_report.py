@@ -18,6 +18,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
@@ -94,7 +95,7 @@ def robot_time(run: Path) -> str:
     if (run / "bag").exists():
         try:
             clocks = [m.log_time_ns for m in BagReader(run / "bag", lambda text: None)]
-            last = max(clocks) / 1e9 if clocks else None
+            last = max(clocks) / NS if clocks else None
         except BagReadError:
             last = None
     if last is None:
