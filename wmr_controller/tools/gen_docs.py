@@ -1,7 +1,8 @@
 """Generate the documents that follow from the code, so that they cannot drift:
 
 - docs/nodes.md: the topic contract and every node's parameter table (from the specs);
-- the parameter tables of docs/recording.md (between ``<!-- parameters:NODE -->`` markers);
+- the parameter tables of docs/recording.md and docs/live_view.md (between
+  ``<!-- parameters:NODE -->`` markers);
 - docs/parameters/<node>.yaml: each spec as a generate_parameter_library file.
 
     python -m wmr_controller.tools.gen_docs          # rewrites them; a test checks they match
@@ -16,12 +17,13 @@ from wmr_controller.common.paths import DOCS_DIR
 from wmr_controller.common.topics import CONTRACT
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.link import link_spec
+from wmr_controller.runtime.live_bridge import bridge_spec
 from wmr_controller.runtime.path_params import path_spec
 from wmr_controller.runtime.recording_params import player_spec, recorder_spec
 from wmr_sim.plant_params import plant_spec
 
 NODES_DOC = DOCS_DIR / "nodes.md"
-RECORDING_DOC = DOCS_DIR / "recording.md"
+BLOCK_DOCS = (DOCS_DIR / "recording.md", DOCS_DIR / "live_view.md")  # with parameter blocks
 PARAMETER_DIR = DOCS_DIR / "parameters"
 
 HEADER = """# Nodes, topics and parameters
@@ -75,6 +77,7 @@ def specs():
         "link": link_spec(),
         "recorder": recorder_spec(),
         "player": player_spec(),
+        "foxglove_bridge": bridge_spec(),
     }
 
 
@@ -96,21 +99,26 @@ def render_nodes() -> str:
     sections = [HEADER.format(topics=topics_table())]
     for name in ("ct_controller", "plant_sim", "path_publisher", "link"):
         sections.append(f"## `{name}` parameters\n\n{specs()[name].table()}")
-    sections.append("The `recorder` and `player` parameters are in [recording.md](recording.md).")
+    sections.append(
+        "The `recorder` and `player` parameters are in [recording.md](recording.md), "
+        "`foxglove_bridge`'s in [live_view.md](live_view.md)."
+    )
     return "\n\n".join(sections) + "\n"
 
 
 BLOCK = re.compile(r"(<!-- parameters:(\w+) -->\n).*?(<!-- end parameters -->)", re.S)
 
 
-def render_recording(text: str) -> str:
+def render_blocks(text: str) -> str:
     """``text`` with each marked parameter block replaced by its node's table."""
     return BLOCK.sub(lambda m: m.group(1) + specs()[m.group(2)].table() + "\n" + m.group(3), text)
 
 
 def outputs() -> dict:
     """{path: the text it must hold}."""
-    out = {NODES_DOC: render_nodes(), RECORDING_DOC: render_recording(RECORDING_DOC.read_text())}
+    out = {NODES_DOC: render_nodes()}
+    for doc in BLOCK_DOCS:
+        out[doc] = render_blocks(doc.read_text())
     for name, spec in specs().items():
         out[PARAMETER_DIR / f"{name}.yaml"] = spec.to_gpl_yaml()
     return out

@@ -1,0 +1,71 @@
+foxglove_bridge:
+  address:
+    type: string
+    default_value: 127.0.0.1
+    description: 'Address to listen on: 127.0.0.1 is this machine only; 0.0.0.0 every
+      interface'
+    read_only: true
+  port:
+    type: int
+    default_value: 8765
+    description: 'WebSocket port (0: any free port, logged)'
+    read_only: true
+    validation:
+      bounds<>:
+      - 0
+      - 65535
+  topics:
+    type: string_array
+    default_value:
+    - /desired_trajectory
+    - /desired_path
+    - /plan
+    - /odom
+    - /joint_states
+    - /wheel_effort_controller/commands
+    - /tracking_error
+    - /clock
+    description: Topics to serve (subscribed once they have a publisher)
+    read_only: true
+  client_publish:
+    type: bool
+    default_value: false
+    description: 'Let clients publish on client_topics (false: read-only)'
+    read_only: true
+  client_topics:
+    type: string_array
+    default_value:
+    - /plan
+    - /wheel_effort_controller/commands
+    description: Topics clients may publish on when client_publish is true
+    read_only: true
+  plant_clock_mode:
+    type: string
+    default_value: unknown
+    description: The plant's clock mode; only realtime opens command_topic to clients
+      (and only while no /clock is seen)
+    read_only: true
+    validation:
+      one_of<>:
+      - - unknown
+        - realtime
+        - fast
+        - lockstep
+  command_topic:
+    type: string
+    default_value: /wheel_effort_controller/commands
+    description: Wheel command topic, closed to clients unless the plant runs in realtime
+    read_only: true
+  message_backlog:
+    type: int
+    default_value: 1024
+    description: Messages queued per client; a slow client loses the oldest
+    read_only: true
+    validation:
+      bounds<>:
+      - 1
+      - 1000000
+  use_sim_time:
+    type: bool
+    default_value: false
+    description: Stamp with /clock (fast and lockstep runs)
