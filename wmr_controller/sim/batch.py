@@ -210,25 +210,13 @@ def simulate_batch(
     Failure: non-finite state, |(e_x, e_y)| > error_bound or |e_theta| > error_bound (checked
     at the samples). ``actuation_delay`` (n_samples, N): integration steps from sample k to
     the arrival of its command at robot i's wheels (see _DelayedCommands)."""
-    if not (duration > 0.0 and math.isfinite(duration)):
-        raise ConfigError(f"duration: must be > 0, got {duration!r}")
-    period = control_period or law.sample_period or integration_step
-    ratio = steps_per_sample(period, integration_step)
-    h = period / ratio
-    n_steps = round(duration / h)
-    if n_steps % ratio or n_steps == 0:
-        raise ConfigError(f"duration: {duration} is not a whole number of samples of {period}")
-    n_s = n_steps // ratio
+    period, ratio, h, n_s = _sampling(law, duration, integration_step, control_period)
     n = len(law.kp[0])
     x, y, th, v, w = (c.copy() for c in _as_rows(initial_states, n, 5, "initial_states").T)
     dist = _as_rows(disturbance, n, 3, "disturbance")
     fx, fy, mz = (np.ascontiguousarray(c) for c in dist.T)
     has_dist = bool(np.any(dist != 0.0))
-    noise = None if measurement_noise is None else np.asarray(measurement_noise, dtype=float)
-    if noise is not None and (
-        noise.ndim != 3 or noise.shape[0] < n_s or noise.shape[2] != 6 or n % noise.shape[1]
-    ):
-        raise ConfigError(f"measurement_noise: expected ({n_s}, G, 6), N % G == 0")
+    noise = _noise_rows(measurement_noise, n, n_s)
     t = step_times(n_s + 1, ratio * h)  # the sample instants of simulate (and of the nodes)
     keep = t >= metrics_from - 1e-12
     if keep.sum() < 2:
@@ -292,17 +280,44 @@ def simulate_batch(
                 if has_dist:  # g_d = S(q)^T tau_d at the step's start, held over it
                     fv, fw = rk4.inputs(tl, tr, *plant_model.projected_at(c, s, (fx, fy, mz)))
                 x, y, th, v, w = rk4.step(x, y, th, v, w, c, s, fv, fw)
-    if record:
+    final_state = np.stack([x, y, th, v, w], axis=1)
+    return _batch_run(t, period, h, metrics, final_state, failed_at, rec)
+
+
+def _sampling(law, duration, integration_step, control_period):
+    """(T, integration steps per sample, h, number of samples) of a run of ``duration``."""
+    if not (duration > 0.0 and math.isfinite(duration)):
+        raise ConfigError(f"duration: must be > 0, got {duration!r}")
+    period = control_period or law.sample_period or integration_step
+    ratio = steps_per_sample(period, integration_step)
+    h = period / ratio
+    n_steps = round(duration / h)
+    if n_steps % ratio or n_steps == 0:
+        raise ConfigError(f"duration: {duration} is not a whole number of samples of {period}")
+    return period, ratio, h, n_steps // ratio
+
+
+def _noise_rows(measurement_noise, n: int, n_s: int):
+    """The (n_samples, G, 6) measurement noise as floats, checked; None for none."""
+    if measurement_noise is None:
+        return None
+    noise = np.asarray(measurement_noise, dtype=float)
+    if noise.ndim != 3 or noise.shape[0] < n_s or noise.shape[2] != 6 or n % noise.shape[1]:
+        raise ConfigError(f"measurement_noise: expected ({n_s}, G, 6), N % G == 0")
+    return noise
+
+
+def _batch_run(t, period, h, m: _Metrics, final_state, failed_at, rec) -> BatchRun:
+    if rec is not None:
         sat = np.stack(rec.pop("saturated"))
         rec = {key: np.stack([np.stack(row, axis=-1) for row in val]) for key, val in rec.items()}
         rec["saturated"] = sat
-    m = metrics
     return BatchRun(
         t=t,
         control_period=period,
         integration_step=h,
         span=m.span,
-        final_state=np.stack([x, y, th, v, w], axis=1),
+        final_state=final_state,
         ise=m.ise.T.copy(),
         max_abs=m.max_abs.T.copy(),
         rms=np.sqrt(m.sum_sq.T / m.n_kept),
