@@ -175,7 +175,7 @@ def stability_section(runs, figures) -> str:
             "    Jury:      binding 1 - (a - b)^2 > |1 + 3a - b|   <=>   (b - a)^2 < b - 3a",
             "               kp < (2 kv T - 3 + sqrt(9 - 8 kv T)) / T^2 ~ 2 kv / (3T),  kv < ~1 / T",
             "",
-            "(`wmr_controller/sampled_stability.py`; `test/test_sampled_stability.py` checks them "
+            "(`wmr_controller/study/sampled_stability.py`; `test/study/test_sampled_stability.py` checks them "
             "against the eigenvalues of A and of the exact ZOH discretization by the matrix "
             "exponential.) For kv = 1 and T = 20 ms: kp < 100 without delay, kp < "
             f"{g3(ss.kp_limit(1.0, 0.02, True))} with one sample of delay.",
