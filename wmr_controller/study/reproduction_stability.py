@@ -106,13 +106,50 @@ def _figure_data(robot):
     return list(FIGURE_KP), formula, simulated, 0.02, 1.0
 
 
-def stability_section(runs, figures) -> str:
-    robot = runs.scenario("pd_digital_case1").plant
-    if figures.drawing:
-        link = figures.add("stability", stability_figure, *_figure_data(robot))
-    else:
-        link = figures.add("stability", None)
-    settings = []
+BOUNDARY_HEAD = [
+    "limit",
+    "at",
+    "no delay: formula",
+    "heading-axis runs",
+    "full-robot runs",
+    "1-sample delay: formula",
+    "heading-axis runs",
+    "full-robot runs",
+]
+SWEEP_HEAD = [
+    "kp",
+    "rho",
+    "max abs e_x",
+    "max abs e_x, last 2 s",
+    "max abs e_theta, last 2 s",
+    "delay: rho",
+    "delay: max abs e_x",
+    "delay: e_x, last 2 s",
+    "delay: e_theta, last 2 s",
+]
+
+MODEL_TEXT = [  # the sampled double integrator and its Jury conditions
+    "**Model.** With an exact model, computed torque leaves on every admissible error "
+    "coordinate a double integrator driven by the feedback. The digital law computes "
+    "u_k = kp e + kv de at t_k and holds it. Without delay (our simulator, and the ROS "
+    "lockstep: the command computed from the odometry at t_k is applied over "
+    "[t_k, t_k + T)): e'' = -u_k on [t_k, t_k + T). With one sample of computation delay, "
+    "u_{k-1} is applied instead. With a = kp T^2 / 2 and b = kv T:",
+    "",
+    "    no delay:  A = [[1 - a, T - bT/2], [-kp T, 1 - b]]",
+    "               P(z) = z^2 - (2 - a - b) z + 1 - b + a",
+    "    Jury:      P(1) = 2a > 0,  P(-1) = 4 - 2b > 0,  P(0) < 1",
+    "               <=>   kp T / 2 < kv < 2 / T",
+    "    delay:     P(z) = z^3 - 2 z^2 + (1 + a + b) z + (a - b)",
+    "    Jury:      binding 1 - (a - b)^2 > |1 + 3a - b|   <=>   (b - a)^2 < b - 3a",
+    "               kp < (2 kv T - 3 + sqrt(9 - 8 kv T)) / T^2 ~ 2 kv / (3T),  kv < ~1 / T",
+    "",
+]
+
+
+def _paper_settings_rows() -> list[list[str]]:
+    """kp, kv, what the paper said, and the spectral radius without and with a delay."""
+    rows = []
     for kp, kv, said in PAPER_SETTINGS:
         cells = [g3(kp), g3(kv), said]
         for delay in (False, True):
@@ -123,7 +160,17 @@ def stability_section(runs, figures) -> str:
                 else ("marginal" if abs(rho - 1.0) < 1e-9 else "unstable")
             )
             cells += [f"{rho_text(rho)} ({verdict})"]
-        settings.append(cells)
+        rows.append(cells)
+    return rows
+
+
+def stability_section(runs, figures) -> str:
+    robot = runs.scenario("pd_digital_case1").plant
+    if figures.drawing:
+        link = figures.add("stability", stability_figure, *_figure_data(robot))
+    else:
+        link = figures.add("stability", None)
+    settings = _paper_settings_rows()
     boundary_rows, deviation = _boundary_rows(robot)
     still = "; ".join(f"{f:.4g} against {m:.4g}" for f, m in _frictionless(robot))
     case4 = {
@@ -135,47 +182,13 @@ def stability_section(runs, figures) -> str:
         )
     }
     sweep = {kp: max_abs(runs.run("pd_digital_case1", kp=kp).error[:, 0]) for kp in (2.0, 50.0)}
-    head = [
-        "limit",
-        "at",
-        "no delay: formula",
-        "heading-axis runs",
-        "full-robot runs",
-        "1-sample delay: formula",
-        "heading-axis runs",
-        "full-robot runs",
-    ]
-    sweep_head = [
-        "kp",
-        "rho",
-        "max abs e_x",
-        "max abs e_x, last 2 s",
-        "max abs e_theta, last 2 s",
-        "delay: rho",
-        "delay: max abs e_x",
-        "delay: e_x, last 2 s",
-        "delay: e_theta, last 2 s",
-    ]
     return "\n".join(
         [
             "## Why kp = 100 at T = 20 ms goes unstable while kp <= 50 helps",
             "",
-            "**Model.** With an exact model, computed torque leaves on every admissible error "
-            "coordinate a double integrator driven by the feedback. The digital law computes "
-            "u_k = kp e + kv de at t_k and holds it. Without delay (our simulator, and the ROS "
-            "lockstep: the command computed from the odometry at t_k is applied over "
-            "[t_k, t_k + T)): e'' = -u_k on [t_k, t_k + T). With one sample of computation delay, "
-            "u_{k-1} is applied instead. With a = kp T^2 / 2 and b = kv T:",
-            "",
-            "    no delay:  A = [[1 - a, T - bT/2], [-kp T, 1 - b]]",
-            "               P(z) = z^2 - (2 - a - b) z + 1 - b + a",
-            "    Jury:      P(1) = 2a > 0,  P(-1) = 4 - 2b > 0,  P(0) < 1",
-            "               <=>   kp T / 2 < kv < 2 / T",
-            "    delay:     P(z) = z^3 - 2 z^2 + (1 + a + b) z + (a - b)",
-            "    Jury:      binding 1 - (a - b)^2 > |1 + 3a - b|   <=>   (b - a)^2 < b - 3a",
-            "               kp < (2 kv T - 3 + sqrt(9 - 8 kv T)) / T^2 ~ 2 kv / (3T),  kv < ~1 / T",
-            "",
-            "(`wmr_controller/study/sampled_stability.py`; `test/study/test_sampled_stability.py` checks them "
+            *MODEL_TEXT,
+            "(`wmr_controller/study/sampled_stability.py`; "
+            "`test/study/test_sampled_stability.py` checks them "
             "against the eigenvalues of A and of the exact ZOH discretization by the matrix "
             "exponential.) For kv = 1 and T = 20 ms: kp < 100 without delay, kp < "
             f"{g3(ss.kp_limit(1.0, 0.02, True))} with one sample of delay.",
@@ -194,12 +207,12 @@ def stability_section(runs, figures) -> str:
             "integrators. The delay is a wrapper that applies each command one sample late "
             f"(`stability_sweeps.OneSampleDelay`). [plot]({link})",
             "",
-            table(head, boundary_rows),
+            table(BOUNDARY_HEAD, boundary_rows),
             "",
             "**On the paper's trajectory** (digital Case I, c = 0.01, 10 s from rest, the full "
             "robot, kv = 1):",
             "",
-            table(sweep_head, _sweep_rows(runs)),
+            table(SWEEP_HEAD, _sweep_rows(runs)),
             "",
             "**Findings.** The boundaries found on the simulator are the closed forms: within "
             f"{100 * deviation[False]:.1f} % without delay and {100 * deviation[True]:.1f} % with "
