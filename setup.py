@@ -1,8 +1,64 @@
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.command.install_scripts import install_scripts
 
 package_name = "wmr_controller"
+
+# Each console script, written by InstallScripts below instead of setuptools' template.
+LAUNCHER = """{shebang}# `{name}` of wmr_controller: {target}
+# (written by setup.py: no package-metadata lookup; started without the environment, it says
+# in one line what to source).
+import os
+import shlex
+import sys
+
+try:
+    from {module} import {function} as _main
+except ModuleNotFoundError as _exc:
+    _here = os.path.dirname(os.path.realpath(__file__))  # <install>/<pkg>/lib/<pkg>
+    _root = os.path.normpath(os.path.join(_here, *[os.pardir] * 4))
+    _env = os.path.join(_root, "scripts", "env.sh")
+    if os.environ.get("ROS_DISTRO") or not os.path.isfile(_env):
+        _what = "source " + shlex.quote(os.path.join(_root, "install", "setup.bash"))
+    else:
+        _what = "source " + shlex.quote(_env)
+    sys.exit(f"{name}: the environment is not set ({{_exc}}): first run: {{_what}}")
+
+if __name__ == "__main__":
+    sys.exit(_main())
+"""
+
+
+def shebang(python: str) -> str:
+    """``#!python``; where the kernel cannot run that line (a space in the path, or longer than
+    127 bytes) the /bin/sh trampoline that pip writes in the same case."""
+    if any(c in python for c in '"$`\\\n'):
+        raise SystemExit(f"setup.py: cannot write a launcher for the interpreter {python!r}")
+    if " " in python or len(python.encode()) > 127:
+        return f"#!/bin/sh\n'''exec' \"{python}\" \"$0\" \"$@\"\n' '''\n"
+    return f"#!{python}\n"
+
+
+class InstallScripts(install_scripts):
+    """Console scripts that run from a path with spaces and, started without the environment,
+    print one line saying what to source (not a PackageNotFoundError traceback)."""
+
+    def _install_ep_scripts(self):
+        python = getattr(self.get_finalized_command("build_scripts"), "executable", None)
+        for line in self.distribution.entry_points["console_scripts"]:
+            name, target = (part.strip() for part in line.split("="))
+            module, function = target.split(":")
+            text = LAUNCHER.format(
+                shebang=shebang(python or sys.executable),
+                name=name,
+                target=target,
+                module=module,
+                function=function,
+            )
+            self.write_script(name, text)
+
 
 setup(
     name=package_name,
@@ -16,6 +72,8 @@ setup(
         ("share/" + package_name + "/config/controllers", glob("config/controllers/*.yaml")),
         ("share/" + package_name + "/config/tuned", glob("config/tuned/*.yaml")),
         ("share/" + package_name + "/config/sweeps", glob("config/sweeps/*.yaml")),
+        # colcon.pkg lists these hooks: install/setup.bash puts the executables on PATH
+        ("share/" + package_name + "/hook", glob("hook/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -23,6 +81,7 @@ setup(
     maintainer_email="wmr-controller@example.com",
     description="Computed-torque path following and simulation for the Bearcat III WMR",
     license="Apache-2.0",
+    cmdclass={"install_scripts": InstallScripts},
     entry_points={
         "console_scripts": [
             "experiment = wmr_controller.tools.experiment:main",

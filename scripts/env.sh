@@ -1,13 +1,26 @@
-# Source this to use the PyPI-wheel ROS 2 Jazzy in .venv and the colcon install.
+# Source this (bash) to use the PyPI-wheel ROS 2 Jazzy in .venv and the colcon install:
+#   source scripts/env.sh      # then: experiment pd_digital_case1, tune ..., ct_controller --help
+# It puts the executables (install/wmr_controller/lib/wmr_controller, where `ros2 run` looks)
+# and the venv on PATH and sets what `source install/setup.bash` would set for this package.
+# Safe to source again; paths with spaces are fine.
 _wmr_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export VIRTUAL_ENV="$_wmr_root/.venv"
-export PATH="$VIRTUAL_ENV/bin:$PATH"
+_wmr_exe="$_wmr_root/install/wmr_controller/lib/wmr_controller"
+# prepend each once: sourcing twice does not grow PATH
+case ":$PATH:" in *":$VIRTUAL_ENV/bin:"*) ;; *) export PATH="$VIRTUAL_ENV/bin:$PATH" ;; esac
+case ":$PATH:" in *":$_wmr_exe:"*) ;; *) export PATH="$_wmr_exe:$PATH" ;; esac
 # ament_index finds the interface packages (share/<pkg>/msg) in the venv and ours in install/.
-export AMENT_PREFIX_PATH="$_wmr_root/install/wmr_controller:$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+case ":${AMENT_PREFIX_PATH:-}:" in *":$_wmr_root/install/wmr_controller:"*) ;; *)
+  export AMENT_PREFIX_PATH="$_wmr_root/install/wmr_controller:$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" ;;
+esac
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export MPLBACKEND=Agg
-unset _wmr_root
 # What `source install/setup.bash` would add for this package (colcon's ament_python layout).
-_wmr_site="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/install/wmr_controller/lib/python3.11/site-packages"
-export PYTHONPATH="$_wmr_site${PYTHONPATH:+:$PYTHONPATH}"
-unset _wmr_site
+_wmr_site="$_wmr_root/install/wmr_controller/lib/python3.11/site-packages"
+case ":${PYTHONPATH:-}:" in *":$_wmr_site:"*) ;; *)
+  export PYTHONPATH="$_wmr_site${PYTHONPATH:+:$PYTHONPATH}" ;;
+esac
+if [[ ! -d "$_wmr_exe" && -z "${WMR_ENV_QUIET:-}" ]]; then
+  echo "env.sh: no build at $_wmr_exe yet: run bash \"$_wmr_root/scripts/setup.sh\"" >&2
+fi
+unset _wmr_root _wmr_exe _wmr_site

@@ -3,6 +3,19 @@
 # ament_python package into install/ (executables in install/wmr_controller/lib/wmr_controller/,
 # where `ros2 run` looks). Safe to run again: it only does what is missing or changed.
 set -euo pipefail
+if [[ "${1:-}" == "-h" || "${1:-}" == "--help" ]]; then
+  cat <<'USAGE'
+Usage: bash scripts/setup.sh
+  Creates .venv (python3.11; PYTHON=... to choose) with the pinned requirements.txt, then
+  builds the package with colcon into install/. Idempotent: a second run only rebuilds.
+  WMR_USE_SYSTEM_ROS=1 with a sourced ROS 2 Jazzy: colcon build only, no venv.
+  Then: source scripts/env.sh   (executables on PATH: experiment --help, ct_controller --help)
+Example:
+  bash scripts/setup.sh && source scripts/env.sh && experiment pd_digital_case1
+USAGE
+  exit 0
+fi
+[[ $# -eq 0 ]] || { echo "setup: unknown argument $1 (see --help)" >&2; exit 2; }
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 PYTHON="${PYTHON:-python3.11}"
@@ -27,7 +40,7 @@ if [[ ! -f $stamp || "$(cat "$stamp")" != "$want" ]]; then
 fi
 
 # shellcheck source=scripts/env.sh
-source scripts/env.sh
+WMR_ENV_QUIET=1 source scripts/env.sh
 colcon build --packages-select wmr_controller --base-paths . >/dev/null 2>build.log ||
   { cat build.log >&2; echo "setup: colcon build failed (see build.log)" >&2; exit 1; }
-echo "setup: ready (.venv, install/wmr_controller)"
+echo "setup: ready (.venv, install/wmr_controller); now: source scripts/env.sh"
