@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import yaml
@@ -12,6 +13,25 @@ MAX_YAML_BYTES = 1 << 20  # a scenario, robot or bag metadata file is a few kB
 
 
 MAX_YAML_NODES = 100_000  # after alias expansion: a "billion laughs" file expands to 1e9
+
+
+class Loader(yaml.SafeLoader):
+    """yaml.SafeLoader that also reads YAML 1.2 floats: ``1e308``, ``1.0e3``, ``-2E-5`` are
+    numbers (YAML 1.1, PyYAML's default, makes them strings: an exponent needs a dot and a
+    sign there). rcl reads them as numbers in a params file too."""
+
+
+# YAML 1.2 core schema float, with an exponent or a dot (plain integers stay ints)
+Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$"),
+    list("-+.0123456789"),
+)
+
+
+def safe_load(text: str):
+    """yaml.safe_load with YAML 1.2 floats (``Loader``); no size bounds (safe_load_bounded)."""
+    return yaml.load(text, Loader=Loader)  # noqa: S506 - Loader is a SafeLoader
 
 
 class YamlTooLargeError(yaml.YAMLError):
@@ -52,7 +72,7 @@ def safe_load_bounded(text: str):
     or aliases expanding to more than MAX_YAML_NODES nodes (YamlTooLargeError)."""
     if len(text) > MAX_YAML_BYTES:
         raise YamlTooLargeError(f"{len(text)} characters (limit {MAX_YAML_BYTES})")
-    loader = yaml.SafeLoader(text)
+    loader = Loader(text)
     try:
         node = loader.get_single_node()
         if node is None:

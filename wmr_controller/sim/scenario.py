@@ -13,7 +13,7 @@ from pathlib import Path
 
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import per_axis
-from wmr_controller.common.paths import CONFIG_DIR
+from wmr_controller.common.paths import CONFIG_DIR, SCENARIO_FOLDERS, find_file
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.laws.registry import make_law
 from wmr_controller.reference.base import Trajectory
@@ -180,8 +180,13 @@ def parse_scenario(data, base: Path = CONFIG_DIR, source: Path | None = None) ->
     return scenario
 
 
+def scenario_path(name) -> Path:
+    """The scenario file a user means: a path, a name under config/ (``paper/pd_digital_case1``)
+    or a bare name in config/paper/ or config/controllers/ (``pd_digital_case1``); the
+    ``.yaml`` may be left out."""
+    return find_file(name, "scenario", SCENARIO_FOLDERS)
+
+
 def load_scenario(path) -> Scenario:
-    path = Path(path)
-    if not path.is_file():
-        path = resolve_path(str(path), Path.cwd())
+    path = scenario_path(path)
     return parse_scenario(load_yaml(path, "scenario"), path.parent, path)

@@ -11,43 +11,43 @@ Exit 0 when done, 1 (one line on stderr) when the bag cannot be reindexed: the i
 unchanged. See wmr_controller.recording.reindex.
 """
 
-import argparse
 import sys
 
 from wmr_controller.recording.bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
 from wmr_controller.recording.reindex import ReindexError, reindex
+from wmr_controller.tools.cli import Parser, option, parse
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="bag_reindex",
-        description=__doc__.split("\n\n")[0].removeprefix("``bag_reindex``: "),
-        epilog="Rewritten files are written as <name>.reindex.tmp beside the original, "
+def _parser() -> Parser:
+    parser = Parser(
+        "bag_reindex",
+        __doc__.split("\n\n")[0].removeprefix("``bag_reindex``: ") + " Run it after the "
+        "recorder stopped. Exit 0 when done, 1 (one line) when the bag cannot be reindexed "
+        "(the input is then unchanged).",
+        notes="Rewritten files are written as <name>.reindex.tmp beside the original, "
         "validated, then renamed over it (os.replace): the input is never lost.",
+        examples=(
+            "bag_reindex runs/closed_loop/bag",
+            "bag_reindex runs/closed_loop/bag --output fixed",
+            "bag_reindex bag --compression lz4 --chunk-size 262144",
+        ),
     )
     parser.add_argument("bag", help="bag folder (or a single .mcap file)")
-    parser.add_argument(
-        "--output",
-        default=None,
-        help="write the complete bag to this new folder instead of in place",
-    )
-    parser.add_argument(
-        "--compression",
-        choices=sorted(COMPRESSIONS),
-        default="zstd",
-        help="chunk compression of rewritten files (default zstd)",
-    )
-    parser.add_argument(
-        "--chunk-size",
-        type=int,
-        default=DEFAULT_CHUNK_SIZE,
-        help=f"uncompressed chunk size of rewritten files, bytes (default {DEFAULT_CHUNK_SIZE})",
-    )
+    option(parser, "--output", metavar="DIR", default_text="in place",
+           help="write the complete bag to this new folder instead of in place")  # fmt: skip
+    option(parser, "--compression", choices=sorted(COMPRESSIONS), default="zstd",
+           range=", ".join(sorted(COMPRESSIONS)),
+           help="chunk compression of rewritten files")  # fmt: skip
+    option(parser, "--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, metavar="BYTES",
+           unit="B", range="in [1, 2^30]",
+           help="uncompressed chunk size of rewritten files")  # fmt: skip
     return parser
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    args = parse(_parser(), argv)
+    if args is None:
+        return 2
     try:
         reports = reindex(args.bag, args.output, args.compression, args.chunk_size)
     except ReindexError as exc:

@@ -9,7 +9,6 @@ sample instant); the desired q_d = q + e at each sample. The metrics are the one
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from rclpy.serialization import deserialize_message
 from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.sim.metrics import tracking_metrics
+from wmr_controller.tools.cli import Parser, option, parse
 from wmr_controller.tools.plots import write_plots
 from wmr_controller.tools.report import metrics_table, write_metrics_json
 
@@ -78,17 +78,28 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
     return RunData(t, q, error, tau3, commands, warnings)
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="bag_report", description=__doc__.splitlines()[0])
-    parser.add_argument("bag", help="bag folder (or .mcap file) written by the recorder")
-    parser.add_argument(
-        "--output",
-        type=Path,
-        default=None,
-        help="folder for metrics.json and the PNGs (default <bag>/report)",
+def build_parser() -> Parser:
+    parser = Parser(
+        "bag_report",
+        "A recorded closed-loop run in (the recorder's bag: /odom and /tracking_error), the "
+        "tracking-error table, metrics.json and the three paper-style PNG plots out, as "
+        "experiment writes them for an offline run.",
+        examples=(
+            "bag_report runs/closed_loop/bag",
+            "bag_report runs/closed_loop/bag --output runs/closed_loop/report --no-plots",
+        ),
     )
-    parser.add_argument("--no-plots", action="store_true")
-    args = parser.parse_args(argv)
+    parser.add_argument("bag", help="bag folder (or .mcap file) written by the recorder")
+    option(parser, "--output", type=Path, metavar="DIR", default_text="<bag>/report",
+           help="folder for metrics.json and the PNGs")  # fmt: skip
+    option(parser, "--no-plots", action="store_true", help="write no PNG plots")
+    return parser
+
+
+def main(argv=None) -> int:
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
     output = args.output or Path(args.bag) / "report"
     try:
         run = read_run(args.bag)

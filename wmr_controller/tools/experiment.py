@@ -1,11 +1,11 @@
 """``experiment``: run a scenario offline, print the metrics table, write JSON and plots.
 
+experiment pd_digital_case1                  # config/paper/pd_digital_case1.yaml
 ros2 run wmr_controller experiment paper/pd_digital_case1.yaml --output runs/case1
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
@@ -14,22 +14,35 @@ from pathlib import Path
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.sim.closed_loop import check_size, run_scenario
 from wmr_controller.sim.scenario import load_scenario
+from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option, parse
 from wmr_controller.tools.plots import write_plots
 from wmr_controller.tools.report import metrics_table, write_metrics_json
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="experiment", description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", help="scenario YAML: a path, or a name under config/")
-    parser.add_argument(
-        "--output",
-        type=Path,
-        default=None,
-        help="folder for metrics.json and the PNG plots (default runs/<name>)",
+def build_parser() -> Parser:
+    parser = Parser(
+        "experiment",
+        "Run a scenario offline (the simulator of sim/closed_loop.py, no ROS): print the "
+        "tracking-error table, write metrics.json and three PNG plots.",
+        examples=(
+            "experiment pd_digital_case1",
+            "experiment paper/pd_ct_axis_best.yaml --output runs/best",
+            "experiment controllers/figure_eight_backstepping_ct --duration 5 --no-plots",
+        ),
     )
-    parser.add_argument("--duration", type=float, default=None, help="override, seconds")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    args = parser.parse_args(argv)
+    parser.add_argument("scenario", help=SCENARIO_HELP)
+    option(parser, "--output", type=Path, metavar="DIR", default_text="runs/<scenario name>",
+           help="folder for metrics.json and the PNG plots")  # fmt: skip
+    option(parser, "--duration", type=float, metavar="S", unit="s", range="> 0",
+           default_text="the scenario's duration", help="robot time to simulate")  # fmt: skip
+    option(parser, "--no-plots", action="store_true", help="write no PNG plots")
+    return parser
+
+
+def main(argv=None) -> int:
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
     try:
         scenario = load_scenario(args.scenario)
         if args.duration is not None and not 0 < args.duration < math.inf:

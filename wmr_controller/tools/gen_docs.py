@@ -18,6 +18,7 @@ from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.link import link_spec
 from wmr_controller.runtime.path_params import path_spec
 from wmr_controller.runtime.recording_params import player_spec, recorder_spec
+from wmr_controller.tools.cli import Parser, option, parse
 from wmr_sim.plant_params import plant_spec
 
 NODES_DOC = DOCS_DIR / "nodes.md"
@@ -116,7 +117,31 @@ def outputs() -> dict:
     return out
 
 
-def main() -> int:
+def build_parser() -> Parser:
+    parser = Parser(
+        "gen_docs",
+        "Write the documents that follow from the code (in the source tree): docs/nodes.md, "
+        "the parameter tables of docs/recording.md and docs/parameters/<node>.yaml.",
+        examples=(
+            "python -m wmr_controller.tools.gen_docs",
+            "python -m wmr_controller.tools.gen_docs --check",
+        ),
+    )
+    option(parser, "--check", action="store_true",
+           help="write nothing; exit 1 naming the documents that differ from the code")  # fmt: skip
+    return parser
+
+
+def main(argv=None) -> int:
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
+    stale = [path for path, text in outputs().items() if not path.is_file()
+             or path.read_text() != text]  # fmt: skip
+    if args.check:
+        for path in stale:
+            print(f"gen_docs: {path} differs from the code", file=sys.stderr)
+        return 1 if stale else 0
     PARAMETER_DIR.mkdir(exist_ok=True)
     for path, text in outputs().items():
         path.write_text(text)

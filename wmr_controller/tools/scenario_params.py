@@ -11,7 +11,6 @@ the handshake (plant_sim's ``lockstep.participants``).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import fields
 from pathlib import Path
@@ -19,9 +18,11 @@ from pathlib import Path
 import yaml
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.numbers import number
 from wmr_controller.laws.parameters import parameters_of_law
 from wmr_controller.runtime.path_params import parameters_of_trajectory
 from wmr_controller.sim.scenario import Scenario, load_scenario
+from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option, parse
 from wmr_sim.model import RobotParameters
 from wmr_sim.plant_params import STATE_UNITS
 
@@ -84,15 +85,37 @@ def params_file_text(params: dict) -> str:
     )
 
 
+def build_parser() -> Parser:
+    parser = Parser(
+        "scenario_params",
+        "A scenario file turned into the ROS 2 parameters of plant_sim, ct_controller and "
+        "path_publisher (and the recorder's lockstep part): one params YAML for "
+        "--ros-args --params-file, what scripts/run_closed_loop.sh runs the nodes with.",
+        examples=(
+            "python -m wmr_controller.tools.scenario_params pd_digital_case1 --output /tmp/p.yaml",
+            "python -m wmr_controller.tools.scenario_params paper/pd_digital_case4.yaml "
+            "--clock realtime --duration 5 --recording --output runs/p.yaml",
+        ),
+    )
+    parser.add_argument("scenario", help=SCENARIO_HELP)
+    option(parser, "--clock", choices=("realtime", "fast", "lockstep"), default="lockstep",
+           range="realtime, fast or lockstep", help="plant_sim's clock_mode")  # fmt: skip
+    option(parser, "--duration", type=float, metavar="S", unit="s", range=">= 0 (0: never)",
+           default_text="the scenario's", help="plant_sim's duration")  # fmt: skip
+    option(parser, "--recording", action="store_true",
+           help="a recorder takes part (lockstep participant, 2 odometry subscribers)")  # fmt: skip
+    option(parser, "--output", type=Path, metavar="FILE", required=True,
+           help="the params YAML to write (required)")  # fmt: skip
+    return parser
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="scenario_params", description=__doc__.splitlines()[0])
-    parser.add_argument("scenario")
-    parser.add_argument("--clock", choices=("realtime", "fast", "lockstep"), default="lockstep")
-    parser.add_argument("--duration", type=float, default=None)
-    parser.add_argument("--recording", action="store_true")
-    parser.add_argument("--output", type=Path, required=True)
-    args = parser.parse_args(argv)
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
     try:
+        if args.duration is not None:
+            number(args.duration, "--duration", minimum=0.0)
         scenario = load_scenario(args.scenario)
         params = node_parameters(scenario, args.clock, args.duration, args.recording)
         args.output.parent.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,6 @@ previous result in DIR is replaced (docs/tuning.md).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import shutil
@@ -26,48 +25,63 @@ import numpy as np
 import yaml
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.paths import find_file
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
+from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option
 from wmr_controller.tuning import sweep as core
 from wmr_controller.tuning.engine import ProgressBar, add_engine_options, engine_from_args
 
 REPORT = "report.json"
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2 (main), no usage dump
-        raise ConfigError(message)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
-        prog="sweep",
-        description=__doc__.splitlines()[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="\n".join(__doc__.splitlines()[1:]),
+def build_parser() -> Parser:
+    p = Parser(
+        "sweep",
+        "Monte Carlo robustness report of one law and gain set (each scenario's own, or a "
+        "tune output with --params) over a declared distribution of variations, in chunks "
+        "on a Dask engine. Writes DIR/report.json (failure rate, error quantiles, worst "
+        "cases), DIR/worst/*.yaml (each worst case as a scenario: experiment on it "
+        "reproduces it), DIR/hist_<scenario>.png and DIR/worst_<scenario>.png. Every "
+        "argument and file is checked before any work and before a previous result in DIR "
+        "is replaced (docs/tuning.md).",
+        examples=(
+            "sweep --distribution sweeps/bearcat_robustness.yaml --output runs/sweep",
+            "sweep paper/pd_digital_case1.yaml --params config/tuned/pd_digital_case1.yaml "
+            "--distribution bearcat_robustness --output runs/tuned --count 1000 --in-process",
+            "sweep ... --scheduler tcp://head:8786       # on a running Dask cluster",
+        ),
     )
-    add = p.add_argument
-    add("scenarios", nargs="*", help="scenario files (default: the distribution's scenarios:)")
-    add("--distribution", required=True, help="the variations (YAML, config/sweeps/*.yaml)")
-    add("--output", required=True, help="result folder (a previous sweep result is replaced)")
-    add("--params", help="ct_controller parameter file (tune's output): its law and gains")
-    add("--count", type=int, help="variations per scenario (overrides the file)")
-    add("--seed", type=int, help="overrides the file")
-    add("--chunk-size", type=int, help="variations per batched simulation (overrides)")
-    add("--worst-cases", type=int, help="worst variations written per scenario (overrides)")
-    add("--integration-step", type=float, help="s (overrides the file)")
+    p.add_argument(
+        "scenarios", nargs="*",
+        help=SCENARIO_HELP + " (default: the distribution's scenarios:)",
+    )  # fmt: skip
+    option(p, "--distribution", required=True, metavar="FILE",
+           help="the variations (YAML): a path, or a name in config/ or config/sweeps/ "
+           "(required)")  # fmt: skip
+    option(p, "--output", required=True, metavar="DIR",
+           help="result folder, empty or a previous sweep result, which is replaced "
+           "(required)")  # fmt: skip
+    option(p, "--params", metavar="FILE", default_text="each scenario's own law and gains",
+           help="ct_controller parameter file (tune's output; a name in config/tuned/ too): "
+           "its law and gains")  # fmt: skip
+    file = {"default_text": "the distribution file's"}
+    option(p, "--count", type=int, range=">= 1", help="variations per scenario", **file)
+    option(p, "--seed", type=int, range=">= 0", help="seed of every draw", **file)
+    option(p, "--chunk-size", type=int, range=">= 1",
+           help="variations per batched simulation, the unit of work", **file)  # fmt: skip
+    option(p, "--worst-cases", type=int, range=">= 0",
+           help="worst variations written per scenario", **file)  # fmt: skip
+    option(p, "--integration-step", type=float, metavar="S", unit="s", range="> 0",
+           help="plant RK4 step", **file)  # fmt: skip
     add_engine_options(p)
-    add("--no-plots", action="store_true", help="no PNG files")
-    add("--quiet", action="store_true", help="no progress bar")
+    option(p, "--no-plots", action="store_true", help="write no PNG files")
+    option(p, "--quiet", action="store_true", help="no progress bar")
     return p
 
 
-def resolve_file(name: str, what: str) -> Path:
-    from wmr_controller.common.paths import CONFIG_DIR  # noqa: PLC0415
-
-    for path in (Path(name), CONFIG_DIR / name):
-        if path.is_file():
-            return path
-    raise ConfigError(f"{what}: file not found: {name} (looked here and in {CONFIG_DIR})")
+def resolve_file(name: str, what: str, folder: str) -> Path:
+    """A path, a name under config/, or a bare name in config/<folder> (``.yaml`` optional)."""
+    return find_file(name, what, (folder,))
 
 
 def check_output(path: Path) -> None:
@@ -86,7 +100,7 @@ def check_output(path: Path) -> None:
 
 def prepare(args):
     """Everything checked, nothing written: (spec, cases)."""
-    spec = core.load_spec(resolve_file(args.distribution, "--distribution"))
+    spec = core.load_spec(resolve_file(args.distribution, "--distribution", "sweeps"))
     spec = core.with_overrides(
         spec, count=args.count, seed=args.seed, chunk_size=args.chunk_size,
         worst_cases=args.worst_cases, integration_step=args.integration_step,
@@ -96,7 +110,7 @@ def prepare(args):
         raise ConfigError("scenarios: none given (on the command line or in the distribution)")
     params = None
     if args.params:
-        params = core.controller_from_params(resolve_file(args.params, "--params"))
+        params = core.controller_from_params(resolve_file(args.params, "--params", "tuned"))
     cases = []
     for name in names:
         scenario = load_scenario(name)

@@ -10,7 +10,6 @@ one batched closed-loop simulation of candidates x plant variations (batch_simul
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
@@ -27,6 +26,7 @@ from wmr_controller.laws.paper_batch import batch_form
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.sim.closed_loop import check_size, simulate
 from wmr_controller.sim.scenario import load_scenario
+from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option
 from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, TERMS, CostSpec
 from wmr_controller.tuning.engine import add_engine_options, engine_from_args
 from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
@@ -165,41 +165,74 @@ def splice_report(path: Path, block: str) -> None:
 
 
 # ---- command line --------------------------------------------------------------------------
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2 (main), no usage dump
-        raise ConfigError(message)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="tune", description=__doc__.splitlines()[0])
-    add = p.add_argument
-    add("scenario", nargs="?", help="scenario YAML: a path, or a name under config/")
-    add("--output", help="the tuned parameter file (with --report: the Markdown file)")
-    add("--report", action="store_true", help="tune every config/paper/*.yaml, paper vs tuned")
-    add("--seed", type=int, default=0)
-    add("--candidates", type=int, default=512, help="per generation (default 512)")
-    add("--generations", type=int, default=20)
-    add("--variations", type=int, default=8, help="plants per candidate, the first nominal")
-    add("--law", help=f"law to tune, default the scenario's ({', '.join(LAW_TYPES)})")
-    add("--integration-step", type=float, default=0.01, help="s, must divide T (default 0.01)")
-    add("--elite-fraction", type=float, default=0.1)
-    add("--quantile", type=float, help="cost = this quantile over variations (default: mean)")
-    add("--error-bound", type=float, help="failure beyond this error, m and rad (default auto)")
-    add("--position-scale", type=float, default=0.01, help="m (default 0.01)")
-    add("--heading-scale", type=float, default=0.01, help="rad (default 0.01)")
+def build_parser() -> Parser:
+    p = Parser(
+        "tune",
+        "Search the per-axis gains of a scenario's computed-torque law (cross-entropy over "
+        "log-gains), each candidate scored on the same plant variations (the first the "
+        "nominal plant), and write a ct_controller parameter file (docs/tuning.md).",
+        examples=(
+            "tune paper/pd_digital_case1.yaml --output config/tuned/mine.yaml --seed 1",
+            "tune pd_digital_case1 --output tuned.yaml --generations 5 --candidates 64 --quiet",
+            "tune --report --output docs/tuning.md",
+        ),
+    )
+    p.add_argument("scenario", nargs="?", help=SCENARIO_HELP + " (not with --report)")
+    option(p, "--output", metavar="FILE",
+           help="the tuned parameter file (with --report: the Markdown file, else stdout); "
+           "required without --report")  # fmt: skip
+    option(p, "--report", action="store_true",
+           help="tune every config/paper/*.yaml into config/tuned/: paper vs tuned "
+           "table")  # fmt: skip
+    option(p, "--seed", type=int, default=0, range=">= 0", help="fixes the variations and search")
+    option(p, "--candidates", type=int, default=512, range=">= 4", help="per generation")
+    option(p, "--generations", type=int, default=20, range=">= 1", help="search generations")
+    option(p, "--variations", type=int, default=8, range=">= 1",
+           help="plants each candidate is scored on, the first nominal")  # fmt: skip
+    option(p, "--law", choices=LAW_TYPES, metavar="LAW", range=", ".join(LAW_TYPES),
+           default_text="the scenario's controller.type",
+           help="law to tune (one with a batch form)")  # fmt: skip
+    option(p, "--integration-step", type=float, default=0.01, metavar="S", unit="s",
+           range="> 0, dividing T", help="plant RK4 step")  # fmt: skip
+    option(p, "--elite-fraction", type=float, default=0.1, range="in (0, 1)",
+           help="share of each generation the next one is drawn around")  # fmt: skip
+    option(p, "--quantile", type=float, range="in (0, 1]", default_text="the mean",
+           help="cost = this quantile over variations")  # fmt: skip
+    option(p, "--error-bound", type=float, unit="m and rad", range="> 0",
+           default_text="automatic",
+           help="a run fails when its error leaves this bound")  # fmt: skip
+    option(p, "--position-scale", type=float, default=0.01, unit="m", range="> 0",
+           help="position error that scores 1")  # fmt: skip
+    option(p, "--heading-scale", type=float, default=0.01, unit="rad", range="> 0",
+           help="heading error that scores 1")  # fmt: skip
     for term in TERMS:
-        add(f"--w-{term.replace('_', '-')}", type=float, default=DEFAULT_WEIGHTS[term])
+        option(p, f"--w-{term.replace('_', '-')}", type=float, default=DEFAULT_WEIGHTS[term],
+               range=">= 0", help=f"weight of the cost term {term}")  # fmt: skip
+    units = {"kp": "1/s^2", "kv": "1/s", "ki": "1/s^3"}
     for name, bounds in GAIN_BOUNDS.items():
-        add(f"--{name}-range", type=float, nargs=2, default=bounds, metavar=("LO", "HI"))
+        option(p, f"--{name}-range", type=float, nargs=2, default=bounds, metavar=("LO", "HI"),
+               unit=units[name], range="0 < LO < HI", help=f"search bounds of {name}")  # fmt: skip
     v = VariationSpec()
-    for name in ("mass", "inertia_z", "cg_offset", "wheel_viscous_friction"):
-        add(f"--{name.replace('_', '-')}-range", type=float, default=getattr(v, name))
-    add("--disturbance", type=float, nargs=3, default=v.disturbance, metavar=("FX", "FY", "MZ"))
-    add("--noise", type=float, nargs=4, default=v.noise, metavar=("POS", "HEAD", "VEL", "RATE"))
-    add("--quiet", action="store_true", help="no progress bar")
-    add("--chunk-candidates", type=int, default=256,
-        help="candidates per chunk on the engine (default 256; 0: one batch per generation, "
-        "in this process)")  # fmt: skip
+    relative = "relative +- range (x (1 + u), u uniform)"
+    for name, unit, what in (
+        ("mass", "", relative),
+        ("inertia_z", "", relative),
+        ("cg_offset", "m", "+- range added (uniform)"),
+        ("wheel_viscous_friction", "", relative),
+    ):
+        option(p, f"--{name.replace('_', '-')}-range", type=float, default=getattr(v, name),
+               unit=unit, range=">= 0" if unit else "in [0, 1)",
+               help=f"variations of {name}: {what}")  # fmt: skip
+    option(p, "--disturbance", type=float, nargs=3, default=v.disturbance,
+           metavar=("FX", "FY", "MZ"), unit="N, N, N m", range=">= 0",
+           help="+- range of the constant disturbance added (uniform)")  # fmt: skip
+    option(p, "--noise", type=float, nargs=4, default=v.noise,
+           metavar=("POS", "HEAD", "VEL", "RATE"), unit="m, rad, m/s, rad/s", range=">= 0",
+           help="standard deviations of the measurement noise")  # fmt: skip
+    option(p, "--quiet", action="store_true", help="no progress bar")
+    option(p, "--chunk-candidates", type=int, default=256, range=">= 0",
+           help="candidates per chunk on the engine (0: one batch per generation, "
+           "in this process)")  # fmt: skip
     add_engine_options(p)
     return p
 
@@ -231,10 +264,10 @@ def check_args(a) -> None:
     for name in GAIN_BOUNDS:
         lo, hi = getattr(a, f"{name}_range")
         checks.append((f"{name}-range", 0 < lo < hi < math.inf, "0 < LO < HI"))
-    for option, ok, what in checks:
+    for name, ok, what in checks:
         if not ok:
-            value = getattr(a, option.replace("-", "_"))
-            raise ConfigError(f"--{option}: must be {what}, got {value!r}")
+            value = getattr(a, name.replace("-", "_"))
+            raise ConfigError(f"--{name}: must be {what}, got {value!r}")
 
 
 def search_key(scenario, kind) -> str:

@@ -177,8 +177,10 @@ class Engine:
 def add_engine_options(parser) -> None:
     add = parser.add_argument
     add("--scheduler", metavar="ADDRESS", help="run on this Dask cluster (tcp://host:8786 or a "
-        "scheduler file) instead of starting a local one")  # fmt: skip
-    add("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+        "scheduler file) instead of starting a local one; text (default: a local "
+        "cluster)")  # fmt: skip
+    add("--workers", type=int, metavar="N", help="local cluster: worker processes; "
+        "integer >= 1 (default: one per core)")  # fmt: skip
     add("--in-process", action="store_true", help="no cluster: run the chunks in this process")
 
 
