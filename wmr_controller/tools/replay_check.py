@@ -1,70 +1,148 @@
-"""``replay_check``: re-run ct_controller against a recorded run and compare its commands.
+"""``replay_check``: re-run ct_controller on a lockstep recording and compare its torques.
 
     replay_check runs/closed_loop/bag                      # same gains: same torques?
     replay_check runs/closed_loop/bag --set gains.y.p:=5.0 # what a gain change would do
 
-The player replays the bag's /odom, /desired_trajectory and /clock into a fresh ct_controller
-(its parameters from the run's params.yaml next to the bag, or ``--params-file``, with
-``--set`` overrides), sampling on each odometry message as in lockstep; its commands are
-compared, sample for sample, with the recorded ones. Exit 0: equal within ``--tolerance``;
-1: they differ (the table says where and by how much); 2: bad input.
-This is how a controller change is checked against a field recording made in lockstep (or by
-any controller that samples on its odometry).
+A fresh ct_controller (its parameters from the run's params.yaml next to the bag, or
+``--params-file``, with ``--set`` overrides checked against its parameter spec) gets the
+recording's reference windows, /clock and odometry sample by sample, as plant_sim gives them
+in lockstep: the odometry of sample t_k goes out once the answer to t_(k-1) came back. Each
+answer (the command labelled ``ct_controller@<t_k ns>``) is compared with the recorded
+command of the same sample. The speed of the replay therefore cannot change the verdict.
+Exit 0: equal within ``--tolerance``; 1: they differ (where and by how much is printed);
+2: bad input, including a bag that is not a lockstep recording (a realtime run's commands
+answer the controller's timer, whose phase the bag does not hold).
 """
 
 from __future__ import annotations
 
-import argparse
+import math
 import random
 import sys
-import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import rclpy
-import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
+from wmr_controller.common import topics
+from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.numbers import number
+from wmr_controller.common.yaml_io import load_yaml, safe_load
 from wmr_controller.nodes.main import make_executor
-from wmr_controller.nodes.player_node import PlayerNode
+from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns
+from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
+from wmr_controller.runtime.controller_params import controller_spec
+from wmr_controller.runtime.lockstep import parse_command_label
+from wmr_controller.tools.cli import Parser, option, parse
 
-COMMANDS = "/wheel_effort_controller/commands"
-REPLAYED = ["/odom", "/desired_trajectory", "/clock"]
+COMMANDS, ODOM = topics.WHEEL_COMMANDS, topics.ODOM
+REFERENCE, CLOCK = topics.DESIRED_TRAJECTORY, topics.CLOCK
+# what a replay is: the controller answers each odometry sample on the replayed /clock
+FORCED = {"trigger": "odom", "use_sim_time": True, "lockstep.participate": False}
+FORCED_TOO = {"metrics_file": ""}  # the replay writes no metrics over the run's
 
 
-def recorded_run(bag) -> tuple[np.ndarray, int]:
-    """The recorded commands and the number of odometry samples."""
-    messages = list(BagReader(bag, on_warning=lambda _w: None))
-    data = [
-        list(deserialize_message(m.data, Float64MultiArray).data)
-        for m in messages
-        if m.topic == COMMANDS
-    ]
-    odometry = sum(1 for m in messages if m.topic == "/odom")
-    return np.array([d for d in data if len(d) == 2], dtype=float).reshape(-1, 2), odometry
+class NotLockstepError(ConfigError):
+    """A bag whose commands do not answer its odometry samples."""
+
+
+@dataclass
+class Recording:
+    """What a replay needs of a bag, in recording order."""
+
+    odometry: list = field(default_factory=list)  # (stamp ns, raw CDR)
+    references: list = field(default_factory=list)  # (log time ns, raw CDR)
+    commands: dict = field(default_factory=dict)  # sample ns -> (left, right) [N m]
+    unlabelled: int = 0  # commands without a sample label
+
+    @property
+    def samples(self) -> list[int]:
+        """The odometry stamps the recorded controller answered, in order."""
+        return [s for s, _ in self.odometry if s in self.commands]
+
+
+def read_recording(bag: Path) -> Recording:
+    """The bag's odometry, reference windows and labelled commands; NotLockstepError when its
+    commands do not answer its odometry samples."""
+    from nav_msgs.msg import Odometry  # noqa: PLC0415
+
+    rec = Recording()
+    for m in BagReader(bag, on_warning=lambda _w: None):
+        try:
+            if m.topic == ODOM:
+                stamp = stamp_to_ns(deserialize_message(m.data, Odometry).header.stamp)
+                rec.odometry.append((stamp, m.data))
+            elif m.topic == REFERENCE:
+                rec.references.append((m.log_time_ns, m.data))
+            elif m.topic == COMMANDS:
+                msg = deserialize_message(m.data, Float64MultiArray)
+                label = msg.layout.dim[0].label if msg.layout.dim else ""
+                _, sample = parse_command_label(label)
+                if sample is None or len(msg.data) != 2:
+                    rec.unlabelled += 1
+                else:
+                    rec.commands[sample] = tuple(msg.data)
+        except RuntimeError:  # rclpy's RMWError: bytes that are not a CDR message of the type
+            continue
+    if not rec.commands and not rec.unlabelled:
+        raise ConfigError(f"{bag}: no recorded {COMMANDS}")
+    if not rec.odometry or not rec.references:
+        missing = ODOM if not rec.odometry else REFERENCE
+        raise ConfigError(f"{bag}: no recorded {missing}: nothing to replay")
+    answered = len(rec.samples)
+    total = len(rec.commands) + rec.unlabelled
+    if answered < 0.5 * total:  # lockstep: every command answers one recorded odometry
+        raise NotLockstepError(
+            f"{bag} is not a lockstep recording: {total - answered} of its {total} commands "
+            "answer the controller's timer, not an odometry sample, and the bag does not hold "
+            "the timer's phase; record with scripts/run_closed_loop.sh --clock lockstep "
+            "(the default)"
+        )
+    return rec
 
 
 def controller_parameters(params_file: Path | None, bag: Path, overrides: list[str]) -> dict:
+    """The run's ct_controller parameters with ``overrides`` (NAME:=VALUE), checked by the
+    controller's spec, plus what a replay sets (FORCED); ConfigError naming what is wrong."""
     path = params_file or bag.parent / "params.yaml"
     if not path.is_file():
-        raise ValueError(f"--params-file: {path} not found (the run's params.yaml)")
-    data = yaml.safe_load(path.read_text()) or {}
+        raise ConfigError(f"--params-file: {path} not found (the run's params.yaml)")
+    data = load_yaml(path, "--params-file")
+    if not isinstance(data, dict):
+        raise ConfigError(f"--params-file: {path} is not a ROS 2 params file (a mapping)")
+    spec = controller_spec()
     params = {}
-    for section in ("/**", "ct_controller"):
-        params.update((data.get(section) or {}).get("ros__parameters") or {})
-    params = _flatten(params)
+    for section in ("/**", "ct_controller", "/ct_controller"):
+        node = data.get(section)
+        if isinstance(node, dict) and isinstance(node.get("ros__parameters"), dict):
+            values = _flatten(node["ros__parameters"])
+            if section == "/**":  # every node's: only what is ct_controller's applies
+                values = {k: v for k, v in values.items() if k in spec.by_name}
+            params.update(values)
     for item in overrides:
         name, sep, value = item.partition(":=")
-        if not sep:
-            raise ValueError(f"--set: expected name:=value, got {item!r}")
-        params[name] = yaml.safe_load(value)
-    params.update(trigger="odom", use_sim_time=True, metrics_file="")
-    return params
+        if not sep or not name:
+            raise ConfigError(f"--set: expected NAME:=VALUE, got {item!r}")
+        if name not in spec.by_name:
+            raise ConfigError(
+                f"--set {name}: not a parameter of ct_controller (see ct_controller --help)"
+            )
+        if name in FORCED or name in FORCED_TOO:
+            raise ConfigError(f"--set {name}: replay_check sets it itself")
+        params[name] = safe_load(value)
+    params.update(FORCED, **FORCED_TOO)
+    try:
+        return spec.validate(params)
+    except ConfigError as exc:
+        raise ConfigError(f"ct_controller parameters: {exc}") from None
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:
@@ -78,104 +156,169 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
     return out
 
 
-def replay(
-    bag: Path, params: dict, rate: float, timeout: float, domain_id: int, samples: int
-) -> np.ndarray:
-    """The commands a fresh ct_controller publishes when the bag is replayed into it, on a
-    private DDS domain (never the live system's)."""
-    from wmr_controller.nodes.controller_node import ControllerNode  # noqa: PLC0415
+class Replay:
+    """A ct_controller and a driver on a private DDS domain; ``answer(t_k)`` plays one
+    lockstep sample and returns the controller's command for it."""
 
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    executor = thread = None
-    try:
-        controller = ControllerNode(
-            context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]
+    def __init__(self, params: dict, domain_id: int):
+        from wmr_controller.nodes.controller_node import ControllerNode  # noqa: PLC0415
+
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        overrides = [Parameter(k, value=v) for k, v in params.items() if v != []]
+        self.controller = ControllerNode(context=self.context, parameter_overrides=overrides)
+        self.driver = Node("replay_check", context=self.context)
+        self.answers: dict[int, tuple] = {}
+        self.commands = self.driver.create_subscription(
+            Float64MultiArray, COMMANDS, self._on_command, 1000
         )
-        listener = Node("replay_check", context=context)
-        got = []
-        listener.create_subscription(
-            Float64MultiArray, COMMANDS, lambda m: got.append(list(m.data)), 1000
-        )
-        player = PlayerNode(
-            context=context,
-            parameter_overrides=[
-                Parameter("bag", value=str(bag)),
-                Parameter("rate", value=rate),
-                Parameter("topics", value=REPLAYED),
-                Parameter("start_delay", value=0.3),
-            ],
-        )
-        executor = make_executor("events", context)
-        for node in (controller, listener):
-            executor.add_node(node)
-        thread = threading.Thread(target=lambda: _spin(executor, context), daemon=True)
-        thread.start()
-        # play only once the controller is listening: the first window is the one it needs
-        deadline = time.monotonic() + 15.0
-        while time.monotonic() < deadline and not all(
-            pub.get_subscription_count() > 0 for pub in player.publishers_by_topic.values()
-        ):
-            time.sleep(0.02)
-        player.run()
+        self.pub = {
+            name: self.driver.create_publisher(kind, name, contract_qos(name))
+            for name, kind in ((ODOM, _odometry_type()), (REFERENCE, _trajectory_type()),
+                               (CLOCK, Clock))
+        }  # fmt: skip
+        self.executor = make_executor("single", self.context)
+        for node in (self.controller, self.driver):
+            self.executor.add_node(node)
+
+    def _on_command(self, msg: Float64MultiArray):
+        _, sample = parse_command_label(msg.layout.dim[0].label if msg.layout.dim else "")
+        if sample is not None and len(msg.data) == 2:
+            self.answers[sample] = tuple(msg.data)
+
+    def spin_until(self, condition, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and len(got) < samples:
-            time.sleep(0.05)
-        return np.array(got, dtype=float).reshape(-1, 2)
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def connect(self, timeout: float) -> bool:
+        """Every publisher matched by the controller, the controller's commands by us."""
+        return self.spin_until(
+            lambda: (
+                all(p.get_subscription_count() > 0 for p in self.pub.values())
+                and self.commands.get_publisher_count() > 0
+            ),
+            timeout,
+        )
+
+    def publish(self, topic: str, data: bytes):
+        self.pub[topic].publish(data)  # raw CDR, as recorded
+
+    def set_clock(self, t_ns: int, timeout: float) -> bool:
+        self.pub[CLOCK].publish(Clock(clock=ns_to_stamp(t_ns)))
+        clock = self.controller.get_clock()
+        return self.spin_until(lambda: clock.now().nanoseconds >= t_ns, timeout)
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        rclpy.try_shutdown(context=self.context)
+
+
+def _odometry_type():
+    from nav_msgs.msg import Odometry  # noqa: PLC0415
+
+    return Odometry
+
+
+def _trajectory_type():
+    from trajectory_msgs.msg import JointTrajectory  # noqa: PLC0415
+
+    return JointTrajectory
+
+
+def replay(rec: Recording, params: dict, domain_id: int, timeout: float):
+    """The replayed commands by sample, and why the replay stopped early (or None)."""
+    run = Replay(params, domain_id)
+    try:
+        if not run.connect(max(timeout, 15.0)):
+            return {}, "the replay's ct_controller was not discovered (DDS)"
+        refs = list(rec.references)
+        answered = set(rec.samples)
+        for stamp, data in rec.odometry:
+            while refs and refs[0][0] <= stamp:  # the windows published up to t_k
+                run.publish(REFERENCE, refs.pop(0)[1])
+            if not run.set_clock(stamp, timeout):
+                return run.answers, f"the controller's clock did not reach t = {stamp / 1e9:.3f} s"
+            run.publish(ODOM, data)
+            if stamp in answered and not run.spin_until(lambda s=stamp: s in run.answers, timeout):
+                return run.answers, (
+                    f"no answer to the sample at t = {stamp / 1e9:.3f} s within {timeout:g} s "
+                    "(the recorded controller answered it; see the controller's warnings above)"
+                )
+        return run.answers, None
     finally:
-        rclpy.try_shutdown(context=context)
-        if thread is not None:
-            thread.join(timeout=2.0)
-        if executor is not None:
-            executor.shutdown()
+        run.close()
 
 
-def _spin(executor, context):
-    while context.ok():
-        try:
-            executor.spin_once(timeout_sec=0.1)
-        except Exception:  # noqa: BLE001 - the context shut down under the executor
-            break
+def build_parser() -> Parser:
+    parser = Parser(
+        "replay_check",
+        "Re-run ct_controller on a lockstep recording, sample by sample, and compare its "
+        "wheel torques with the recorded ones: exit 0 the same within --tolerance, 1 they "
+        "differ, 2 bad input (a bag that is not a lockstep recording among them). The same "
+        "gains reproduce a lockstep recording bit for bit; --set shows what a parameter "
+        "change would do.",
+        examples=(
+            "replay_check runs/closed_loop/bag",
+            "replay_check runs/closed_loop/bag --set gains.y.p:=5.0 --set gains.y.d:=3.0",
+            "replay_check field/bag --params-file field/params.yaml --tolerance 1e-6",
+        ),
+    )
+    parser.add_argument("bag", type=Path,
+                        help="a lockstep recording: bag folder or .mcap file")  # fmt: skip
+    option(parser, "--params-file", type=Path, metavar="FILE",
+           default_text="params.yaml beside the bag, as scripts/run_closed_loop.sh writes it",
+           help="the run's ROS 2 params file (its ct_controller and /** sections)")  # fmt: skip
+    option(parser, "--set", action="append", default=[], metavar="NAME:=VALUE",
+           help="override a ct_controller parameter (repeatable; names, types and ranges as "
+           "in ct_controller --help; trigger, use_sim_time, lockstep.participate and "
+           "metrics_file are set by the replay)", default_text="none")  # fmt: skip
+    option(parser, "--tolerance", type=float, default=1e-9, unit="N m", range=">= 0",
+           help="largest accepted |tau_replay - tau_recorded| per wheel")  # fmt: skip
+    option(parser, "--timeout", type=float, default=10.0, unit="s", range="> 0",
+           help="wall time to wait for the controller's answer to one sample")  # fmt: skip
+    option(parser, "--domain-id", type=int, metavar="ID", range="in [0, 232]",
+           default_text="a random one in [150, 230)",
+           help="private DDS domain of the replay (never the live system's)")  # fmt: skip
+    return parser
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="replay_check", description=__doc__.splitlines()[0])
-    parser.add_argument("bag", type=Path)
-    parser.add_argument("--params-file", type=Path, default=None)
-    parser.add_argument("--set", action="append", default=[], metavar="NAME:=VALUE")
-    parser.add_argument("--rate", type=float, default=4.0, help="replay speed factor")
-    parser.add_argument("--tolerance", type=float, default=1e-9, help="N m")
-    parser.add_argument(
-        "--domain-id",
-        type=int,
-        default=None,
-        help="DDS domain of the replay (default: a random private one)",
-    )
-    args = parser.parse_args(argv)
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
     try:
+        number(args.tolerance, "--tolerance", minimum=0.0)
+        number(args.timeout, "--timeout", minimum=0.0, exclusive_minimum=True)
+        if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+            raise ConfigError(f"--domain-id: must be in [0, 232], got {args.domain_id}")
         params = controller_parameters(args.params_file, args.bag, args.set)
-        recorded, samples = recorded_run(args.bag)
-        if len(recorded) == 0:
-            raise ValueError(f"{args.bag}: no recorded {COMMANDS}")
+        rec = read_recording(args.bag)
         domain = args.domain_id if args.domain_id is not None else random.randrange(150, 230)
-        replayed = replay(args.bag, params, args.rate, 10.0, domain, samples)
-    except (ValueError, BagReadError, OSError, yaml.YAMLError) as exc:
+        replayed, stopped = replay(rec, params, domain, args.timeout)
+    except (ConfigError, BagReadError, OSError) as exc:
         print(f"replay_check: {exc}", file=sys.stderr)
         return 2
-    n = min(len(recorded), len(replayed))
-    diff = np.abs(replayed[:n] - recorded[:n]) if n else np.zeros((0, 2))
-    worst = float(diff.max()) if n else float("inf")
+    samples = rec.samples
+    both = [s for s in samples if s in replayed]
+    diff = np.array([np.abs(np.subtract(replayed[s], rec.commands[s])) for s in both])
+    worst = float(diff.max()) if len(both) else math.inf
     print(
-        f"recorded {len(recorded)} commands, replayed {len(replayed)}; "
-        f"max |tau_replay - tau_recorded| = {worst:.3g} N m"
+        f"lockstep recording: {len(samples)} samples answered; replayed {len(both)}; "
+        f"max |tau_replay - tau_recorded| = {worst:.3g} N m (tolerance {args.tolerance:g})"
     )
-    if n and worst > args.tolerance:
+    if stopped:
+        print(f"replay stopped: {stopped}")
+    if len(both) and worst > args.tolerance:
         k = int(np.argmax(diff.max(axis=1) > args.tolerance))
         print(
-            f"first difference at sample {k}: recorded {recorded[k].tolist()}, "
-            f"replayed {replayed[k].tolist()}"
+            f"first difference at sample {samples.index(both[k])} (t = {both[k] / 1e9:.3f} s): "
+            f"recorded {list(rec.commands[both[k]])}, replayed {list(replayed[both[k]])} N m"
         )
-    same = len(recorded) == len(replayed) and worst <= args.tolerance
+    same = stopped is None and len(both) == len(samples) and worst <= args.tolerance
     print("same torques" if same else "torques differ")
     return 0 if same else 1
 
