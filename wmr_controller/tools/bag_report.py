@@ -32,6 +32,7 @@ class RunData:
         self.t, self.q, self.error, self.tau3 = t, q, error, tau3
         self.commands = commands
         self.warnings = warnings
+        self.lockstep = True  # each sample's q is the odometry it answered (exact q_d)
 
     @property
     def q_d(self):
@@ -67,15 +68,28 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
         else:
             commands.append((m.log_time_ns, list(msg.data)))
     warnings += [f"{topic}: skipped {n} undecodable messages" for topic, n in undecodable.items()]
-    stamps = sorted(set(poses) & set(errors))
-    if not stamps:
+    if not errors or not poses:
+        missing = error_topic if not errors else odom_topic
         why = f" ({warnings[0]})" if warnings else ""
-        raise BagReadError(f"{bag_path}: no sample has both {odom_topic} and {error_topic}{why}")
+        raise BagReadError(f"{bag_path}: no {missing} message{why}")
+    stamps = sorted(errors)
+    exact = set(stamps) <= set(poses)  # lockstep: each sample answers one odometry stamp
+    if exact:
+        q = np.array([poses[s] for s in stamps])
+    else:  # realtime: a sample used the latest odometry before it (what had arrived)
+        odom_t = np.array(sorted(poses))
+        k = np.searchsorted(odom_t, stamps, side="right") - 1
+        keep = k >= 0
+        stamps = [s for s, ok in zip(stamps, keep, strict=True) if ok]
+        if not stamps:
+            raise BagReadError(f"{bag_path}: no {error_topic} after the first {odom_topic}")
+        q = np.array([poses[odom_t[i]] for i in k[keep]])
     t = (np.array(stamps) - stamps[0]) / 1e9
-    q = np.array([poses[s] for s in stamps])
     error = np.array([errors[s][0] for s in stamps])
     tau3 = np.array([errors[s][1] for s in stamps])
-    return RunData(t, q, error, tau3, commands, warnings)
+    run = RunData(t, q, error, tau3, commands, warnings)
+    run.lockstep = exact
+    return run
 
 
 def build_parser() -> Parser:
@@ -111,6 +125,7 @@ def main(argv=None) -> int:
                 "samples": len(run.t),
                 "duration": float(run.t[-1]),
                 "metrics": metrics,
+                "lockstep": run.lockstep,
                 "reader_warnings": run.warnings,
             },
         )
@@ -125,7 +140,10 @@ def main(argv=None) -> int:
     for w in run.warnings:
         print(f"bag_report: warning: {w}", file=sys.stderr)
     print(f"bag {args.bag}: {len(run.t)} samples over {run.t[-1]:.2f} s")
-    print(metrics_table(metrics))
+    title = "tracking error from the bag, at the controller's samples (/tracking_error):"
+    print(metrics_table(metrics, title))
+    if not run.lockstep:
+        print("(realtime run: the plots take q as the last odometry before each sample)")
     print(f"wrote {output / 'metrics.json'}" + "".join(f"\nwrote {p}" for p in plots))
     return 0
 

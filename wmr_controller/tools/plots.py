@@ -1,4 +1,7 @@
-"""Paper-style figures: tracking errors vs time, desired vs actual x, y, theta, and the xy path."""
+"""Paper-style figures: tracking errors vs time, desired vs actual x, y, theta, and the xy path.
+
+Legible at their default size: tick labels never overlap (``thin_ticks``).
+"""
 
 from __future__ import annotations
 
@@ -18,24 +21,22 @@ def _pyplot():
     return plt
 
 
-def write_plots(t, q, q_d, error, output: Path, title: str = "") -> list[Path]:
-    """Three PNGs in ``output``; returns their paths."""
+def make_figures(t, q, q_d, error, title: str = "") -> list:
+    """[(file name, figure)] of the three plots (thinned ticks; close them after use)."""
     plt = _pyplot()
-    output = Path(output)
-    output.mkdir(parents=True, exist_ok=True)
     q, q_d = np.array(q, dtype=float), np.array(q_d, dtype=float)
     q[:, 2], q_d[:, 2] = np.unwrap(q[:, 2]), np.unwrap(q_d[:, 2])
-    paths = []
+    figures = []
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, name in enumerate(("e_x [m]", "e_y [m]", "e_theta [rad]")):
         ax.plot(t, error[:, i], label=name)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("tracking error")
+    ax.set_ylabel("tracking error e = q_d - q")
     ax.set_title(f"Tracking errors {title}".strip())
     ax.grid(True, alpha=0.3)
     ax.legend()
-    paths.append(_save(fig, output / "tracking_errors.png", plt))
+    figures.append(("tracking_errors.png", fig))
 
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     for i, ax in enumerate(axes):
@@ -46,7 +47,7 @@ def write_plots(t, q, q_d, error, output: Path, title: str = "") -> list[Path]:
     axes[0].legend()
     axes[0].set_title(f"Desired vs actual {title}".strip())
     axes[-1].set_xlabel("t [s]")
-    paths.append(_save(fig, output / "desired_vs_actual.png", plt))
+    figures.append(("desired_vs_actual.png", fig))
 
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.plot(q_d[:, 0], q_d[:, 1], "--", label="desired")
@@ -58,12 +59,60 @@ def write_plots(t, q, q_d, error, output: Path, title: str = "") -> list[Path]:
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title(f"Path of the CG {title}".strip())
-    paths.append(_save(fig, output / "xy_path.png", plt))
+    figures.append(("xy_path.png", fig))
+    for _, fig in figures:
+        fig.tight_layout()
+        thin_ticks(fig)
+    return figures
+
+
+def write_plots(t, q, q_d, error, output: Path, title: str = "") -> list[Path]:
+    """Three PNGs in ``output``; returns their paths."""
+    plt = _pyplot()
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in make_figures(t, q, q_d, error, title):
+        fig.savefig(output / name, dpi=110)
+        plt.close(fig)
+        paths.append(output / name)
     return paths
 
 
-def _save(fig, path: Path, plt) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def overlapping_ticks(fig) -> list[str]:
+    """'<axis label>: a / b' for each pair of neighbouring tick labels that touch, as drawn."""
+    out = []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            name = axis.get_label_text() or ax.get_title()
+            out += [f"{name}: {a} / {b}" for a, b in _touching(fig, axis)]
+    return out
+
+
+def thin_ticks(fig, max_rounds: int = 8) -> None:
+    """Fewer ticks on each axis whose tick labels overlap, until none do."""
+    from matplotlib.ticker import MaxNLocator  # noqa: PLC0415
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            bins = 9
+            for _ in range(max_rounds):
+                if not _touching(fig, axis) or bins <= 2:
+                    break
+                bins -= 2 if bins > 5 else 1
+                axis.set_major_locator(MaxNLocator(nbins=bins, steps=[1, 2, 2.5, 5, 10]))
+
+
+def _touching(fig, axis) -> list[tuple[str, str]]:
+    """Neighbouring tick labels of ``axis`` whose boxes (with 5 % air) overlap, as drawn."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    horizontal = axis.axis_name == "x"
+    labels = [lb for lb in axis.get_ticklabels() if lb.get_visible() and lb.get_text()]
+    boxes = [(lb.get_window_extent(renderer), lb.get_text()) for lb in labels]
+    boxes.sort(key=lambda b: b[0].x0 if horizontal else b[0].y0)
+    air = (1.05, 1.0) if horizontal else (1.0, 1.05)
+    return [
+        (ta, tb) for (a, ta), (b, tb) in zip(boxes, boxes[1:], strict=False)
+        if a.expanded(*air).overlaps(b)
+    ]  # fmt: skip

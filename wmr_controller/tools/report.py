@@ -7,15 +7,22 @@ from pathlib import Path
 
 from wmr_controller.common.constants import AXES
 
+UNITS = {"x": "m", "y": "m", "theta": "rad"}
 
-def metrics_table(metrics: dict) -> str:
-    """Per axis: max |e|, RMS, ISE and the min..max range (the paper's 'range of errors')."""
-    lines = [f"{'axis':<6} {'max|e|':>10} {'rms':>10} {'ise':>10} {'min':>10} {'max':>10}"]
+
+def metrics_table(metrics: dict, title: str = "") -> str:
+    """Per axis of e = q_d - q: max |e|, RMS, ISE and the min..max range (the paper's 'range
+    of errors'), each with its unit; ``title`` (what the numbers are of) heads the table."""
+    lines = [title] if title else []
+    lines.append(
+        f"{'axis':<6} {'max|e|':>10} {'rms':>10} {'min':>10} {'max':>10} {'unit':<5}"
+        f" {'ise':>10} unit"
+    )
     for axis in AXES:
-        m = metrics[axis]
+        m, unit = metrics[axis], UNITS[axis]
         lines.append(
-            f"{axis:<6} {m['max_abs']:>10.4g} {m['rms']:>10.4g} {m['ise']:>10.4g} "
-            f"{m['min']:>10.4g} {m['max']:>10.4g}"
+            f"{axis:<6} {m['max_abs']:>10.4g} {m['rms']:>10.4g} {m['min']:>10.4g} "
+            f"{m['max']:>10.4g} {unit:<5} {m['ise']:>10.4g} {unit + '^2 s'}"
         )
     return "\n".join(lines)
 
