@@ -43,4 +43,9 @@ fi
 WMR_ENV_QUIET=1 source scripts/env.sh
 colcon build --packages-select wmr_controller --base-paths . >/dev/null 2>build.log ||
   { cat build.log >&2; echo "setup: colcon build failed (see build.log)" >&2; exit 1; }
+# colcon's generated local_setup scripts expand the interpreter's path unquoted: quote it, so
+# that `source install/setup.bash` works in a path with spaces too (colcon-core template bug)
+for f in install/local_setup.sh install/local_setup.bash install/local_setup.zsh; do
+  [[ -f $f ]] && sed -i 's/"\$(\$_colcon_python_executable /"$("$_colcon_python_executable" /' "$f"
+done
 echo "setup: ready (.venv, install/wmr_controller); now: source scripts/env.sh"
