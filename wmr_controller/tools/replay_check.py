@@ -5,8 +5,9 @@
 
 A fresh ct_controller (its parameters from the run's params.yaml next to the bag, or
 ``--params-file``, with ``--set`` overrides checked against its parameter spec) gets the
-recording's reference windows, /clock and odometry sample by sample, as plant_sim gives them
-in lockstep: the odometry of sample t_k goes out once the answer to t_(k-1) came back. Each
+recording's /clock, odometry and reference windows sample by sample, as plant_sim and
+path_publisher give them in lockstep: the odometry of sample t_k goes out once the answer to
+t_(k-1) came back, then the windows recorded up to t_k. Each
 answer (the command labelled ``ct_controller@<t_k ns>``) is compared with the recorded
 command of the same sample. The speed of the replay therefore cannot change the verdict.
 Exit 0: equal within ``--tolerance``; 1: they differ (where and by how much is printed);
@@ -237,12 +238,22 @@ def replay(rec: Recording, params: dict, domain_id: int, timeout: float):
             return {}, "the replay's ct_controller was not discovered (DDS)"
         refs = list(rec.references)
         answered = set(rec.samples)
+        core = run.controller.core
         for stamp, data in rec.odometry:
-            while refs and refs[0][0] <= stamp:  # the windows published up to t_k
-                run.publish(REFERENCE, refs.pop(0)[1])
             if not run.set_clock(stamp, timeout):
                 return run.answers, f"the controller's clock did not reach t = {stamp / 1e9:.3f} s"
             run.publish(ODOM, data)
+            # the windows logged up to t_k follow the odometry of t_k: in lockstep the path
+            # publisher sends them on /clock t_k, while the controller answers with the
+            # window it has (or waits for them when that one does not cover t_k)
+            run.spin_until(
+                lambda s=stamp: (
+                    s in run.answers or (core.odometry is not None and core.odometry.stamp_ns == s)
+                ),
+                timeout,
+            )
+            while refs and refs[0][0] <= stamp:
+                run.publish(REFERENCE, refs.pop(0)[1])
             if stamp in answered and not run.spin_until(lambda s=stamp: s in run.answers, timeout):
                 return run.answers, (
                     f"no answer to the sample at t = {stamp / 1e9:.3f} s within {timeout:g} s "
