@@ -1,6 +1,6 @@
 """``bag_report``: a recorded run in, metrics JSON and the paper-style plots out.
 
-    ros2 run wmr_controller bag_report runs/closed_loop/bag --output runs/closed_loop/report
+    ros2 run wmr_controller bag_report runs/closed_loop/latest/bag --output /tmp/report
 
 Reads /tracking_error (e, de, tau3 per controller sample, stamped with the sample instant)
 and /odom (the actual q): each sample is paired with the odometry it was computed from (the
@@ -11,7 +11,6 @@ after the first (sim.metrics.tracking_metrics).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from wmr_controller.common.constants import NS
 from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.sim.metrics import tracking_metrics
+from wmr_controller.tools.cli import Parser, option, parse
 from wmr_controller.tools.plots import write_plots
 from wmr_controller.tools.report import metrics_table, write_metrics_json
 
@@ -35,6 +35,7 @@ class RunData:
         self.t, self.q, self.error, self.tau3 = t, q, error, tau3
         self.commands = commands
         self.warnings = warnings
+        self.lockstep = True  # each sample's q is the odometry it answered (exact q_d)
 
     @property
     def q_d(self):
@@ -83,7 +84,30 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
     q = np.array([poses[o] for _, o in kept])
     error = np.array([e[1] for e, _ in kept])
     tau3 = np.array([e[2] for e, _ in kept])
-    return RunData(t, q, error, tau3, commands, warnings)
+    run = RunData(t, q, error, tau3, commands, warnings)
+    run.lockstep = all(o == e[0] for e, o in kept)  # each sample answered its own odometry
+    return run
+
+
+def build_parser() -> Parser:
+    parser = Parser(
+        "bag_report",
+        "A recorded closed-loop run in (the recorder's bag: /odom and /tracking_error), the "
+        "tracking-error table, metrics.json and the three paper-style PNG plots out, as "
+        "experiment writes them for an offline run.",
+        examples=(
+            "bag_report runs/closed_loop/latest/bag",
+            "bag_report runs/closed_loop/latest/bag --output /tmp/report --no-plots",
+        ),
+    )
+    parser.add_argument("bag", help="bag folder (or .mcap file) written by the recorder")
+    option(parser, "--output", type=Path, metavar="DIR", default_text="<bag>/report",
+           help="folder for metrics.json and the PNGs")  # fmt: skip
+    option(parser, "--metrics-from", type=float, metavar="S", default=0.0,
+           unit="s", help="metrics from this long after the first sample "
+                "(the scenario's metrics_from)")  # fmt: skip
+    option(parser, "--no-plots", action="store_true", help="write no PNG plots")
+    return parser
 
 
 def pair_with_odometry(sample_stamps, odom_stamps) -> list:
@@ -95,22 +119,9 @@ def pair_with_odometry(sample_stamps, odom_stamps) -> list:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="bag_report", description=__doc__.splitlines()[0])
-    parser.add_argument("bag", help="bag folder (or .mcap file) written by the recorder")
-    parser.add_argument(
-        "--output",
-        type=Path,
-        default=None,
-        help="folder for metrics.json and the PNGs (default <bag>/report)",
-    )
-    parser.add_argument(
-        "--metrics-from",
-        type=float,
-        default=0.0,
-        help="metrics from this long after the first sample [s] (the scenario's metrics_from)",
-    )
-    parser.add_argument("--no-plots", action="store_true")
-    args = parser.parse_args(argv)
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
     output = args.output or Path(args.bag) / "report"
     try:
         run = read_run(args.bag)
@@ -125,6 +136,7 @@ def main(argv=None) -> int:
                 "metrics_from": args.metrics_from,
                 "duration": float(run.t[-1]),
                 "metrics": metrics,
+                "lockstep": run.lockstep,
                 "reader_warnings": run.warnings,
             },
         )
@@ -139,11 +151,13 @@ def main(argv=None) -> int:
     for w in run.warnings:
         print(f"bag_report: warning: {w}", file=sys.stderr)
     print(f"bag {args.bag}: {len(run.t)} samples over {run.t[-1]:.2f} s")
-    print(
-        "tracking error from the bag, at the controller's samples, from "
+    title = (
+        "tracking error from the bag, at the controller's samples (/tracking_error), from "
         f"{args.metrics_from:g} s after the first:"
     )
-    print(metrics_table(metrics) if metrics else "(no sample from then on: the run ended before)")
+    print(metrics_table(metrics, title) if metrics else "(no sample from then on: the run ended)")
+    if not run.lockstep:
+        print("(realtime run: the plots take q as the last odometry before each sample)")
     print(f"wrote {output / 'metrics.json'}" + "".join(f"\nwrote {p}" for p in plots))
     return 0
 

@@ -10,7 +10,6 @@ that completed with every node ending cleanly and a readable bag; 130 when inter
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import signal
@@ -22,6 +21,7 @@ from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
+from wmr_controller.tools.cli import Parser, UsageError, option
 from wmr_controller.tools.report import metrics_table
 
 ERROR_LINE = re.compile(r"\[(?:ERROR|FATAL)\][^:]*\]: (.*)")
@@ -168,12 +168,32 @@ def finish_bag(run: Path, codes: dict[str, int]) -> tuple[int, list[str]]:
     return rc or (1 if report.returncode else 0), out
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="run_report", description=__doc__.splitlines()[0])
+def build_parser() -> Parser:
+    parser = Parser(
+        "run_report",
+        "The end of a scripts/run_closed_loop.sh run: the verdict in one line (which node "
+        "ended the run, with what code, at what robot time, and the tail of its log), the "
+        "controller's metrics, and the bag closed (bag_reindex when the recorder did not close "
+        "it) and reported. Exit 0 only for a completed run with a sound bag.",
+        examples=(
+            "python -m wmr_controller.tools.run_report runs/closed_loop/latest --status completed "
+            "plant_sim=0 ct_controller=0",
+        ),
+    )
     parser.add_argument("run", type=Path, help="the run's folder")
-    parser.add_argument("--status", choices=("completed", "failed", "interrupted"), required=True)
+    option(parser, "--status", choices=("completed", "failed", "interrupted"), required=True,
+           help="how the script saw the run end")  # fmt: skip
     parser.add_argument("codes", nargs="*", help="NODE=EXIT_CODE, the first node to end first")
-    args = parser.parse_intermixed_args(argv)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_intermixed_args(argv)
+    except UsageError as exc:
+        print(f"run_report: {exc}", file=sys.stderr)
+        return 2
     codes = {}
     for item in args.codes:
         name, _, code = item.partition("=")

@@ -11,7 +11,6 @@ the handshake (plant_sim's ``lockstep.participants``).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import fields
 from pathlib import Path
@@ -27,6 +26,7 @@ from wmr_controller.runtime.live_bridge import bridge_spec
 from wmr_controller.runtime.path_params import parameters_of_trajectory, path_spec
 from wmr_controller.runtime.recording_params import recorder_spec
 from wmr_controller.sim.scenario import Scenario, load_scenario
+from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option, parse
 from wmr_sim.model import RobotParameters
 from wmr_sim.plant_params import STATE_UNITS, plant_spec
 
@@ -142,24 +142,42 @@ def params_file_text(params: dict) -> str:
     )
 
 
+def build_parser() -> Parser:
+    parser = Parser(
+        "scenario_params",
+        "A scenario file turned into the ROS 2 parameters of plant_sim, ct_controller and "
+        "path_publisher (and the recorder's lockstep part): one params YAML for "
+        "--ros-args --params-file, what scripts/run_closed_loop.sh runs the nodes with.",
+        examples=(
+            "python -m wmr_controller.tools.scenario_params pd_digital_case1 --output /tmp/p.yaml",
+            "python -m wmr_controller.tools.scenario_params paper/pd_digital_case4.yaml "
+            "--clock realtime --duration 5 --recording --output runs/p.yaml",
+        ),
+    )
+    parser.add_argument("scenario", help=SCENARIO_HELP)
+    option(parser, "--clock", choices=("realtime", "fast", "lockstep"), default="lockstep",
+           range="realtime, fast or lockstep", help="plant_sim's clock_mode")  # fmt: skip
+    option(parser, "--duration", metavar="S", unit="s", range="> 0",
+           default_text="the scenario's",
+           help="robot time of the run (plant_sim's duration)")  # fmt: skip
+    option(parser, "--recording", action="store_true",
+           help="a recorder takes part (lockstep participant, one more odometry "
+                "subscriber)")  # fmt: skip
+    option(parser, "--live", action="store_true",
+           help="a Foxglove bridge takes part (one more odometry subscriber)")  # fmt: skip
+    option(parser, "--params-file", action="append", default=[], type=Path, metavar="FILE",
+           default_text="none",
+           help="ROS parameter file applied after the scenario's, checked against the node "
+                "specs (repeatable)")  # fmt: skip
+    option(parser, "--output", type=Path, metavar="FILE", required=True,
+           help="the params YAML to write (required)")  # fmt: skip
+    return parser
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="scenario_params", description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", help="scenario YAML: a path, or one under config/")
-    parser.add_argument("--clock", choices=("realtime", "fast", "lockstep"), default="lockstep")
-    parser.add_argument(
-        "--duration", default=None, help="robot time [s], > 0 (default: the scenario's)"
-    )
-    parser.add_argument("--recording", action="store_true", help="a recorder takes part")
-    parser.add_argument("--live", action="store_true", help="a Foxglove bridge listens too")
-    parser.add_argument(
-        "--params-file",
-        action="append",
-        default=[],
-        type=Path,
-        help="ROS parameter file applied after the scenario's (repeatable)",
-    )
-    parser.add_argument("--output", type=Path, required=True, help="the params file to write")
-    args = parser.parse_args(argv)
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
     try:
         duration = None
         if args.duration is not None:
