@@ -166,6 +166,11 @@ class Observer:
     def spin(self, seconds):
         spin_until(self.executor, lambda: False, seconds)
 
+    def loop_closed(self) -> bool:
+        """A second of samples seen, and of the odometry they came from (this process may
+        discover the plant later than the controller)."""
+        return len(self.errors) > 50 and len(self.odom) > 50
+
     def wait_for(self, condition, timeout, what):
         assert spin_until(self.executor, condition, timeout), what
 

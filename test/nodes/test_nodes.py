@@ -84,12 +84,13 @@ def test_parameters_are_validated_on_set(ros_context):
     nodes = make_nodes(ros_context, lockstep_params(), names=("ct_controller", "plant_sim"))
     ctrl, plant = nodes["ct_controller"], nodes["plant_sim"]
     bad = [
-        ("gains.x.p", -1.0, "out of range"),
-        ("gains.y.d", math.nan, ""),
-        ("input_timeout", 0.0, ""),
-        ("controller_type", "lqr", "unknown 'lqr'"),
-        ("gains.theta.i", "high", ""),
-        ("sample_period", 0.01, "read-only"),
+        # each reason names the parameter and the rule it broke (the node's spec words it)
+        ("gains.x.p", -1.0, "gains.x.p: must be >= 0, got -1.0"),
+        ("gains.y.d", math.nan, "gains.y.d: must be finite, got nan"),
+        ("input_timeout", 0.0, "input_timeout: must be >= 0.001"),
+        ("controller_type", "lqr", "controller_type: unknown 'lqr'"),
+        ("gains.theta.i", "high", "gains.theta.i: expected a number, got 'high'"),
+        ("sample_period", 0.01, "read-only parameter: sample_period"),
     ]
     for name, value, reason in bad:
         before = ctrl.get_parameter(name).value

@@ -55,7 +55,7 @@ class Observer:
     def __init__(self, context):
         self.node = Node("observer", context=context)
         self.odom, self.commands, self.efforts, self.truth = [], [], [], []
-        self.reference = None  # (trajectory, origin_ns): set once the path publisher exists
+        self.path = None  # the path publisher, once it exists: its reference, read at each stamp
         sub = self.node.create_subscription
         sub(Odometry, "/odom", lambda m, i: self.odom.append(sent(i)), 1000)
         sub(Odometry, "/odom_raw", self._on_truth, 1000)
@@ -76,11 +76,12 @@ class Observer:
         return self.node.get_clock().now().nanoseconds
 
     def _on_truth(self, msg):
-        if self.reference is None:
+        if self.path is None:
             return
-        trajectory, origin_ns = self.reference
+        # on the wall clock the reference restarts at the robot's first odometry: its origin
+        # is read now, not when the path publisher was made
         t_ns = stamp_to_ns(msg.header.stamp)
-        q_d = trajectory.evaluate((t_ns - origin_ns) / NS)[0]
+        q_d = self.path.trajectory.evaluate((t_ns - self.path.origin_ns) / NS)[0]
         p = msg.pose.pose.position
         self.truth.append((t_ns, math.hypot(q_d[0] - p.x, q_d[1] - p.y)))
 
@@ -119,7 +120,7 @@ def closed_loop(context, odom_link=None, command_link=None):
         context=context, parameter_overrides=overrides(params["path_publisher"])
     )
     path = nodes["path_publisher"]
-    observer.reference = (path.trajectory, path.origin_ns)
+    observer.path = path
     # single-threaded: the observer's callbacks take message info (source timestamps), which
     # rclpy's EventsExecutor refuses
     executor = executor_with(context, [*nodes.values(), observer.node], kind="single")

@@ -108,6 +108,8 @@ class PathPublisherNode(Node):
         )
 
     def _publish_window(self):
+        if self._waiting_for_robot:  # a window now would be timed from the wrong origin
+            return
         grid, q, dq, d2q = self.reference.window(self.get_clock().now().nanoseconds)
         self.traj_pub.publish(window_msg(grid, q, dq, d2q, self.params.values["frame_id"]))
         self.windows_published += 1
@@ -125,7 +127,7 @@ class PathPublisherNode(Node):
         if stamp != self.reference.origin_ns:
             self.reference.restart(stamp)
             self._publish_display()
-            self._publish_window()
+        self._publish_window()
 
     def _on_plan(self, msg: Path):
         """A planner's path: poses of the axle midpoint (base_link of a diff-drive robot)."""

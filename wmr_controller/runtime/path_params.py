@@ -119,7 +119,8 @@ def path_spec() -> NodeSpec:
             "start_on_odometry",
             True,
             "On the wall clock, the analytic reference starts with the robot, at the first /odom "
-            "stamp (false: at this node's start); on sim time both start at 0",
+            "stamp, and no window is published before it (false: at this node's start); on sim "
+            "time both start at 0",
             read_only=True,
         ),
         *participant_specs(),
