@@ -202,8 +202,8 @@ class CurvePath:
     @classmethod
     def from_polyline(cls, vertices, fillet_budget: float, leg_share=0.5) -> CurvePath:
         """Fillets at the inner vertices of ``vertices`` (m, 2), each deviating at most
-        fillet_budget from the legs and using at most leg_share of an inner leg (all of the
-        first and last legs' remaining length)."""
+        fillet_budget (a number, or one per inner vertex) from the legs and using at most
+        leg_share of an inner leg (all of the first and last legs' remaining length)."""
         v = np.asarray(vertices, dtype=float)
         seg = np.diff(v, axis=0)
         L = np.hypot(*seg.T)

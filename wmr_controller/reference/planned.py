@@ -666,7 +666,10 @@ class PlanReference:
             if len(pts) == 2 and np.hypot(*(pts[-1] - pts[0])) < s.min_spacing:
                 pts, yaws = pts[:1], yaws[-1:]
         goal_yaw = float(yaw[-1]) if (informative or yaw[-1] != 0.0) else None
-        motions = self._motions(pts, yaws if informative else np.zeros(len(pts)), informative)
+        at_rest_start = None if moving else join.heading
+        motions = self._motions(
+            pts, yaws if informative else np.zeros(len(pts)), informative, at_rest_start
+        )
         s_join = 0.0
         if on_plan and motions:
             s_join, gap = motions[0][1].nearest(join.point)
@@ -746,8 +749,14 @@ class PlanReference:
         if np.abs(m.alpha).max() > 2.0 * limits.max_yaw_acceleration:
             raise _CannotBlendError("yaw acceleration during the blend")
 
-    def _motions(self, pts, yaws, informative):
-        """[('drive', CurvePath, reverse) | ('turn', None, heading)] for the polyline."""
+    def _motions(self, pts, yaws, informative, start_heading=None):
+        """[('drive', CurvePath, reverse) | ('turn', None, heading)] for the polyline.
+
+        start_heading: the heading at rest the motion starts from. A first drive whose
+        direction is within ``blend_max_heading`` of it starts along it and curves onto the
+        plan inside the corridor (``_curved_start``) instead of turning in place first: a
+        re-plan from rest (a noisy planner's slightly different first chord) is driven, not
+        an endless sequence of small in-place turns."""
         s = self.settings
         if len(pts) < 2:
             return []
@@ -774,7 +783,12 @@ class PlanReference:
             cuts = np.flatnonzero(turn > s.pivot_angle) + 1  # vertices where to turn in place
             bounds = np.concatenate([[0], cuts, [len(verts) - 1]])
             for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-                path = CurvePath.from_polyline(verts[a : b + 1], budget)
+                piece, room = verts[a : b + 1], budget
+                if start_heading is not None and not out:
+                    piece, room = _curved_start(
+                        piece, start_heading, leg.reverse, budget, s.blend_max_heading
+                    )
+                path = CurvePath.from_polyline(piece, room)
                 out.append(("drive", path, leg.reverse))
         return out
 
@@ -801,6 +815,26 @@ def _back_from(xy, k, distance):
     behind = np.cumsum(step[::-1])
     far = np.flatnonzero(behind >= distance)
     return int(k - 1 - far[0]) if len(far) else 0
+
+
+def _curved_start(verts, heading, reverse, budget, max_angle):
+    """(vertices, fillet budget) of a first drive that leaves verts[0] along the robot's
+    ``heading`` (the path's tangent: heading + pi in reverse): a vertex l along it is
+    inserted, l sin|delta| <= budget / 2 from the first chord (delta its angle to the
+    heading), so the fillets at it and at the next vertex (whose legs it moved by up to
+    that) get budget / 2 and the whole stays within the corridor. Unchanged when delta is
+    negligible or above max_angle (turn in place). The budget: one per inner vertex."""
+    chord = verts[1] - verts[0]
+    length = float(np.hypot(*chord))
+    tangent = heading + (math.pi if reverse else 0.0)
+    delta = float(wrap(math.atan2(chord[1], chord[0]) - tangent))
+    if abs(delta) <= 1e-6 or abs(delta) > max_angle or length <= 0.0:
+        return verts, budget
+    ell = min(0.5 * length, 0.5 * budget / math.sin(abs(delta)))
+    v = verts[0] + ell * np.array([math.cos(tangent), math.sin(tangent)])
+    room = np.full(len(verts) - 1, budget)  # inner vertices of the new polyline
+    room[:2] = 0.5 * budget
+    return np.vstack([verts[:1], v[None, :], verts[1:]]), room
 
 
 def _nearest_segment(xy, point):
