@@ -30,13 +30,13 @@ _RUNS = {}
 def run(case, law, mode):
     key = (case, law, mode)
     if key not in _RUNS:
-        plan, replan, _ = CASES[case]
+        plan, replanner, _ = CASES[case]
         informative = np.any(plan[:-1, 2] != 0.0) or plan[-1, 2] != 0.0
         _RUNS[key] = run_plan(
             MODEL,
             make_law(LAWS[law][0], MODEL),
             plan,
-            replan,
+            replanner(),
             mode,
             SETTINGS,
             goal_yaw=plan[-1, 2] if informative else None,
@@ -52,19 +52,11 @@ def plan_clearance(plan, world):
     return float(world.clearance(dense).min())
 
 
-NOISY_REPLAN = pytest.mark.xfail(
-    reason="known weak: a re-noised 1 cm polyline re-planned at 1 Hz restarts the reference "
-    "at the start (the reference never gets under way); see the report",
-    strict=False,
-)
-
-
 def cases_modes():
     for case in sorted(CASES):
         for law in LAWS:
             for mode in ("once", "resend", "replan"):
-                marks = [NOISY_REPLAN] if (case, mode) == ("noisy_polyline", "replan") else []
-                yield pytest.param(case, law, mode, marks=marks, id=f"{case}-{law}-{mode}")
+                yield pytest.param(case, law, mode, id=f"{case}-{law}-{mode}")
 
 
 @pytest.mark.parametrize("case, law, mode", list(cases_modes()))

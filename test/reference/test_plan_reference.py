@@ -282,7 +282,8 @@ def _continuity(old, old_origin, new, now):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_replans_join_continuously_and_identical_plans_change_nothing(name):
-    plan, replan, _ = CASES[name]
+    plan, replanner, _ = CASES[name]
+    replan = replanner()
     ref, traj = planned(plan)
     rng = np.random.default_rng(7)
     kinds = set()
@@ -302,11 +303,16 @@ def test_replans_join_continuously_and_identical_plans_change_nothing(name):
             kinds.add(ref.last_join)
             assert _continuity(old, origin, out.trajectory, now) < 1e-9
             new = out.trajectory
-            # no jump later either: the reference is smooth across the blend's end
+            # no jump later either: where the acceleration changes most from one step to
+            # the next, a ten times shorter step changes it about ten times less (a jump
+            # would not shrink)
             t = np.linspace(0.0, min(new.duration, 3.0 * SETTINGS.blend_time), 3001)
             q2 = new.evaluate(t)[2]
             k = np.abs(np.diff(q2, axis=0)).max(1).argmax()
-            assert np.abs(np.diff(q2, axis=0)).max() < 0.05, (t[k], q2[k], q2[k + 1])
+            h = t[1] - t[0]
+            big = np.abs(np.diff(new.evaluate(t[k] + np.array([0.0, h]))[2], axis=0)).max()
+            small = np.abs(np.diff(new.evaluate(t[k] + np.array([0.0, h / 10]))[2], axis=0))
+            assert small.max() <= 0.3 * big or big < 1e-9, (t[k], small.max(), big)
         if out.status == "accepted":
             q, dq, _ = out.trajectory.evaluate(0.5)
             robot = RobotState(q[0], q[1], q[2], math.hypot(*dq[:2]), dq[2])

@@ -210,23 +210,58 @@ def reverse_with_cusp(spacing=0.05, radius=1.8) -> np.ndarray:
     return np.vstack([fwd_poses, back_poses])
 
 
-def remaining_plan(poses, robot_xy, rng=None, noise=0.0) -> np.ndarray:
-    """What a planner re-planning the same route from robot_xy would send: the robot's
-    position, then the poses after the plan's point nearest it (optionally re-noised)."""
+def remaining_plan(poses, robot_xy, rng=None, noise=0.0, first=0, slack=None):
+    """(plan, k): what a planner re-planning the same route from robot_xy would send: the
+    robot's position, then the poses after segment k of the plan, the one nearest the robot
+    (optionally re-noised). With ``slack`` (m), only segments from ``first`` on count, and
+    of those within slack of the nearest, the first run of consecutive ones (the branch
+    the robot reaches first where a route comes back near itself)."""
     xy = poses[:, :2]
-    a0, ab = xy[:-1], np.diff(xy, axis=0)
+    a0, ab = xy[first:-1], np.diff(xy[first:], axis=0)
     L2 = np.maximum((ab * ab).sum(1), 1e-300)
     t = np.clip(((robot_xy - a0) * ab).sum(1) / L2, 0.0, 1.0)
-    k = int(np.argmin(np.hypot(*(a0 + t[:, None] * ab - robot_xy).T)))
+    d = np.hypot(*(a0 + t[:, None] * ab - robot_xy).T)
+    if slack is None:
+        k = int(np.argmin(d))
+    else:
+        near = d <= d.min() + slack
+        run_start = int(np.argmax(near))
+        run_end = run_start + (int(np.argmin(near[run_start:])) or len(near) - run_start)
+        k = run_start + int(np.argmin(d[run_start:run_end]))
+    k += first
     rest = poses[k + 1 :].copy()
     if noise and rng is not None and len(rest) > 1:
         rest[:-1, :2] += rng.normal(0.0, noise, size=(len(rest) - 1, 2))
-    first = np.array([[robot_xy[0], robot_xy[1], poses[k, 2]]])
-    return np.vstack([first, rest])
+    head = np.array([[robot_xy[0], robot_xy[1], poses[k, 2]]])
+    return np.vstack([head, rest]), k
+
+
+class RouteReplanner:
+    """Re-plans of one route from the robot's position, as a planner keeping its route
+    would send them: the robot's position, then the rest of the route (re-noised by
+    ``noise`` m). The robot's progress along the route is kept: it is placed on the route
+    from its last place on, on the first branch within ``slack`` m of its nearest point, so
+    a route that comes back near itself (crosses itself) is not cut short. One per run."""
+
+    def __init__(self, poses, noise=0.0, slack=0.2):
+        self.poses, self.noise, self.slack = np.asarray(poses, dtype=float), float(noise), slack
+        self.progress = 0
+
+    def __call__(self, robot_xy, rng=None) -> np.ndarray:
+        plan, self.progress = remaining_plan(
+            self.poses,
+            np.asarray(robot_xy, dtype=float),
+            rng,
+            self.noise,
+            self.progress,
+            self.slack,
+        )
+        return plan
 
 
 def example_cases(resolutions=(0.5, 0.05)):
-    """{name: (plan, replan(robot_xy, rng) -> plan, world)} for the whole suite.
+    """{name: (plan, replanner factory, world)} for the whole suite: ``factory()`` is a
+    fresh RouteReplanner (call it with (robot_xy, rng) for each re-plan).
 
     Re-planning keeps each case's route: the robot's position, then the rest of the plan
     (re-noised for the noisy polyline). A grid planner re-run from the robot's own cell
@@ -237,23 +272,18 @@ def example_cases(resolutions=(0.5, 0.05)):
     cases = {}
     for res in resolutions:
         grid = GridPlanner(world, res, goal=(18.5, 18.5), goal_yaw=0.5 * math.pi)
-        start = (1.5, 1.5)
-        plan = grid.plan(start)
-        cases[f"grid_{int(round(res * 100))}cm"] = (
-            plan,
-            lambda xy, rng, p=plan: remaining_plan(p, xy),
-            world,
-        )
+        plan = grid.plan((1.5, 1.5))
+        cases[f"grid_{int(round(res * 100))}cm"] = (plan, _factory(plan), world)
     noisy = noisy_polyline()
-    cases["noisy_polyline"] = (
-        noisy,
-        lambda xy, rng, p=noisy: remaining_plan(p, xy, rng, 0.001),
-        world,
-    )
+    cases["noisy_polyline"] = (noisy, _factory(noisy, 0.001), world)
     for name, plan in (
         ("zigzag", zigzag()),
         ("smooth_spline", smooth_spline()),
         ("reverse_cusp", reverse_with_cusp()),
     ):
-        cases[name] = (plan, lambda xy, rng, p=plan: remaining_plan(p, xy), world)
+        cases[name] = (plan, _factory(plan), world)
     return cases
+
+
+def _factory(plan, noise=0.0):
+    return lambda: RouteReplanner(plan, noise)

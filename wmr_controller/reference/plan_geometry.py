@@ -339,3 +339,50 @@ def polyline_distance(points, polyline, chunk=2048) -> np.ndarray:
         d = p - a0 - t[..., None] * ab
         out[i : i + step] = np.sqrt((d * d).sum(-1).min(1))
     return out
+
+
+def densify(polyline, spacing) -> np.ndarray:
+    """Points along the polyline (m, 2) at most ``spacing`` apart, its vertices included."""
+    a = np.asarray(polyline, dtype=float)
+    if len(a) < 2:
+        return a.copy()
+    seg = np.diff(a, axis=0)
+    count = np.maximum(1, np.ceil(np.hypot(*seg.T) / spacing).astype(np.int64))
+    owner = np.repeat(np.arange(len(seg)), count)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    frac = (np.arange(owner.size) - np.repeat(start, count)) / np.repeat(count, count)
+    return np.vstack([a[owner] + frac[:, None] * seg[owner], a[-1:]])
+
+
+def within_distance(points, polyline, radius, resolution=0.1) -> np.ndarray:
+    """Whether each point (n, 2) is within ``radius`` of the polyline (m, 2): True only
+    when it is (the test is against points of the polyline ``resolution`` radius apart, so
+    a point farther than (1 - resolution / 2) radius may be reported False). A hash of
+    cells of size radius: time linear in n + m, for plans of 10^5 poses and more."""
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    dense = densify(polyline, resolution * radius)
+    both = np.vstack([dense, points])
+    lo_xy = both.min(0)
+    extent = float((both.max(0) - lo_xy).max())
+    h = max(float(radius), extent / 2**30)  # cells of at least radius; codes fit in int64
+    span = int(np.floor(extent / h)) + 3
+    code = lambda k: (k[:, 0] + 1) * span + (k[:, 1] + 1)  # noqa: E731  (k >= -1)
+    keys = np.floor((dense - lo_xy) / h).astype(np.int64)
+    dcode = code(keys)
+    order = np.argsort(dcode, kind="stable")
+    sorted_codes, dense = dcode[order], dense[order]
+    qkeys = np.floor((points - lo_xy) / h).astype(np.int64)
+    best = np.full(len(points), np.inf)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            c = code(qkeys + np.array([di, dj]))
+            lo = np.searchsorted(sorted_codes, c, side="left")
+            hi = np.searchsorted(sorted_codes, c, side="right")
+            n = hi - lo
+            if not n.any():
+                continue
+            owner = np.repeat(np.arange(len(points)), n)
+            idx = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)
+            d2 = ((dense[idx] - points[owner]) ** 2).sum(1)
+            np.minimum.at(best, owner, d2)
+    return best <= h * h

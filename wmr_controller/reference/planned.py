@@ -49,6 +49,7 @@ from wmr_controller.reference.plan_geometry import (
     plan_poses,
     polyline_distance,
     simplify,
+    within_distance,
     wrap,
 )
 from wmr_controller.reference.plan_join import BlendedLaw, blend, same_plan
@@ -386,13 +387,17 @@ class PlanReference:
         self.trajectory: Trajectory | None = None
         self.origin = 0.0
         self._plan_xy = self._plan_yaw = None
+        self._plan_informative = False
         self._pending = None
         self._may_defer = False
+        self.stopped = False  # the reference is a stop (``stop``) and no plan came since
 
     def set_reference(self, trajectory: Trajectory, origin: float) -> None:
         """A reference that is not a plan (an analytic one, a hold)."""
         self.trajectory, self.origin = trajectory, float(origin)
         self._plan_xy = self._plan_yaw = None
+        self._pending = None
+        self.stopped = False
 
     # -- public -----------------------------------------------------------------------------
     def plan(self, poses, now: float, robot=None) -> PlanOutcome:
@@ -419,10 +424,47 @@ class PlanReference:
                     self.origin,
                 )
             informative = bool(orientations_informative(poses[:, 2]))
+            if near and self._follows_already(xy, yaw, informative, now):
+                return PlanOutcome(
+                    "unchanged",
+                    "the current reference stays within the new plan's corridor",
+                    self.trajectory,
+                    self.origin,
+                )
         except PlanRefusedError as exc:
             return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
+        # deferred plans replaced by newer ones: max_defer counts from the first of them
+        since = now if self._pending is None else self._pending[3]
         self._pending = None
-        return self._take(xy, yaw, informative, now, robot, now)
+        return self._take(xy, yaw, informative, now, robot, since)
+
+    def has_plan(self) -> bool:
+        """Whether the reference is a plan's (not an analytic one, a hold or a stop)."""
+        return self._plan_xy is not None
+
+    def robot_distance(self, now: float, robot) -> float:
+        """Distance (m) of the robot's axle point from the reference's at clock time now."""
+        d, th = self.model.d, float(robot.theta)
+        p = np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
+        if isinstance(self.trajectory, PlannedTrajectory):
+            ref = self.trajectory.motion(np.array([now - self.origin])).p[0]
+        else:
+            q, dq, d2q = self.trajectory.evaluate(now - self.origin)
+            ref = axle_from_cg(q, dq, d2q, d)[0]
+        return float(np.hypot(*(p - ref)))
+
+    def rejoin(self, now: float, robot) -> PlanOutcome | None:
+        """The current plan again, joined from the robot's state (a robot farther than
+        rejoin_distance from its reference, pushed or stuck): the recovery is a reference
+        under the limits from where the robot is, not feedback on a large error. None when
+        there is no plan or the robot is near its reference."""
+        if (
+            self._plan_xy is None
+            or self.robot_distance(now, robot) <= self.settings.rejoin_distance
+        ):
+            return None
+        self._pending = None
+        return self._take(self._plan_xy, self._plan_yaw, self._plan_informative, now, robot, now)
 
     def update(self, now: float, robot=None) -> PlanOutcome | None:
         """Retry a deferred plan (call it periodically); None when there is none."""
@@ -443,7 +485,8 @@ class PlanReference:
             return PlanOutcome("deferred", str(exc), self.trajectory, self.origin)
         self._pending = None
         self.trajectory, self.origin = traj, float(now)
-        self._plan_xy, self._plan_yaw = xy, yaw
+        self._plan_xy, self._plan_yaw, self._plan_informative = xy, yaw, informative
+        self.stopped = False
         return PlanOutcome(
             "accepted", "", traj, self.origin, {"duration": traj.duration, "poses": len(xy)}
         )
@@ -469,6 +512,40 @@ class PlanReference:
         before = old[: len(old) - len(xy) + 2]
         return bool(polyline_distance(xy[:1], before)[0] <= 2.0 * s.corridor)
 
+    def _follows_already(self, xy, yaw, informative, now) -> bool:
+        """The rest of the current reference (from now) already is a drive of the new plan:
+        the same goal pose, the same sequence of driving directions, and every point of its
+        path within (SIMPLIFY_SHARE + FILLET_SHARE) corridor of the new plan's polyline, the
+        bound a freshly smoothed plan keeps. A planner's re-plan of the same route (noise,
+        a trimmed start, another discretization) then changes nothing, as the same plan."""
+        s = self.settings
+        traj = self.trajectory
+        if self._plan_xy is None or not isinstance(traj, PlannedTrajectory) or len(xy) < 2:
+            return False
+        tau = now - self.origin
+        if tau >= traj.duration:
+            return False
+        old_goal = self._plan_xy[-1], self._plan_yaw[-1]
+        if np.hypot(*(xy[-1] - old_goal[0])) > s.same_tolerance:
+            return False
+        if abs(float(wrap(yaw[-1] - old_goal[1]))) > s.same_tolerance:
+            return False
+        dirs = segment_directions(xy, yaw) if informative else np.ones(len(xy) - 1)
+        new_legs = [leg.reverse for leg in split_legs(dirs)]
+        old_legs = []
+        for seg in traj.segments:
+            if seg.kind != "drive" or seg.t1 <= tau:
+                continue
+            if not old_legs or old_legs[-1] != seg.reverse:
+                old_legs.append(seg.reverse)
+        if old_legs != new_legs:
+            return False
+        step = 0.25 * s.corridor / max(s.limits.max_speed, 1e-9)  # <= corridor / 4 apart
+        t = np.concatenate([np.arange(tau, traj.duration, step), [traj.duration]])
+        p = traj.motion(t).p
+        radius = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor
+        return bool(within_distance(p, xy, radius).all())
+
     def stop(self, now: float, robot=None) -> PlanOutcome:
         """Brake to rest on the current path (a refused plan, with the node's 'stop')."""
         join = self._join_state(now, robot)
@@ -479,6 +556,8 @@ class PlanReference:
         )
         self.trajectory, self.origin = traj, float(now)
         self._plan_xy = self._plan_yaw = None
+        self._pending = None
+        self.stopped = True
         return PlanOutcome("accepted", "stopping", traj, self.origin)
 
     # -- join state --------------------------------------------------------------------------

@@ -1,10 +1,21 @@
-"""``path_publisher``'s parameters, and the trajectory they describe."""
+"""``path_publisher``'s parameters, the trajectory they describe and the plan settings."""
 
 from __future__ import annotations
 
+import math
+
 from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD, NS
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.params import NodeSpec, ParamSpec, choice, double, string
+from wmr_controller.common.params import (
+    NodeSpec,
+    ParamSpec,
+    choice,
+    double,
+    integer_param,
+    string,
+)
+from wmr_controller.reference.plan_timing import Limits
+from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
 from wmr_controller.runtime.lockstep import participant_specs
 from wmr_controller.runtime.path import MAX_WINDOW_POINTS
@@ -59,6 +70,231 @@ def parameters_of_trajectory(spec: dict) -> dict:
     return out
 
 
+REFUSAL_CHOICES = ("stop", "hold")
+_S, _L = PlanSettings(), Limits()
+
+
+def plan_specs() -> tuple[ParamSpec, ...]:
+    """The ``plan.*`` parameters: how a /plan becomes the reference (docs/navigation.md).
+    Defaults from PlanSettings and Limits, the one place they are set."""
+    return (
+        double("plan.max_speed", _L.max_speed, "Plans: speed limit", "m/s", gt=0.0, lt=10.0),
+        double(
+            "plan.max_acceleration",
+            _L.max_acceleration,
+            "Plans: tangential acceleration limit",
+            "m/s^2",
+            gt=0.0,
+            lt=20.0,
+        ),
+        double(
+            "plan.max_lateral_acceleration",
+            _L.max_lateral_acceleration,
+            "Plans: lateral acceleration limit (v^2 kappa)",
+            "m/s^2",
+            gt=0.0,
+            lt=20.0,
+        ),
+        double("plan.max_yaw_rate", _L.max_yaw_rate, "Plans: yaw rate limit", "rad/s", gt=0.0),
+        double(
+            "plan.max_yaw_acceleration",
+            _L.max_yaw_acceleration,
+            "Plans: yaw acceleration limit",
+            "rad/s^2",
+            gt=0.0,
+        ),
+        double(
+            "plan.smoothing_time",
+            _L.smoothing_time,
+            "Plans: width of the time law's two moving averages (continuous jerk)",
+            "s",
+            gt=0.0,
+            lt=10.0,
+        ),
+        double(
+            "plan.torque_fraction",
+            _S.torque_fraction,
+            "Plans: share of robot.max_wheel_torque the reference may demand (the rest is "
+            "left to feedback); accelerations are scaled down until it holds",
+            "",
+            gt=0.0,
+            maximum=1.0,
+        ),
+        double(
+            "plan.corridor",
+            _S.corridor,
+            "Plans: the reference's axle path stays within 0.9 corridor of the plan's polyline",
+            "m",
+            gt=0.0,
+            lt=100.0,
+        ),
+        double(
+            "plan.min_spacing",
+            _S.min_spacing,
+            "Plans: poses closer than this to the previous one are dropped",
+            "m",
+            gt=0.0,
+            lt=100.0,
+        ),
+        double(
+            "plan.pivot_angle",
+            _S.pivot_angle,
+            "Plans: corners sharper than this are a stop and an in-place turn",
+            "rad",
+            gt=0.0,
+            maximum=math.pi,
+        ),
+        double(
+            "plan.goal_yaw_tolerance",
+            _S.goal_yaw_tolerance,
+            "Plans: a goal yaw farther than this from the arrival heading: turn in place",
+            "rad",
+            gt=0.0,
+            maximum=math.pi,
+        ),
+        choice(
+            "plan.cusps",
+            _S.cusps,
+            CUSP_CHOICES,
+            "Plans: at a change of driving direction stop and reverse, or refuse the plan",
+        ),
+        double(
+            "plan.same_tolerance",
+            _S.same_tolerance,
+            "Plans: a plan this close to the current one (m and rad) changes nothing",
+            "m",
+            gt=0.0,
+        ),
+        double(
+            "plan.max_join_distance",
+            _S.max_join_distance,
+            "Plans: a plan farther than this from the robot's reference (or the robot) is refused",
+            "m",
+            gt=0.0,
+        ),
+        double(
+            "plan.rejoin_distance",
+            _S.rejoin_distance,
+            "Plans: a robot farther than this from the reference is joined from its own "
+            "state (/odom), at a plan and at once (the governor of a large error)",
+            "m",
+            gt=0.0,
+        ),
+        double(
+            "plan.blend_time",
+            _S.blend_time,
+            "Plans: the old motion is blended into the new one over this time",
+            "s",
+            gt=0.0,
+            lt=60.0,
+        ),
+        double(
+            "plan.blend_min_speed",
+            _S.blend_min_speed,
+            "Plans: slower than this during a blend: defer the plan (then brake and start)",
+            "m/s",
+            gt=0.0,
+        ),
+        double(
+            "plan.blend_max_heading",
+            _S.blend_max_heading,
+            "Plans: a larger heading change at a join: brake, turn, start",
+            "rad",
+            gt=0.0,
+            maximum=math.pi,
+        ),
+        double(
+            "plan.max_defer",
+            _S.max_defer,
+            "Plans: a plan that cannot be blended in yet is retried for this long",
+            "s",
+            gt=0.0,
+        ),
+        double(
+            "plan.retry_period",
+            0.2,
+            "Plans: a deferred plan is retried, and the robot's distance from the reference "
+            "checked, this often (robot time)",
+            "s",
+            gt=0.0,
+            lt=60.0,
+        ),
+        integer_param(
+            "plan.max_poses",
+            _S.max_poses,
+            "Plans: a plan with more poses is refused",
+            "",
+            1,
+            10_000_000,
+        ),
+        choice(
+            "plan.on_refusal",
+            "stop",
+            REFUSAL_CHOICES,
+            "Plans: a refused plan either stops the robot on the path it has (brake to rest "
+            "within the limits and stay: never carry on to the old goal) or holds the current "
+            "reference (carries on to its end); a warning either way",
+        ),
+        double(
+            "plan.warn_distance",
+            0.3,
+            "Plans: warn (once per plan) when a plan starts farther than this from the robot",
+            "m",
+            gt=0.0,
+        ),
+        double(
+            "plan.max_duration",
+            600.0,
+            "Plans: warn when a plan's reference lasts longer than this",
+            "s",
+            gt=0.0,
+        ),
+    )
+
+
+def plan_settings(values: dict) -> PlanSettings:
+    """The PlanSettings of the ``plan.*`` values (ConfigError naming a bad one)."""
+    limits = Limits(
+        values["plan.max_speed"],
+        values["plan.max_acceleration"],
+        values["plan.max_lateral_acceleration"],
+        values["plan.max_yaw_rate"],
+        values["plan.max_yaw_acceleration"],
+        values["plan.smoothing_time"],
+    )
+    names = (
+        "corridor",
+        "min_spacing",
+        "pivot_angle",
+        "goal_yaw_tolerance",
+        "cusps",
+        "same_tolerance",
+        "max_join_distance",
+        "rejoin_distance",
+        "blend_time",
+        "blend_min_speed",
+        "blend_max_heading",
+        "torque_fraction",
+        "max_defer",
+        "max_poses",
+    )
+    return PlanSettings(limits=limits, **{n: values[f"plan.{n}"] for n in names})
+
+
+def _plan_problem(values: dict) -> str | None:
+    """Why the plan.* values cannot work together, or None."""
+    try:
+        plan_settings(values)
+    except ConfigError as exc:
+        return str(exc)
+    if values["plan.rejoin_distance"] >= values["plan.max_join_distance"]:
+        return (
+            f"plan.rejoin_distance: {values['plan.rejoin_distance']} m must be below "
+            f"plan.max_join_distance ({values['plan.max_join_distance']} m)"
+        )
+    return None
+
+
 def window_points(values: dict) -> int:
     return int(round(values["horizon"] * NS)) // int(round(values["point_spacing"] * NS)) + 2
 
@@ -94,10 +330,6 @@ def path_spec() -> NodeSpec:
         ),
         double("horizon", 2.0, "Look-ahead of each window", "s", 0.01, 3600.0),
         double("publish_period", 0.5, "Window republish period", "s", 1e-3, 60.0),
-        double("plan.max_speed", 0.5, "Speed limit for /plan paths", "m/s", 1e-3, 10.0),
-        double(
-            "plan.max_acceleration", 0.5, "Acceleration limit for /plan paths", "m/s^2", 1e-3, 20.0
-        ),
         string("frame_id", "odom", "Frame of the reference"),
         double(
             "display_duration",
@@ -115,6 +347,7 @@ def path_spec() -> NodeSpec:
             read_only=True,
         ),
         *participant_specs(),
+        *plan_specs(),
     ]
     params += [_trajectory_param(k) for k in TRAJECTORY_KEYS]
     return NodeSpec(
@@ -122,6 +355,6 @@ def path_spec() -> NodeSpec:
         "The navigation interface: an analytic reference (trajectory.*), replaced by each "
         "nav_msgs/Path on /plan, published as look-ahead /desired_trajectory windows.",
         tuple(params),
-        rules=(_window_problem,),
+        rules=(_window_problem, _plan_problem),
         example="path_publisher --ros-args -p trajectory.type:=circle -p trajectory.radius:=2.0",
     )
