@@ -38,6 +38,7 @@ setup(
             "replay_check = wmr_controller.tools.replay_check:main",
             "foxglove_bridge = wmr_controller.nodes.foxglove_bridge_node:main",
             "bag_reindex = wmr_controller.tools.bag_reindex:main",
+            "nav_client = wmr_controller.nodes.nav_client_node:main",
         ],
     },
 )

@@ -219,7 +219,7 @@ def controller_run(with_bridge: bool, duration: float, tmp: Path, k: int) -> dic
     params = node_parameters(parse_scenario(SCENARIO), "realtime", duration)
     metrics = tmp / f"metrics_{k}.json"
     params["ct_controller"]["metrics_file"] = str(metrics)
-    params["plant_sim"]["min_odom_subscribers"] = 2 if with_bridge else 1
+    params["plant_sim"]["min_odom_subscribers"] = 3 if with_bridge else 2
     pfile = tmp / f"params_{k}.yaml"
     pfile.write_text(params_file_text(params))
     env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain()))

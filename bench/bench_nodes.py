@@ -183,7 +183,7 @@ def lockstep_in_process(kind, duration, observed):
     """The three nodes on one executor; with an observer (for the latency) or without (the
     real-time factor of the nodes alone, from the plant's own sample count)."""
     params = node_parameters(parse_scenario(SCENARIO), "lockstep", duration)
-    params["plant_sim"]["min_odom_subscribers"] = 2 if observed else 1
+    params["plant_sim"]["min_odom_subscribers"] = 3 if observed else 2
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=next_domain())
     nodes = make_nodes(ctx, params)
@@ -210,7 +210,7 @@ def lockstep_in_process(kind, duration, observed):
 def processes(kind, clock, duration, tmp: Path):
     """The three executables as processes (from the colcon install), observed from here."""
     params = node_parameters(parse_scenario(SCENARIO), clock, duration)
-    params["plant_sim"]["min_odom_subscribers"] = 2
+    params["plant_sim"]["min_odom_subscribers"] = 3  # controller, path publisher, observer
     params["ct_controller"]["metrics_file"] = str(tmp / f"{clock}_{kind}.json")
     pfile = tmp / f"{clock}_{kind}.yaml"
     pfile.write_text(params_file_text(params))

@@ -143,23 +143,6 @@ path_publisher:
       bounds<>:
       - 0.001
       - 60.0
-  plan:
-    max_speed:
-      type: double
-      default_value: 0.5
-      description: Speed limit for /plan paths [m/s]
-      validation:
-        bounds<>:
-        - 0.001
-        - 10.0
-    max_acceleration:
-      type: double
-      default_value: 0.5
-      description: Acceleration limit for /plan paths [m/s^2]
-      validation:
-        bounds<>:
-        - 0.001
-        - 20.0
   frame_id:
     type: string
     default_value: odom
@@ -172,12 +155,6 @@ path_publisher:
       bounds<>:
       - 0.1
       - 3600.0
-  robot:
-    cg_offset:
-      type: double
-      default_value: 0.1
-      description: CG ahead of the axle, for the feasible families [m]
-      read_only: true
   lockstep:
     participate:
       type: bool
@@ -195,3 +172,282 @@ path_publisher:
         bounds<>:
         - 0.1
         - 3600.0
+  plan:
+    max_speed:
+      type: double
+      default_value: 0.5
+      description: 'Plans: speed limit [m/s]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 10.0
+    max_acceleration:
+      type: double
+      default_value: 0.5
+      description: 'Plans: tangential acceleration limit [m/s^2]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 20.0
+    max_lateral_acceleration:
+      type: double
+      default_value: 1.0
+      description: 'Plans: lateral acceleration limit (v^2 kappa) [m/s^2]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 20.0
+    max_yaw_rate:
+      type: double
+      default_value: 1.5
+      description: 'Plans: yaw rate limit [rad/s]'
+      validation:
+        gt<>:
+        - 0.0
+    max_yaw_acceleration:
+      type: double
+      default_value: 3.0
+      description: 'Plans: yaw acceleration limit [rad/s^2]'
+      validation:
+        gt<>:
+        - 0.0
+    smoothing_time:
+      type: double
+      default_value: 0.5
+      description: 'Plans: width of the time law''s two moving averages (continuous
+        jerk) [s]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 10.0
+    torque_fraction:
+      type: double
+      default_value: 0.5
+      description: 'Plans: share of robot.max_wheel_torque the reference may demand
+        (the rest is left to feedback); accelerations are scaled down until it holds'
+      validation:
+        lt_eq<>:
+        - 1.0
+        gt<>:
+        - 0.0
+    corridor:
+      type: double
+      default_value: 0.04
+      description: 'Plans: the reference''s axle path stays within 0.9 corridor of
+        the plan''s polyline [m]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 100.0
+    min_spacing:
+      type: double
+      default_value: 0.001
+      description: 'Plans: poses closer than this to the previous one are dropped
+        [m]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 100.0
+    pivot_angle:
+      type: double
+      default_value: 2.0
+      description: 'Plans: corners sharper than this are a stop and an in-place turn
+        [rad]'
+      validation:
+        lt_eq<>:
+        - 3.141592653589793
+        gt<>:
+        - 0.0
+    goal_yaw_tolerance:
+      type: double
+      default_value: 0.05
+      description: 'Plans: a goal yaw farther than this from the arrival heading:
+        turn in place [rad]'
+      validation:
+        lt_eq<>:
+        - 3.141592653589793
+        gt<>:
+        - 0.0
+    cusps:
+      type: string
+      default_value: stop
+      description: 'Plans: at a change of driving direction stop and reverse, or refuse
+        the plan'
+      validation:
+        one_of<>:
+        - - stop
+          - refuse
+    same_tolerance:
+      type: double
+      default_value: 0.001
+      description: 'Plans: a plan this close to the current one (m and rad) changes
+        nothing [m]'
+      validation:
+        gt<>:
+        - 0.0
+    max_join_distance:
+      type: double
+      default_value: 1.0
+      description: 'Plans: a plan farther than this from the robot''s reference (or
+        the robot) is refused [m]'
+      validation:
+        gt<>:
+        - 0.0
+    rejoin_distance:
+      type: double
+      default_value: 0.25
+      description: 'Plans: a robot farther than this from the reference is joined
+        from its own state (/odom), at a plan and at once (the governor of a large
+        error) [m]'
+      validation:
+        gt<>:
+        - 0.0
+    blend_time:
+      type: double
+      default_value: 2.0
+      description: 'Plans: the old motion is blended into the new one over this time
+        [s]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 60.0
+    blend_min_speed:
+      type: double
+      default_value: 0.05
+      description: 'Plans: slower than this during a blend: defer the plan (then brake
+        and start) [m/s]'
+      validation:
+        gt<>:
+        - 0.0
+    blend_max_heading:
+      type: double
+      default_value: 0.5
+      description: 'Plans: a larger heading change at a join: brake, turn, start [rad]'
+      validation:
+        lt_eq<>:
+        - 3.141592653589793
+        gt<>:
+        - 0.0
+    max_defer:
+      type: double
+      default_value: 5.0
+      description: 'Plans: a plan that cannot be blended in yet is retried for this
+        long [s]'
+      validation:
+        gt<>:
+        - 0.0
+    retry_period:
+      type: double
+      default_value: 0.2
+      description: 'Plans: a deferred plan is retried, and the robot''s distance from
+        the reference checked, this often (robot time) [s]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 60.0
+    max_poses:
+      type: int
+      default_value: 1000000
+      description: 'Plans: a plan with more poses is refused'
+      validation:
+        bounds<>:
+        - 1
+        - 10000000
+    on_refusal:
+      type: string
+      default_value: stop
+      description: 'Plans: a refused plan either stops the robot on the path it has
+        (brake to rest within the limits and stay: never carry on to the old goal)
+        or holds the current reference (carries on to its end); a warning either way'
+      validation:
+        one_of<>:
+        - - stop
+          - hold
+    warn_distance:
+      type: double
+      default_value: 0.3
+      description: 'Plans: warn (once per plan) when a plan starts farther than this
+        from the robot [m]'
+      validation:
+        gt<>:
+        - 0.0
+    max_duration:
+      type: double
+      default_value: 600.0
+      description: 'Plans: warn when a plan''s reference lasts longer than this [s]'
+      validation:
+        gt<>:
+        - 0.0
+  robot:
+    mass:
+      type: double
+      default_value: 150.0
+      description: 'Robot model: mass of the whole robot [kg]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    inertia_z:
+      type: double
+      default_value: 23.0
+      description: 'Robot model: yaw inertia about the CG [kg m^2]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    wheel_radius:
+      type: double
+      default_value: 0.203
+      description: 'Robot model: driven wheel radius r [m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    wheel_separation:
+      type: double
+      default_value: 0.7
+      description: 'Robot model: distance 2b between the driven wheels'' contact points
+        [m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0
+    cg_offset:
+      type: double
+      default_value: 0.1
+      description: 'Robot model: CG ahead of the axle midpoint, d (0: on the axle)
+        [m]'
+      read_only: true
+    wheel_inertia:
+      type: double
+      default_value: 0.18
+      description: 'Robot model: per wheel: wheel + rotor reflected through the gearbox
+        [kg m^2]'
+      read_only: true
+      validation:
+        gt_eq<>:
+        - 0.0
+    wheel_viscous_friction:
+      type: double
+      default_value: 0.5
+      description: 'Robot model: per wheel, viscous friction c [N m s/rad]'
+      read_only: true
+      validation:
+        gt_eq<>:
+        - 0.0
+    max_wheel_torque:
+      type: double
+      default_value: 60.0
+      description: 'Robot model: per wheel motor torque limit [N m]'
+      read_only: true
+      validation:
+        gt<>:
+        - 0.0

@@ -5,6 +5,7 @@ recorder:
     - /desired_trajectory
     - /desired_path
     - /plan
+    - /plan_status
     - /odom
     - /joint_states
     - /wheel_effort_controller/commands

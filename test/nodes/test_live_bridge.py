@@ -284,7 +284,7 @@ def test_closed_loop_live_pose_path_errors_and_torques(ros_context):
         }
     )
     params = node_parameters(scenario, "lockstep", 2.0)
-    params["plant_sim"]["min_odom_subscribers"] = 3  # controller, bridge, tap
+    params["plant_sim"]["min_odom_subscribers"] = 4  # controller, path, bridge, tap
     topics = ["/odom", "/joint_states", "/tracking_error", COMMAND_TOPIC, "/clock", "/desired_path"]
     tap = Tap(ros_context, topics)
     bridge = make_bridge(ros_context, use_sim_time=True)

@@ -23,7 +23,7 @@ from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
 HOLD = {
     "trajectory": {"type": "hold", "pose": [0.0, 0.0, 0.0]},
     "controller": {"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02},
-    "duration": 14.0,
+    "duration": 16.0,
     "initial_state": {"x": 0.0, "y": 0.0, "theta": 0.0},
 }
 
@@ -36,7 +36,7 @@ def lockstep_params(**plant):
 
 @pytest.mark.timeout(120)
 def test_plan_in_gives_a_trajectory_the_controller_follows(ros_context):
-    params = lockstep_params(min_odom_subscribers=2)
+    params = lockstep_params(min_odom_subscribers=3)  # + the listener
     nodes = make_nodes(ros_context, params)
     nodes["ct_controller"].set_parameters([Parameter("robot.cg_offset", value=0.1)])
     planner = Node("planner", context=ros_context)
@@ -71,7 +71,8 @@ def test_plan_in_gives_a_trajectory_the_controller_follows(ros_context):
     assert spin_until(executor, lambda: plant.finished, 90.0)
     traj = nodes["path_publisher"].trajectory
     end = traj.evaluate(traj.duration)[0]
-    assert traj.duration < 12.0  # the run covers the whole plan and a rest at its end
+    # the run covers the whole plan and 2 s at rest at its end
+    assert traj.duration < HOLD["duration"] - 2.0
     final = np.array(odom[-1])
     assert np.hypot(*(final - end[:2])) < 0.02
     assert final[1] > 2.0  # it really went up the plan, not just stayed

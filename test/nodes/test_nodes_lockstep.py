@@ -57,7 +57,7 @@ def test_lockstep_equals_offline_simulator(ros_context, name):
     duration = 3.0
     scenario = parse_scenario({**SCENARIOS[name], "duration": duration, "integration_step": 0.001})
     params = node_parameters(scenario, "lockstep", duration)
-    params["plant_sim"]["min_odom_subscribers"] = 2  # the listener below sees every sample
+    params["plant_sim"]["min_odom_subscribers"] += 1  # the listener below sees every sample
     nodes = make_nodes(ros_context, params)
     listener = Node("listener", context=ros_context)
     odom, commands = [], []

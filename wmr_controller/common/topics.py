@@ -22,6 +22,7 @@ class Topic(NamedTuple):
 DESIRED_TRAJECTORY = "/desired_trajectory"
 DESIRED_PATH = "/desired_path"
 PLAN = "/plan"
+PLAN_STATUS = "/plan_status"
 ODOM = "/odom"
 JOINT_STATES = "/joint_states"
 WHEEL_COMMANDS = "/wheel_effort_controller/commands"
@@ -43,6 +44,12 @@ CONTRACT: dict[str, Topic] = {
             DESIRED_PATH, "nav_msgs/msg/Path", "path_publisher -> displays", latched=True, depth=1
         ),
         Topic(PLAN, "nav_msgs/msg/Path", "a planner (Nav2) -> path_publisher"),
+        Topic(
+            PLAN_STATUS,
+            "diagnostic_msgs/msg/DiagnosticStatus",
+            "path_publisher -> the planner (nav_client): the answer to each plan",
+            depth=100,
+        ),
         Topic(ODOM, "nav_msgs/msg/Odometry", "plant_sim -> ct_controller"),
         Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "plant_sim -> anyone"),
         Topic(WHEEL_COMMANDS, "std_msgs/msg/Float64MultiArray", "ct_controller -> plant_sim"),

@@ -1,20 +1,26 @@
 """``path_publisher``: the navigation interface. Publishes the desired trajectory.
 
 Sources: an analytic trajectory from the ``trajectory.*`` parameters (the paper's families,
-line, circle, figure-eight, waypoints), replaced whenever a planner publishes a nav_msgs/Path on
-/plan (turned into a smooth trajectory under ``plan.max_speed`` / ``plan.max_acceleration``).
+line, circle, figure-eight, waypoints, hold), replaced by each planner's nav_msgs/Path on
+/plan: smoothed within ``plan.corridor``, timed under the ``plan.*`` limits and joined to the
+reference being tracked without a jump (runtime/path_plans.py over reference/planned.py). The
+robot's state comes from /odom (joins from the robot, the rejoin of a robot far from its
+reference). Each plan is answered on /plan_status.
 
 Publishes /desired_trajectory (trajectory_msgs/JointTrajectory windows: points every
 ``point_spacing`` over ``horizon``, republished every ``publish_period``, transient local) and
 /desired_path (nav_msgs/Path of the whole reference, transient local, for display).
 Parameters: runtime/path_params.py; the reference and its windows: runtime/path.py.
+In lockstep it is finished through a sample once it has handled that sample's /odom (its
+checks run there) and its windows cover it.
 """
 
 from __future__ import annotations
 
 import sys
 
-from nav_msgs.msg import Path
+from diagnostic_msgs.msg import DiagnosticStatus
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.task import Future
 from trajectory_msgs.msg import JointTrajectory
@@ -24,14 +30,18 @@ from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
+from wmr_controller.nodes.messages import stamp_to_ns
+from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos
-from wmr_controller.nodes.reference_msgs import path_msg, waypoints_from_path, window_msg
+from wmr_controller.nodes.reference_msgs import path_msg, window_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.reference.registry import make_trajectory
-from wmr_controller.reference.waypoint_trajectory import WaypointTrajectory
 from wmr_controller.runtime.path import ReferencePublisher
 from wmr_controller.runtime.path_params import path_spec, trajectory_mapping
+from wmr_controller.runtime.path_plans import PlanInterface, robot_from_odometry
 from wmr_controller.runtime.warnings import ThrottledWarnings
+from wmr_sim.model import DiffDriveModel
+from wmr_sim.robot_file import robot_from_parameters
 
 MAX_PATH_POSES = 2_000  # /desired_path is for display: a longer reference gets sparser poses
 
@@ -51,6 +61,7 @@ class PathPublisherNode(Node):
             int(round(v["point_spacing"] * NS)),
             int(round(v["horizon"] * NS)),
         )
+        self.plans = PlanInterface(self.reference, DiffDriveModel(robot_from_parameters(v)), v)
         self.warnings = ThrottledWarnings(self.get_logger())
         self.traj_pub = self.create_publisher(
             JointTrajectory, topics.DESIRED_TRAJECTORY, contract_qos(topics.DESIRED_TRAJECTORY)
@@ -58,9 +69,16 @@ class PathPublisherNode(Node):
         self.path_pub = self.create_publisher(
             Path, topics.DESIRED_PATH, contract_qos(topics.DESIRED_PATH)
         )
+        self.status_pub = self.create_publisher(
+            DiagnosticStatus, topics.PLAN_STATUS, contract_qos(topics.PLAN_STATUS)
+        )
+        self.robot = None  # the robot's state from the last usable /odom
+        self.odom_ns = None  # its stamp
+        self.create_subscription(Odometry, topics.ODOM, self._on_odom, contract_qos(topics.ODOM))
         self.create_subscription(Path, topics.PLAN, self._on_plan, contract_qos(topics.PLAN))
         self.params.on_change(self._on_params_set)
         self.windows_published = 0
+        self.plan_events = []  # (robot time ns, PlanEvent) of every plan and check, in order
         self.exit_code = 0
         self.done = Future()  # completes when a lockstep run cannot go on
         self._covered_ns = None  # the last instant of the last window published
@@ -71,7 +89,7 @@ class PathPublisherNode(Node):
                 lambda: True,
                 self._lockstep_failed,
                 v["lockstep.silence_timeout"],
-                allow_at_start=lambda: self._covered_ns,
+                allow_at_start=lambda: -1,  # not even t = 0 before its /odom is handled
             )
         self._publish_display()
         self._publish_window()
@@ -104,24 +122,61 @@ class PathPublisherNode(Node):
         self.windows_published += 1
         # finished through the last sample the window covers with one point to spare
         self._covered_ns = int(grid[-2])
-        if self.lockstep is not None:
-            self.lockstep.allow(self._covered_ns)
+        self._allow()
+
+    def _allow(self):
+        """Lockstep: finished through the last /odom handled, as far as the windows cover."""
+        if self.lockstep is not None and self._covered_ns is not None:
+            done = self._covered_ns
+            if self.odom_ns is not None:
+                done = min(done, self.odom_ns)
+            self.lockstep.allow(done)
+
+    def _on_odom(self, msg: Odometry):
+        p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+        robot = robot_from_odometry(p.x, p.y, (o.x, o.y, o.z, o.w), tw.linear.x, tw.angular.z)
+        if robot is None:
+            self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
+        else:
+            self.robot = robot
+            stamp = stamp_to_ns(msg.header.stamp)
+            self.odom_ns = stamp if self.odom_ns is None else max(stamp, self.odom_ns)
+            self._handle(self.plans.check(self.get_clock().now().nanoseconds, robot))
+        self._allow()
 
     def _on_plan(self, msg: Path):
-        """A planner's path: poses of the axle midpoint (base_link of a diff-drive robot)."""
-        v = self.params.values
+        """A planner's path. Pose convention: each pose is the robot's AXLE MIDPOINT
+        (Nav2's base_link of a diff-drive robot; the CG is robot.cg_offset ahead of it) in
+        ``frame_id``, its yaw the robot's heading there (on a reverse segment, opposite to
+        the motion); a plan whose poses all have the identity orientation carries no
+        direction: driven forwards, only a non-zero last yaw is a goal yaw. Answered on
+        /plan_status; joined from the robot's state (/odom) when it is far from its
+        reference."""
+        stamp = stamp_to_ns(msg.header.stamp)
+        now = self.get_clock().now().nanoseconds
         try:
-            points = waypoints_from_path(msg)
-            traj = WaypointTrajectory(
-                points, v["plan.max_speed"], v["plan.max_acceleration"], self.cg_offset
-            )
+            poses = poses_from_path(msg, self.params.values["plan.max_poses"])
         except (ConfigError, ValueError) as exc:
-            self.warnings.warn("bad_plan", f"/plan refused, keeping the current reference: {exc}")
+            event = self.plans.refuse(f"/plan refused: {exc}", now, self.robot, stamp)
+        else:
+            event = self.plans.plan(poses, now, self.robot, stamp)
+        self._handle(event)
+        if event.status == "accepted":
+            self.get_logger().info(
+                f"/plan: {len(poses)} poses, {event.info['duration']:.2f} s ({event.info['join']})"
+            )
+
+    def _handle(self, event):
+        """Log, republish and answer a PlanEvent (None: nothing happened)."""
+        if event is None:
             return
-        self.get_logger().info(f"/plan: {len(points)} points, {traj.duration:.2f} s")
-        self.reference.replace(traj, self.get_clock().now().nanoseconds)
-        self._publish_display()
-        self._publish_window()
+        self.plan_events.append((self.get_clock().now().nanoseconds, event))
+        for kind, text in event.warnings:
+            self.warnings.warn(kind, text)
+        if event.changed:
+            self._publish_display()
+            self._publish_window()
+        self.status_pub.publish(status_msg(event.status, event.reason, event.stamp_ns, event.info))
 
     def _on_params_set(self, names: set[str]):
         v = self.params.values
@@ -129,6 +184,8 @@ class PathPublisherNode(Node):
         if "publish_period" in names:
             self.timer.timer_period_ns = int(round(v["publish_period"] * NS))  # in place
             self.timer.reset()
+        if any(n.startswith("plan.") for n in names):
+            self.plans.configure(v)  # for the next plan
 
     def _lockstep_failed(self, reason: str):
         self.get_logger().error(reason)

@@ -259,7 +259,34 @@ class RouteReplanner:
         return plan
 
 
-def example_cases(resolutions=(0.5, 0.05)):
+CASE_NAMES = ("grid_50cm", "grid_5cm", "noisy_polyline", "zigzag", "smooth_spline", "reverse_cusp")
+GRID_START, GRID_GOAL = (1.5, 1.5), (18.5, 18.5)
+
+
+def grid_planner(resolution: float, world: World | None = None) -> GridPlanner:
+    """The suite's grid planner: goal (18.5, 18.5), goal yaw pi / 2."""
+    return GridPlanner(world or World(), resolution, goal=GRID_GOAL, goal_yaw=0.5 * math.pi)
+
+
+def example_case(name: str):
+    """(plan, replanner factory, world) of one case of the suite (see example_cases)."""
+    world = World()
+    if name.startswith("grid_") and name in CASE_NAMES:
+        plan = grid_planner(int(name[5:-2]) / 100.0, world).plan(GRID_START)
+        return plan, _factory(plan), world
+    if name == "noisy_polyline":
+        plan = noisy_polyline()
+        return plan, _factory(plan, 0.001), world
+    makers = {"zigzag": zigzag, "smooth_spline": smooth_spline, "reverse_cusp": reverse_with_cusp}
+    if name not in makers:
+        raise ValueError(
+            f"unknown example plan {name!r} (expected one of: {', '.join(CASE_NAMES)})"
+        )
+    plan = makers[name]()
+    return plan, _factory(plan), world
+
+
+def example_cases(names=CASE_NAMES):
     """{name: (plan, replanner factory, world)} for the whole suite: ``factory()`` is a
     fresh RouteReplanner (call it with (robot_xy, rng) for each re-plan).
 
@@ -268,21 +295,7 @@ def example_cases(resolutions=(0.5, 0.05)):
     (``GridPlanner.plan``) can pick another route of equal cost through a neighbouring cell,
     a different plan, not a re-plan of the same one.
     """
-    world = World()
-    cases = {}
-    for res in resolutions:
-        grid = GridPlanner(world, res, goal=(18.5, 18.5), goal_yaw=0.5 * math.pi)
-        plan = grid.plan((1.5, 1.5))
-        cases[f"grid_{int(round(res * 100))}cm"] = (plan, _factory(plan), world)
-    noisy = noisy_polyline()
-    cases["noisy_polyline"] = (noisy, _factory(noisy, 0.001), world)
-    for name, plan in (
-        ("zigzag", zigzag()),
-        ("smooth_spline", smooth_spline()),
-        ("reverse_cusp", reverse_with_cusp()),
-    ):
-        cases[name] = (plan, _factory(plan), world)
-    return cases
+    return {name: example_case(name) for name in names}
 
 
 def _factory(plan, noise=0.0):

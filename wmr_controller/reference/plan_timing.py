@@ -215,29 +215,66 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
         )
         a_lim = np.minimum(L.max_acceleration, half / ak)
     local = s - s_start
-    wide = 2.0 * L.max_speed * L.smoothing_time
-    safe = TimeLaw(local, v_lim, a_lim, L.smoothing_time, v0, wide)
+    tau = L.smoothing_time
+    wide = 2.0 * L.max_speed * tau
+    # The law of the bounds as they are, lowered where its smoothing overshoots them (by
+    # the overshoot, over what the smoothing averages from: 2 tau times the speed there);
+    # then the narrowly eroded law; then the safe one.
+    v_try, a_try = v_lim, a_lim
+    for _ in range(REFINE_ROUNDS):
+        law = TimeLaw(local, v_try, a_try, tau, v0)
+        reach = 2.0 * tau * window_extreme(local, np.maximum(law.speed_at(local), v0), wide, True)
+        ratio = _overshoot(law, path, s_start, L, local, reach)
+        if ratio is None:
+            return law
+        v_try, a_try = v_try / np.sqrt(ratio), a_try / ratio
+    safe = TimeLaw(local, v_lim, a_lim, tau, v0, wide)
     speed = np.maximum(safe.speed_at(local), v0)
-    narrow = 2.0 * L.smoothing_time * window_extreme(local, speed, wide, maximum=True)
-    fast = TimeLaw(local, v_lim, a_lim, L.smoothing_time, v0, narrow)
+    narrow = 2.0 * tau * window_extreme(local, speed, wide, maximum=True)
+    fast = TimeLaw(local, v_lim, a_lim, tau, v0, narrow)
     if fast.duration < safe.duration and _within(fast, path, s_start, L):
         return fast
     return safe
 
 
-def _within(law, path, s_start, limits: Limits, rel=1e-6) -> bool:
-    """Whether the smoothed law keeps the limits on a dense sample of its times."""
+REFINE_ROUNDS = 8  # tries of the refined law before the eroded ones
+
+
+def _ratios(law, path, s_start, limits: Limits):
+    """(arc lengths, worst ratio of a demand to its limit) on a dense sample of the law."""
     t = law.sample_times()
     s, v, a, _ = law(t)
     _, _, kap, kr = path.evaluate(s + s_start, extrapolate=False)
-    L, ok = limits, 1.0 + rel
-    return bool(
-        v.max() <= L.max_speed * ok
-        and np.abs(a).max() <= L.max_acceleration * ok
-        and (v * v * np.abs(kap)).max() <= L.max_lateral_acceleration * ok
-        and (np.abs(kap) * v).max() <= L.max_yaw_rate * ok
-        and np.abs(kr * v * v + kap * a).max() <= L.max_yaw_acceleration * ok
+    L = limits
+    ratio = np.maximum.reduce(
+        [
+            v / L.max_speed,
+            np.abs(a) / L.max_acceleration,
+            v * v * np.abs(kap) / L.max_lateral_acceleration,
+            np.abs(kap) * v / L.max_yaw_rate,
+            np.abs(kr * v * v + kap * a) / L.max_yaw_acceleration,
+        ]
     )
+    return s, ratio
+
+
+def _within(law, path, s_start, limits: Limits, rel=1e-6) -> bool:
+    """Whether the smoothed law keeps the limits on a dense sample of its times."""
+    return bool(_ratios(law, path, s_start, limits)[1].max() <= 1.0 + rel)
+
+
+def _overshoot(law, path, s_start, limits, grid, reach, rel=1e-6):
+    """None if the law keeps the limits (``_within``); else, per grid point, the factor
+    (>= 1, a little above the worst overshoot within ``reach`` of it: where the smoothing
+    averages it from) to divide its bounds by."""
+    s, ratio = _ratios(law, path, s_start, limits)
+    if ratio.max() <= 1.0 + rel:
+        return None
+    on_grid = np.ones(len(grid))
+    over = ratio > 1.0
+    j = np.clip(np.searchsorted(grid, s[over]), 0, len(grid) - 1)
+    np.maximum.at(on_grid, j, 1.02 * ratio[over])
+    return window_extreme(grid, on_grid, np.maximum(reach, 1e-9), maximum=True)
 
 
 def turn_time_law(angle: float, limits: Limits) -> TimeLaw:

@@ -284,6 +284,14 @@ class PlannedTrajectory(Trajectory):
         out.speed[inside] = sign * speed
         out.dspeed[inside] = sign * (dp * d2p).sum(1) / speed
 
+    def path_samples(self, step):
+        """(times, axle points) every ``step`` s over [0, duration], computed once."""
+        cached = getattr(self, "_path_samples", None)
+        if cached is None or cached[0] != step:
+            t = np.concatenate([np.arange(0.0, self.duration, step), [self.duration]])
+            cached = self._path_samples = (step, t, self.motion(t).p)
+        return cached[1], cached[2]
+
     def axle(self, t):
         """(p, dp, d2p, d3p) of the axle point at times t: the old motion of a blend."""
         m = self.motion(t)
@@ -541,10 +549,10 @@ class PlanReference:
         if old_legs != new_legs:
             return False
         step = 0.25 * s.corridor / max(s.limits.max_speed, 1e-9)  # <= corridor / 4 apart
-        t = np.concatenate([np.arange(tau, traj.duration, step), [traj.duration]])
-        p = traj.motion(t).p
+        t_all, p_all = traj.path_samples(step)
+        first = max(0, int(np.searchsorted(t_all, tau)) - 1)
         radius = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor
-        return bool(within_distance(p, xy, radius).all())
+        return bool(within_distance(p_all[first:], xy, radius).all())
 
     def stop(self, now: float, robot=None) -> PlanOutcome:
         """Brake to rest on the current path (a refused plan, with the node's 'stop')."""

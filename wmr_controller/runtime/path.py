@@ -5,7 +5,7 @@ reference on a fixed grid (``spacing`` apart, counted from the origin) from the 
 instant at or before now to ``horizon`` ahead, so every window is a sample of the same
 trajectory on the same grid: a controller sampling on the grid gets the knots, bit for bit,
 whichever window it holds. A planner's path (/plan) replaces the reference from the grid
-instant at or before its arrival.
+instant at or before its arrival (runtime/path_plans.py).
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
 from wmr_controller.runtime.lockstep import participant_specs
 from wmr_controller.runtime.path import MAX_WINDOW_POINTS
-from wmr_sim.robot_file import robot_from_parameter_file
+from wmr_sim.robot_file import robot_param_specs
 
 KINDS = {"number": "double", "xy": "double_array", "pose": "double_array", "points": "double_array"}
 SIZES = {"xy": 2, "pose": 3}
@@ -339,15 +339,9 @@ def path_spec() -> NodeSpec:
             0.1,
             3600.0,
         ),
-        double(
-            "robot.cg_offset",
-            robot_from_parameter_file().cg_offset,
-            "CG ahead of the axle, for the feasible families",
-            "m",
-            read_only=True,
-        ),
         *participant_specs(),
         *plan_specs(),
+        *robot_param_specs(),
     ]
     params += [_trajectory_param(k) for k in TRAJECTORY_KEYS]
     return NodeSpec(

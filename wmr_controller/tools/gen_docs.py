@@ -16,6 +16,7 @@ from wmr_controller.common.paths import DOCS_DIR
 from wmr_controller.common.topics import CONTRACT
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.link import link_spec
+from wmr_controller.runtime.nav_client import nav_client_spec
 from wmr_controller.runtime.path_params import path_spec
 from wmr_controller.runtime.recording_params import player_spec, recorder_spec
 from wmr_sim.plant_params import plant_spec
@@ -34,6 +35,7 @@ contract; a test fails when this file and the code disagree. All topics are rema
 | executable | node | role |
 |---|---|---|
 | `path_publisher` | `path_publisher` | navigation interface: analytic reference or Nav2 `/plan` -> look-ahead windows |
+| `nav_client` | `nav_client` | example navigation client: a planner's path on `/plan`, re-planned at a rate from `/odom` |
 | `ct_controller` | `ct_controller` | samples the selected computed-torque law every `sample_period` on ROS time |
 | `plant_sim` | `plant_sim` | Bearcat III dynamics, RK4 with zero-order hold; realtime / fast / lockstep clock |
 | `recorder`, `player` | `recorder`, `player` | MCAP bags and replay, see [recording.md](recording.md) |
@@ -50,6 +52,15 @@ Message conventions:
   counted from the reference's time origin; `header.stamp` is the first point's instant and
   `time_from_start` counts from it (exact integer nanoseconds). A window is a planned
   trajectory: the controller uses it up to its last point.
+- `/plan`: `nav_msgs/Path` in `frame_id`; each pose is the robot's **axle midpoint** (Nav2's
+  `base_link` of a diff-drive robot; the CG is `robot.cg_offset` ahead of it), its yaw the
+  robot's heading there: on a reverse segment opposite to the motion; a plan whose poses all
+  carry the identity orientation has no direction information (driven forwards; only a
+  non-zero last yaw is a goal yaw). Joined to the reference being tracked without a jump;
+  see [navigation.md](navigation.md). Each plan is answered on `/plan_status`.
+- `/plan_status`: `diagnostic_msgs/DiagnosticStatus`, `name` `path_publisher/plan`, level OK
+  (accepted, unchanged, rejoined), WARN (deferred), ERROR (refused, stopped); `message` the
+  reason; `values`: `status`, `stamp` (the plan's header stamp, ns), `duration` (s), `join`.
 - `/odom`: frame `odom`, child `base_link` at the CG (the paper's q); twist in `base_link`:
   `linear.x = v`, `linear.y = cg_offset * omega` (the CG is ahead of the axle), `angular.z = omega`.
 - `/wheel_effort_controller/commands`: `[left, right]` wheel torques in N m, the ros2_control
@@ -72,6 +83,7 @@ def specs():
         "ct_controller": controller_spec(),
         "plant_sim": plant_spec(),
         "path_publisher": path_spec(),
+        "nav_client": nav_client_spec(),
         "link": link_spec(),
         "recorder": recorder_spec(),
         "player": player_spec(),

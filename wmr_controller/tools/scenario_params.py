@@ -53,7 +53,8 @@ def node_parameters(
         "integration_step": scenario.integration_step,
         "publish_period": period,
         "duration": float(duration if duration is not None else scenario.duration),
-        "min_odom_subscribers": 2 if recording else 1,
+        # ct_controller and path_publisher (its joins and checks; lockstep: its acks), recorder
+        "min_odom_subscribers": 3 if recording else 2,
         **{f"initial_state.{k}": float(getattr(state, k)) for k in STATE_UNITS},
         **_robot(scenario.plant),
     }
@@ -68,6 +69,7 @@ def node_parameters(
     path = {
         "use_sim_time": sim_time,
         "point_spacing": period,
+        **_robot(scenario.controller_robot),  # the model plans are timed with (torque check)
         "robot.cg_offset": scenario.plant.cg_offset,
         "lockstep.participate": lockstep,
         **parameters_of_trajectory(scenario.trajectory_spec),

@@ -1,0 +1,97 @@
+nav_client:
+  source:
+    type: string
+    default_value: grid_50cm
+    description: 'The plan: an example of plan_examples, or file'
+    validation:
+      one_of<>:
+      - - grid_50cm
+        - grid_5cm
+        - noisy_polyline
+        - zigzag
+        - smooth_spline
+        - reverse_cusp
+        - file
+  file:
+    type: string
+    default_value: ''
+    description: 'source file: YAML (poses: [[x, y, yaw], ...]) or CSV x, y, yaw'
+  mode:
+    type: string
+    default_value: replan
+    description: 'After the first plan: nothing, the same again, re-plan'
+    validation:
+      one_of<>:
+      - - once
+        - resend
+        - replan
+  replanner:
+    type: string
+    default_value: route
+    description: 'replan: keep the route from the robot''s position, or re-run the
+      grid planner'
+    validation:
+      one_of<>:
+      - - route
+        - planner
+  period:
+    type: double
+    default_value: 1.0
+    description: Time between plans after the first (robot time) [s]
+    validation:
+      gt<>:
+      - 0.0
+  start_time:
+    type: double
+    default_value: 0.0
+    description: Robot time of the first plan [s]
+    validation:
+      bounds<>:
+      - 0.0
+      - 10000000.0
+  goal_tolerance:
+    type: double
+    default_value: 0.02
+    description: No more plans once the robot's axle point is this close to the goal,
+      at rest [m]
+    validation:
+      gt<>:
+      - 0.0
+  seed:
+    type: int
+    default_value: 0
+    description: Seed of the re-planning noise (noisy_polyline)
+    validation:
+      gt_eq<>:
+      - 0
+  exit_at_goal:
+    type: bool
+    default_value: false
+    description: End (exit code 0) once the goal is reached
+  frame_id:
+    type: string
+    default_value: odom
+    description: Frame of the plans
+  robot:
+    cg_offset:
+      type: double
+      default_value: 0.1
+      description: CG ahead of the axle point (the pose /odom gives is the CG's) [m]
+      read_only: true
+  lockstep:
+    participate:
+      type: bool
+      default_value: false
+      description: Take part in the lockstep handshake (plant_sim's lockstep.participants
+        lists us)
+      read_only: true
+    silence_timeout:
+      type: double
+      default_value: 6.0
+      description: 'Lockstep: with nothing left to do, no new sample for this long
+        ends the run with an error (the plant is stopped or dead) [s]'
+      read_only: true
+      validation:
+        bounds<>:
+        - 0.1
+        - 3600.0
