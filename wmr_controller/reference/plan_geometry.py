@@ -79,15 +79,7 @@ def drop_near_duplicates(poses: np.ndarray, min_spacing: float) -> np.ndarray:
     distinct = np.concatenate([[True], step > 0.0])  # exact duplicates: vectorized
     idx = np.flatnonzero(distinct)
     if min_spacing > 0.0 and len(idx) > 1:
-        pts = xy[idx].tolist()
-        keep = [0]
-        lx, ly = pts[0]
-        for j in range(1, len(pts)):
-            x, y = pts[j]
-            if math.hypot(x - lx, y - ly) >= min_spacing:
-                keep.append(j)
-                lx, ly = x, y
-        idx = idx[keep]
+        idx = idx[_greedy_spacing(xy[idx], min_spacing)]
     last = len(poses) - 1
     if idx[-1] != last:
         if len(idx) > 1 and np.hypot(*(xy[last] - xy[idx[-1]])) < min_spacing:
@@ -96,6 +88,32 @@ def drop_near_duplicates(poses: np.ndarray, min_spacing: float) -> np.ndarray:
     if len(idx) > 1 and np.hypot(*(xy[idx[-1]] - xy[idx[-2]])) < min_spacing:
         idx = np.delete(idx, -2)
     return idx
+
+
+def _greedy_spacing(pts, min_spacing) -> np.ndarray:
+    """Indices kept walking the points: each at least min_spacing from the last kept one.
+    A step of min_spacing or more from a kept point keeps the next point, so only the runs
+    after short steps are walked one by one (in Python); the rest is vectorized."""
+    step = np.hypot(*np.diff(pts, axis=0).T)
+    short = np.flatnonzero(step < min_spacing)  # point i + 1 is within min_spacing of i
+    if len(short) == 0:
+        return np.arange(len(pts))
+    keep = np.ones(len(pts), dtype=bool)
+    n, i = len(pts), 0
+    while True:
+        k = int(np.searchsorted(short, i))  # the next short step from a kept point i' >= i
+        if k == len(short):
+            break
+        i = int(short[k])  # kept (everything from the last walk to here was kept)
+        lx, ly = pts[i]
+        j = i + 1
+        while j < n and math.hypot(pts[j, 0] - lx, pts[j, 1] - ly) < min_spacing:
+            keep[j] = False
+            j += 1
+        if j >= n:
+            break
+        i = j  # kept
+    return np.flatnonzero(keep)
 
 
 def simplify(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, float]:
@@ -264,9 +282,10 @@ class CurvePath:
     def pieces_at(self, s):
         return np.clip(np.searchsorted(self.s0, s, side="right") - 1, 0, len(self.s0) - 1)
 
-    def evaluate(self, s, extrapolate=True):
+    def evaluate(self, s, extrapolate=True, positions=True):
         """(p (n, 2), theta, kappa, kappa_rate) at arc lengths s (n,): the tangent angle theta
-        (continuous along the path), curvature 1/m and its rate d kappa / ds 1/m^2."""
+        (continuous along the path), curvature 1/m and its rate d kappa / ds 1/m^2. Positions
+        are exact on lines, by quadrature in fillets; positions=False: p is None (faster)."""
         s = np.asarray(s, dtype=float)
         k = self.pieces_at(s)
         sig = s - self.s0[k]
@@ -281,16 +300,34 @@ class CurvePath:
         th = th0 + ph * (x - np.sin(2 * np.pi * x) / (2 * np.pi))
         kap = ph * (1.0 - np.cos(2 * np.pi * x)) / safe
         kr = 2 * np.pi * ph * np.sin(2 * np.pi * x) / safe**2
-        xs = x[:, None] * GL_X[None, :]
-        ths = th0[:, None] + ph[:, None] * (xs - np.sin(2 * np.pi * xs) / (2 * np.pi))
-        p = self.p0[k] + sig_in[:, None] * np.stack([np.cos(ths) @ GL_W, np.sin(ths) @ GL_W], 1)
+        p = None
+        if positions:
+            p = self.p0[k] + sig_in[:, None] * np.stack([np.cos(th0), np.sin(th0)], 1)
+            fil = np.flatnonzero(ph != 0.0)  # in fillets: the heading's integral
+            if len(fil):
+                xs = x[fil, None] * GL_X[None, :]
+                ths = th0[fil, None] + ph[fil, None] * (xs - np.sin(2 * np.pi * xs) / (2 * np.pi))
+                chord = np.stack([np.cos(ths) @ GL_W, np.sin(ths) @ GL_W], 1)
+                p[fil] = self.p0[k[fil]] + sig_in[fil, None] * chord
         if extrapolate:  # straight on along the end tangents (only lines reach the ends)
             out = beyond | before
-            extra = np.where(beyond, sig - ell, np.where(before, sig, 0.0))
-            p = p + extra[:, None] * np.stack([np.cos(th), np.sin(th)], 1)
+            if positions:
+                extra = np.where(beyond, sig - ell, np.where(before, sig, 0.0))
+                p = p + extra[:, None] * np.stack([np.cos(th), np.sin(th)], 1)
             kap = np.where(out, 0.0, kap)
             kr = np.where(out, 0.0, kr)
         return p, th, kap, kr
+
+    def curvature_second(self, s) -> np.ndarray:
+        """d^2 kappa / ds^2 (1/m^3) at arc lengths s (n,) (zero on lines, beyond the ends)."""
+        s = np.asarray(s, dtype=float)
+        k = self.pieces_at(s)
+        sig, ell, ph = s - self.s0[k], self.piece_length[k], self.phi[k]
+        safe = np.where(ell > 0.0, ell, 1.0)
+        inside = (sig >= 0.0) & (sig <= ell)
+        return np.where(
+            inside, (2 * np.pi) ** 2 * ph * np.cos(2 * np.pi * sig / safe) / safe**3, 0.0
+        )
 
     def sample_parameters(self, spacing: float, per_fillet: int = 16) -> np.ndarray:
         """Arc lengths every ``spacing`` plus per_fillet points in each fillet, sorted."""

@@ -73,6 +73,6 @@ class BlendedLaw:
         t = np.asarray(t, dtype=float)
         return blend(self.old(t), self.new(t), t / self.blend_time, self.blend_time)
 
-    def sample_times(self):
+    def sample_times(self, per_knot=2):
         blend_t = np.linspace(0.0, self.blend_time, 201)
-        return np.unique(np.concatenate([self._new_law.sample_times(), blend_t]))
+        return np.unique(np.concatenate([self._new_law.sample_times(per_knot), blend_t]))

@@ -129,46 +129,40 @@ class TimeLaw:
             ]
         )
         self._T, self._S, self._V, self._A, self._S3, self._S4 = T, s, v, a, S3, S4
+        self._A_ext = np.concatenate([[0.0], a, [0.0]])  # by searchsorted index: 0 outside
         self._end = float(T[-1])
         self.t_start = -self.tau if v[0] == 0.0 else 0.0
         self.duration = self._end + self.tau - self.t_start
         self.profile_duration = self._end
 
     def _raw(self, t):
-        """Unsmoothed a, v, s, S at profile times t (array)."""
-        T, S, V, A, S3, S4 = self._T, self._S, self._V, self._A, self._S3, self._S4
-        k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(A) - 1)
-        u = t - T[k]
-        a = A[k]
-        v = V[k] + a * u
-        s = S[k] + V[k] * u + 0.5 * a * u * u
-        s3 = S3[k] + S[k] * u + 0.5 * V[k] * u * u + a * u**3 / 6
-        s4 = S4[k] + S3[k] * u + 0.5 * S[k] * u * u + V[k] * u**3 / 6 + a * u**4 / 24
-        before = t < 0.0
-        v0 = V[0]
-        a = np.where(before, 0.0, a)
-        v = np.where(before, v0, v)
-        s = np.where(before, v0 * t, s)
-        s3 = np.where(before, 0.5 * v0 * t * t, s3)
-        s4 = np.where(before, v0 * t**3 / 6, s4)
-        after = t > self._end
-        w = t - self._end
-        a = np.where(after, 0.0, a)
-        v = np.where(after, 0.0, v)
-        s = np.where(after, self.length, s)
-        s3 = np.where(after, S3[-1] + self.length * w, s3)
-        s4 = np.where(after, S4[-1] + S3[-1] * w + 0.5 * self.length * w * w, s4)
+        """Unsmoothed a, v, s, S3, S4 at profile times t (array): before 0 cruising at the
+        start speed, after the end at rest (each a Taylor expansion from the knot at or
+        before t, with a = 0 outside the profile: no branches)."""
+        T, k = self._T, np.searchsorted(self._T, t, side="right")
+        b = np.maximum(k - 1, 0)  # the knot the expansion starts from
+        a = self._A_ext[k]
+        u = t - T[b]
+        S, V, S3 = self._S[b], self._V[b], self._S3[b]
+        v = V + a * u
+        s = S + u * (V + 0.5 * a * u)
+        s3 = S3 + u * (S + u * (0.5 * V + a * u / 6.0))
+        s4 = self._S4[b] + u * (S3 + u * (0.5 * S + u * (V / 6.0 + a * u / 24.0)))
         return a, v, s, s3, s4
 
     def speed_at(self, s):
         """The unsmoothed profile's speed at arc lengths s (the grid's, interpolated)."""
         return np.interp(s, self._S, self._V)
 
-    def sample_times(self, per_knot=2):
+    def sample_times(self, per_knot=2, cells=None):
         """Times (from 0) dense enough to check limits: per_knot per profile cell, both
-        shifted by +-tau/2 (where the smoothed law's pieces join), and the ends."""
+        shifted by +-tau/2 (where the smoothed law's pieces join), and the ends; cells: a
+        mask of the cells (grid i to i + 1) to sample, default all."""
         T = self._T
-        inner = (T[:-1, None] + np.diff(T)[:, None] * (np.arange(per_knot) / per_knot)).ravel()
+        t0, dt = T[:-1], np.diff(T)
+        if cells is not None:
+            t0, dt = t0[cells], dt[cells]
+        inner = (t0[:, None] + dt[:, None] * (np.arange(per_knot) / per_knot)).ravel()
         h = self.tau
         t = np.concatenate([inner - h, inner, inner + h, [self._end + h]]) - self.t_start
         return np.unique(np.clip(t, 0.0, self.duration))
@@ -191,17 +185,19 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
     """The TimeLaw of ``path`` (a CurvePath) from arc length s_start, starting at speed v0.
 
     Its s counts from s_start. spacing: the grid step, coarsened for long paths so the grid
-    keeps at most ~400 000 points. The erosion width v_max tau of the module doc is safe but
-    slows a long stretch around every tight corner; so a second law erodes only by tau times
-    the first law's highest speed nearby (what it can cover in tau there), and is used when
-    its limits hold on a dense sample; else the first.
+    keeps at most ~400 000 points. The bounds of the module doc, plus the yaw jerk's share
+    kappa'' v^3 <= J / 2 (J = yaw_jerk_limit: the torque's rate follows it); the law of
+    these bounds as they are is lowered where its smoothing overshoots any limit (checked on
+    a dense sample), round by round. If that does not settle, the eroded laws of the module
+    doc (by v_max tau: safe but slow around every tight corner; by tau times the safe law's
+    speed nearby, when its limits hold on a dense sample).
     """
     spacing = max(spacing, path.length / 400_000)
     s = path.sample_parameters(spacing)
     s = s[s > s_start + 1e-9]
     s = np.concatenate([[s_start], s])
-    _, _, kap, kr = path.evaluate(s, extrapolate=False)
-    ak, ar = np.abs(kap), np.abs(kr)
+    _, _, kap, kr = path.evaluate(s, extrapolate=False, positions=False)
+    ak, ar, a2 = np.abs(kap), np.abs(kr), np.abs(path.curvature_second(s))
     L = limits
     half = 0.5 * L.max_yaw_acceleration
     with np.errstate(divide="ignore"):
@@ -211,20 +207,38 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
                 np.sqrt(L.max_lateral_acceleration / ak),
                 L.max_yaw_rate / ak,
                 np.sqrt(half / ar),
+                np.cbrt(0.5 * yaw_jerk_limit(L) / a2),
             ]
         )
         a_lim = np.minimum(L.max_acceleration, half / ak)
     local = s - s_start
     tau = L.smoothing_time
     wide = 2.0 * L.max_speed * tau
+    # Where a demand could exceed its limit at all (at v_max, a_max, the largest jerk),
+    # within what the smoothing averages from: elsewhere speed and acceleration, weighted
+    # means of the profile's, keep their limits by construction (module doc, 3).
+    jerk = 2.0 * L.max_acceleration / tau
+    worst = np.maximum.reduce(
+        [
+            L.max_speed**2 * ak / L.max_lateral_acceleration,
+            L.max_speed * ak / L.max_yaw_rate,
+            (L.max_speed**2 * ar + L.max_acceleration * ak) / L.max_yaw_acceleration,
+            (L.max_speed**3 * a2 + 3.0 * L.max_speed * L.max_acceleration * ar + jerk * ak)
+            / yaw_jerk_limit(L),
+        ]
+    )
+    risky = window_extreme(local, (worst > 1.0).astype(float), wide, maximum=True) > 0.0
+    cells = risky[:-1] | risky[1:]
     # The law of the bounds as they are, lowered where its smoothing overshoots them (by
     # the overshoot, over what the smoothing averages from: 2 tau times the speed there);
     # then the narrowly eroded law; then the safe one.
     v_try, a_try = v_lim, a_lim
     for _ in range(REFINE_ROUNDS):
         law = TimeLaw(local, v_try, a_try, tau, v0)
+        if not cells.any():
+            return law
         reach = 2.0 * tau * window_extreme(local, np.maximum(law.speed_at(local), v0), wide, True)
-        ratio = _overshoot(law, path, s_start, L, local, reach)
+        ratio = _overshoot(law, path, s_start, L, local, reach, cells)
         if ratio is None:
             return law
         v_try, a_try = v_try / np.sqrt(ratio), a_try / ratio
@@ -240,34 +254,42 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
 REFINE_ROUNDS = 8  # tries of the refined law before the eroded ones
 
 
-def _ratios(law, path, s_start, limits: Limits):
-    """(arc lengths, worst ratio of a demand to its limit) on a dense sample of the law."""
-    t = law.sample_times()
-    s, v, a, _ = law(t)
-    _, _, kap, kr = path.evaluate(s + s_start, extrapolate=False)
+def yaw_jerk_limit(limits: Limits) -> float:
+    """J (rad/s^3): what an in-place turn's law reaches, 2 max_yaw_acceleration / tau."""
+    return 2.0 * limits.max_yaw_acceleration / limits.smoothing_time
+
+
+def _ratios(law, path, s_start, limits: Limits, jerk=True, cells=None):
+    """(arc lengths, worst ratio of a demand to its limit) on a dense sample of the law (of
+    its cells ``cells``); jerk: the yaw jerk kappa'' v^3 + 3 kappa' v a + kappa j too."""
+    t = law.sample_times(cells=cells)
+    s, v, a, j = law(t)
+    _, _, kap, kr = path.evaluate(s + s_start, extrapolate=False, positions=False)
     L = limits
-    ratio = np.maximum.reduce(
-        [
-            v / L.max_speed,
-            np.abs(a) / L.max_acceleration,
-            v * v * np.abs(kap) / L.max_lateral_acceleration,
-            np.abs(kap) * v / L.max_yaw_rate,
-            np.abs(kr * v * v + kap * a) / L.max_yaw_acceleration,
-        ]
-    )
-    return s, ratio
+    demands = [
+        v / L.max_speed,
+        np.abs(a) / L.max_acceleration,
+        v * v * np.abs(kap) / L.max_lateral_acceleration,
+        np.abs(kap) * v / L.max_yaw_rate,
+        np.abs(kr * v * v + kap * a) / L.max_yaw_acceleration,
+    ]
+    if jerk:
+        k2 = path.curvature_second(s + s_start)
+        demands.append(np.abs(k2 * v**3 + 3.0 * kr * v * a + kap * j) / yaw_jerk_limit(L))
+    return s, np.maximum.reduce(demands)
 
 
 def _within(law, path, s_start, limits: Limits, rel=1e-6) -> bool:
-    """Whether the smoothed law keeps the limits on a dense sample of its times."""
-    return bool(_ratios(law, path, s_start, limits)[1].max() <= 1.0 + rel)
+    """Whether the smoothed law keeps the limits on a dense sample of its times (the eroded
+    laws: all but the yaw jerk, which their erosion does not bound)."""
+    return bool(_ratios(law, path, s_start, limits, jerk=False)[1].max() <= 1.0 + rel)
 
 
-def _overshoot(law, path, s_start, limits, grid, reach, rel=1e-6):
-    """None if the law keeps the limits (``_within``); else, per grid point, the factor
-    (>= 1, a little above the worst overshoot within ``reach`` of it: where the smoothing
-    averages it from) to divide its bounds by."""
-    s, ratio = _ratios(law, path, s_start, limits)
+def _overshoot(law, path, s_start, limits, grid, reach, cells=None, rel=1e-6):
+    """None if the law keeps the limits (yaw jerk included) on its cells ``cells``; else,
+    per grid point, the factor (>= 1, a little above the worst overshoot within ``reach``
+    of it: where the smoothing averages it from) to divide its bounds by."""
+    s, ratio = _ratios(law, path, s_start, limits, True, cells)
     if ratio.max() <= 1.0 + rel:
         return None
     on_grid = np.ones(len(grid))

@@ -58,6 +58,7 @@ from wmr_controller.reference.plan_timing import (
     TimeLaw,
     path_time_law,
     turn_time_law,
+    window_extreme,
 )
 from wmr_sim.model import DiffDriveModel
 
@@ -151,9 +152,11 @@ class DriveSegment:
         out.t0, out.t1 = self.t0 + dt, self.t1 + dt
         return out
 
-    def motion(self, t):
+    def motion(self, t, positions=True):
         s, v, a, j = self.law(np.asarray(t) - self.t0)
-        p, th, k, kr = self.path.evaluate(self.s_offset + s)
+        p, th, k, kr = self.path.evaluate(self.s_offset + s, positions=positions)
+        if p is None:
+            p = np.zeros((len(th), 2))
         T = np.stack([np.cos(th), np.sin(th)], 1)
         N = np.stack([-T[:, 1], T[:, 0]], 1)
         c = lambda x: x[:, None]  # noqa: E731
@@ -170,6 +173,20 @@ class DriveSegment:
             sign * v,
             sign * a,
         )
+
+    def curved_sample_times(self, per_knot=2):
+        """The law's sample times in cells within 2 tau v_max of a curve (None: a law
+        without a grid, a blend of two: all of its times)."""
+        law = self.law
+        if not isinstance(law, TimeLaw):
+            return None
+        _, _, k, _ = self.path.evaluate(self.s_offset + law._S, positions=False)
+        reach = 2.0 * law.tau * float(law._V.max()) + 1e-9
+        curved = window_extreme(law._S, (k != 0.0).astype(float), reach, maximum=True) > 0.0
+        cells = curved[:-1] | curved[1:]
+        if not cells.any():
+            return np.array([0.0, law.duration])
+        return law.sample_times(per_knot, cells)
 
     def end_pose(self):
         s_end = self.s_offset + float(self.law(np.array([self.law.duration]))[0][0])
@@ -192,7 +209,7 @@ class TurnSegment:
         out.t0, out.t1 = self.t0 + dt, self.t1 + dt
         return out
 
-    def motion(self, t):
+    def motion(self, t, positions=True):
         s, v, a, _ = self.law(np.asarray(t) - self.t0)
         sign = 1.0 if self.angle >= 0.0 else -1.0
         n = len(s)
@@ -232,9 +249,10 @@ class PlannedTrajectory(Trajectory):
     def segment_index(self, t):
         return np.clip(np.searchsorted(self._t1, t, side="right"), 0, len(self.segments) - 1)
 
-    def motion(self, t):
+    def motion(self, t, positions=True):
         """Axle point p and its first three derivatives (n, 2), heading, yaw rate and
-        acceleration, signed speed and its rate, at trajectory times t (n,)."""
+        acceleration, signed speed and its rate, at trajectory times t (n,); positions=False
+        (no blend): p is not computed (zeros), the rest is."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, None)
         n = len(t)
         if not self.segments:
@@ -245,9 +263,10 @@ class PlannedTrajectory(Trajectory):
         t = np.minimum(t, self.duration)
         k = self.segment_index(t)
         out = None
+        positions = positions or self.old_axle is not None
         for j in np.unique(k):
             sel = k == j
-            m = self.segments[j].motion(t[sel])
+            m = self.segments[j].motion(t[sel], positions)
             if out is None:
                 out = {key: np.empty((n,) + val.shape[1:]) for key, val in vars(m).items()}
             for key, val in vars(m).items():
@@ -300,9 +319,18 @@ class PlannedTrajectory(Trajectory):
     def _evaluate(self, t):
         return cg_reference(self.motion(t), self.cg_offset)
 
-    def sample_times(self):
-        """Times dense enough to check limits on (each segment's and the blend's)."""
-        parts = [seg.law.sample_times() + seg.t0 for seg in self.segments]
+    def sample_times(self, curved_only=False, per_knot=2):
+        """Times dense enough to check limits on (each segment's and the blend's);
+        curved_only: of drives, only where the path curves (and what the smoothing averages
+        from around there): straight on, only speed and tangential acceleration act."""
+        parts = [
+            (seg.curved_sample_times(per_knot) if curved_only and seg.kind == "drive" else None)
+            for seg in self.segments
+        ]
+        parts = [
+            (seg.law.sample_times(per_knot) if part is None else part) + seg.t0
+            for seg, part in zip(self.segments, parts, strict=True)
+        ]
         if self.old_axle is not None:
             parts.append(np.linspace(0.0, self.blend_time, 201) + self.blend_t0)
         return np.unique(np.clip(np.concatenate(parts or [np.zeros(1)]), 0.0, self.duration))
@@ -350,10 +378,24 @@ class Taylor:
         )
 
 
-def wheel_torque_peak(trajectory: PlannedTrajectory, model: DiffDriveModel, t=None) -> float:
-    """Largest |wheel torque| the reference demands (inverse dynamics, model's friction)."""
-    t = trajectory.sample_times() if t is None else t
-    m = trajectory.motion(t)
+def straight_torque_bound(model: DiffDriveModel, limits: Limits) -> float:
+    """Largest |wheel torque| of any motion along a line within the limits: the inverse
+    dynamics with omega = alpha = 0 is linear in (v, dv), so its largest value on the box
+    |v| <= max_speed, |dv| <= max_acceleration is at a corner."""
+    v = np.array([1.0, 1.0, -1.0, -1.0]) * limits.max_speed
+    a = np.array([1.0, -1.0, 1.0, -1.0]) * limits.max_acceleration
+    tl, tr = model.inverse_reduced_dynamics(v, np.zeros(4), a, np.zeros(4))
+    return float(max(np.abs(tl).max(), np.abs(tr).max()))
+
+
+def wheel_torque_peak(
+    trajectory: PlannedTrajectory, model: DiffDriveModel, t=None, curved_only=False
+) -> float:
+    """Largest |wheel torque| the reference demands (inverse dynamics, model's friction);
+    curved_only: sampled only where drives curve (see straight_torque_bound). Sampled three
+    times per cell of each time law (the torque is smooth within one: < 1 cm of path)."""
+    t = trajectory.sample_times(curved_only, per_knot=1) if t is None else t
+    m = trajectory.motion(t, positions=False)
     tl, tr = model.inverse_reduced_dynamics(m.speed, m.omega, m.dspeed, m.alpha)
     return float(max(np.abs(tl).max(), np.abs(tr).max()))
 
@@ -687,7 +729,8 @@ class PlanReference:
         allowed = s.torque_fraction * self.model.max_wheel_torque
         for _ in range(8):
             traj = self._attempt(xy, yaw, informative, join, now, limits)
-            peak = wheel_torque_peak(traj, self.model)
+            straight_ok = straight_torque_bound(self.model, limits) <= allowed
+            peak = wheel_torque_peak(traj, self.model, curved_only=straight_ok)
             if peak <= allowed:
                 return traj
             limits = limits.scaled(0.95 * allowed / peak)
@@ -945,8 +988,11 @@ class _OffsetPath:
         self.start_point, self.start_heading = p[0], float(th[0])
         self.end_point, self.end_heading = p[1], float(th[1])
 
-    def evaluate(self, s, extrapolate=True):
-        return self.base.evaluate(np.asarray(s) + self.s_from, extrapolate)
+    def evaluate(self, s, extrapolate=True, positions=True):
+        return self.base.evaluate(np.asarray(s) + self.s_from, extrapolate, positions)
+
+    def curvature_second(self, s):
+        return self.base.curvature_second(np.asarray(s) + self.s_from)
 
     def pieces_at(self, s):
         return self.base.pieces_at(np.asarray(s) + self.s_from)

@@ -49,6 +49,39 @@ class PlanRun:
     reference_end: float  # s: when the last reference ends
 
 
+def start_pose(plan, d) -> list[float]:
+    """The CG pose [x, y, theta] of a robot at rest with its axle point on the plan's first
+    pose, heading along the plan's start (its first point 5 cm away; reversed when the first
+    pose's yaw says the plan starts in reverse)."""
+    plan = np.asarray(plan, dtype=float)
+    xy0 = plan[0, :2]
+    k = int(np.argmax(np.hypot(*(plan[:, :2] - xy0).T) > 0.05))
+    th0 = math.atan2(*(plan[k, :2] - xy0)[::-1])
+    if plan[0, 2] != 0.0 and math.cos(plan[0, 2] - th0) < 0.0:
+        th0 = th0 + math.pi
+    return [xy0[0] + d * math.cos(th0), xy0[1] + d * math.sin(th0), th0]
+
+
+def goal_yaw_of(plan):
+    """The goal yaw a plan asks for (None: identity orientations and a zero last yaw)."""
+    plan = np.asarray(plan, dtype=float)
+    informative = np.any(plan[:-1, 2] != 0.0) or plan[-1, 2] != 0.0
+    return float(plan[-1, 2]) if informative else None
+
+
+def time_to_goal(t, axle, theta, goal, goal_yaw=None) -> float:
+    """The first time from which the robot's axle point stays within
+    GOAL_POSITION_TOLERANCE of the goal (and its heading within GOAL_YAW_TOLERANCE of
+    goal_yaw) to the end of the log; math.inf if it is not there at the end."""
+    ok = np.hypot(*(np.asarray(axle) - goal[:2]).T) <= GOAL_POSITION_TOLERANCE
+    if goal_yaw is not None:
+        ok &= np.abs(np.angle(np.exp(1j * (np.asarray(theta) - goal_yaw)))) <= GOAL_YAW_TOLERANCE
+    if not ok[-1]:
+        return math.inf
+    bad = np.flatnonzero(~ok)
+    return float(t[bad[-1] + 1]) if len(bad) else float(t[0])
+
+
 def robot_state_of(q, dq) -> RobotState:
     c, s = math.cos(q[2]), math.sin(q[2])
     return RobotState(float(q[0]), float(q[1]), float(q[2]), c * dq[0] + s * dq[1], float(dq[2]))
@@ -74,12 +107,7 @@ def run_plan(
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
     plan = np.asarray(plan, dtype=float)
     d = model.d
-    xy0 = plan[0, :2]
-    k = int(np.argmax(np.hypot(*(plan[:, :2] - xy0).T) > 0.05))
-    th0 = math.atan2(*(plan[k, :2] - xy0)[::-1])
-    if plan[0, 2] != 0.0 and math.cos(plan[0, 2] - th0) < 0.0:
-        th0 = th0 + math.pi  # a plan starting in reverse
-    q0 = [xy0[0] + d * math.cos(th0), xy0[1] + d * math.sin(th0), th0]
+    q0 = start_pose(plan, d)
     state = RobotState(*q0)
     ref = PlanReference(model, settings)
     ref.set_reference(Hold(q0), 0.0)
@@ -122,15 +150,7 @@ def run_plan(
     tt = np.concatenate(logs["t"])
     q = np.concatenate(logs["q"])
     axle = q[:, :2] - d * np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2])])
-    goal = plan[-1]
-    ok = np.hypot(*(axle - goal[:2]).T) <= GOAL_POSITION_TOLERANCE
-    if goal_yaw is not None:
-        ok &= np.abs(np.angle(np.exp(1j * (q[:, 2] - goal_yaw)))) <= GOAL_YAW_TOLERANCE
-    bad = np.flatnonzero(~ok)
-    if not ok[-1]:
-        ttg = math.inf
-    else:
-        ttg = float(tt[bad[-1] + 1]) if len(bad) else float(tt[0])
+    ttg = time_to_goal(tt, axle, q[:, 2], plan[-1], goal_yaw)
     return PlanRun(
         tt,
         axle,
