@@ -346,8 +346,8 @@ path_publisher:
     retry_period:
       type: double
       default_value: 0.2
-      description: 'Plans: a deferred plan is retried, and the robot''s distance from
-        the reference checked, this often (robot time) [s]'
+      description: 'Plans: a deferred plan is retried this often (robot time); the
+        robot''s distance from its reference is checked at each /odom [s]'
       validation:
         gt<>:
         - 0.0

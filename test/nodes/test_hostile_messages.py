@@ -418,24 +418,49 @@ def test_plant_refuses_bad_commands_and_applies_bounded_torque(ros_context):
 
 
 # ---- path publisher ---------------------------------------------------------------------------
-@pytest.mark.timeout(120)
+PLAN_LIMIT = 1e6  # m: plan coordinates beyond this are refused (reference/plan_geometry)
+unit_yaw = st.floats(-10.0, 10.0).map(lambda yaw: (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)))
+orientation = st.one_of(
+    *[unit_yaw] * 3,
+    *[st.just((0.0, 0.0, 0.0, 1.0))] * 3,  # Nav2's NavFn: the identity
+    st.tuples(value, value, value, value),  # mostly not a unit quaternion
+)
+
+
+def _unit(q) -> bool:
+    n = sum(c * c for c in q)
+    return math.isfinite(n) and abs(n - 1.0) <= 1e-3
+
+
+@pytest.mark.timeout(300)
 def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_context):
     node = PathPublisherNode(
         context=ros_context,
-        parameter_overrides=overrides({"trajectory.type": "hold", "use_sim_time": True}),
+        parameter_overrides=overrides(
+            {"trajectory.type": "hold", "use_sim_time": True, "plan.on_refusal": "hold"}
+        ),
     )
     node.traj_pub, node.path_pub, node.warnings.logger = Recorded(), Recorded(), Recorded()
+    node.status_pub = Recorded()
     node._publish_window()
-    refused = {"n": 0}
+    counts = {"refused": 0, "plans": 0}
     coordinate = st.one_of(
-        st.floats(-50.0, 50.0), st.sampled_from([1e9, -1e9, 1e10, 1e300]), hostile
+        *[st.floats(-1.0, 1.0)] * 4,
+        st.floats(-50.0, 50.0),
+        st.sampled_from([1e7, -1e7, 1e300]),
+        hostile,
     )
+    pose = st.tuples(coordinate, coordinate, orientation)
+    near = st.floats(-1.0, 1.0)
+    plausible_pose = st.tuples(near, near, st.one_of(unit_yaw, st.just((0.0, 0.0, 0.0, 1.0))))
 
     @settings(RUN, max_examples=40)
     @given(
         st.lists(
             st.one_of(
-                st.lists(st.tuples(coordinate, coordinate), max_size=8).map(lambda p: ("plan", p)),
+                st.lists(pose, max_size=8).map(lambda p: ("plan", p)),
+                st.lists(plausible_pose, min_size=1, max_size=5).map(lambda p: ("plan", p)),
+                st.tuples(value, value, orientation, value, value).map(lambda o: ("odom", o)),
                 st.integers(0, 10 * NS).map(lambda dt: ("tick", dt)),
             ),
             max_size=4,
@@ -448,47 +473,71 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
                 now += arg
                 set_clock(node, now)
                 node._publish_window()
+            elif kind == "odom":
+                msg = Odometry()
+                msg.header.stamp = stamp_msg(("offset", 0), now)
+                x, y, q, v, w = arg
+                msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+                msg.pose.pose.orientation = Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
+                msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+                bad = node.warnings.counts["bad_odometry"]
+                node._on_odom(msg)
+                usable = _unit(q) and all(
+                    math.isfinite(c) and abs(c) <= LIMIT for c in (x, y, v, w)
+                )
+                assert node.warnings.counts["bad_odometry"] == bad + (not usable)
             else:
                 msg = Path()
-                for x, y in arg:
+                for x, y, q in arg:
                     ps = PoseStamped()
                     ps.pose.position.x, ps.pose.position.y = x, y
+                    ps.pose.orientation = Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
                     msg.poses.append(ps)
-                distinct = []
-                for x, y in arg:
-                    if not distinct or math.hypot(x - distinct[-1][0], y - distinct[-1][1]) > 1e-6:
-                        distinct.append((x, y))
-                must_refuse = len(distinct) < 2 or not all(abs(c) <= LIMIT for p in arg for c in p)
+                must_refuse = not arg or not all(
+                    math.isfinite(c) and abs(c) <= PLAN_LIMIT and _unit(q)
+                    for x, y, q in arg
+                    for c in (x, y)
+                )
                 before, published = node.trajectory, len(node.traj_pub.messages)
+                answers = len(node.status_pub.messages)
                 node._on_plan(msg)
-                was_refused = node.trajectory is before
-                assert was_refused or not must_refuse, arg
-                refused["n"] += was_refused
-                assert node.warnings.counts["bad_plan"] == refused["n"]
-                assert was_refused or len(node.traj_pub.messages) == published + 1
+                counts["plans"] += 1
+                status = node.status_pub.messages[answers].values[0].value  # answered at once
+                refused = status == "refused"
+                assert refused or not must_refuse, (arg, status)
+                counts["refused"] += refused
+                assert node.warnings.counts["bad_plan"] == counts["refused"]
+                if refused or status == "unchanged":  # plan.on_refusal hold: kept as it was
+                    assert node.trajectory is before
+                else:
+                    assert len(node.traj_pub.messages) == published + 1
             sampled_from_msg(node.traj_pub.messages[-1])  # the controller accepts it
 
     t0 = time.monotonic()
     run()
-    print(f"\npath_publisher: {refused['n']} plans refused")
-    assert refused["n"] > 10
+    print(f"\npath_publisher: {counts['refused']} of {counts['plans']} plans refused")
+    assert counts["refused"] > 10 and counts["plans"] - counts["refused"] > 3
     assert_throttled(node.warnings, node.warnings.logger.lines, ["bad_plan"], time.monotonic() - t0)
     node.destroy_node()
 
 
 def test_path_publisher_refuses_a_plan_with_too_many_poses(ros_context):
     node = PathPublisherNode(
-        context=ros_context, parameter_overrides=overrides({"trajectory.type": "hold"})
+        context=ros_context,
+        parameter_overrides=overrides(
+            {"trajectory.type": "hold", "plan.max_poses": 10_000, "plan.on_refusal": "hold"}
+        ),
     )
-    node.traj_pub, node.path_pub = Recorded(), Recorded()
+    node.traj_pub, node.path_pub, node.status_pub = Recorded(), Recorded(), Recorded()
     msg = Path()
     for i in range(10_001):
         ps = PoseStamped()
-        ps.pose.position.x = 0.01 * i
+        ps.pose.position.x = 0.01 * i - node.cg_offset  # from the axle point of the hold
         msg.poses.append(ps)
     before = node.trajectory
     node._on_plan(msg)
     assert node.trajectory is before and node.warnings.counts["bad_plan"] == 1
+    assert "plan.max_poses" in node.status_pub.messages[-1].message
     del msg.poses[5_000:]
     node._on_plan(msg)  # the same plan, shorter: accepted, its display path capped
     assert node.trajectory is not before

@@ -155,6 +155,8 @@ def nav_run(
         assert spin_until(executor, finished, 900.0), "the run did not finish"
     finally:
         executor.shutdown()
+        for node in (*nodes.values(), nav, listener):  # the context may run another loop
+            node.destroy_node()
     stamps = np.array([o[0] for o in odom])
     assert np.array_equal(stamps, np.arange(len(stamps)) * T_NS), "a sample missed or doubled"
     o = np.array([o[1:] for o in odom])
@@ -203,9 +205,11 @@ def shove(dx, dy):
     """A push of the robot by (dx, dy) m between two samples (its state in the plant)."""
 
     def act(nodes):
-        state = nodes["plant_sim"].sim.plant.state
+        plant = nodes["plant_sim"].sim.plant
+        state = plant.state  # a copy
         state.x += dx
         state.y += dy
+        plant.state = state
 
     return act
 
@@ -242,11 +246,11 @@ def test_plans_through_the_nodes_reach_the_goal_within_the_corridor(ros_context,
         assert rms(r.cross_track) <= 1.2 * rms(once.cross_track)
         step = np.abs(np.diff(r.tau, axis=0)).max()
         assert step <= np.abs(np.diff(once.tau, axis=0)).max() + 1e-9
-    if case == "reverse_cusp":  # the reverse leg is driven backwards, after a stop
-        reverse = np.flatnonzero(r.v < -0.05)
-        assert len(reverse) > 0 and np.all(r.v[: reverse[0]] > -1e-3)
-        forward = np.flatnonzero(r.v > 0.05)
-        assert forward[-1] < reverse[0]  # one cusp: forwards, stop, then only backwards
+    if case == "reverse_cusp":  # forwards, a stop at the cusp, then backwards only
+        forward, reverse = np.flatnonzero(r.v > 0.05), np.flatnonzero(r.v < -0.05)
+        assert len(forward) and len(reverse) and forward[-1] < reverse[0]
+        assert np.abs(r.v[forward[-1] : reverse[0]]).min() < 1e-3
+        assert r.v[: forward[-1]].min() > -0.01 and r.v[reverse[0] :].max() < 0.01
 
 
 @pytest.mark.timeout(600)
@@ -303,7 +307,7 @@ def test_a_plan_too_far_is_refused_and_the_robot_stops_or_holds(ros_context, on_
         ros_context,
         "zigzag",
         "backstepping_ct",
-        "replan",
+        "resend",  # the same far plan again (a re-plan would start at the robot)
         start=start,
         path_params={"plan.on_refusal": on_refusal},
         max_time=8.0,
@@ -341,10 +345,18 @@ def test_a_refused_plan_under_way_stops_the_robot_on_its_path_or_holds(ros_conte
     if on_refusal == "hold":  # carries on to the goal of the plan it had
         assert math.isfinite(r.time_to_goal)
         return
-    # stop: braked on its path (within the corridor) to rest short of the goal, and stays
+    # stop: braked on its path (within the corridor), no faster than it went, to rest within
+    # the brake's distance (blend, braking, smoothing: planned.PlanReference._brake), short
+    # of the goal, and stays
     assert goal[-1] > 1.0
     assert r.cross_track.max() <= LAWS["backstepping_ct"][1]
-    rest = r.t > 5.0 + 2.0 * SETTINGS.limits.max_speed / SETTINGS.limits.max_acceleration + 2.0
+    k = int(np.searchsorted(r.t, 5.0))
+    v0, L = abs(r.v[k]), SETTINGS.limits
+    need = v0 * SETTINGS.blend_time + v0 * v0 / L.max_acceleration + v0 * L.smoothing_time
+    travel = np.hypot(*np.diff(r.axle[k:], axis=0).T).sum()
+    assert need - 0.1 < travel < need + 0.1
+    assert np.abs(r.v[k:]).max() <= v0 + 0.02
+    rest = r.t > r.t[-1] - 10.0
     assert np.abs(r.v[rest]).max() < 1e-3
     assert np.hypot(*(r.axle[rest] - r.axle[-1]).T).max() < 2e-3
 

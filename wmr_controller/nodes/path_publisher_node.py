@@ -157,7 +157,7 @@ class PathPublisherNode(Node):
         try:
             poses = poses_from_path(msg, self.params.values["plan.max_poses"])
         except (ConfigError, ValueError) as exc:
-            event = self.plans.refuse(f"/plan refused: {exc}", now, self.robot, stamp)
+            event = self.plans.refuse(str(exc), now, self.robot, stamp)
         else:
             event = self.plans.plan(poses, now, self.robot, stamp)
         self._handle(event)

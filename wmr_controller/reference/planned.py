@@ -846,12 +846,23 @@ class PlanReference:
             if abs(delta) > s.goal_yaw_tolerance:
                 segs.append(TurnSegment(t, point, heading, delta, turn_time_law(delta, L)))
         old = join.old_axle if (moving or join.prefix) else None
-        traj = PlannedTrajectory(
-            segs, self.model.d, (join.point, join.heading), old, s.blend_time, join.blend_t0
-        )
-        if old is not None and not join.prefix:
-            self._check_blend(traj, old, L)
-        return traj
+        start = (join.point, join.heading)
+        if old is None or join.prefix:
+            return PlannedTrajectory(segs, self.model.d, start, old, s.blend_time, join.blend_t0)
+        # a blend: the longest of blend_time, 1/2, 1/4 of it that keeps the limits (the
+        # blend adds velocity where the two motions part: a shorter one adds less)
+        error = None
+        for share in BLEND_SHARES:
+            bt = share * s.blend_time
+            traj = PlannedTrajectory(segs, self.model.d, start, old, bt, join.blend_t0)
+            try:
+                self._check_blend(traj, old, L)
+                return traj
+            except _CannotBlendError as exc:
+                if exc.slow:
+                    raise
+                error = error or exc
+        raise error
 
     def _context_behind(self, join: _Join) -> np.ndarray:
         """Axle points of the current reference over the last JOIN_CONTEXT m it drove in its
@@ -864,20 +875,27 @@ class PlanReference:
         return p[start:]
 
     def _check_blend(self, traj, old, limits):
-        """_CannotBlendError unless the blend keeps moving (a heading) and within the
-        torque allowed and twice the yaw acceleration limit."""
+        """_CannotBlendError unless the blend keeps moving (a heading), within the speed
+        limit, the torque allowed and twice the acceleration limits (tangential, lateral,
+        yaw: a blend is short)."""
         s = self.settings
-        t = np.linspace(0.0, s.blend_time, 101)
+        t = np.linspace(0.0, traj.blend_time, 101)
         m = traj.motion(t)
         speeds = [np.hypot(*old(t)[1].T), np.abs(m.speed)]
         slowest = min(float(x.min()) for x in speeds)
         if slowest < s.blend_min_speed:
             raise _CannotBlendError(f"speed {slowest:.3f} m/s during the blend", slow=True)
+        if np.abs(m.speed).max() > limits.max_speed * (1.0 + 1e-6):
+            raise _CannotBlendError(f"{np.abs(m.speed).max():.3f} m/s during the blend")
         peak = wheel_torque_peak(traj, self.model, t)
         if peak > s.torque_fraction * self.model.max_wheel_torque:
             raise _CannotBlendError(f"{peak:.1f} N m during the blend")
         if np.abs(m.alpha).max() > 2.0 * limits.max_yaw_acceleration:
             raise _CannotBlendError("yaw acceleration during the blend")
+        if np.abs(m.dspeed).max() > 2.0 * limits.max_acceleration:
+            raise _CannotBlendError("tangential acceleration during the blend")
+        if np.abs(m.speed * m.omega).max() > 2.0 * limits.max_lateral_acceleration:
+            raise _CannotBlendError("lateral acceleration during the blend")
 
     def _motions(self, pts, yaws, informative, start_heading=None):
         """[('drive', CurvePath, reverse) | ('turn', None, heading)] for the polyline.
@@ -937,6 +955,7 @@ class _DeferError(Exception):
 
 
 JOIN_CONTEXT = 1.0  # m of the plan behind the join point kept when smoothing it
+BLEND_SHARES = (1.0, 0.5, 0.25)  # of blend_time, tried in turn
 
 
 def _back_from(xy, k, distance):

@@ -213,8 +213,8 @@ def plan_specs() -> tuple[ParamSpec, ...]:
         double(
             "plan.retry_period",
             0.2,
-            "Plans: a deferred plan is retried, and the robot's distance from the reference "
-            "checked, this often (robot time)",
+            "Plans: a deferred plan is retried this often (robot time); the robot's distance "
+            "from its reference is checked at each /odom",
             "s",
             gt=0.0,
             lt=60.0,

@@ -98,7 +98,7 @@ class PlanInterface:
                     (
                         "plan_far",
                         f"/plan starts {start_far:.2f} m from the robot, more than "
-                        f"plan.warn_distance {self.warn_distance:g} m: joined from the robot",
+                        f"plan.warn_distance {self.warn_distance:g} m",
                     )
                 )
             self._warned_far = True
@@ -144,10 +144,11 @@ class PlanInterface:
             return self._refused(head, out.reason, t_ns, robot, stamp_ns, warnings, refused_status)
         return PlanEvent(out.status, out.reason, False, warnings, stamp_ns)
 
-    def refuse(self, text: str, now_ns: int, robot=None, stamp_ns: int = 0) -> PlanEvent:
+    def refuse(self, reason: str, now_ns: int, robot=None, stamp_ns: int = 0) -> PlanEvent:
         """A plan refused before the core saw it (a message that is no plan): as any
-        refusal, under plan.on_refusal; ``text`` the one-line reason."""
-        return self._refused(text, text, self._grid(now_ns), robot, stamp_ns, [], "refused")
+        refusal, under plan.on_refusal; ``reason`` in one line."""
+        head = f"/plan refused: {reason}"
+        return self._refused(head, reason, self._grid(now_ns), robot, stamp_ns, [], "refused")
 
     def _refused(self, head, reason, t_ns, robot, stamp_ns, warnings, status, force_stop=False):
         if self.on_refusal == "stop" or force_stop:
@@ -168,19 +169,17 @@ class PlanInterface:
 
     # -- the periodic check ------------------------------------------------------------------
     def check(self, now_ns: int, robot) -> PlanEvent | None:
-        """Every plan.retry_period: retry a deferred plan, else rejoin a robot far from its
-        plan's reference (its refusal always stops: a reference the robot is far from is
-        no reference). None when nothing was due or done."""
-        if self._next_check_ns is not None and now_ns < self._next_check_ns:
-            return None
-        self._next_check_ns = int(now_ns) + self.retry_ns
+        """At each robot state: a robot farther than plan.rejoin_distance from its plan's
+        reference gets the plan again from where it is (its refusal always stops: a
+        reference the robot is far from is no reference); every plan.retry_period, a
+        deferred plan is retried. None when nothing was due or done."""
         t_ns = self._grid(now_ns)
         now = self._seconds(t_ns)
-        out = self.core.update(now, robot)
-        if out is not None:
-            if out.status == "deferred":
-                return None
-            return self._event(out, t_ns, robot, self._pending_stamp, [])
+        if self._next_check_ns is None or now_ns >= self._next_check_ns:
+            self._next_check_ns = int(now_ns) + self.retry_ns
+            out = self.core.update(now, robot)
+            if out is not None and out.status != "deferred":
+                return self._event(out, t_ns, robot, self._pending_stamp, [])
         if robot is None or self.core.stopped:
             return None
         out = self.core.rejoin(now, robot)
