@@ -151,12 +151,13 @@ class PlanInterface:
         return self._refused(head, reason, self._grid(now_ns), robot, stamp_ns, [], "refused")
 
     def _refused(self, head, reason, t_ns, robot, stamp_ns, warnings, status, force_stop=False):
+        kind = "rejoin" if force_stop else "bad_plan"
         if self.on_refusal == "stop" or force_stop:
             changed = not self.core.stopped  # a stop already under way is kept
             if changed:
                 stop = self.core.stop(self._seconds(t_ns), robot)
                 self._install(stop.trajectory, t_ns)
-            warnings.append(("bad_plan", f"{head}; stopping on the current path"))
+            warnings.append((kind, f"{head}; stopping on the current path"))
             return PlanEvent(status, reason, changed, warnings, stamp_ns, {"stopping": True})
         warnings.append(
             (
