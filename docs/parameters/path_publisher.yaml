@@ -178,51 +178,47 @@ path_publisher:
       default_value: 0.5
       description: 'Plans: speed limit [m/s]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 0.001
         - 10.0
     max_acceleration:
       type: double
       default_value: 0.5
       description: 'Plans: tangential acceleration limit [m/s^2]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 0.001
         - 20.0
     max_lateral_acceleration:
       type: double
       default_value: 1.0
       description: 'Plans: lateral acceleration limit (v^2 kappa) [m/s^2]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 0.001
         - 20.0
     max_yaw_rate:
       type: double
       default_value: 1.5
       description: 'Plans: yaw rate limit [rad/s]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     max_yaw_acceleration:
       type: double
       default_value: 3.0
       description: 'Plans: yaw acceleration limit [rad/s^2]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     smoothing_time:
       type: double
       default_value: 0.5
       description: 'Plans: width of the time law''s two moving averages (continuous
         jerk) [s]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 0.001
         - 10.0
     torque_fraction:
       type: double
@@ -230,19 +226,17 @@ path_publisher:
       description: 'Plans: share of robot.max_wheel_torque the reference may demand
         (the rest is left to feedback); accelerations are scaled down until it holds'
       validation:
-        lt_eq<>:
+        bounds<>:
+        - 0.001
         - 1.0
-        gt<>:
-        - 0.0
     corridor:
       type: double
       default_value: 0.04
       description: 'Plans: the reference''s axle path stays within 0.9 corridor of
         the plan''s polyline [m]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 0.001
         - 100.0
     min_spacing:
       type: double
@@ -250,9 +244,8 @@ path_publisher:
       description: 'Plans: poses closer than this to the previous one are dropped
         [m]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 1.0e-06
         - 100.0
     pivot_angle:
       type: double
@@ -260,20 +253,18 @@ path_publisher:
       description: 'Plans: corners sharper than this are a stop and an in-place turn
         [rad]'
       validation:
-        lt_eq<>:
+        bounds<>:
+        - 0.001
         - 3.141592653589793
-        gt<>:
-        - 0.0
     goal_yaw_tolerance:
       type: double
       default_value: 0.05
       description: 'Plans: a goal yaw farther than this from the arrival heading:
         turn in place [rad]'
       validation:
-        lt_eq<>:
+        bounds<>:
+        - 0.001
         - 3.141592653589793
-        gt<>:
-        - 0.0
     cusps:
       type: string
       default_value: stop
@@ -289,16 +280,16 @@ path_publisher:
       description: 'Plans: a plan this close to the current one (m and rad) changes
         nothing [m]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 1.0e-06
     max_join_distance:
       type: double
       default_value: 1.0
       description: 'Plans: a plan farther than this from the robot''s reference (or
         the robot) is refused [m]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     rejoin_distance:
       type: double
       default_value: 0.25
@@ -306,17 +297,16 @@ path_publisher:
         from its own state (/odom), at a plan and at once (the governor of a large
         error) [m]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     blend_time:
       type: double
       default_value: 2.0
       description: 'Plans: the old motion is blended into the new one over this time
         [s]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 0.001
         - 60.0
     blend_min_speed:
       type: double
@@ -324,34 +314,32 @@ path_publisher:
       description: 'Plans: slower than this during a blend: defer the plan (then brake
         and start) [m/s]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     blend_max_heading:
       type: double
       default_value: 0.5
       description: 'Plans: a larger heading change at a join: brake, turn, start [rad]'
       validation:
-        lt_eq<>:
+        bounds<>:
+        - 0.001
         - 3.141592653589793
-        gt<>:
-        - 0.0
     max_defer:
       type: double
       default_value: 5.0
       description: 'Plans: a plan that cannot be blended in yet is retried for this
         long [s]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     retry_period:
       type: double
       default_value: 0.2
       description: 'Plans: a deferred plan is retried this often (robot time); the
         robot''s distance from its reference is checked at each /odom [s]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
+        bounds<>:
+        - 0.001
         - 60.0
     max_poses:
       type: int
@@ -377,15 +365,15 @@ path_publisher:
       description: 'Plans: warn (once per plan) when a plan starts farther than this
         from the robot [m]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     max_duration:
       type: double
       default_value: 600.0
       description: 'Plans: warn when a plan''s reference lasts longer than this [s]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
   robot:
     mass:
       type: double

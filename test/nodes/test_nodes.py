@@ -180,6 +180,7 @@ def test_plant_refuses_malformed_commands_and_times_out(ros_context):
     params = lockstep_params()["plant_sim"]
     params.update(clock_mode="realtime", command_timeout=0.2, duration=0.0)
     params["lockstep.participants"] = []
+    params["min_odom_subscribers"] = 1  # the fake controller only
     nodes = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))
     plant = nodes["plant_sim"]
     ctl = Node("fake_controller", context=ros_context)

@@ -78,38 +78,38 @@ def plan_specs() -> tuple[ParamSpec, ...]:
     """The ``plan.*`` parameters: how a /plan becomes the reference (docs/navigation.md).
     Defaults from PlanSettings and Limits, the one place they are set."""
     return (
-        double("plan.max_speed", _L.max_speed, "Plans: speed limit", "m/s", gt=0.0, lt=10.0),
+        double("plan.max_speed", _L.max_speed, "Plans: speed limit", "m/s", 1e-3, 10.0),
         double(
             "plan.max_acceleration",
             _L.max_acceleration,
             "Plans: tangential acceleration limit",
             "m/s^2",
-            gt=0.0,
-            lt=20.0,
+            1e-3,
+            20.0,
         ),
         double(
             "plan.max_lateral_acceleration",
             _L.max_lateral_acceleration,
             "Plans: lateral acceleration limit (v^2 kappa)",
             "m/s^2",
-            gt=0.0,
-            lt=20.0,
+            1e-3,
+            20.0,
         ),
-        double("plan.max_yaw_rate", _L.max_yaw_rate, "Plans: yaw rate limit", "rad/s", gt=0.0),
+        double("plan.max_yaw_rate", _L.max_yaw_rate, "Plans: yaw rate limit", "rad/s", 1e-3),
         double(
             "plan.max_yaw_acceleration",
             _L.max_yaw_acceleration,
             "Plans: yaw acceleration limit",
             "rad/s^2",
-            gt=0.0,
+            1e-3,
         ),
         double(
             "plan.smoothing_time",
             _L.smoothing_time,
             "Plans: width of the time law's two moving averages (continuous jerk)",
             "s",
-            gt=0.0,
-            lt=10.0,
+            1e-3,
+            10.0,
         ),
         double(
             "plan.torque_fraction",
@@ -117,40 +117,40 @@ def plan_specs() -> tuple[ParamSpec, ...]:
             "Plans: share of robot.max_wheel_torque the reference may demand (the rest is "
             "left to feedback); accelerations are scaled down until it holds",
             "",
-            gt=0.0,
-            maximum=1.0,
+            1e-3,
+            1.0,
         ),
         double(
             "plan.corridor",
             _S.corridor,
             "Plans: the reference's axle path stays within 0.9 corridor of the plan's polyline",
             "m",
-            gt=0.0,
-            lt=100.0,
+            1e-3,
+            100.0,
         ),
         double(
             "plan.min_spacing",
             _S.min_spacing,
             "Plans: poses closer than this to the previous one are dropped",
             "m",
-            gt=0.0,
-            lt=100.0,
+            1e-6,
+            100.0,
         ),
         double(
             "plan.pivot_angle",
             _S.pivot_angle,
             "Plans: corners sharper than this are a stop and an in-place turn",
             "rad",
-            gt=0.0,
-            maximum=math.pi,
+            1e-3,
+            math.pi,
         ),
         double(
             "plan.goal_yaw_tolerance",
             _S.goal_yaw_tolerance,
             "Plans: a goal yaw farther than this from the arrival heading: turn in place",
             "rad",
-            gt=0.0,
-            maximum=math.pi,
+            1e-3,
+            math.pi,
         ),
         choice(
             "plan.cusps",
@@ -163,14 +163,14 @@ def plan_specs() -> tuple[ParamSpec, ...]:
             _S.same_tolerance,
             "Plans: a plan this close to the current one (m and rad) changes nothing",
             "m",
-            gt=0.0,
+            1e-6,
         ),
         double(
             "plan.max_join_distance",
             _S.max_join_distance,
             "Plans: a plan farther than this from the robot's reference (or the robot) is refused",
             "m",
-            gt=0.0,
+            1e-3,
         ),
         double(
             "plan.rejoin_distance",
@@ -178,37 +178,37 @@ def plan_specs() -> tuple[ParamSpec, ...]:
             "Plans: a robot farther than this from the reference is joined from its own "
             "state (/odom), at a plan and at once (the governor of a large error)",
             "m",
-            gt=0.0,
+            1e-3,
         ),
         double(
             "plan.blend_time",
             _S.blend_time,
             "Plans: the old motion is blended into the new one over this time",
             "s",
-            gt=0.0,
-            lt=60.0,
+            1e-3,
+            60.0,
         ),
         double(
             "plan.blend_min_speed",
             _S.blend_min_speed,
             "Plans: slower than this during a blend: defer the plan (then brake and start)",
             "m/s",
-            gt=0.0,
+            1e-3,
         ),
         double(
             "plan.blend_max_heading",
             _S.blend_max_heading,
             "Plans: a larger heading change at a join: brake, turn, start",
             "rad",
-            gt=0.0,
-            maximum=math.pi,
+            1e-3,
+            math.pi,
         ),
         double(
             "plan.max_defer",
             _S.max_defer,
             "Plans: a plan that cannot be blended in yet is retried for this long",
             "s",
-            gt=0.0,
+            1e-3,
         ),
         double(
             "plan.retry_period",
@@ -216,8 +216,8 @@ def plan_specs() -> tuple[ParamSpec, ...]:
             "Plans: a deferred plan is retried this often (robot time); the robot's distance "
             "from its reference is checked at each /odom",
             "s",
-            gt=0.0,
-            lt=60.0,
+            1e-3,
+            60.0,
         ),
         integer_param(
             "plan.max_poses",
@@ -240,14 +240,14 @@ def plan_specs() -> tuple[ParamSpec, ...]:
             0.3,
             "Plans: warn (once per plan) when a plan starts farther than this from the robot",
             "m",
-            gt=0.0,
+            1e-3,
         ),
         double(
             "plan.max_duration",
             600.0,
             "Plans: warn when a plan's reference lasts longer than this",
             "s",
-            gt=0.0,
+            1e-3,
         ),
     )
 
@@ -287,11 +287,6 @@ def _plan_problem(values: dict) -> str | None:
         plan_settings(values)
     except ConfigError as exc:
         return str(exc)
-    if values["plan.rejoin_distance"] >= values["plan.max_join_distance"]:
-        return (
-            f"plan.rejoin_distance: {values['plan.rejoin_distance']} m must be below "
-            f"plan.max_join_distance ({values['plan.max_join_distance']} m)"
-        )
     return None
 
 

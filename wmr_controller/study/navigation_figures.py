@@ -61,11 +61,24 @@ def runs():
 
 
 def reference_path(plan):
-    """The axle path of the reference a plan becomes (from rest at its start)."""
+    """The axle path of the reference a plan becomes (from rest at its start), its
+    duration, and the point of its drives where the curvature is largest (the cusp if
+    there is one)."""
     ref = PlanReference(MODEL)
     out = ref.plan(plan, 0.0, RobotState(*start_pose(plan, MODEL.d)))
     t = np.linspace(0.0, out.trajectory.duration, 20001)
-    return out.trajectory.motion(t).p, out.trajectory.duration
+    sharpest, worst = None, -1.0
+    for seg in out.trajectory.segments:
+        if seg.kind == "drive":
+            s = np.linspace(0.0, seg.path.length, 20001)
+            p, _, kappa, _ = seg.path.evaluate(s)
+            k = int(np.argmax(np.abs(kappa)))
+            if abs(kappa[k]) > worst:
+                sharpest, worst = p[k], abs(kappa[k])
+    drives = [seg for seg in out.trajectory.segments if seg.kind == "drive"]
+    if len(drives) > 1 and drives[0].reverse != drives[1].reverse:  # a cusp: look there
+        sharpest = drives[0].end_pose()[0]
+    return out.trajectory.motion(t).p, out.trajectory.duration, sharpest
 
 
 def table(results, cases) -> str:
@@ -107,7 +120,9 @@ def paths_figure(results, cases, law="backstepping_ct"):
         ax.plot(plan[:, 0], plan[:, 1], "k.:", ms=2, lw=0.8, label="plan")
         once, replan = results[name, law, "once"], results[name, law, "replan"]
         ax.plot(once.axle[:, 0], once.axle[:, 1], "C0-", lw=1.2, label="driven, plan sent once")
-        ax.plot(replan.axle[:, 0], replan.axle[:, 1], "C1--", lw=1.0, label="driven, re-planned 1 Hz")
+        ax.plot(
+            replan.axle[:, 0], replan.axle[:, 1], "C1--", lw=1.0, label="driven, re-planned 1 Hz"
+        )
         ax.plot(*plan[0, :2], "go")
         ax.plot(*plan[-1, :2], "r*", ms=10)
         lo, hi = plan[:, :2].min(0) - 0.8, plan[:, :2].max(0) + 0.8
@@ -124,27 +139,24 @@ def paths_figure(results, cases, law="backstepping_ct"):
 
 
 def corners_figure(results, cases, law="backstepping_ct"):
-    """Close-ups: a staircase of the 5 cm grid, a zigzag vertex, the cusp."""
+    """Close-ups at the sharpest curve of each reference: grid corners, a zigzag vertex,
+    the cusp."""
     views = [
-        ("grid_5cm", "staircase of the 5 cm grid (45 degree steps)"),
-        ("grid_50cm", "90 and 45 degree corners of the 50 cm grid"),
+        ("grid_5cm", "the sharpest corner of the 5 cm grid route"),
+        ("grid_50cm", "the sharpest corner of the 50 cm grid route"),
         ("zigzag", "a sampling planner's polyline"),
         ("reverse_cusp", "forwards, cusp, in reverse"),
     ]
     fig, axes = plt.subplots(1, 4, figsize=(18, 5))
     for ax, (name, title) in zip(axes, views, strict=True):
         plan, _, world = cases[name]
-        ref, _ = reference_path(plan)
+        ref, _, c = reference_path(plan)
         drive = results[name, law, "once"].axle
         _obstacles(ax, world)
         ax.plot(plan[:, 0], plan[:, 1], "k.:", ms=4, lw=0.8, label="plan")
         ax.plot(ref[:, 0], ref[:, 1], "C2-", lw=2.5, alpha=0.5, label="reference (smoothed)")
         ax.plot(drive[:, 0], drive[:, 1], "C0-", lw=1.0, label="driven")
-        # the sharpest turn of the reference: where to look
-        heading = np.unwrap(np.arctan2(*np.diff(ref, axis=0).T[::-1]))
-        k = int(np.argmax(np.abs(np.diff(heading))))
-        c = ref[k]
-        half = 0.6 if name != "reverse_cusp" else 1.6
+        half = 0.3 if name != "reverse_cusp" else 1.2  # around the sharpest curve
         ax.set_xlim(c[0] - half, c[0] + half)
         ax.set_ylim(c[1] - half, c[1] + half)
         ax.set_aspect("equal")
