@@ -4,9 +4,9 @@
 
 Time to turn a plan into a reference (PlanReference.plan: validation, geometry, timing and
 the torque check) for a dense noisy polyline of 1 000, 10 000 and 100 000 poses (1 cm apart),
-next to the current WaypointTrajectory on the same poses where it can run (it refuses
-near-reversals in noise and takes ~1 s for 10 000 points; measured up to 10 000).
-Target: 100 000 poses well under 1 s.
+and, as the baseline in the same run, the WaypointTrajectory path_publisher used to build
+from /plan on the same poses where it can run (it refuses near-reversals in noise and takes
+~1 s for 10 000 points; measured up to 10 000). Target: 100 000 poses well under 1 s.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def main(argv=None):
             except ConfigError as exc:
                 out["waypoint_trajectory"][str(n)] = f"refused: {exc}"
         else:
-            out["waypoint_trajectory"][str(n)] = "not run (over MAX_PLAN_POSES = 10 000)"
+            out["waypoint_trajectory"][str(n)] = "not run (about 10 s and more)"
     print(json.dumps(out, indent=2))
     return 0
 

@@ -366,3 +366,88 @@ def test_path_time_law_from_a_moving_start():
     assert abs(v[0] - 0.4) <= L.max_acceleration * L.smoothing_time / 6 + 1e-9
     assert abs(s[0]) < 0.01
     assert law.length == pytest.approx(path.length - 1.0)
+
+
+# ---- helpers added for speed: each against a plain formulation ----------------------------
+def test_greedy_spacing_equals_the_plain_walk():
+    from wmr_controller.reference.plan_geometry import _greedy_spacing
+
+    def walk(pts, spacing):
+        keep, last = [0], pts[0]
+        for j in range(1, len(pts)):
+            if math.hypot(*(pts[j] - last)) >= spacing:
+                keep.append(j)
+                last = pts[j]
+        return keep
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        n = int(rng.integers(2, 80))
+        pts = np.cumsum(rng.normal(0.0, rng.choice([3e-4, 1e-3, 5e-3]), (n, 2)), axis=0)
+        assert _greedy_spacing(pts, 1e-3).tolist() == walk(pts, 1e-3)
+
+
+def test_within_distance_never_says_near_when_far():
+    from wmr_controller.reference.plan_geometry import within_distance
+
+    rng = np.random.default_rng(12)
+    poly = np.cumsum(rng.normal(0.0, 0.3, (300, 2)), axis=0)
+    pts = poly[rng.integers(0, 300, 4000)] + rng.normal(0.0, 0.08, (4000, 2))
+    radius = 0.036
+    near = within_distance(pts, poly, radius)
+    exact = polyline_distance(pts, poly)
+    assert not np.any(near & (exact > radius))  # never a false "near"
+    assert np.all(near[exact <= 0.95 * radius])  # and near when clearly so
+    assert near.sum() > 100
+
+
+def test_curvature_second_is_the_derivative_of_the_curvature_rate():
+    path = CurvePath.from_polyline(np.array([[0.0, 0.0], [1.0, 0.0], [1.5, 0.8], [3.0, 1.0]]), 0.03)
+    s = np.linspace(0.001, path.length - 0.001, 5001)
+    h = 1e-6
+    kr_p = path.evaluate(s + h)[3]
+    kr_m = path.evaluate(s - h)[3]
+    k2 = path.curvature_second(s)
+    inside = np.abs(kr_p - kr_m) < 1.0  # not across a fillet's end (kappa'' jumps there)
+    assert np.allclose(((kr_p - kr_m) / (2 * h))[inside], k2[inside], atol=1e-3 * np.abs(k2).max())
+    p_no, _, k_no, r_no = path.evaluate(s, positions=False)
+    p, _, k, r = path.evaluate(s)
+    assert p_no is None and np.array_equal(k_no, k) and np.array_equal(r_no, r)
+
+
+def test_positions_on_lines_exact_and_in_fillets_by_quadrature_agree_with_integration():
+    path = CurvePath.from_polyline(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [4.0, 3.0]]), 0.03)
+    s = np.linspace(0.0, path.length, 200001)
+    p, th, _, _ = path.evaluate(s)
+    # trapezoidal integration of the heading: an independent position
+    step = np.diff(s)
+    c, sn = np.cos(th), np.sin(th)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (c[1:] + c[:-1]) * step)])
+    y = np.concatenate([[0.0], np.cumsum(0.5 * (sn[1:] + sn[:-1]) * step)])
+    assert np.abs(p - np.column_stack([x, y])).max() < 1e-7
+
+
+def test_straight_torque_bound_is_the_largest_along_a_line():
+    from wmr_controller.reference.planned import straight_torque_bound
+
+    L = SETTINGS.limits
+    v, a = np.meshgrid(np.linspace(-L.max_speed, L.max_speed, 41), np.linspace(-1, 1, 41))
+    a = a * L.max_acceleration
+    tl, tr = MODEL.inverse_reduced_dynamics(v.ravel(), 0.0 * v.ravel(), a.ravel(), 0.0 * v.ravel())
+    brute = max(np.abs(tl).max(), np.abs(tr).max())
+    assert straight_torque_bound(MODEL, L) == pytest.approx(brute, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["grid_5cm", "zigzag", "noisy_polyline"])
+def test_yaw_jerk_stays_within_what_an_in_place_turn_reaches(name):
+    from wmr_controller.reference.plan_timing import yaw_jerk_limit
+
+    _, traj = planned(CASES[name][0])
+    J = yaw_jerk_limit(SETTINGS.limits)
+    for seg in traj.segments:
+        if seg.kind != "drive":
+            continue
+        t = np.arange(seg.t0, seg.t1, 1e-3)
+        alpha = traj.motion(t, positions=False).alpha
+        jerk = np.diff(alpha) / 1e-3  # of the yaw acceleration, by finite differences
+        assert np.abs(jerk).max() <= J * 1.01
