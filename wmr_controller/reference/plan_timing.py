@@ -1,11 +1,12 @@
 """Time law s(t) along a path under speed, acceleration, curvature and yaw limits.
 
 1. Bounds on the grid s_i: the speed bound
-       v_lim = min(v_max, sqrt(a_lat / |kappa|), omega_max / |kappa|, sqrt(alpha_1 / |kappa'|))
-   (lateral acceleration v^2 kappa, yaw rate kappa v, yaw acceleration's share kappa' v^2) and
-   the acceleration bound a_lim = min(a_max, alpha_2 / |kappa|) (the yaw acceleration's other
-   share, kappa s''), alpha_1 = alpha_2 = alpha_max / 2. Both are taken as their worst over
-   +-2 v_max tau around each point (erosion): see 3.
+       v_lim = min(v_max, sqrt(a_lat / |kappa|), omega_max / |kappa|, sqrt(alpha_1 / |kappa'|),
+                   cbrt(J_1 / |kappa''|))
+   (lateral acceleration v^2 kappa, yaw rate kappa v, yaw acceleration's share kappa' v^2,
+   yaw jerk's share kappa'' v^3, J = 2 alpha_max / tau, J_1 = J / 2) and the acceleration
+   bound a_lim = min(a_max, alpha_2 / |kappa|) (the yaw acceleration's other share,
+   kappa s''), alpha_1 = alpha_2 = alpha_max / 2.
 2. The fastest profile under them, in x = v^2 (linear between grid points: constant
    acceleration per cell): forward x_{i+1} <= x_i + 2 a_lim ds, backward the same towards the
    rest at the end, each one cumulative minimum (vectorized). The start speed is v0 (a plan
@@ -16,9 +17,17 @@
        s~(t) = (S4(t + tau) - 2 S4(t) + S4(t - tau)) / tau^2,   S4 = int int s dt dt,
    and its derivatives the same second difference of S3 = int s, s, v (the jerk) and a.
    So acceleration and jerk are continuous (|jerk| <= 2 a_max / tau), s~ runs from 0 to
-   the end at rest, and the limits still hold: v~ and a~ are weighted means of values the
-   profile takes within +-tau, at arc lengths within 2 v_max tau of s~, where (by the
-   erosion) the bounds are no larger than at s~.
+   the end at rest; v~ and a~ are weighted means of values the profile takes within +-tau,
+   at arc lengths within 2 v_max tau of s~: speed and tangential acceleration keep their
+   limits by construction, the demands of curvature may not where the bounds vary within
+   that reach.
+4. So the law is checked on a dense sample of its times where a demand could exceed its
+   limit at all (at v_max, a_max, the largest jerk, within 2 v_max tau), yaw jerk included;
+   where it overshoots, the bounds within what the smoothing averages from are divided by
+   the overshoot (speed by its square root) and the profile built again, a few rounds
+   (``path_time_law``). If that does not settle, the bounds are eroded instead (taken as
+   their worst over +-2 v_max tau around each point: safe by 3, slow around every tight
+   corner).
 """
 
 from __future__ import annotations

@@ -12,12 +12,17 @@
   ``torque_fraction`` of max_wheel_torque (the rest is left for feedback), every
   acceleration limit is scaled down and the plan re-timed;
 * joining (plan_join): the new motion starts at the point of the new path nearest the
-  current reference, at the current reference speed, blended in over ``blend_time``; when
-  that cannot be smooth (reverse start, heading off by more than ``blend_max_heading``,
-  speed near zero) the current reference first brakes to rest on its own path. A robot
-  farther than ``rejoin_distance`` from the reference is joined from its own state; a plan
-  farther than ``max_join_distance`` from the join point is refused. A plan equal to the
-  current one (``same_tolerance``) changes nothing.
+  current reference, at the current reference speed, blended in over the longest of
+  ``blend_time``, 1/2, 1/4 of it that keeps the speed limit and twice the acceleration
+  limits; when that cannot be smooth (reverse start, heading off by more than
+  ``blend_max_heading``, speed near zero) the current reference first brakes to rest on its
+  own path. A first drive from rest within ``blend_max_heading`` of the heading curves onto
+  the plan inside the corridor (no in-place turn). A robot farther than ``rejoin_distance``
+  from the reference is joined from its own state (``rejoin``: the same plan again); a plan
+  farther than ``max_join_distance`` from the join point is refused.
+* a plan equal to the current one (``same_tolerance``), or one the rest of the current
+  reference already drives within the corridor bound (same goal, same driving directions:
+  a re-plan of the same route), changes nothing.
 
 Times: a PlannedTrajectory's t = 0 is the switch; ``PlanReference.origin`` is that instant
 on the caller's clock (s), so the reference at clock time c is trajectory.evaluate(c - origin).
