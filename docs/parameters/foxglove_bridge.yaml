@@ -20,6 +20,7 @@ foxglove_bridge:
     - /desired_trajectory
     - /desired_path
     - /plan
+    - /plan_status
     - /odom
     - /joint_states
     - /wheel_effort_controller/commands

@@ -12,12 +12,17 @@
   ``torque_fraction`` of max_wheel_torque (the rest is left for feedback), every
   acceleration limit is scaled down and the plan re-timed;
 * joining (plan_join): the new motion starts at the point of the new path nearest the
-  current reference, at the current reference speed, blended in over ``blend_time``; when
-  that cannot be smooth (reverse start, heading off by more than ``blend_max_heading``,
-  speed near zero) the current reference first brakes to rest on its own path. A robot
-  farther than ``rejoin_distance`` from the reference is joined from its own state; a plan
-  farther than ``max_join_distance`` from the join point is refused. A plan equal to the
-  current one (``same_tolerance``) changes nothing.
+  current reference, at the current reference speed, blended in over the longest of
+  ``blend_time``, 1/2, 1/4 of it that keeps the speed limit and twice the acceleration
+  limits; when that cannot be smooth (reverse start, heading off by more than
+  ``blend_max_heading``, speed near zero) the current reference first brakes to rest on its
+  own path. A first drive from rest within ``blend_max_heading`` of the heading curves onto
+  the plan inside the corridor (no in-place turn). A robot farther than ``rejoin_distance``
+  from the reference is joined from its own state (``rejoin``: the same plan again); a plan
+  farther than ``max_join_distance`` from the join point is refused.
+* a plan equal to the current one (``same_tolerance``), or one the rest of the current
+  reference already drives within the corridor bound (same goal, same driving directions:
+  a re-plan of the same route), changes nothing.
 
 Times: a PlannedTrajectory's t = 0 is the switch; ``PlanReference.origin`` is that instant
 on the caller's clock (s), so the reference at clock time c is trajectory.evaluate(c - origin).
@@ -49,6 +54,7 @@ from wmr_controller.reference.plan_geometry import (
     plan_poses,
     polyline_distance,
     simplify,
+    within_distance,
     wrap,
 )
 from wmr_controller.reference.plan_join import BlendedLaw, blend, same_plan
@@ -57,6 +63,7 @@ from wmr_controller.reference.plan_timing import (
     TimeLaw,
     path_time_law,
     turn_time_law,
+    window_extreme,
 )
 from wmr_sim.model import DiffDriveModel
 
@@ -150,9 +157,11 @@ class DriveSegment:
         out.t0, out.t1 = self.t0 + dt, self.t1 + dt
         return out
 
-    def motion(self, t):
+    def motion(self, t, positions=True):
         s, v, a, j = self.law(np.asarray(t) - self.t0)
-        p, th, k, kr = self.path.evaluate(self.s_offset + s)
+        p, th, k, kr = self.path.evaluate(self.s_offset + s, positions=positions)
+        if p is None:
+            p = np.zeros((len(th), 2))
         T = np.stack([np.cos(th), np.sin(th)], 1)
         N = np.stack([-T[:, 1], T[:, 0]], 1)
         c = lambda x: x[:, None]  # noqa: E731
@@ -169,6 +178,20 @@ class DriveSegment:
             sign * v,
             sign * a,
         )
+
+    def curved_sample_times(self, per_knot=2):
+        """The law's sample times in cells within 2 tau v_max of a curve (None: a law
+        without a grid, a blend of two: all of its times)."""
+        law = self.law
+        if not isinstance(law, TimeLaw):
+            return None
+        _, _, k, _ = self.path.evaluate(self.s_offset + law._S, positions=False)
+        reach = 2.0 * law.tau * float(law._V.max()) + 1e-9
+        curved = window_extreme(law._S, (k != 0.0).astype(float), reach, maximum=True) > 0.0
+        cells = curved[:-1] | curved[1:]
+        if not cells.any():
+            return np.array([0.0, law.duration])
+        return law.sample_times(per_knot, cells)
 
     def end_pose(self):
         s_end = self.s_offset + float(self.law(np.array([self.law.duration]))[0][0])
@@ -191,7 +214,7 @@ class TurnSegment:
         out.t0, out.t1 = self.t0 + dt, self.t1 + dt
         return out
 
-    def motion(self, t):
+    def motion(self, t, positions=True):
         s, v, a, _ = self.law(np.asarray(t) - self.t0)
         sign = 1.0 if self.angle >= 0.0 else -1.0
         n = len(s)
@@ -231,9 +254,10 @@ class PlannedTrajectory(Trajectory):
     def segment_index(self, t):
         return np.clip(np.searchsorted(self._t1, t, side="right"), 0, len(self.segments) - 1)
 
-    def motion(self, t):
+    def motion(self, t, positions=True):
         """Axle point p and its first three derivatives (n, 2), heading, yaw rate and
-        acceleration, signed speed and its rate, at trajectory times t (n,)."""
+        acceleration, signed speed and its rate, at trajectory times t (n,); positions=False
+        (no blend): p is not computed (zeros), the rest is."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, None)
         n = len(t)
         if not self.segments:
@@ -244,9 +268,10 @@ class PlannedTrajectory(Trajectory):
         t = np.minimum(t, self.duration)
         k = self.segment_index(t)
         out = None
+        positions = positions or self.old_axle is not None
         for j in np.unique(k):
             sel = k == j
-            m = self.segments[j].motion(t[sel])
+            m = self.segments[j].motion(t[sel], positions)
             if out is None:
                 out = {key: np.empty((n,) + val.shape[1:]) for key, val in vars(m).items()}
             for key, val in vars(m).items():
@@ -283,6 +308,14 @@ class PlannedTrajectory(Trajectory):
         out.speed[inside] = sign * speed
         out.dspeed[inside] = sign * (dp * d2p).sum(1) / speed
 
+    def path_samples(self, step):
+        """(times, axle points) every ``step`` s over [0, duration], computed once."""
+        cached = getattr(self, "_path_samples", None)
+        if cached is None or cached[0] != step:
+            t = np.concatenate([np.arange(0.0, self.duration, step), [self.duration]])
+            cached = self._path_samples = (step, t, self.motion(t).p)
+        return cached[1], cached[2]
+
     def axle(self, t):
         """(p, dp, d2p, d3p) of the axle point at times t: the old motion of a blend."""
         m = self.motion(t)
@@ -291,9 +324,18 @@ class PlannedTrajectory(Trajectory):
     def _evaluate(self, t):
         return cg_reference(self.motion(t), self.cg_offset)
 
-    def sample_times(self):
-        """Times dense enough to check limits on (each segment's and the blend's)."""
-        parts = [seg.law.sample_times() + seg.t0 for seg in self.segments]
+    def sample_times(self, curved_only=False, per_knot=2):
+        """Times dense enough to check limits on (each segment's and the blend's);
+        curved_only: of drives, only where the path curves (and what the smoothing averages
+        from around there): straight on, only speed and tangential acceleration act."""
+        parts = [
+            (seg.curved_sample_times(per_knot) if curved_only and seg.kind == "drive" else None)
+            for seg in self.segments
+        ]
+        parts = [
+            (seg.law.sample_times(per_knot) if part is None else part) + seg.t0
+            for seg, part in zip(self.segments, parts, strict=True)
+        ]
         if self.old_axle is not None:
             parts.append(np.linspace(0.0, self.blend_time, 201) + self.blend_t0)
         return np.unique(np.clip(np.concatenate(parts or [np.zeros(1)]), 0.0, self.duration))
@@ -341,10 +383,24 @@ class Taylor:
         )
 
 
-def wheel_torque_peak(trajectory: PlannedTrajectory, model: DiffDriveModel, t=None) -> float:
-    """Largest |wheel torque| the reference demands (inverse dynamics, model's friction)."""
-    t = trajectory.sample_times() if t is None else t
-    m = trajectory.motion(t)
+def straight_torque_bound(model: DiffDriveModel, limits: Limits) -> float:
+    """Largest |wheel torque| of any motion along a line within the limits: the inverse
+    dynamics with omega = alpha = 0 is linear in (v, dv), so its largest value on the box
+    |v| <= max_speed, |dv| <= max_acceleration is at a corner."""
+    v = np.array([1.0, 1.0, -1.0, -1.0]) * limits.max_speed
+    a = np.array([1.0, -1.0, 1.0, -1.0]) * limits.max_acceleration
+    tl, tr = model.inverse_reduced_dynamics(v, np.zeros(4), a, np.zeros(4))
+    return float(max(np.abs(tl).max(), np.abs(tr).max()))
+
+
+def wheel_torque_peak(
+    trajectory: PlannedTrajectory, model: DiffDriveModel, t=None, curved_only=False
+) -> float:
+    """Largest |wheel torque| the reference demands (inverse dynamics, model's friction);
+    curved_only: sampled only where drives curve (see straight_torque_bound). Sampled three
+    times per cell of each time law (the torque is smooth within one: < 1 cm of path)."""
+    t = trajectory.sample_times(curved_only, per_knot=1) if t is None else t
+    m = trajectory.motion(t, positions=False)
     tl, tr = model.inverse_reduced_dynamics(m.speed, m.omega, m.dspeed, m.alpha)
     return float(max(np.abs(tl).max(), np.abs(tr).max()))
 
@@ -386,13 +442,17 @@ class PlanReference:
         self.trajectory: Trajectory | None = None
         self.origin = 0.0
         self._plan_xy = self._plan_yaw = None
+        self._plan_informative = False
         self._pending = None
         self._may_defer = False
+        self.stopped = False  # the reference is a stop (``stop``) and no plan came since
 
     def set_reference(self, trajectory: Trajectory, origin: float) -> None:
         """A reference that is not a plan (an analytic one, a hold)."""
         self.trajectory, self.origin = trajectory, float(origin)
         self._plan_xy = self._plan_yaw = None
+        self._pending = None
+        self.stopped = False
 
     # -- public -----------------------------------------------------------------------------
     def plan(self, poses, now: float, robot=None) -> PlanOutcome:
@@ -419,10 +479,47 @@ class PlanReference:
                     self.origin,
                 )
             informative = bool(orientations_informative(poses[:, 2]))
+            if near and self._follows_already(xy, yaw, informative, now):
+                return PlanOutcome(
+                    "unchanged",
+                    "the current reference stays within the new plan's corridor",
+                    self.trajectory,
+                    self.origin,
+                )
         except PlanRefusedError as exc:
             return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
+        # deferred plans replaced by newer ones: max_defer counts from the first of them
+        since = now if self._pending is None else self._pending[3]
         self._pending = None
-        return self._take(xy, yaw, informative, now, robot, now)
+        return self._take(xy, yaw, informative, now, robot, since)
+
+    def has_plan(self) -> bool:
+        """Whether the reference is a plan's (not an analytic one, a hold or a stop)."""
+        return self._plan_xy is not None
+
+    def robot_distance(self, now: float, robot) -> float:
+        """Distance (m) of the robot's axle point from the reference's at clock time now."""
+        d, th = self.model.d, float(robot.theta)
+        p = np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
+        if isinstance(self.trajectory, PlannedTrajectory):
+            ref = self.trajectory.motion(np.array([now - self.origin])).p[0]
+        else:
+            q, dq, d2q = self.trajectory.evaluate(now - self.origin)
+            ref = axle_from_cg(q, dq, d2q, d)[0]
+        return float(np.hypot(*(p - ref)))
+
+    def rejoin(self, now: float, robot) -> PlanOutcome | None:
+        """The current plan again, joined from the robot's state (a robot farther than
+        rejoin_distance from its reference, pushed or stuck): the recovery is a reference
+        under the limits from where the robot is, not feedback on a large error. None when
+        there is no plan or the robot is near its reference."""
+        if (
+            self._plan_xy is None
+            or self.robot_distance(now, robot) <= self.settings.rejoin_distance
+        ):
+            return None
+        self._pending = None
+        return self._take(self._plan_xy, self._plan_yaw, self._plan_informative, now, robot, now)
 
     def update(self, now: float, robot=None) -> PlanOutcome | None:
         """Retry a deferred plan (call it periodically); None when there is none."""
@@ -443,7 +540,8 @@ class PlanReference:
             return PlanOutcome("deferred", str(exc), self.trajectory, self.origin)
         self._pending = None
         self.trajectory, self.origin = traj, float(now)
-        self._plan_xy, self._plan_yaw = xy, yaw
+        self._plan_xy, self._plan_yaw, self._plan_informative = xy, yaw, informative
+        self.stopped = False
         return PlanOutcome(
             "accepted", "", traj, self.origin, {"duration": traj.duration, "poses": len(xy)}
         )
@@ -469,6 +567,40 @@ class PlanReference:
         before = old[: len(old) - len(xy) + 2]
         return bool(polyline_distance(xy[:1], before)[0] <= 2.0 * s.corridor)
 
+    def _follows_already(self, xy, yaw, informative, now) -> bool:
+        """The rest of the current reference (from now) already is a drive of the new plan:
+        the same goal pose, the same sequence of driving directions, and every point of its
+        path within (SIMPLIFY_SHARE + FILLET_SHARE) corridor of the new plan's polyline, the
+        bound a freshly smoothed plan keeps. A planner's re-plan of the same route (noise,
+        a trimmed start, another discretization) then changes nothing, as the same plan."""
+        s = self.settings
+        traj = self.trajectory
+        if self._plan_xy is None or not isinstance(traj, PlannedTrajectory) or len(xy) < 2:
+            return False
+        tau = now - self.origin
+        if tau >= traj.duration:
+            return False
+        old_goal = self._plan_xy[-1], self._plan_yaw[-1]
+        if np.hypot(*(xy[-1] - old_goal[0])) > s.same_tolerance:
+            return False
+        if abs(float(wrap(yaw[-1] - old_goal[1]))) > s.same_tolerance:
+            return False
+        dirs = segment_directions(xy, yaw) if informative else np.ones(len(xy) - 1)
+        new_legs = [leg.reverse for leg in split_legs(dirs)]
+        old_legs = []
+        for seg in traj.segments:
+            if seg.kind != "drive" or seg.t1 <= tau:
+                continue
+            if not old_legs or old_legs[-1] != seg.reverse:
+                old_legs.append(seg.reverse)
+        if old_legs != new_legs:
+            return False
+        step = 0.25 * s.corridor / max(s.limits.max_speed, 1e-9)  # <= corridor / 4 apart
+        t_all, p_all = traj.path_samples(step)
+        first = max(0, int(np.searchsorted(t_all, tau)) - 1)
+        radius = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor
+        return bool(within_distance(p_all[first:], xy, radius).all())
+
     def stop(self, now: float, robot=None) -> PlanOutcome:
         """Brake to rest on the current path (a refused plan, with the node's 'stop')."""
         join = self._join_state(now, robot)
@@ -479,6 +611,8 @@ class PlanReference:
         )
         self.trajectory, self.origin = traj, float(now)
         self._plan_xy = self._plan_yaw = None
+        self._pending = None
+        self.stopped = True
         return PlanOutcome("accepted", "stopping", traj, self.origin)
 
     # -- join state --------------------------------------------------------------------------
@@ -600,7 +734,8 @@ class PlanReference:
         allowed = s.torque_fraction * self.model.max_wheel_torque
         for _ in range(8):
             traj = self._attempt(xy, yaw, informative, join, now, limits)
-            peak = wheel_torque_peak(traj, self.model)
+            straight_ok = straight_torque_bound(self.model, limits) <= allowed
+            peak = wheel_torque_peak(traj, self.model, curved_only=straight_ok)
             if peak <= allowed:
                 return traj
             limits = limits.scaled(0.95 * allowed / peak)
@@ -666,7 +801,10 @@ class PlanReference:
             if len(pts) == 2 and np.hypot(*(pts[-1] - pts[0])) < s.min_spacing:
                 pts, yaws = pts[:1], yaws[-1:]
         goal_yaw = float(yaw[-1]) if (informative or yaw[-1] != 0.0) else None
-        motions = self._motions(pts, yaws if informative else np.zeros(len(pts)), informative)
+        at_rest_start = None if moving else join.heading
+        motions = self._motions(
+            pts, yaws if informative else np.zeros(len(pts)), informative, at_rest_start
+        )
         s_join = 0.0
         if on_plan and motions:
             s_join, gap = motions[0][1].nearest(join.point)
@@ -713,12 +851,23 @@ class PlanReference:
             if abs(delta) > s.goal_yaw_tolerance:
                 segs.append(TurnSegment(t, point, heading, delta, turn_time_law(delta, L)))
         old = join.old_axle if (moving or join.prefix) else None
-        traj = PlannedTrajectory(
-            segs, self.model.d, (join.point, join.heading), old, s.blend_time, join.blend_t0
-        )
-        if old is not None and not join.prefix:
-            self._check_blend(traj, old, L)
-        return traj
+        start = (join.point, join.heading)
+        if old is None or join.prefix:
+            return PlannedTrajectory(segs, self.model.d, start, old, s.blend_time, join.blend_t0)
+        # a blend: the longest of blend_time, 1/2, 1/4 of it that keeps the limits (the
+        # blend adds velocity where the two motions part: a shorter one adds less)
+        error = None
+        for share in BLEND_SHARES:
+            bt = share * s.blend_time
+            traj = PlannedTrajectory(segs, self.model.d, start, old, bt, join.blend_t0)
+            try:
+                self._check_blend(traj, old, L)
+                return traj
+            except _CannotBlendError as exc:
+                if exc.slow:
+                    raise
+                error = error or exc
+        raise error
 
     def _context_behind(self, join: _Join) -> np.ndarray:
         """Axle points of the current reference over the last JOIN_CONTEXT m it drove in its
@@ -731,23 +880,36 @@ class PlanReference:
         return p[start:]
 
     def _check_blend(self, traj, old, limits):
-        """_CannotBlendError unless the blend keeps moving (a heading) and within the
-        torque allowed and twice the yaw acceleration limit."""
+        """_CannotBlendError unless the blend keeps moving (a heading), within the speed
+        limit, the torque allowed and twice the acceleration limits (tangential, lateral,
+        yaw: a blend is short)."""
         s = self.settings
-        t = np.linspace(0.0, s.blend_time, 101)
+        t = np.linspace(0.0, traj.blend_time, 101)
         m = traj.motion(t)
         speeds = [np.hypot(*old(t)[1].T), np.abs(m.speed)]
         slowest = min(float(x.min()) for x in speeds)
         if slowest < s.blend_min_speed:
             raise _CannotBlendError(f"speed {slowest:.3f} m/s during the blend", slow=True)
+        if np.abs(m.speed).max() > limits.max_speed * (1.0 + 1e-6):
+            raise _CannotBlendError(f"{np.abs(m.speed).max():.3f} m/s during the blend")
         peak = wheel_torque_peak(traj, self.model, t)
         if peak > s.torque_fraction * self.model.max_wheel_torque:
             raise _CannotBlendError(f"{peak:.1f} N m during the blend")
         if np.abs(m.alpha).max() > 2.0 * limits.max_yaw_acceleration:
             raise _CannotBlendError("yaw acceleration during the blend")
+        if np.abs(m.dspeed).max() > 2.0 * limits.max_acceleration:
+            raise _CannotBlendError("tangential acceleration during the blend")
+        if np.abs(m.speed * m.omega).max() > 2.0 * limits.max_lateral_acceleration:
+            raise _CannotBlendError("lateral acceleration during the blend")
 
-    def _motions(self, pts, yaws, informative):
-        """[('drive', CurvePath, reverse) | ('turn', None, heading)] for the polyline."""
+    def _motions(self, pts, yaws, informative, start_heading=None):
+        """[('drive', CurvePath, reverse) | ('turn', None, heading)] for the polyline.
+
+        start_heading: the heading at rest the motion starts from. A first drive whose
+        direction is within ``blend_max_heading`` of it starts along it and curves onto the
+        plan inside the corridor (``_curved_start``) instead of turning in place first: a
+        re-plan from rest (a noisy planner's slightly different first chord) is driven, not
+        an endless sequence of small in-place turns."""
         s = self.settings
         if len(pts) < 2:
             return []
@@ -774,7 +936,12 @@ class PlanReference:
             cuts = np.flatnonzero(turn > s.pivot_angle) + 1  # vertices where to turn in place
             bounds = np.concatenate([[0], cuts, [len(verts) - 1]])
             for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-                path = CurvePath.from_polyline(verts[a : b + 1], budget)
+                piece, room = verts[a : b + 1], budget
+                if start_heading is not None and not out:
+                    piece, room = _curved_start(
+                        piece, start_heading, leg.reverse, budget, s.blend_max_heading
+                    )
+                path = CurvePath.from_polyline(piece, room)
                 out.append(("drive", path, leg.reverse))
         return out
 
@@ -793,6 +960,7 @@ class _DeferError(Exception):
 
 
 JOIN_CONTEXT = 1.0  # m of the plan behind the join point kept when smoothing it
+BLEND_SHARES = (1.0, 0.5, 0.25)  # of blend_time, tried in turn
 
 
 def _back_from(xy, k, distance):
@@ -801,6 +969,26 @@ def _back_from(xy, k, distance):
     behind = np.cumsum(step[::-1])
     far = np.flatnonzero(behind >= distance)
     return int(k - 1 - far[0]) if len(far) else 0
+
+
+def _curved_start(verts, heading, reverse, budget, max_angle):
+    """(vertices, fillet budget) of a first drive that leaves verts[0] along the robot's
+    ``heading`` (the path's tangent: heading + pi in reverse): a vertex l along it is
+    inserted, l sin|delta| <= budget / 2 from the first chord (delta its angle to the
+    heading), so the fillets at it and at the next vertex (whose legs it moved by up to
+    that) get budget / 2 and the whole stays within the corridor. Unchanged when delta is
+    negligible or above max_angle (turn in place). The budget: one per inner vertex."""
+    chord = verts[1] - verts[0]
+    length = float(np.hypot(*chord))
+    tangent = heading + (math.pi if reverse else 0.0)
+    delta = float(wrap(math.atan2(chord[1], chord[0]) - tangent))
+    if abs(delta) <= 1e-6 or abs(delta) > max_angle or length <= 0.0:
+        return verts, budget
+    ell = min(0.5 * length, 0.5 * budget / math.sin(abs(delta)))
+    v = verts[0] + ell * np.array([math.cos(tangent), math.sin(tangent)])
+    room = np.full(len(verts) - 1, budget)  # inner vertices of the new polyline
+    room[:2] = 0.5 * budget
+    return np.vstack([verts[:1], v[None, :], verts[1:]]), room
 
 
 def _nearest_segment(xy, point):
@@ -824,8 +1012,11 @@ class _OffsetPath:
         self.start_point, self.start_heading = p[0], float(th[0])
         self.end_point, self.end_heading = p[1], float(th[1])
 
-    def evaluate(self, s, extrapolate=True):
-        return self.base.evaluate(np.asarray(s) + self.s_from, extrapolate)
+    def evaluate(self, s, extrapolate=True, positions=True):
+        return self.base.evaluate(np.asarray(s) + self.s_from, extrapolate, positions)
+
+    def curvature_second(self, s):
+        return self.base.curvature_second(np.asarray(s) + self.s_from)
 
     def pieces_at(self, s):
         return self.base.pieces_at(np.asarray(s) + self.s_from)

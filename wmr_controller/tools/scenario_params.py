@@ -61,7 +61,9 @@ def node_parameters(
         "integration_step": scenario.integration_step,
         "publish_period": period,
         "duration": float(duration if duration is not None else scenario.duration),
-        "min_odom_subscribers": 1 + recording + live,  # robot time starts once all listen
+        # robot time starts once all listen: ct_controller, path_publisher (its joins and
+        # checks; lockstep: its acks), the recorder, the live view
+        "min_odom_subscribers": 2 + recording + live,
         **{f"initial_state.{k}": float(getattr(state, k)) for k in STATE_UNITS},
         **_robot(scenario.plant),
     }
@@ -76,6 +78,7 @@ def node_parameters(
     path = {
         "use_sim_time": sim_time,
         "point_spacing": period,
+        **_robot(scenario.controller_robot),  # the model plans are timed with (torque check)
         "robot.cg_offset": scenario.plant.cg_offset,
         "lockstep.participate": lockstep,
         **parameters_of_trajectory(scenario.trajectory_spec),
