@@ -84,13 +84,16 @@ MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
 
 
 def _drain(executor, node, seconds: float) -> None:
-    """Keep taking messages for up to ``seconds`` after the stop, until none came for 0.1 s
-    (``node.last_message_wall``): what the last samples sent is still on its way."""
+    """Keep taking messages for up to ``seconds`` after the stop, until a 0.1 s wait brings
+    none (``node.last_message_wall`` unchanged): what was received but not yet taken on a
+    loaded machine, and what the last samples sent, is still handled."""
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline and rclpy.ok():
-        if time.monotonic() - getattr(node, "last_message_wall", 0.0) > 0.1:
+        before, waited = getattr(node, "last_message_wall", 0.0), time.monotonic()
+        executor.spin_once(timeout_sec=0.1)
+        idle = time.monotonic() - waited >= 0.09  # timed out: nothing at all was ready
+        if idle and getattr(node, "last_message_wall", 0.0) == before:
             return
-        executor.spin_once(timeout_sec=0.02)
 
 
 def wants_help(argv) -> bool:

@@ -36,7 +36,7 @@ from wmr_controller.recording.qos_profiles import QosProfileRecord
 from wmr_controller.runtime.recording_params import recorder_spec
 
 DISCOVERY_PERIOD_S = 0.25
-DRAIN_S = 0.5  # at the end, wall time to take the messages still on their way
+DRAIN_S = 1.0  # at the end, at most this wall time to take the messages still on their way
 LOOP_TOPICS = (ODOM, JOINT_STATES, WHEEL_COMMANDS, TRACKING_ERROR, CLOCK, DESIRED_TRAJECTORY)
 # Deep enough to ride out a chunk compression stall at >10k msg/s without the DDS reader
 # history overwriting samples.
