@@ -31,7 +31,11 @@ from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.nodes.reference_msgs import sampled_from_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.controller import Reference, TrackingController
-from wmr_controller.runtime.controller_params import build_law, controller_spec
+from wmr_controller.runtime.controller_params import (
+    build_law,
+    build_predictor,
+    controller_spec,
+)
 from wmr_controller.runtime.lockstep import command_label
 from wmr_controller.runtime.tick_stats import TickStats
 from wmr_controller.runtime.warnings import ThrottledWarnings
@@ -48,6 +52,7 @@ class ControllerNode(Node):
         self.core = TrackingController(
             build_law(values), values["input_timeout"], values["trigger"]
         )
+        self.core.set_predictor(build_predictor(values))
         self.warnings = ThrottledWarnings(self.get_logger())
         self.stats = TickStats(self.period)
         self.commands_published = 0
@@ -74,9 +79,14 @@ class ControllerNode(Node):
                 self, self._idle, self._lockstep_failed, values["lockstep.silence_timeout"]
             )
         self.timer = self.create_timer(self.period, self._on_timer)
+        predicting = "off"
+        if self.core.predicting():
+            latency = values["prediction.actuation_latency"]
+            predicting = f"to the odometry's age + {latency * 1e3:g} ms"
         self.get_logger().info(
             f"{values['controller_type']} every {self.period * 1e3:g} ms, trigger "
-            f"{values['trigger']}, input_timeout {values['input_timeout']} s"
+            f"{values['trigger']}, input_timeout {values['input_timeout']} s, prediction "
+            f"{predicting}"
         )
 
     def _on_params_set(self, names: set[str]):
@@ -88,6 +98,9 @@ class ControllerNode(Node):
                 self.get_logger().error(f"law not changed: {exc}")
         if "input_timeout" in names:
             self.core.set_input_timeout(values["input_timeout"])
+        predictor = self.core.predictor  # changes keep the commands it has learnt
+        predictor.enabled = values["prediction.enabled"]
+        predictor.set_actuation_latency(values["prediction.actuation_latency"])
 
     # ---- inputs ----------------------------------------------------------------------------
     def _on_odom(self, msg: Odometry):
@@ -147,7 +160,7 @@ class ControllerNode(Node):
         if result.output is not None:
             out = result.output
             err = self._error_msg
-            err.header.stamp = ns_to_stamp(now_ns)
+            err.header.stamp = ns_to_stamp(result.error_ns)  # t_k, or when the command acts
             err.position = [float(v) for v in out.error]
             err.velocity = [float(v) for v in out.error_rate]
             err.effort = [float(v) for v in out.tau3]

@@ -66,6 +66,7 @@ class SampleResult:
     output: ControlOutput | None  # None when the watchdog held zero torque
     fault: Fault | None  # why zero torque was commanded, or None
     notice: str | None = None  # something to say once (the reference turned infeasible)
+    error_ns: int | None = None  # the instant output.error is for (stamp_ns unless predicted)
 
 
 def odometry_from_body_twist(stamp_ns, x, y, yaw, vx_body, vy_body, omega) -> Odometry | None:
@@ -139,6 +140,7 @@ class TrackingController:
         self.samples = 0
         self.zero_samples = 0
         self._told_infeasible = False
+        self.predictor = None  # a runtime.predictor.StatePredictor, used with the timer trigger
 
     def set_law(self, law) -> None:
         """A new law (new gains or type) takes effect at the next sample, from reset state."""
@@ -147,6 +149,18 @@ class TrackingController:
 
     def set_input_timeout(self, seconds: float) -> None:
         self.input_timeout_ns = int(round(seconds * NS))
+
+    def set_predictor(self, predictor) -> None:
+        """Run the law on the state ``predictor`` predicts to the instant its command acts,
+        while ``predictor.enabled`` (it learns the commands sent either way; None: the
+        odometry as received). Only with the timer trigger: with the odom trigger (lockstep)
+        each sample is its odometry's instant and the plant holds the answer from then on,
+        so there is no latency to predict through."""
+        self.predictor = predictor
+
+    def predicting(self) -> bool:
+        p = self.predictor
+        return p is not None and p.enabled and self.trigger == "timer"
 
     def accept_odometry(self, stamp_ns, x, y, orientation, vx_body, vy_body, omega, now_ns):
         """Take an odometry message (pose of the CG, ``orientation`` an (x, y, z, w) unit
@@ -211,7 +225,19 @@ class TrackingController:
         """One sample at now_ns; dt is the sample period (the law's integration step)."""
         self.samples += 1
         self.answered_ns = now_ns
+        result = self._sample(now_ns, dt)
+        if self.predictor is not None and self.trigger == "timer":  # every command, zeros too
+            keep = now_ns - self.input_timeout_ns  # no older odometry is ever used
+            self.predictor.command_sent(now_ns, result.tau_wheels, keep)
+        return result
+
+    def _sample(self, now_ns: int, dt: float) -> SampleResult:
         reason = self.fault(now_ns)
+        if reason is None and self.predicting():
+            act_ns = self.predictor.target_ns(now_ns)
+            if not self.reference.covers(act_ns):
+                text = "reference window ends before the instant this sample's command acts"
+                reason = Fault("reference_ended", text)
         if reason is not None:
             self.faulted = True
             self.zero_samples += 1
@@ -220,10 +246,14 @@ class TrackingController:
             self.law.reset()
             self.faulted = False
         odom, ref = self.odometry, self.reference
-        t = (now_ns - ref.stamp_ns) / NS
+        q, dq, at_ns = odom.q, odom.dq, now_ns
+        if self.predicting():  # the state and the reference at the instant the command acts
+            at_ns = self.predictor.target_ns(now_ns)
+            q, dq = self.predictor.predict(odom.stamp_ns, q, dq, at_ns)
+        t = (at_ns - ref.stamp_ns) / NS
         q_d, dq_d, d2q_d = ref.trajectory.sample(t)
         try:
-            out = self.law.compute(odom.q, odom.dq, q_d, dq_d, d2q_d, dt)
+            out = self.law.compute(q, dq, q_d, dq_d, d2q_d, dt)
         except ConfigError as exc:  # the law refuses a non-finite input
             return self._refuse_output(now_ns, Fault("law_input", f"law refused its input: {exc}"))
         if not all(math.isfinite(v) for v in (*out.tau_wheels, *out.error)):
@@ -233,7 +263,7 @@ class TrackingController:
         infeasible = getattr(self.law, "infeasible_reference_seen", False)
         notice = INFEASIBLE_NOTICE if infeasible and not self._told_infeasible else None
         self._told_infeasible = infeasible
-        return SampleResult(now_ns, out.tau_wheels, out, None, notice)
+        return SampleResult(now_ns, out.tau_wheels, out, None, notice, at_ns)
 
     def _refuse_output(self, now_ns: int, reason: Fault) -> SampleResult:
         """Zero torque instead of a torque that cannot be trusted; the law restarts from its

@@ -11,6 +11,7 @@ from wmr_controller.laws.base import GAIN_LIMIT, GAIN_TERMS, SAMPLE_PERIOD
 from wmr_controller.laws.parameters import GAIN_DEFAULTS, law_mapping
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.runtime.lockstep import participant_specs
+from wmr_controller.runtime.predictor import StatePredictor
 from wmr_sim.model import DiffDriveModel
 from wmr_sim.robot_file import robot_from_parameters, robot_param_specs
 
@@ -21,6 +22,38 @@ def build_law(values: dict):
     """The law the (validated) parameters describe, with the controller's own model."""
     model = DiffDriveModel(robot_from_parameters(values))
     return make_law(law_mapping(values), model)
+
+
+def prediction_specs() -> tuple:
+    """``prediction.*``: the law on the state predicted to when its command acts
+    (runtime/predictor.py)."""
+    return (
+        boolean(
+            "prediction.enabled",
+            True,
+            "Run the law on the odometry predicted, by the controller's model under the "
+            "commands sent, to the instant its command acts (timer trigger only: lockstep has "
+            "no latency)",
+        ),
+        double(
+            "prediction.actuation_latency",
+            0.0,
+            "From the sample instant to when its command acts on the wheels (transport, the "
+            "drive's cycle); the odometry's age is measured from its stamp",
+            "s",
+            0.0,
+            1.0,
+        ),
+    )
+
+
+def build_predictor(values: dict) -> StatePredictor:
+    """The predictor the (validated) parameters describe, with the controller's own model."""
+    return StatePredictor(
+        DiffDriveModel(robot_from_parameters(values)),
+        values["prediction.actuation_latency"],
+        values["prediction.enabled"],
+    )
 
 
 def _law_problem(values: dict) -> str | None:
@@ -43,6 +76,7 @@ def controller_spec() -> NodeSpec:
             1e-3,
             60.0,
         ),
+        *prediction_specs(),
         double(
             "integral_limit",
             0.0,
