@@ -221,3 +221,18 @@ def test_a_window_that_ends_before_the_acting_instant_is_a_fault():
     assert r.tau_wheels == (0.0, 0.0) and r.fault.kind == "reference_ended"
     # and the zero it commanded is one of the commands the next prediction applies
     assert c.predictor.torque_at(10**12) == (0.0, 0.0)
+
+
+def test_a_prediction_that_overflows_gives_zero_torque_with_the_reason():
+    """Odometry far outside any robot's range (accepted up to 1e9): the model's quadratic
+    terms overflow within the horizon. No torque is computed from it."""
+    c = core()
+    c.accept_reference(reference())
+    quat = (0.0, 0.0, 0.0, 1.0)
+    assert c.accept_odometry(0, 0.0, 0.0, quat, 1e9, MODEL.d * 1e3, 1e3, 0) is None
+    assert c.predictor.predict(0, c.odometry.q, c.odometry.dq, 20_000_000) is None
+    r = c.sample(20_000_000, 0.02)
+    assert r.tau_wheels == (0.0, 0.0) and r.fault.kind == "prediction" and c.faulted
+    # good odometry again: the law runs, from its reset state
+    feed(c, 40_000_000)
+    assert c.sample(40_000_000, 0.02).fault is None

@@ -249,7 +249,11 @@ class TrackingController:
         q, dq, at_ns = odom.q, odom.dq, now_ns
         if self.predicting():  # the state and the reference at the instant the command acts
             at_ns = self.predictor.target_ns(now_ns)
-            q, dq = self.predictor.predict(odom.stamp_ns, q, dq, at_ns)
+            predicted = self.predictor.predict(odom.stamp_ns, q, dq, at_ns)
+            if predicted is None:
+                text = "prediction not finite: odometry or commands beyond the model's range"
+                return self._refuse_output(now_ns, Fault("prediction", text))
+            q, dq = predicted
         t = (at_ns - ref.stamp_ns) / NS
         q_d, dq_d, d2q_d = ref.trajectory.sample(t)
         try:
