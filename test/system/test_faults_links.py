@@ -6,136 +6,38 @@ waits for the command answering each odometry sample: one dropped message stalls
 and a delay costs no robot time at all; fast mode runs the robot on the plant's /clock, which
 a wall-clock delay cannot be expressed in.
 
-``python -m pytest test/test_faults_links.py -s`` prints the measured sweep table that
-docs/reliability.md quotes.
+``python -m pytest test/system/test_faults_links.py -s`` prints the measured sweep tables that
+docs/reliability.md quotes. The rig itself: test/link_rig.py.
 """
 
 import math
 import time
 
-import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
 
-from nav_msgs.msg import Odometry  # noqa: E402
-from nodes_harness import executor_with, overrides, spin_until  # noqa: E402
-from process_harness import max_gap, sent  # noqa: E402
+from link_rig import (  # noqa: E402
+    CIRCLE,
+    COMMAND_TIMEOUT,
+    INPUT_TIMEOUT,
+    NEUTRAL,
+    NS,
+    T,
+    closed_loop,
+    measure,
+    set_link,
+    set_params,
+    spin_for,
+)
+from nodes_harness import executor_with, spin_until  # noqa: E402
+from process_harness import max_gap  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from wmr_controller.nodes.controller_node import ControllerNode  # noqa: E402
-from wmr_controller.nodes.link_node import LinkNode  # noqa: E402
-from wmr_controller.nodes.messages import stamp_to_ns  # noqa: E402
-from wmr_controller.nodes.path_publisher_node import PathPublisherNode  # noqa: E402
 from wmr_controller.runtime.link import LinkCore, LinkSettings  # noqa: E402
-from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
-from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
-from wmr_sim.plant_node import PlantNode  # noqa: E402
 
-NS = 1_000_000_000
-T = 0.02
-INPUT_TIMEOUT = 0.2
-COMMAND_TIMEOUT = 0.2
 SLACK = 0.05  # executor and DDS latency on a loaded 2-core machine [s]
-CMD = "/wheel_effort_controller/commands"
-CIRCLE = {
-    "trajectory": {"type": "circle", "radius": 1.0, "speed": 0.3},
-    "controller": {"type": "pd_digital", "kp": 9.0, "kv": 6.0, "sample_period": T},
-    "duration": 60.0,
-}
-
-
-class Observer:
-    """Everything the test sees, with the ROS (wall) time it arrived. The true tracking error
-    is the plant's own state (/odom_raw, before the link) against the analytic reference."""
-
-    def __init__(self, context):
-        self.node = Node("observer", context=context)
-        self.odom, self.commands, self.efforts, self.truth = [], [], [], []
-        self.reference = None  # (trajectory, origin_ns): set once the path publisher exists
-        sub = self.node.create_subscription
-        sub(Odometry, "/odom", lambda m, i: self.odom.append(sent(i)), 1000)
-        sub(Odometry, "/odom_raw", self._on_truth, 1000)
-        sub(
-            Float64MultiArray,
-            CMD,
-            lambda m, i: self.commands.append((sent(i), tuple(m.data))),
-            1000,
-        )
-        sub(
-            JointState,
-            "/joint_states",
-            lambda m: self.efforts.append((stamp_to_ns(m.header.stamp), tuple(m.effort))),
-            1000,
-        )
-
-    def now(self) -> int:
-        return self.node.get_clock().now().nanoseconds
-
-    def _on_truth(self, msg):
-        if self.reference is None:
-            return
-        trajectory, origin_ns = self.reference
-        t_ns = stamp_to_ns(msg.header.stamp)
-        q_d = trajectory.evaluate((t_ns - origin_ns) / NS)[0]
-        p = msg.pose.pose.position
-        self.truth.append((t_ns, math.hypot(q_d[0] - p.x, q_d[1] - p.y)))
-
-    def position_errors(self, start_ns, end_ns):
-        return np.array([e for t, e in self.truth if start_ns <= t < end_ns])
-
-
-def closed_loop(context, odom_link=None, command_link=None):
-    params = node_parameters(parse_scenario(CIRCLE), "realtime")
-    params["ct_controller"]["input_timeout"] = INPUT_TIMEOUT
-    params["plant_sim"].update(command_timeout=COMMAND_TIMEOUT, duration=0.0)
-
-    def link(name, topic_in, topic_out, message_type, extra):
-        values = {"input_topic": topic_in, "output_topic": topic_out}
-        values.update(message_type=message_type, seed=hash(name) % 1000, **(extra or {}))
-        return LinkNode(name, context=context, parameter_overrides=overrides(values))
-
-    nodes = {
-        "odom_link": link("odom_link", "/odom_raw", "/odom", "nav_msgs/msg/Odometry", odom_link),
-        "command_link": link(
-            "command_link", "/cmd_raw", CMD, "std_msgs/msg/Float64MultiArray", command_link
-        ),
-        "plant_sim": PlantNode(
-            context=context,
-            parameter_overrides=overrides(params["plant_sim"]),
-            cli_args=["--ros-args", "-r", "/odom:=/odom_raw"],
-        ),
-        "ct_controller": ControllerNode(
-            context=context,
-            parameter_overrides=overrides(params["ct_controller"]),
-            cli_args=["--ros-args", "-r", f"{CMD}:=/cmd_raw"],
-        ),
-    }
-    observer = Observer(context)
-    nodes["path_publisher"] = PathPublisherNode(
-        context=context, parameter_overrides=overrides(params["path_publisher"])
-    )
-    path = nodes["path_publisher"]
-    observer.reference = (path.trajectory, path.origin_ns)
-    # single-threaded: the observer's callbacks take message info (source timestamps), which
-    # rclpy's EventsExecutor refuses
-    executor = executor_with(context, [*nodes.values(), observer.node], kind="single")
-    ctrl = nodes["ct_controller"]
-    closed = spin_until(executor, lambda: ctrl.core.samples - ctrl.core.zero_samples > 10, 10.0)
-    assert closed, "loop never closed"
-    return nodes, observer, executor
-
-
-def spin_for(executor, seconds):
-    spin_until(executor, lambda: False, seconds)
-
-
-def set_link(node, **values):
-    results = node.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-    assert all(r.successful for r in results), results
 
 
 @pytest.mark.timeout(60)
@@ -222,45 +124,33 @@ SWEEP = [  # (label, settings of both links)
         | {"duplicate_rate": 0.1, "reorder_rate": 0.1},
     ),
 ]
-NEUTRAL = {"delay": 0.0, "jitter": 0.0, "drop_rate": 0.0, "duplicate_rate": 0.0}
-NEUTRAL |= {"reorder_rate": 0.0, "jitter_distribution": "uniform"}
 SETTLE, MEASURE = 1.0, 2.0  # s per segment
 
 
 @pytest.mark.timeout(90)
-def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context):
+@pytest.mark.parametrize("prediction", ["off", "on"])
+def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, prediction):
     """One running loop, the links reconfigured segment by segment; each row measured over the
-    last MEASURE seconds of its segment. Both directions get the same settings."""
-    nodes, obs, executor = closed_loop(ros_context)
+    last MEASURE seconds of its segment. Both directions get the same settings. With the
+    prediction on, its actuation latency is set to the command link's delay."""
+    nodes, obs, executor = closed_loop(
+        ros_context, controller={"prediction.enabled": prediction == "on"}
+    )
     ctrl, plant = nodes["ct_controller"], nodes["plant_sim"]
     links = (nodes["odom_link"], nodes["command_link"])
     rows = []
     for label, settings in SWEEP:
         for link in links:
             set_link(link, **(NEUTRAL | settings))
-        spin_for(executor, SETTLE)
-        start, samples, zeros = obs.now(), ctrl.core.samples, ctrl.core.zero_samples
-        backwards = ctrl.warnings.counts["odometry_backwards"]
-        spin_for(executor, MEASURE)
-        end = obs.now()
-        errors = obs.position_errors(start, end)
-        efforts = [e for t, e in obs.efforts if start <= t < end]
-        rows.append(
-            {
-                "label": label,
-                "rms_mm": 1e3 * float(np.sqrt(np.mean(errors**2))),
-                "max_mm": 1e3 * float(errors.max()),
-                "zero_torque_samples": (ctrl.core.zero_samples - zeros)
-                / (ctrl.core.samples - samples),
-                "plant_zero_effort": sum(e == (0.0, 0.0) for e in efforts) / len(efforts),
-                "odometry_refused": ctrl.warnings.counts["odometry_backwards"] - backwards,
-            }
-        )
-        commands = [c for t, c in obs.commands if start <= t < end]
+        set_params(ctrl, **{"prediction.actuation_latency": settings.get("delay", 0.0)})
+        row = measure(nodes, obs, executor, SETTLE, MEASURE)
+        rows.append({"label": label, **row})
+        commands = [c for t, c in obs.commands if row["start_ns"] <= t < row["end_ns"]]
         limit = plant.sim.model.max_wheel_torque
         assert all(math.isfinite(v) and abs(v) <= limit for c in commands for v in c)
     executor.shutdown()
     print(
+        f"\nprediction {prediction}"
         "\n| link (both directions) | true position error RMS / max [mm] | controller samples "
         "at zero torque | plant ticks at zero effort | odometry refused (older) |"
         "\n|---|---|---|---|---|"
@@ -284,12 +174,15 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context):
     for label in ("ideal link", "drop 20 %", "drop 50 %", "delay 100 ms"):
         assert by[label]["zero_torque_samples"] < 0.02, by[label]
     # How the error grows with delay and loss (the robot leads the reference by v times the
-    # odometry's age at use) is asserted on the seeded virtual-time loop
-    # (test_virtual_loop.py), where the ages are exact: here they include how late each
-    # node runs on the machine, which no margin bounds on a loaded one.
+    # odometry's age at use), and what the prediction removes of it, are asserted on the
+    # seeded virtual-time loop (test/runtime/test_virtual_loop.py), where the ages are exact:
+    # here they include how late each node runs on the machine, which no margin bounds on a
+    # loaded one.
     # reordered/duplicated odometry is older than what the controller has: refused, counted
     assert by[SWEEP[-1][0]]["odometry_refused"] > 0
     assert by["ideal link"]["odometry_refused"] == 0
+    if prediction == "on":  # it predicted through the odometry's age at every sample it ran
+        assert ctrl.core.predictor.predictions >= ctrl.core.samples - ctrl.core.zero_samples
 
 
 @pytest.mark.timeout(60)

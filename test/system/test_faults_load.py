@@ -2,9 +2,9 @@
 on, as separate processes. The controller's TickStats count missed ticks and overruns; the
 recorded bag shows which odometry every published sample was computed from.
 
-Which odometry: the controller publishes e = q_d(t_k) - q on /tracking_error stamped with
-the sample instant t_k, so q = q_d(t_k) - e, with q_d from the recorded reference windows;
-the robot moves 0.6 mm per period, so q names exactly one recorded /odom message.
+Which odometry: the controller (prediction off) publishes e = q_d(t_k) - q on /tracking_error
+stamped with the sample instant t_k, so q = q_d(t_k) - e, with q_d from the recorded reference
+windows; the robot moves 0.6 mm per period, so q names exactly one recorded /odom message.
 """
 
 import json
@@ -91,7 +91,13 @@ def test_loop_at_2_ms_with_recorder_never_uses_stale_odometry(
     params_path, _ = write_params(
         tmp_path,
         CIRCLE_FAST,
-        ct_controller={"input_timeout": INPUT_TIMEOUT, "metrics_file": str(metrics)},
+        # without the prediction: e is then against the odometry itself, which is how this
+        # test tells which odometry a sample used (the watchdog is the same either way)
+        ct_controller={
+            "input_timeout": INPUT_TIMEOUT,
+            "metrics_file": str(metrics),
+            "prediction.enabled": False,
+        },
         plant_sim={"command_timeout": 10 * T},
     )
     bag = tmp_path / "bag"
