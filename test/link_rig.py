@@ -148,11 +148,16 @@ def measure(nodes, obs, executor, settle, seconds):
     spin_for(executor, settle)
     start, samples, zeros = obs.now(), ctrl.core.samples, ctrl.core.zero_samples
     backwards = ctrl.warnings.counts["odometry_backwards"]
+    ticks = len(ctrl.stats.intervals)
     spin_for(executor, seconds)
     end = obs.now()
     errors = obs.position_errors(start, end)
     efforts = [e for t, e in obs.efforts if start <= t < end]
+    plant_ticks = np.diff([t for t, _ in obs.truth if start <= t < end]) / NS
     return {
+        # how late the nodes ran (a loaded machine): the longest gaps between their ticks [ms]
+        "controller_gap_max_ms": 1e3 * max(ctrl.stats.intervals[ticks:], default=math.inf),
+        "plant_gap_max_ms": 1e3 * float(plant_ticks.max()) if len(plant_ticks) else math.inf,
         "rms_mm": 1e3 * float(np.sqrt(np.mean(errors**2))),
         "max_mm": 1e3 * float(errors.max()),
         "zero_torque_samples": (ctrl.core.zero_samples - zeros) / (ctrl.core.samples - samples),

@@ -28,6 +28,23 @@ ct_controller:
       bounds<>:
       - 0.001
       - 60.0
+  prediction:
+    enabled:
+      type: bool
+      default_value: true
+      description: 'Run the law on the odometry predicted, by the controller''s model
+        under the commands sent, to the instant its command acts (timer trigger only:
+        lockstep has no latency)'
+    actuation_latency:
+      type: double
+      default_value: 0.0
+      description: From the sample instant to when its command acts on the wheels
+        (transport, the drive's cycle); the odometry's age is measured from its stamp
+        [s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1.0
   integral_limit:
     type: double
     default_value: 0.0

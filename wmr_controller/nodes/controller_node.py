@@ -3,7 +3,9 @@
 Subscribes /odom (nav_msgs/Odometry) and /desired_trajectory (trajectory_msgs/JointTrajectory);
 publishes /wheel_effort_controller/commands (std_msgs/Float64MultiArray [left, right] N m) and
 /tracking_error (sensor_msgs/JointState: name [x, y, theta], position = e, velocity = de,
-effort = tau3). Parameters: runtime/controller_params.py; all the logic: TrackingController.
+effort = tau3, stamped with the instant e is for: t_k, or with the prediction the instant the
+command acts). Parameters: runtime/controller_params.py; all the logic: TrackingController and
+its StatePredictor (runtime/predictor.py).
 """
 
 from __future__ import annotations

@@ -13,6 +13,10 @@ not finite or above MAX_INPUT_MAGNITUDE, a stamp further in the future than inpu
 (never usable, and it would make every later stamp look old) or older than the previous one
 is refused with the reason. With the ``odom`` trigger (lockstep) each accepted odometry is one
 sample, answered once, and only once a reference covers it (``pending_sample``).
+
+With the ``timer`` trigger and a ``StatePredictor`` (runtime/predictor.py) enabled, the law
+runs on the odometry predicted to the instant the sample's command acts (t_k + the actuation
+latency) against the reference at that instant; the predictor learns every command sent.
 """
 
 from __future__ import annotations

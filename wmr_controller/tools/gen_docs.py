@@ -54,8 +54,10 @@ Message conventions:
   `linear.x = v`, `linear.y = cg_offset * omega` (the CG is ahead of the axle), `angular.z = omega`.
 - `/wheel_effort_controller/commands`: `[left, right]` wheel torques in N m, the ros2_control
   `JointGroupEffortController` convention.
-- `/tracking_error`: stamped with the sample instant; `name = [x, y, theta]`, `position` = e =
-  q_d - q (heading wrapped), `velocity` = de, `effort` = tau3, the generalized force of eq. 4.
+- `/tracking_error`: stamped with the instant the error is for: the sample instant, or, with
+  `prediction.enabled` (timer trigger), the instant the sample's command acts (t_k +
+  `prediction.actuation_latency`); `name = [x, y, theta]`, `position` = e = q_d - q (heading
+  wrapped; q predicted), `velocity` = de, `effort` = tau3, the generalized force of eq. 4.
 - `/joint_states`: the two wheel joints: angle, rate, applied (saturated) effort.
 
 Sampling: in the node every law is sampled at `sample_period`; the paper's continuous PD and PID
@@ -63,6 +65,10 @@ CT become their sampled forms there (the offline `experiment` keeps them continu
 at every integration step). In `lockstep` the plant publishes `/clock` and `/odom` at t_k, the
 controller (`trigger: odom`) answers that sample, the plant holds the command over
 [t_k, t_k + T) and advances: a lockstep run reproduces the offline simulator sample for sample.
+With the timer trigger (realtime, fast) the odometry a sample uses is older than t_k, and its
+command acts later still: `prediction.enabled` (default on) runs the law on the odometry
+predicted to that instant (docs/controllers.md, "Latency"); with the odom trigger it does
+nothing (no latency to predict through).
 """
 
 
