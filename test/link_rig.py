@@ -154,6 +154,7 @@ def measure(nodes, obs, executor, settle, seconds):
     errors = obs.position_errors(start, end)
     efforts = [e for t, e in obs.efforts if start <= t < end]
     plant_ticks = np.diff([t for t, _ in obs.truth if start <= t < end]) / NS
+    assert len(errors) > 1, f"{len(errors)} plant odometry observed in {seconds} s (starved?)"
     return {
         # how late the nodes ran (a loaded machine): the longest gaps between their ticks [ms]
         "controller_gap_max_ms": 1e3 * max(ctrl.stats.intervals[ticks:], default=math.inf),

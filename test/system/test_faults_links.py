@@ -125,6 +125,7 @@ SWEEP = [  # (label, settings of both links)
     ),
 ]
 SETTLE, MEASURE = 1.0, 2.0  # s per segment
+LATE = 5e3 * T  # ms: a node that did not tick for 5 periods ran late (input_timeout is 10)
 
 
 @pytest.mark.timeout(90)
@@ -162,17 +163,26 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
             f"{r['odometry_refused']} |"
         )
     by = {r["label"]: r for r in rows}
+    # What follows assumes the nodes ran on time: a row in which the controller or the plant
+    # did not tick for more than LATE (measured) is reported, not checked. A stalled node
+    # ages the odometry by its stall, the controller's watchdog then trips without any loss
+    # (on a 2-core machine at a load of 10 a stall lasts seconds)
+    on_time = [r for r in rows if max(r["controller_gap_max_ms"], r["plant_gap_max_ms"]) < LATE]
+    late = [r["label"] for r in rows if r not in on_time]
+    if late:
+        print(f"not checked (a node did not tick for more than {LATE:g} ms): {late}")
     # graceful: no configuration of the sweep loses the path. The controller acts on
     # odometry at most input_timeout old and the plant holds a command at most
     # command_timeout, so the robot leads the reference by at most v times their sum, plus
     # what the 20 ms of the period and the law's transient add (2 cm)
     speed = CIRCLE["trajectory"]["speed"]
     bound_mm = 1e3 * (speed * (INPUT_TIMEOUT + COMMAND_TIMEOUT + T) + 0.02)
-    assert all(r["max_mm"] < bound_mm for r in rows), rows
+    assert all(r["max_mm"] < bound_mm for r in on_time), on_time
     # the watchdogs trip only when input_timeout / T = 10 odometry samples in a row are lost:
     # at a drop rate p that is the fraction p^10 of the samples (0.1 % at 50 %, 11 % at 80 %)
-    for label in ("ideal link", "drop 20 %", "drop 50 %", "delay 100 ms"):
-        assert by[label]["zero_torque_samples"] < 0.02, by[label]
+    for r in on_time:
+        if r["label"] in ("ideal link", "drop 20 %", "drop 50 %", "delay 100 ms"):
+            assert r["zero_torque_samples"] < 0.02, r
     # How the error grows with delay and loss (the robot leads the reference by v times the
     # odometry's age at use), and what the prediction removes of it, are asserted on the
     # seeded virtual-time loop (test/runtime/test_virtual_loop.py), where the ages are exact:
