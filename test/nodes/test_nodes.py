@@ -16,7 +16,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from wmr_controller.nodes.messages import ns_to_stamp, yaw_to_quaternion  # noqa: E402
+from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion  # noqa: E402
+from wmr_controller.runtime.lockstep import parse_command_label  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
 
@@ -240,4 +241,56 @@ def test_fast_clock_mode_drives_sim_time_and_the_controller_timer(ros_context):
     assert ctrl.get_clock().now().nanoseconds >= 3_900_000_000
     worst = max(m["max_abs"] for m in ctrl.core.metrics.as_dict().values())
     assert worst < 0.05  # on a feasible reference from a consistent start
+    executor.shutdown()
+
+
+@pytest.mark.timeout(60)
+def test_controller_predicts_to_when_its_command_acts_and_says_so(ros_context):
+    """Realtime: with the prediction the error is for t_k + actuation_latency (stamped so) and
+    the robot is predicted under the commands sent; both parameters act at runtime."""
+    params = node_parameters(parse_scenario(HOLD), "realtime")
+    nodes = make_nodes(ros_context, params, names=("path_publisher", "ct_controller"))
+    ctrl = nodes["ct_controller"]
+    fake = Node("fake_plant", context=ros_context)
+    odom_pub = fake.create_publisher(Odometry, "/odom", 10)
+    labels, samples = set(), []  # t_k of each command (its label); (stamp, e_x) of each error
+    fake.create_subscription(
+        Float64MultiArray,
+        "/wheel_effort_controller/commands",
+        lambda m: labels.add(parse_command_label(m.layout.dim[0].label)[1]),
+        100,
+    )
+    fake.create_subscription(
+        JointState,
+        "/tracking_error",
+        lambda m: samples.append((stamp_to_ns(m.header.stamp), m.position[0])),
+        100,
+    )
+
+    def publish():  # a robot standing 0.1 m behind the hold pose, whatever it is commanded
+        msg = Odometry()
+        msg.header.stamp = fake.get_clock().now().to_msg()
+        msg.pose.pose.position.x = -0.1
+        msg.pose.pose.orientation = yaw_to_quaternion(0.0)
+        odom_pub.publish(msg)
+
+    fake.create_timer(0.02, publish)
+    executor = executor_with(ros_context, [*nodes.values(), fake], kind="single")
+    latency = 0.03
+    ctrl.set_parameters([Parameter("prediction.actuation_latency", value=latency)])
+    assert spin_until(executor, lambda: len(samples) > 20, 20.0)
+    spin_until(executor, lambda: False, 0.1)  # the commands of the last errors
+    on = samples[5:]
+    # the error is for the instant the command acts; the prediction moved the robot forward
+    # (the law pushes it towards the pose): |e_x| < 0.1 m, the odometry's own error
+    assert all(stamp - int(latency * 1e9) in labels for stamp, _ in on), on[:3]
+    assert all(0.0 < e < 0.1 for _, e in on), on[:3]
+    assert ctrl.core.predictor.predictions >= len(on)
+    ctrl.set_parameters([Parameter("prediction.enabled", value=False)])
+    spin_until(executor, lambda: False, 0.1)
+    samples.clear()
+    assert spin_until(executor, lambda: len(samples) > 10, 20.0)
+    spin_until(executor, lambda: False, 0.1)
+    off = samples[3:]  # past any error of a predicted sample still on its way
+    assert all(stamp in labels for stamp, _ in off) and all(e == 0.1 for _, e in off), off[:3]
     executor.shutdown()
