@@ -59,26 +59,39 @@ SERVERS = {  # (pattern, seconds it must stay up before SIGTERM; it must then ex
 FOXGLOVE_PORT = 8765
 
 
+TERMINALS = re.compile(r"^\s*#.*\bin (two|three|four|five|six|\d+) terminals\b")
+TOGETHER_S = 10.0  # how long the commands of an "in N terminals" block run side by side
+
+
 def shell_blocks(path: Path):
     """[(line number, [commands])] of the document's shell code blocks; a command is a line
-    with its backslash continuations, comments and blank lines left out."""
+    with its backslash continuations, comments and blank lines left out. The commands after
+    a comment "in N terminals" run side by side: they come as one list in the commands."""
     text = path.read_text()
     out = []
     for m in re.finditer(r"^```(\w*)\n(.*?)^```", text, re.S | re.M):
         if m.group(1) not in SHELL_LANGUAGES:
             continue
-        commands, current = [], ""
+        commands, current, together = [], "", None
         for line in m.group(2).splitlines():
+            if not current and TERMINALS.match(line):
+                together = []
+                commands.append(together)
+                continue
             if not current and (not line.strip() or line.lstrip().startswith("#")):
                 continue
             current += line
             if line.endswith("\\"):
                 current = current[:-1] + "\n"  # bash joins it again
                 continue
-            commands.append(current.strip())
+            (commands if together is None else together).append(current.strip())
             current = ""
         out.append((text[: m.start()].count("\n") + 1, commands))
     return out
+
+
+def flat(commands):
+    return [c for item in commands for c in (item if isinstance(item, list) else [item])]
 
 
 def classify(command: str):
@@ -97,7 +110,7 @@ def classify(command: str):
 
 
 def test_every_exclusion_still_matches_a_command():
-    commands = [c for doc in DOCUMENTS for _, cs in shell_blocks(REPO / doc) for c in cs]
+    commands = [c for doc in DOCUMENTS for _, cs in shell_blocks(REPO / doc) for c in flat(cs)]
     for pattern, _ in EXCLUDED + SLOW + [(p, 0) for p in SERVERS]:
         assert any(re.search(pattern, c) for c in commands), f"stale exclusion {pattern!r}"
 
@@ -149,6 +162,21 @@ def block_script(commands, root: Path, logs: Path, results: Path) -> tuple[str, 
     lines = [f"cd {q(root)}", f"exec 3>{q(results)}"]
     plan = []
     for i, command in enumerate(commands):
+        if isinstance(command, list):  # "in N terminals": all up together, then all stopped
+            first = len(plan)
+            for k, part in enumerate(command):
+                plan.append((first + k, part, "together", TOGETHER_S))
+                log = q(logs / f"{first + k}.log")
+                lines += ["{", f"exec {part}", f"}} >{log} 2>&1 </dev/null &", f"_pid{k}=$!"]
+            lines.append(f"sleep {TOGETHER_S}")
+            for k in range(len(command)):
+                lines.append(
+                    f'if kill -0 $_pid{k} 2>/dev/null; then kill -TERM $_pid{k}; wait $_pid{k}; '
+                    f'echo "{first + k} $?" >&3; else wait $_pid{k}; '
+                    f'echo "{first + k} exited-early-$?" >&3; fi'
+                )  # fmt: skip
+            continue
+        i = len(plan)
         kind, why = classify(command)
         if kind == "server" and "foxglove_bridge" in command and not port_free(FOXGLOVE_PORT):
             kind, why = "excluded", f"port {FOXGLOVE_PORT} is in use on this machine right now"
