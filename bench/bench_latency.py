@@ -1,6 +1,6 @@
 """Tracking error against link delay and loss, with and without the controller's prediction,
 printed as JSON: the realtime rig through the nodes (test/link_rig.py: plant, controller and
-path publisher in-process, a ``link`` node each way, the true error from the plant's own
+path publisher in-process, a ``lossy_link`` node each way, the true error from the plant's own
 state) and the seeded virtual-time loop (runtime/virtual_loop.py) on the same settings, in the
 same run; the prediction's compute time per sample beside the law's.
 

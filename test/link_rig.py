@@ -1,4 +1,4 @@
-"""The realtime link rig: plant, controller and path publisher in-process, a ``link`` node in
+"""The realtime link rig: plant, controller and path publisher in-process, a ``lossy_link`` node in
 each direction, and an observer of the true tracking error (test/system/test_faults_links.py,
 bench/bench_latency.py).
 
@@ -134,6 +134,14 @@ def closed_loop(context, odom_link=None, command_link=None, scenario=None, contr
 
 def spin_for(executor, seconds):
     spin_until(executor, lambda: False, seconds)
+
+
+def spin_through(executor, observer, t_ns, timeout=30.0) -> int:
+    """Spin until the observer has the plant's state stamped ``t_ns`` or later (on a loaded
+    machine a wall-clock spin can end before the callbacks of its last second ran); t_ns."""
+    seen = lambda: observer.truth and observer.truth[-1][0] >= t_ns  # noqa: E731
+    assert spin_until(executor, seen, timeout), "the plant's odometry stopped arriving"
+    return t_ns
 
 
 def set_params(node, **values):

@@ -138,7 +138,8 @@ path_publisher:
   publish_period:
     type: double
     default_value: 0.5
-    description: Window republish period [s]
+    description: 'Window republish period (lockstep: of robot time, at the /odom of
+      that time) [s]'
     validation:
       bounds<>:
       - 0.001

@@ -29,6 +29,7 @@ from link_rig import (  # noqa: E402
     set_link,
     set_params,
     spin_for,
+    spin_through,
 )
 from nodes_harness import executor_with, spin_until  # noqa: E402
 from process_harness import max_gap  # noqa: E402
@@ -46,8 +47,7 @@ def test_link_outages_give_zero_torque_in_time_and_control_resumes(ros_context):
     plant, ctrl = nodes["plant_sim"], nodes["ct_controller"]
     spin_for(executor, 2.0)
     t0 = obs.now()
-    spin_for(executor, 1.0)
-    before = obs.position_errors(t0, obs.now())
+    before = obs.position_errors(t0, spin_through(executor, obs, t0 + NS))
     assert len(before) > 30 and before.max() < 0.05, "no good tracking to start from"
 
     # odometry cut: the controller's watchdog zeroes the command input_timeout after the last
@@ -70,11 +70,11 @@ def test_link_outages_give_zero_torque_in_time_and_control_resumes(ros_context):
     assert ctrl.warnings.counts["input"] > 0
     set_link(nodes["odom_link"], drop_rate=0.0)
     restored = obs.now()
-    spin_for(executor, 2.5)
+    end = spin_through(executor, obs, restored + int(2.5 * NS))
     resumed = next(t for t, c in obs.commands if t > restored and c != (0.0, 0.0))
     tick = max_gap([t for t, _ in obs.commands], restored, resumed)
     assert (resumed - restored) / NS <= 2 * max(tick, T) + SLACK
-    after_odom = obs.position_errors(restored + int(1.5 * NS), obs.now())
+    after_odom = obs.position_errors(restored + int(1.5 * NS), end)
     dip_odom = obs.position_errors(cut, restored + int(1.5 * NS)).max()
 
     # command cut: the plant's own timeout zeroes the torque command_timeout after the last
@@ -91,11 +91,11 @@ def test_link_outages_give_zero_torque_in_time_and_control_resumes(ros_context):
     assert plant.sim.timed_out(plant.sim.time_ns)
     set_link(nodes["command_link"], drop_rate=0.0)
     restored = obs.now()
-    spin_for(executor, 2.5)
+    end = spin_through(executor, obs, restored + int(2.5 * NS))
     back = next(t for t, e in obs.efforts if t > restored and e != (0.0, 0.0))
     tick = max_gap([t for t, _ in obs.efforts], restored, back)
     assert (back - restored) / NS <= 2 * max(tick, T) + SLACK
-    after_cmd = obs.position_errors(restored + int(1.5 * NS), obs.now())
+    after_cmd = obs.position_errors(restored + int(1.5 * NS), end)
     dip_cmd = obs.position_errors(cut, restored + int(1.5 * NS)).max()
     print(
         f"\nodometry cut: safe torque {odom_to_safe * 1e3:.0f} ms after the last odometry, "
@@ -202,14 +202,14 @@ def test_link_executable_drops_what_its_seeded_core_drops(ros_context, processes
     args += ["output_topic:=/link_out", "-p", "message_type:=std_msgs/msg/Float64MultiArray"]
     for key, value in settings.items():
         args += ["-p", f"{key}:={value}"]
-    processes.start("link", *args)
+    processes.start("lossy_link", *args)
     node = Node("link_client", context=ros_context)
     pub = node.create_publisher(Float64MultiArray, "/link_in", 10)
     got = []
     node.create_subscription(Float64MultiArray, "/link_out", lambda m: got.append(m.data[0]), 1000)
     executor = executor_with(ros_context, [node])
     linked = lambda: pub.get_subscription_count() and node.count_publishers("/link_out")  # noqa: E731
-    assert spin_until(executor, linked, 30.0), processes.log("link")
+    assert spin_until(executor, linked, 30.0), processes.log("lossy_link")
     spin_until(executor, lambda: False, 0.5)  # both directions of the match
     count = 300
     for i in range(count):

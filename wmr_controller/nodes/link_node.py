@@ -1,6 +1,6 @@
-"""``link``: a lossy, late relay from ``input_topic`` to ``output_topic`` for fault tests.
+"""``lossy_link``: a lossy, late relay from ``input_topic`` to ``output_topic`` for fault tests.
 
-    link --ros-args -r __node:=odom_link -p input_topic:=/odom_raw -p output_topic:=/odom \
+    lossy_link --ros-args -r __node:=odom_link -p input_topic:=/odom_raw -p output_topic:=/odom \
         -p message_type:=nav_msgs/msg/Odometry -p drop_rate:=0.2 -p delay:=0.05 -p seed:=1
 
 Messages pass as serialized bytes (never deserialized), each delayed, jittered, dropped,
@@ -31,7 +31,7 @@ from wmr_controller.runtime.link import SETTINGS, LinkCore, LinkSettings, link_s
 class LinkNode(Node):
     spec = staticmethod(link_spec)
 
-    def __init__(self, node_name: str = "link", **kwargs):
+    def __init__(self, node_name: str = "lossy_link", **kwargs):
         super().__init__(node_name, **kwargs)
         self.params = DeclaredParameters(self, link_spec())
         v = self.params.values

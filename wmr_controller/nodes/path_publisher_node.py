@@ -12,7 +12,8 @@ Publishes /desired_trajectory (trajectory_msgs/JointTrajectory windows: points e
 /desired_path (nav_msgs/Path of the whole reference, transient local, for display).
 Parameters: runtime/path_params.py; the reference and its windows: runtime/path.py.
 In lockstep it is finished through a sample once it has handled that sample's /odom (its
-checks run there) and its windows cover it.
+checks run there) and its windows cover it; its windows are then due every ``publish_period``
+of robot time and published as the /odom of that time is handled, not by a timer.
 """
 
 from __future__ import annotations
@@ -99,8 +100,13 @@ class PathPublisherNode(Node):
                 ),
             )
         self._publish_display()
+        self._window_due_ns = 0  # lockstep: the robot time of the next window
         self._publish_window()
-        self.timer = self.create_timer(v["publish_period"], self._publish_window)
+        # lockstep: each window is due at a robot time, published as the /odom of that time is
+        # handled (a timer on /clock can fire late under load, and the plant would wait for it)
+        self.timer = None
+        if self.lockstep is None:
+            self.timer = self.create_timer(v["publish_period"], self._publish_window)
 
     @property
     def trajectory(self):
@@ -123,10 +129,12 @@ class PathPublisherNode(Node):
             )
         )
 
-    def _publish_window(self):
+    def _publish_window(self, now_ns: int | None = None):
         if self._waiting_for_robot:  # a window now would be timed from the wrong origin
             return
-        grid, q, dq, d2q = self.reference.window(self.get_clock().now().nanoseconds)
+        now_ns = self.get_clock().now().nanoseconds if now_ns is None else now_ns
+        self._window_due_ns = now_ns + int(round(self.params.values["publish_period"] * NS))
+        grid, q, dq, d2q = self.reference.window(now_ns)
         self.traj_pub.publish(window_msg(grid, q, dq, d2q, self.params.values["frame_id"]))
         self.windows_published += 1
         # finished through the last sample the window covers with one point to spare
@@ -153,6 +161,8 @@ class PathPublisherNode(Node):
                 self._start_with_robot(stamp)
             self.odom_ns = stamp if self.odom_ns is None else max(stamp, self.odom_ns)
             self._handle(self.plans.check(self.get_clock().now().nanoseconds, robot))
+            if self.lockstep is not None and stamp >= self._window_due_ns:
+                self._publish_window(stamp)
         self._allow()
 
     def _start_with_robot(self, stamp_ns: int):
@@ -201,7 +211,7 @@ class PathPublisherNode(Node):
     def _on_params_set(self, names: set[str]):
         v = self.params.values
         self.reference.horizon_ns = int(round(v["horizon"] * NS))
-        if "publish_period" in names:
+        if "publish_period" in names and self.timer is not None:
             self.timer.timer_period_ns = int(round(v["publish_period"] * NS))  # in place
             self.timer.reset()
         if any(n.startswith("plan.") for n in names):

@@ -1,6 +1,6 @@
-"""Geometry and timing behind WaypointTrajectory: a C^4 quintic spline and a rest-to-rest timing.
+"""The path behind WaypointTrajectory: a C^4 quintic spline through the waypoints.
 
-Path. P(u) is the interpolating quintic spline through the waypoints p_0..p_{N-1}, parameterized
+P(u) is the interpolating quintic spline through the waypoints p_0..p_{N-1}, parameterized
 by chord length (u_0 = 0, u_{k+1} = u_k + |p_{k+1} - p_k|, so |P'| is close to 1). Each segment is
 the quintic Hermite polynomial of its end values P, P', P''; the unknown knot slopes and
 curvatures follow from continuity of P''' and P'''' at the inner knots, plus
@@ -9,18 +9,7 @@ curvatures follow from continuity of P''' and P'''' at the inner knots, plus
 
 (zero curvature at start and end; these make the spline unique for any N >= 2: it minimizes
 the integral of |P'''|^2 among C^2 interpolants with P'' = 0 at the ends; two points give the line).
-
-Timing. u(t) accelerates from rest to a cruise rate u_dot = V over t_r, cruises, and brakes to
-rest at u = L:
-
-    u_dot = V s(t / t_r),  s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5   (quintic smoothstep)
-
-so u_dot, u_ddot and u_dddot are continuous (u is C^3) and all vanish at both ends.
-fit_timing() picks V and t_r from the path's max |P'| and |P''|, then stretches time by the
-factor lambda that brings the sampled axle speed |P'| u_dot and acceleration
-|P'' u_dot^2 + P' u_ddot| under SAFETY * the limits (time stretching divides speeds by lambda and
-accelerations by lambda^2), and re-checks on the midpoints of that sample, stretching again
-until the true limits hold there.
+Its timing along u is in waypoints.py.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""What the ``link`` relay does to each message, without ROS: seeded drop, delay, jitter,
+"""What the ``lossy_link`` relay does to each message, without ROS: seeded drop, delay, jitter,
 duplicate and reorder decisions, and the queue of messages waiting for their release time.
 
 Per offered message, in this order (the random draws are made for every message, used or not,
@@ -134,10 +134,10 @@ class LinkCore:
 
 
 def link_spec() -> NodeSpec:
-    """``link``'s parameters."""
+    """``lossy_link``'s parameters."""
     rate = "Probability that a message is {} (0 to 1)"
     return NodeSpec(
-        "link",
+        "lossy_link",
         "A lossy, late relay from input_topic to output_topic (serialized bytes, seeded "
         "decisions), for fault tests.",
         (
@@ -166,6 +166,6 @@ def link_spec() -> NodeSpec:
             ),
             integer_param("qos_depth", 10, "History depth of both sides", "", 1, 10000, True),
         ),
-        example="link --ros-args -p input_topic:=/odom_raw -p output_topic:=/odom "
+        example="lossy_link --ros-args -p input_topic:=/odom_raw -p output_topic:=/odom "
         "-p message_type:=nav_msgs/msg/Odometry -p drop_rate:=0.2",
     )

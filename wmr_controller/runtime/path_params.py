@@ -325,7 +325,14 @@ def path_spec() -> NodeSpec:
             read_only=True,
         ),
         double("horizon", 2.0, "Look-ahead of each window", "s", 0.01, 3600.0),
-        double("publish_period", 0.5, "Window republish period", "s", 1e-3, 60.0),
+        double(
+            "publish_period",
+            0.5,
+            "Window republish period (lockstep: of robot time, at the /odom of that time)",
+            "s",
+            1e-3,
+            60.0,
+        ),
         string("frame_id", "odom", "Frame of the reference"),
         double(
             "display_duration",

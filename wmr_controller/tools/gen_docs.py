@@ -42,7 +42,7 @@ contract; a test fails when this file and the code disagree. All topics are rema
 | `ct_controller` | `ct_controller` | samples the selected computed-torque law every `sample_period` on ROS time |
 | `plant_sim` | `plant_sim` | Bearcat III dynamics, RK4 with zero-order hold; realtime / fast / lockstep clock |
 | `recorder`, `player` | `recorder`, `player` | MCAP bags and replay, see [recording.md](recording.md) |
-| `bag_report`, `experiment`, `tune`, `link` | - | tools: bag -> report; offline run; gain search; lossy relay |
+| `bag_report`, `experiment`, `tune`, `lossy_link` | - | tools: bag -> report; offline run; gain search; lossy relay |
 
 ## Topics
 
@@ -93,7 +93,7 @@ def specs():
         "plant_sim": plant_spec(),
         "path_publisher": path_spec(),
         "nav_client": nav_client_spec(),
-        "link": link_spec(),
+        "lossy_link": link_spec(),
         "recorder": recorder_spec(),
         "player": player_spec(),
         "foxglove_bridge": bridge_spec(),
@@ -116,7 +116,7 @@ def topics_table() -> str:
 
 def render_nodes() -> str:
     sections = [HEADER.format(topics=topics_table())]
-    for name in ("ct_controller", "plant_sim", "path_publisher", "link"):
+    for name in ("ct_controller", "plant_sim", "path_publisher", "lossy_link"):
         sections.append(f"## `{name}` parameters\n\n{specs()[name].table()}")
     sections.append(
         "The `recorder` and `player` parameters are in [recording.md](recording.md), "

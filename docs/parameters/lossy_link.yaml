@@ -1,4 +1,4 @@
-link:
+lossy_link:
   input_topic:
     type: string
     default_value: /link_in
