@@ -24,9 +24,17 @@ from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
 from wmr_controller.common import topics
+from wmr_controller.common.angles import yaw_quaternion
 from wmr_controller.common.constants import NS
+from wmr_controller.nodes.cdr import (
+    CdrError,
+    OdometryWriter,
+    clock_cdr,
+    joint_state_cdr,
+    read_command,
+    read_time_reference,
+)
 from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.lockstep import READY
@@ -74,18 +82,23 @@ class PlantNode(Node):
         self.failure: str | None = None
         self.samples_published = 0
         self._command_sources: dict[str, float] = {}  # realtime: source -> wall time last seen
-        self._odom = Odometry()
-        self._odom.header.frame_id = v["odom_frame"]
-        self._odom.child_frame_id = v["base_frame"]
-        self._joints = JointState(name=[v["left_wheel_joint"], v["right_wheel_joint"]])
+        # published as CDR bytes (nodes/cdr.py): rclpy's conversions are most of a sample's cost
+        self._odom = OdometryWriter(v["odom_frame"], v["base_frame"])
+        self._joint_names = [v["left_wheel_joint"], v["right_wheel_joint"]]
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, 10)
         self.joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, 10)
         self.clock_pub = (
             self.create_publisher(ClockMsg, topics.CLOCK, 10) if self.mode != "realtime" else None
         )
-        self.create_subscription(Float64MultiArray, topics.WHEEL_COMMANDS, self._on_command, 10)
         self.create_subscription(
-            TimeReference, topics.LOCKSTEP_ACK, self._on_ack, contract_qos(topics.LOCKSTEP_ACK)
+            Float64MultiArray, topics.WHEEL_COMMANDS, self._on_command, 10, raw=True
+        )
+        self.create_subscription(
+            TimeReference,
+            topics.LOCKSTEP_ACK,
+            self._on_ack,
+            contract_qos(topics.LOCKSTEP_ACK),
+            raw=True,
         )
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(WATCH_PERIOD, self._watch, clock=wall)
@@ -97,10 +110,15 @@ class PlantNode(Node):
         )
 
     # ---- inputs ----------------------------------------------------------------------------
-    def _on_command(self, msg: Float64MultiArray):
-        label = msg.layout.dim[0].label if msg.layout.dim else ""
+    def _on_command(self, data: bytes):
+        """A std_msgs/Float64MultiArray, as CDR: its first dimension's label and the data."""
+        try:
+            label, values = read_command(data)
+        except CdrError as exc:
+            self.warnings.warn("bad_command", f"command refused: not a Float64MultiArray: {exc}")
+            return
         if self.mode == "lockstep":
-            self._on_lockstep_command(msg, label)
+            self._on_lockstep_command(values, label)
             return
         now = self.get_clock().now().nanoseconds if self.mode == "realtime" else self.sim.time_ns
         if self.mode == "realtime" and self.started:
@@ -108,11 +126,11 @@ class PlantNode(Node):
         elif self.mode == "realtime":
             self.sim.time_ns = now  # robot time has not started: the robot does not move
         self._note_source(label)
-        reason = self.sim.set_command(list(msg.data), now)
+        reason = self.sim.set_command(values, now)
         if reason:
             self.warnings.warn("bad_command", f"command refused: {reason}")
 
-    def _on_lockstep_command(self, msg, label: str):
+    def _on_lockstep_command(self, values, label: str):
         refused_from = self.handshake.command(label)
         if refused_from is not None:
             self.warnings.warn(
@@ -122,17 +140,22 @@ class PlantNode(Node):
                 refused_from,
             )
             return
-        if self.sim.set_command(list(msg.data), self.sim.time_ns):
+        if self.sim.set_command(values, self.sim.time_ns):
             self.warnings.warn("bad_command", "command refused: malformed (zero torque)")
             self.sim.drop_command()  # the controller answered, badly: this sample gets zero
         self._step_when_complete()
 
-    def _on_ack(self, msg: TimeReference):
-        allowed = stamp_to_ns(msg.time_ref)
-        if msg.header.frame_id == READY:
-            self.handshake.participant_ready(msg.source, allowed)
+    def _on_ack(self, data: bytes):
+        """A sensor_msgs/TimeReference, as CDR (nodes/lockstep.py: the participants' side)."""
+        try:
+            _, kind, allowed, source = read_time_reference(data)
+        except CdrError as exc:
+            self.warnings.warn("bad_ack", f"{topics.LOCKSTEP_ACK}: refused: {exc}")
+            return
+        if kind == READY:
+            self.handshake.participant_ready(source, allowed)
         else:
-            self.handshake.acknowledged(msg.source, allowed)
+            self.handshake.acknowledged(source, allowed)
             if self.mode == "lockstep":
                 self._step_when_complete()
 
@@ -267,29 +290,31 @@ class PlantNode(Node):
         return duration > 0.0 and self.sim.time_ns - self.start_ns >= int(round(duration * NS))
 
     def _publish(self):
-        """/odom first (the controller answers it), then /clock and /joint_states. The
-        messages are built once and updated in place: this is the lockstep critical path."""
+        """/odom first (the controller answers it), then /clock and /joint_states, each as
+        CDR bytes written here (nodes/cdr.py): this is the lockstep critical path."""
         t_ns = self.sim.time_ns
-        stamp = ns_to_stamp(t_ns)
         s = self.sim.plant.state
         model = self.sim.model
         if self.mode == "lockstep":
             self.handshake.published(t_ns, time.monotonic())
-        odom = self._odom
-        odom.header.stamp = stamp
-        odom.pose.pose.position.x, odom.pose.pose.position.y = s.x, s.y
-        odom.pose.pose.orientation = yaw_to_quaternion(s.theta)
-        twist = odom.twist.twist
-        twist.linear.x, twist.linear.y, twist.angular.z = model.body_twist(s.v, s.omega)
-        self.odom_pub.publish(odom)
+        vx, vy, omega = model.body_twist(s.v, s.omega)
+        self.odom_pub.publish(
+            self._odom.encode(
+                t_ns, (s.x, s.y, 0.0), yaw_quaternion(s.theta), (vx, vy, 0.0), (0.0, 0.0, omega)
+            )
+        )
         if self.clock_pub is not None:
-            self.clock_pub.publish(ClockMsg(clock=stamp))
-        joints = self._joints
-        joints.header.stamp = stamp
-        joints.position = [s.phi_left, s.phi_right]
-        joints.velocity = list(model.wheel_rates(s.v, s.omega))
-        joints.effort = list(self.sim.applied_command(t_ns))
-        self.joint_pub.publish(joints)
+            self.clock_pub.publish(clock_cdr(t_ns))
+        self.joint_pub.publish(
+            joint_state_cdr(
+                t_ns,
+                "",
+                self._joint_names,
+                (s.phi_left, s.phi_right),
+                model.wheel_rates(s.v, s.omega),
+                self.sim.applied_command(t_ns),
+            )
+        )
         self.samples_published += 1
         if self.mode != "lockstep" and self._duration_reached():
             self._finish()

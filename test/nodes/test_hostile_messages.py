@@ -21,7 +21,9 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from nodes_harness import overrides  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rclpy.time import Time as RosTime  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
@@ -208,12 +210,15 @@ def trajectory_refused(msg) -> bool:
 
 
 class Recorded:
-    """Stands in for a publisher or a logger: keeps what it is given."""
+    """Stands in for a publisher or a logger: keeps what it is given (what a node publishes
+    as CDR bytes, deserialized as ``msg_type``)."""
 
-    def __init__(self):
-        self.messages, self.lines = [], []
+    def __init__(self, msg_type=None):
+        self.messages, self.lines, self.msg_type = [], [], msg_type
 
     def publish(self, msg):
+        if isinstance(msg, bytes):
+            msg = deserialize_message(msg, self.msg_type)
         self.messages.append(msg)
 
     def warning(self, text):
@@ -221,6 +226,11 @@ class Recorded:
 
     def get_subscription_count(self):
         return 0
+
+
+def wire(msg) -> bytes:
+    """A message as the nodes' raw subscriptions get it."""
+    return serialize_message(msg)
 
 
 def set_clock(node, now_ns):
@@ -249,7 +259,8 @@ def test_controller_refuses_bad_input_and_keeps_torque_bounded(ros_context, kind
             {"controller_type": kind, "use_sim_time": True, "input_timeout": 0.5, **gains}
         ),
     )
-    node.cmd_pub, node.err_pub, node.warnings.logger = Recorded(), Recorded(), Recorded()
+    node.cmd_pub, node.err_pub = Recorded(Float64MultiArray), Recorded(JointState)
+    node.warnings.logger = Recorded()
     limit = node.core.law.model.max_wheel_torque
     timeout_ns = node.core.input_timeout_ns
     expected = dict.fromkeys(REFUSALS, 0)
@@ -284,13 +295,13 @@ def test_controller_refuses_bad_input_and_keeps_torque_bounded(ros_context, kind
                 msg = odometry_msg(event, now_ns)
                 last = node.core.odometry
                 why = odometry_refusal(msg, last and last.stamp_ns, now_ns, timeout_ns)
-                node._on_odom(msg)
+                node._on_odom(wire(msg))
                 accepted = node.core.odometry is not last
             else:
                 msg = trajectory_msg(event, now_ns)
                 why = "bad_reference" if trajectory_refused(msg) else None
                 last = node.core.reference
-                node._on_reference(msg)
+                node._on_reference(wire(msg))
                 accepted = node.core.reference is not last
             assert accepted == (why is None), (why, msg)
             if why:
@@ -326,17 +337,17 @@ def test_controller_handles_huge_finite_values_in_the_law(ros_context):
                 | {f"gains.{a}.{t}": 1e6 for a in ("x", "y", "theta") for t in "pdi"}
             ),
         )
-        node.cmd_pub, node.err_pub = Recorded(), Recorded()
+        node.cmd_pub, node.err_pub = Recorded(Float64MultiArray), Recorded(JointState)
         limit = node.core.law.model.max_wheel_torque
         now = 10 * NS
         set_clock(node, now)
         for sign in (1.0, -1.0):
             ref = ("ref", ("offset", 0), ["x", "y", "theta"], [])
             ref[3].extend(((k, 0), [sign * LIMIT] * 3, [LIMIT] * 3, [-LIMIT] * 3) for k in (0, 1))
-            node._on_reference(trajectory_msg(ref, now))
-            odom = ("odom", ("offset", 0), [-sign * LIMIT] * 2, [0, 0, 0, 1], [LIMIT] * 3)
+            node._on_reference(wire(trajectory_msg(ref, now)))
+            odom = ("odom", ("offset", 0), [-sign * LIMIT] * 2, [0.0, 0.0, 0.0, 1.0], [LIMIT] * 3)
             node.core.odometry = None
-            node._on_odom(odometry_msg(odom, now))
+            node._on_odom(wire(odometry_msg(odom, now)))
             assert node.core.odometry is not None and node.core.reference is not None
             node.core.answered_ns = None
             node._sample(now)
@@ -354,13 +365,13 @@ def test_a_future_stamp_does_not_lock_out_later_odometry(ros_context):
             context=ros_context,
             parameter_overrides=overrides({"use_sim_time": True, "trigger": trigger}),
         )
-        node.cmd_pub, node.err_pub = Recorded(), Recorded()
+        node.cmd_pub, node.err_pub = Recorded(Float64MultiArray), Recorded(JointState)
         set_clock(node, 5 * NS)
-        good = ("odom", ("offset", 0), [0.0, 0.0], [0, 0, 0, 1], [0.0, 0.0, 0.0])
-        node._on_odom(odometry_msg(good, 5 * NS))
-        node._on_odom(odometry_msg(("odom", ("raw", INT32[1], 0), *good[2:]), 5 * NS))
+        good = ("odom", ("offset", 0), [0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0])
+        node._on_odom(wire(odometry_msg(good, 5 * NS)))
+        node._on_odom(wire(odometry_msg(("odom", ("raw", INT32[1], 0), *good[2:]), 5 * NS)))
         assert node.warnings.counts["odometry_future"] == 1
-        node._on_odom(odometry_msg(good, 5 * NS + 20_000_000))
+        node._on_odom(wire(odometry_msg(good, 5 * NS + 20_000_000)))
         assert node.core.odometry.stamp_ns == 5 * NS + 20_000_000
         node.destroy_node()
 
@@ -372,7 +383,8 @@ def test_plant_refuses_bad_commands_and_applies_bounded_torque(ros_context):
         context=ros_context,
         parameter_overrides=overrides({"clock_mode": "realtime", "use_sim_time": True}),
     )
-    plant.odom_pub, plant.joint_pub, plant.warnings.logger = Recorded(), Recorded(), Recorded()
+    plant.odom_pub, plant.joint_pub = Recorded(Odometry), Recorded(JointState)
+    plant.warnings.logger = Recorded()
     limit = plant.sim.model.max_wheel_torque
     state = {"now": plant.sim.time_ns, "refused": 0}
 
@@ -394,7 +406,7 @@ def test_plant_refuses_bad_commands_and_applies_bounded_torque(ros_context):
             set_clock(plant, state["now"])
             refused = len(arg) != 2 or not all(math.isfinite(v) for v in arg)
             held = plant.sim.command
-            plant._on_command(Float64MultiArray(data=arg))
+            plant._on_command(wire(Float64MultiArray(data=arg)))
             state["refused"] += refused
             assert plant.warnings.counts["bad_command"] == state["refused"]
             assert (plant.sim.command == held) if refused else plant.sim.command == tuple(arg)
@@ -424,7 +436,8 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
         context=ros_context,
         parameter_overrides=overrides({"trajectory.type": "hold", "use_sim_time": True}),
     )
-    node.traj_pub, node.path_pub, node.warnings.logger = Recorded(), Recorded(), Recorded()
+    node.traj_pub, node.path_pub = Recorded(JointTrajectory), Recorded(Path)
+    node.warnings.logger = Recorded()
     node._publish_window()
     refused = {"n": 0}
     coordinate = st.one_of(
@@ -480,7 +493,7 @@ def test_path_publisher_refuses_a_plan_with_too_many_poses(ros_context):
     node = PathPublisherNode(
         context=ros_context, parameter_overrides=overrides({"trajectory.type": "hold"})
     )
-    node.traj_pub, node.path_pub = Recorded(), Recorded()
+    node.traj_pub, node.path_pub = Recorded(JointTrajectory), Recorded(Path)
     msg = Path()
     for i in range(10_001):
         ps = PoseStamped()

@@ -309,6 +309,11 @@ def read_clock(data: bytes) -> int:
     return Reader(data).time_ns()
 
 
+def read_stamp(data: bytes) -> int:
+    """The header stamp (ns) of a message that starts with a std_msgs/Header."""
+    return Reader(data).time_ns()
+
+
 class TrajectoryPoints:
     """A trajectory_msgs/JointTrajectory as read: stamp, joint names, per point the
     time_from_start (ns) and the positions, velocities, accelerations: ``values`` (n, 3,

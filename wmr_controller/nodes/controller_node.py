@@ -17,18 +17,18 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from wmr_controller.common import topics
 from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.parameters import law_parameter_names
+from wmr_controller.nodes.cdr import CdrError, command_cdr, joint_state_cdr, read_odometry
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns
 from wmr_controller.nodes.qos import contract_qos
-from wmr_controller.nodes.reference_msgs import sampled_from_msg
+from wmr_controller.nodes.reference_cdr import sampled_from_cdr
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.controller import Reference, TrackingController
 from wmr_controller.runtime.controller_params import build_law, controller_spec
@@ -42,6 +42,7 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("ct_controller", **kwargs)
+        self._name = self.get_name()  # the label of each command
         self.params = DeclaredParameters(self, controller_spec())
         values = self.params.values
         self.period = values["sample_period"]
@@ -56,18 +57,15 @@ class ControllerNode(Node):
         self.params.on_change(self._on_params_set)
         self.cmd_pub = self.create_publisher(Float64MultiArray, topics.WHEEL_COMMANDS, 10)
         self.err_pub = self.create_publisher(JointState, topics.TRACKING_ERROR, 10)
-        self.create_subscription(Odometry, topics.ODOM, self._on_odom, 10)
+        # taken raw and published as CDR bytes (nodes/cdr.py): the per-sample path
+        self.create_subscription(Odometry, topics.ODOM, self._on_odom, 10, raw=True)
         self.create_subscription(
             JointTrajectory,
             topics.DESIRED_TRAJECTORY,
             self._on_reference,
             contract_qos(topics.DESIRED_TRAJECTORY),
+            raw=True,
         )
-        self._cmd = Float64MultiArray()
-        # the label ties a command to its sample: lockstep refuses any other (plant.Lockstep)
-        self._cmd.layout.dim = [MultiArrayDimension(label="", size=2, stride=2)]
-        self._label = self._cmd.layout.dim[0]
-        self._error_msg = JointState(name=list(AXES))
         self.lockstep = None
         if values["lockstep.participate"]:
             self.lockstep = LockstepParticipant(
@@ -94,16 +92,21 @@ class ControllerNode(Node):
             self.core.set_input_timeout(values["input_timeout"])
 
     # ---- inputs ----------------------------------------------------------------------------
-    def _on_odom(self, msg: Odometry):
-        p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    def _on_odom(self, data: bytes):
+        """A nav_msgs/Odometry, as CDR: only the stamp, the pose and the twist are read."""
+        try:
+            stamp, position, orientation, linear, angular = read_odometry(data)
+        except CdrError as exc:
+            self.warnings.warn("bad_odometry", f"odometry refused: not an Odometry: {exc}")
+            return
         refused = self.core.accept_odometry(
-            stamp_to_ns(msg.header.stamp),
-            p.x,
-            p.y,
-            (o.x, o.y, o.z, o.w),
-            tw.linear.x,
-            tw.linear.y,
-            tw.angular.z,
+            stamp,
+            position[0],
+            position[1],
+            orientation,
+            linear[0],
+            linear[1],
+            angular[2],
             self.get_clock().now().nanoseconds,
         )
         if refused:
@@ -111,9 +114,10 @@ class ControllerNode(Node):
         elif self.core.trigger == "odom":
             self._answer_pending()
 
-    def _on_reference(self, msg: JointTrajectory):
+    def _on_reference(self, data: bytes):
+        """A trajectory_msgs/JointTrajectory window, as CDR (nodes/reference_cdr.py)."""
         try:
-            stamp, traj = sampled_from_msg(msg)
+            stamp, traj = sampled_from_cdr(data)
         except (ConfigError, ValueError) as exc:
             self.warnings.warn("bad_reference", f"reference refused: {exc}")
             return
@@ -143,19 +147,15 @@ class ControllerNode(Node):
             self.warnings.warn("input", f"zero torque: {result.fault}", result.fault.kind)
         if result.notice:
             self.get_logger().warning(result.notice)
-        cmd = self._cmd  # messages built once, updated in place (the per-sample path)
-        cmd.data = [float(result.tau_wheels[0]), float(result.tau_wheels[1])]
-        self._label.label = command_label(self.get_name(), now_ns)
-        self.cmd_pub.publish(cmd)
+        # the label ties a command to its sample: lockstep refuses any other (plant.Lockstep)
+        tau = (float(result.tau_wheels[0]), float(result.tau_wheels[1]))
+        self.cmd_pub.publish(command_cdr(command_label(self._name, now_ns), tau))
         self.commands_published += 1
-        if result.output is not None:
+        if result.output is not None:  # after the command: off the loop's critical path
             out = result.output
-            err = self._error_msg
-            err.header.stamp = ns_to_stamp(now_ns)
-            err.position = [float(v) for v in out.error]
-            err.velocity = [float(v) for v in out.error_rate]
-            err.effort = [float(v) for v in out.tau3]
-            self.err_pub.publish(err)
+            self.err_pub.publish(
+                joint_state_cdr(now_ns, "", AXES, out.error, out.error_rate, out.tau3)
+            )
         self.stats.add(start, time.perf_counter() - start)
 
     def _matched(self) -> bool:

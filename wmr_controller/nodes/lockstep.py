@@ -11,7 +11,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.messages import ns_to_stamp
+from wmr_controller.nodes.cdr import time_reference_cdr
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
 
@@ -35,17 +35,13 @@ class LockstepParticipant:
         self._pub = node.create_publisher(
             TimeReference, topics.LOCKSTEP_ACK, contract_qos(topics.LOCKSTEP_ACK)
         )
-        self._msg = TimeReference(source=self.core.name)
         # on wall time: the node's own clock stands still while the plant does
         self._timer = node.create_timer(
             0.05, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
 
     def _send(self, kind: str, t_ns: int) -> None:
-        msg = self._msg
-        msg.header.frame_id = kind
-        msg.header.stamp = msg.time_ref = ns_to_stamp(t_ns)
-        self._pub.publish(msg)
+        self._pub.publish(time_reference_cdr(t_ns, kind, t_ns, self.core.name))  # CDR bytes
 
     def allow(self, t_ns: int) -> None:
         self._send(ALLOW, t_ns)

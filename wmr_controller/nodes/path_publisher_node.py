@@ -22,11 +22,12 @@ from trajectory_msgs.msg import JointTrajectory
 from wmr_controller.common import topics
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.nodes.cdr import CdrError, read_stamp
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.qos import contract_qos
-from wmr_controller.nodes.reference_msgs import path_msg, waypoints_from_path, window_msg
+from wmr_controller.nodes.reference_cdr import window_cdr
+from wmr_controller.nodes.reference_msgs import path_msg, waypoints_from_path
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.reference.waypoint_trajectory import WaypointTrajectory
@@ -63,7 +64,12 @@ class PathPublisherNode(Node):
         # on sim time the robot's time starts at 0 with this reference already; on the wall
         # clock the reference waits for the robot
         self._waiting_for_robot = v["start_on_odometry"] and not v["use_sim_time"]
-        self._odom_sub = self.create_subscription(Odometry, topics.ODOM, self._on_odom, 1)
+        # on the wall clock only (raw: the bytes are not converted, only the stamp is read)
+        self._odom_sub = (
+            self.create_subscription(Odometry, topics.ODOM, self._on_odom, 1, raw=True)
+            if self._waiting_for_robot
+            else None
+        )
         self.params.on_change(self._on_params_set)
         self.windows_published = 0
         self.exit_code = 0
@@ -109,19 +115,23 @@ class PathPublisherNode(Node):
 
     def _publish_window(self):
         grid, q, dq, d2q = self.reference.window(self.get_clock().now().nanoseconds)
-        self.traj_pub.publish(window_msg(grid, q, dq, d2q, self.params.values["frame_id"]))
+        # as CDR bytes (nodes/reference_cdr.py): rclpy's conversion of a window costs ~0.6 ms
+        self.traj_pub.publish(window_cdr(grid, q, dq, d2q, self.params.values["frame_id"]))
         self.windows_published += 1
         # finished through the last sample the window covers with one point to spare
         self._covered_ns = int(grid[-2])
         if self.lockstep is not None:
             self.lockstep.allow(self._covered_ns)
 
-    def _on_odom(self, msg: Odometry):
+    def _on_odom(self, data: bytes):
         """The robot's first odometry starts the analytic reference (start_on_odometry)."""
         if not self._waiting_for_robot:
             return
+        try:
+            stamp = read_stamp(data)
+        except CdrError:
+            return  # not an odometry: still waiting for the robot's
         self._waiting_for_robot = False
-        stamp = stamp_to_ns(msg.header.stamp)
         if stamp != self.reference.origin_ns:
             self.reference.restart(stamp)
             self._publish_display()
