@@ -1,15 +1,23 @@
-"""ROS 2 node figures, printed as JSON: EventsExecutor and SingleThreadedExecutor side by side.
+"""ROS 2 node figures, printed as JSON, each beside its baseline measured in the same run.
 
-    python bench/bench_nodes.py [--quick]
+    python bench/bench_nodes.py [--quick] [--baseline REV] [--repeat N] [--only SECTION,...]
 
-- ceiling: a bare rclpy ping-pong (Float64MultiArray), round trips/s, in one process and across
-  two processes;
-- lockstep real-time factor (T = 20 ms, 1 ms RK4 steps, 20 s figure-eight) with the three nodes
-  in one process and as three processes, and the odometry-to-command latency (an observer sees
-  /odom at t_k and the command answering it);
-- realtime mode with the three processes: the controller's tick jitter p50/p99/max at 50 Hz.
-Targets (2-core machine): lockstep >= 50x in one process, >= 25x across three; p99 jitter
-<= 0.5 ms.
+Sections (``--only``): ``ceiling`` a bare rclpy ping-pong (Float64MultiArray round trips/s,
+one process and two); ``lockstep`` the three nodes in lockstep (T = 20 ms, 1 ms RK4 steps,
+figure-eight) in one process (real-time factor, wall us per sample) and as processes with the
+recorder (factor, and the odometry-to-command latency from the DDS source timestamps of /odom
+t_k and of the command answering it); ``jitter`` the controller's tick jitter in realtime,
+idle and under a CPU hog on every core, with and without ``thread_priority`` (SCHED_FIFO) and
+``lock_memory``; ``startup`` each node from process start to its first message, and
+``scripts/run.sh`` (after set-up) for the 10 s default scenario.
+
+``--baseline REV`` (e.g. ``main``, a commit) exports that revision beside this one (git
+archive, the same .venv, its own colcon install) and measures it alternately with the
+working tree, ``--repeat`` times each (medians reported): the before/after of a change on a
+shared machine. The ping-pong ceiling is the same code for both.
+Targets (2-core machine): lockstep <= 200 us a sample in one process (>= 100x real time),
+>= 50x across three processes with the recorder; latency p99 <= 973 us; tick jitter p99
+<= 0.5 ms under the hog with SCHED_FIFO; each node's first message <= 1 s; run.sh <= 3 s.
 """
 
 from __future__ import annotations
@@ -17,143 +25,148 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO), str(REPO / "test")]
-
-import rclpy  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
-from wmr_controller.tools.scenario_params import node_parameters, params_file_text  # noqa: E402
-
+CMD = "/wheel_effort_controller/commands"
 SCENARIO = {
     "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
     "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},
     "duration": 20.0,
 }
-CMD = "/wheel_effort_controller/commands"
-INSTALL = REPO / "install" / "wmr_controller" / "lib" / "wmr_controller"
-_domain = [150 + os.getpid() % 50]
+TARGETS = {
+    "lockstep_us_per_sample_one_process": 200,
+    "lockstep_rtf_three_processes_recorded": 50,
+    "lockstep_latency_p99_us": 973,
+    "realtime_jitter_p99_ms_hog_fifo": 0.5,
+    "first_message_s": 1.0,
+    "run_sh_s": 3.0,
+}
 
 
-def next_domain() -> int:
-    _domain[0] += 1
-    return _domain[0]
+def _domains():
+    lo, hi = (int(v) for v in os.environ.get("WMR_TEST_DOMAINS", "150-200").split("-"))
+    k = [os.getpid()]
+
+    def nxt() -> int:
+        k[0] += 1
+        return lo + k[0] % (hi - lo + 1)
+
+    return nxt
 
 
-class Observer(Node):
-    """Wall receive times of /odom and of the commands."""
+next_domain = _domains()
 
-    def __init__(self, context):
-        super().__init__("bench_observer", context=context)
-        self.odom, self.cmd = [], []
-        self.create_subscription(
-            Odometry,
-            "/odom",
-            lambda m: self.odom.append(
-                (time.perf_counter(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
-            ),
-            1000,
+
+# ---- trees: the working tree and a baseline revision -------------------------------------------
+class Tree:
+    """A source tree with its colcon install, run through the repository's .venv."""
+
+    def __init__(self, root: Path, name: str):
+        self.root, self.name = root, name
+        self.lib = root / "install" / "wmr_controller" / "lib"
+        self.exe = self.lib / "wmr_controller"
+
+    def env(self, **extra) -> dict:
+        site = self.lib / "python3.11" / "site-packages"
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([str(site), str(self.root)])
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join(
+            [str(self.root / "install" / "wmr_controller"), str(REPO / ".venv")]
         )
-        self.create_subscription(
-            Float64MultiArray, CMD, lambda m: self.cmd.append(time.perf_counter()), 1000
-        )
-
-    def figures(self, paired: bool):
-        """paired (lockstep): command k answers odometry k, latency = their gap. Otherwise
-        (realtime, timer-driven): the age of the latest odometry when each command arrives."""
-        n = min(len(self.odom), len(self.cmd))
-        if n < 10:
-            return {"samples": n}
-        wall = self.odom[-1][0] - self.odom[0][0]
-        sim = (self.odom[-1][1] - self.odom[0][1]) / 1e9
-        odom_times = np.array([t for t, _ in self.odom])
-        cmd = np.array(self.cmd)
-        if paired:
-            lat, name = cmd[:n] - odom_times[:n], "odom_to_command_us"
-        else:
-            cmd = cmd[(cmd > odom_times[0]) & (cmd < odom_times[-1])]  # while the plant runs
-            k = np.searchsorted(odom_times, cmd) - 1
-            lat = cmd - odom_times[k]
-            name = "odometry_age_at_command_us"
-        lat = lat * 1e6
-        return {
-            "samples": n,
-            "real_time_factor": sim / wall,
-            name: {
-                "p50": float(np.percentile(lat, 50)),
-                "p99": float(np.percentile(lat, 99)),
-                "max": float(lat.max()),
-            },
-        }
+        env.update({k: str(v) for k, v in extra.items()})
+        return env
 
 
-def ping_pong_in_process(kind, seconds):
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=next_domain())
-    a, b = Node("ping", context=ctx), Node("pong", context=ctx)
-    pub_a = a.create_publisher(Float64MultiArray, "/ping", 10)
-    pub_b = b.create_publisher(Float64MultiArray, "/pong", 10)
-    count = [0]
-    b.create_subscription(Float64MultiArray, "/ping", pub_b.publish, 10)
-
-    def on_pong(msg):
-        count[0] += 1
-        pub_a.publish(msg)
-
-    a.create_subscription(Float64MultiArray, "/pong", on_pong, 10)
-    ex = executor_with(ctx, [a, b], kind)
-    spin_until(ex, lambda: pub_a.get_subscription_count() and pub_b.get_subscription_count(), 5)
-    pub_a.publish(Float64MultiArray(data=[0.0, 0.0]))
-    start = time.perf_counter()
-    deadline = start + seconds
-    while time.perf_counter() < deadline:
-        ex.spin_once(timeout_sec=0.1)
-    rate = count[0] / (time.perf_counter() - start)
-    ex.shutdown()
-    rclpy.shutdown(context=ctx)
-    return rate
+def export_tree(rev: str, parent: Path) -> Tree:
+    root = parent / "baseline"
+    root.mkdir()
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], capture_output=True)
+    if archive.returncode:
+        sys.exit(f"bench_nodes: --baseline {rev}: {archive.stderr.decode().strip()}")
+    subprocess.run(["tar", "-x", "-C", str(root)], input=archive.stdout, check=True)
+    (root / ".venv").symlink_to(REPO / ".venv")
+    build = "source scripts/env.sh && colcon build --packages-select wmr_controller --base-paths ."
+    subprocess.run(["bash", "-c", build], cwd=root, check=True, capture_output=True)
+    return Tree(root, rev)
 
 
-PONG = """
-import sys, rclpy
-from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
-sys.path.insert(0, {repo!r})
-from wmr_controller.nodes.main import make_executor
-rclpy.init()
-n = Node("pong")
-pub = n.create_publisher(Float64MultiArray, "/pong", 10)
-n.create_subscription(Float64MultiArray, "/ping", pub.publish, 10)
-ex = make_executor({kind!r}); ex.add_node(n)
-try:
-    while rclpy.ok():
-        ex.spin_once(timeout_sec=0.1)
-except Exception:  # shut down by SIGTERM
-    pass
-"""
+def run_child(on: Tree, section: str, **kwargs) -> dict:
+    """One measurement in a fresh process on the package of tree ``on`` (this file's code)."""
+    spec = json.dumps({"section": section, "tree": str(on.root), **kwargs})
+    proc = subprocess.run(
+        [sys.executable, __file__, "--child", spec],
+        env=on.env(),
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    if proc.returncode:
+        return {"error": (proc.stderr.strip().splitlines() or ["?"])[-1]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def ping_pong_two_processes(kind, seconds):
+# ---- measurements (run in a child process: rclpy and the tree's package imported there) ------
+def child_main(spec: dict) -> dict:
+    import inspect  # noqa: PLC0415
+
+    sys.path[:0] = [spec["tree"], str(REPO / "test")]
+    measure = globals()[f"measure_{spec.pop('section')}"]
+    if "tree" not in inspect.signature(measure).parameters:
+        del spec["tree"]
+    return measure(**spec)
+
+
+def _percentiles(values_us) -> dict:
+    import numpy as np  # noqa: PLC0415
+
+    a = np.asarray(values_us, dtype=float)
+    if a.size == 0:
+        return {}
+    return {
+        "p50": round(float(np.percentile(a, 50)), 1),
+        "p99": round(float(np.percentile(a, 99)), 1),
+        "max": round(float(a.max()), 1),
+    }
+
+
+def measure_ping_pong(processes: int, seconds: float) -> dict:
+    import rclpy  # noqa: PLC0415
+    from nodes_harness import executor_with, spin_until  # noqa: PLC0415
+    from rclpy.node import Node  # noqa: PLC0415
+    from std_msgs.msg import Float64MultiArray  # noqa: PLC0415
+
     domain = next_domain()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    proc = subprocess.Popen([sys.executable, "-c", PONG.format(repo=str(REPO), kind=kind)], env=env)
+    proc = None
+    if processes == 2:
+        pong = (
+            "import rclpy\nfrom rclpy.node import Node\n"
+            "from std_msgs.msg import Float64MultiArray\n"
+            "from rclpy.experimental import EventsExecutor\nrclpy.init()\nn = Node('pong')\n"
+            "pub = n.create_publisher(Float64MultiArray, '/pong', 10)\n"
+            "n.create_subscription(Float64MultiArray, '/ping', pub.publish, 10)\n"
+            "ex = EventsExecutor(); ex.add_node(n)\n"
+            "try:\n    while rclpy.ok():\n        ex.spin_once(timeout_sec=0.1)\n"
+            "except Exception:\n    pass\n"
+        )
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        proc = subprocess.Popen([sys.executable, "-c", pong], env=env)
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain)
     try:
-        ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, domain_id=domain)
         a = Node("ping", context=ctx)
+        nodes = [a]
         pub = a.create_publisher(Float64MultiArray, "/ping", 10)
+        if processes == 1:
+            b = Node("pong", context=ctx)
+            pub_b = b.create_publisher(Float64MultiArray, "/pong", 10)
+            b.create_subscription(Float64MultiArray, "/ping", pub_b.publish, 10)
+            nodes.append(b)
         count = [0]
 
         def on_pong(msg):
@@ -161,115 +174,355 @@ def ping_pong_two_processes(kind, seconds):
             pub.publish(msg)
 
         a.create_subscription(Float64MultiArray, "/pong", on_pong, 10)
-        ex = executor_with(ctx, [a], kind)
+        ex = executor_with(ctx, nodes, "events")
         spin_until(
-            ex, lambda: pub.get_subscription_count() > 0 and a.count_publishers("/pong") > 0, 15
+            ex, lambda: pub.get_subscription_count() > 0 and a.count_publishers("/pong") > 0, 30
         )
-        time.sleep(0.5)
+        time.sleep(0.3)
         pub.publish(Float64MultiArray(data=[0.0, 0.0]))
         start = time.perf_counter()
         while time.perf_counter() < start + seconds:
             ex.spin_once(timeout_sec=0.1)
         rate = count[0] / (time.perf_counter() - start)
         ex.shutdown()
-        rclpy.shutdown(context=ctx)
-        return rate
+        return {"round_trips_per_s": round(rate)}
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        rclpy.shutdown(context=ctx)
+        if proc is not None:
+            proc.terminate()
+            proc.wait(timeout=10)
 
 
-def lockstep_in_process(kind, duration, observed):
-    """The three nodes on one executor; with an observer (for the latency) or without (the
-    real-time factor of the nodes alone, from the plant's own sample count)."""
+def measure_lockstep_in_process(duration: float) -> dict:
+    """The three nodes on one EventsExecutor, nobody else: wall time per sample."""
+    import rclpy  # noqa: PLC0415
+    from nodes_harness import executor_with, make_nodes, spin_until  # noqa: PLC0415
+
+    from wmr_controller.sim.scenario import parse_scenario  # noqa: PLC0415
+    from wmr_controller.tools.scenario_params import node_parameters  # noqa: PLC0415
+
     params = node_parameters(parse_scenario(SCENARIO), "lockstep", duration)
-    params["plant_sim"]["min_odom_subscribers"] = 2 if observed else 1
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=next_domain())
     nodes = make_nodes(ctx, params)
-    observer = Observer(ctx) if observed else None
-    ex = executor_with(ctx, [*nodes.values(), *([observer] if observed else [])], kind)
+    ex = executor_with(ctx, list(nodes.values()), "events")
     plant = nodes["plant_sim"]
-    spin_until(ex, lambda: plant.samples_published > 0, 30)
+    spin_until(ex, lambda: plant.samples_published > 0, 60)
     start, first = time.perf_counter(), plant.samples_published
-    ex.spin_until_future_complete(plant.done, timeout_sec=300)
+    ex.spin_until_future_complete(plant.done, timeout_sec=600)
     wall = time.perf_counter() - start
-    if observed:
-        spin_until(ex, lambda: len(observer.cmd) >= plant.samples_published - 1, 2)
-        out = observer.figures(paired=True)
-    else:
-        out = {
-            "samples": plant.samples_published,
-            "real_time_factor": (plant.samples_published - first) * 0.02 / wall,
-        }
+    n = plant.samples_published - first
     ex.shutdown()
     rclpy.shutdown(context=ctx)
-    return out
+    return {
+        "samples": n,
+        "us_per_sample": round(wall / n * 1e6, 1),
+        "real_time_factor": round(n * 0.02 / wall, 1),
+    }
 
 
-def processes(kind, clock, duration, tmp: Path):
-    """The three executables as processes (from the colcon install), observed from here."""
-    params = node_parameters(parse_scenario(SCENARIO), clock, duration)
-    params["plant_sim"]["min_odom_subscribers"] = 2
-    params["ct_controller"]["metrics_file"] = str(tmp / f"{clock}_{kind}.json")
-    pfile = tmp / f"{clock}_{kind}.yaml"
+class _Observer:
+    """Raw subscriptions to /odom and the commands with 2-argument callbacks: the DDS source
+    timestamps (when the plant and the controller published) and the stamps."""
+
+    def __init__(self, ctx):
+        from nav_msgs.msg import Odometry  # noqa: PLC0415
+        from rclpy.node import Node  # noqa: PLC0415
+        from std_msgs.msg import Float64MultiArray  # noqa: PLC0415
+
+        self.node = Node("bench_observer", context=ctx)
+        self.odom, self.cmd = [], []
+        self.node.create_subscription(
+            Odometry, "/odom", lambda d, info: self.odom.append(info), 1000, raw=True
+        )
+        self.node.create_subscription(
+            Float64MultiArray, CMD, lambda d, info: self.cmd.append(info), 1000, raw=True
+        )
+
+    def lockstep_figures(self) -> dict:
+        """Command k answers odometry k: latency = source time of the command - of /odom."""
+        n = min(len(self.odom), len(self.cmd))
+        if n < 10:
+            return {"samples": n}
+        t_odom = [i["source_timestamp"] for i in self.odom]
+        t_cmd = [i["source_timestamp"] for i in self.cmd]
+        wall = (t_odom[-1] - t_odom[0]) / 1e9
+        lat = [(c - o) / 1e3 for o, c in zip(t_odom[:n], t_cmd[:n], strict=True)]
+        return {
+            "samples": len(self.odom),
+            "real_time_factor": round((len(self.odom) - 1) * 0.02 / wall, 1),
+            "odom_to_command_us": _percentiles(lat),
+        }
+
+
+def _start_nodes(tree_root: Path, params: dict, names, tmp: Path, env_extra=None):
+    from wmr_controller.tools.scenario_params import params_file_text  # noqa: PLC0415
+
+    pfile = tmp / "params.yaml"
     pfile.write_text(params_file_text(params))
-    domain = next_domain()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), WMR_EXECUTOR=kind)
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    observer = Observer(ctx)
-    ex = executor_with(ctx, [observer], "events")
-    procs = [
+    exe = tree_root / "install" / "wmr_controller" / "lib" / "wmr_controller"
+    env = dict(os.environ, **(env_extra or {}))
+    return [
         subprocess.Popen(
-            [str(INSTALL / exe), "--ros-args", "--params-file", str(pfile)],
+            [str(exe / name), "--ros-args", "--params-file", str(pfile)],
             env=env,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        for exe in ("path_publisher", "ct_controller", "plant_sim")
+        for name in names
     ]
-    try:
-        spin_until(ex, lambda: procs[2].poll() is not None, duration * 3 + 60)
-        spin_until(ex, lambda: False, 0.3)
-    finally:
-        for p in procs:
+
+
+def _stop(procs):
+    for p in procs:
+        if p.poll() is None:
             p.send_signal(2)
-        for p in procs:
-            p.wait(timeout=10)
-    out = observer.figures(paired=clock == "lockstep")
+    for p in procs:
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def measure_lockstep_processes(duration: float, tree: str = str(REPO)) -> dict:
+    """path_publisher, ct_controller, plant_sim and the recorder as processes; observed."""
+    import rclpy  # noqa: PLC0415
+    from nodes_harness import executor_with, spin_until  # noqa: PLC0415
+
+    from wmr_controller.sim.scenario import parse_scenario  # noqa: PLC0415
+    from wmr_controller.tools.scenario_params import node_parameters  # noqa: PLC0415
+
+    params = node_parameters(parse_scenario(SCENARIO), "lockstep", duration, recording=True)
+    params["plant_sim"]["min_odom_subscribers"] += 1  # the observer sees every sample
+    domain = next_domain()
+    with tempfile.TemporaryDirectory() as tmp:
+        params["recorder"]["output"] = str(Path(tmp) / "bag")
+        ctx = rclpy.context.Context()
+        rclpy.init(context=ctx, domain_id=domain)
+        observer = _Observer(ctx)
+        ex = executor_with(ctx, [observer.node], "single")
+        names = ("recorder", "path_publisher", "ct_controller", "plant_sim")
+        procs = _start_nodes(Path(tree), params, names, Path(tmp), {"ROS_DOMAIN_ID": str(domain)})
+        try:
+            spin_until(ex, lambda: procs[-1].poll() is not None, duration * 5 + 60)
+            spin_until(ex, lambda: len(observer.cmd) >= len(observer.odom) - 1, 2)
+        finally:
+            _stop(procs)
+        out = observer.lockstep_figures()
+        out["plant_exit"] = procs[-1].returncode
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)
+    return out
+
+
+def measure_jitter(duration: float, priority: int, hog: bool, tree: str = str(REPO)) -> dict:
+    """Realtime, the three processes: ct_controller's tick jitter (its metrics file)."""
+    from wmr_controller.sim.scenario import parse_scenario  # noqa: PLC0415
+    from wmr_controller.tools.scenario_params import node_parameters  # noqa: PLC0415
+
+    params = node_parameters(parse_scenario(SCENARIO), "realtime", duration)
+    params["plant_sim"]["min_odom_subscribers"] = 1
+    for name in ("ct_controller", "plant_sim"):
+        if priority:
+            params[name].update(thread_priority=priority, lock_memory=True)
+    hogs = []
+    if hog:
+        hogs = [
+            subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            for _ in range(os.cpu_count() or 1)
+        ]
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            metrics = Path(tmp) / "metrics.json"
+            params["ct_controller"]["metrics_file"] = str(metrics)
+            env = {"ROS_DOMAIN_ID": str(next_domain())}
+            names = ("path_publisher", "ct_controller", "plant_sim")
+            procs = _start_nodes(Path(tree), params, names, Path(tmp), env)
+            try:
+                procs[-1].wait(timeout=duration * 5 + 60)
+            finally:
+                _stop(procs)
+            if not metrics.exists():
+                return {"error": "no controller metrics"}
+            data = json.loads(metrics.read_text())
+            return {"jitter_ms": data["timing"]["jitter"], "samples": data["samples"]}
+    finally:
+        for h in hogs:
+            h.kill()
+
+
+def measure_startup(node: str, tree: str = str(REPO)) -> dict:
+    """Process start to the first message of ``node`` on its topic, the rest of what it needs
+    stood in by this process: s."""
+    import rclpy  # noqa: PLC0415
+    from nav_msgs.msg import Odometry  # noqa: PLC0415
+    from nodes_harness import executor_with, spin_until  # noqa: PLC0415
+    from rclpy.node import Node  # noqa: PLC0415
+    from rosgraph_msgs.msg import Clock  # noqa: PLC0415
+    from sensor_msgs.msg import TimeReference  # noqa: PLC0415
+    from std_msgs.msg import Float64MultiArray  # noqa: PLC0415
+    from trajectory_msgs.msg import JointTrajectory  # noqa: PLC0415
+
+    from wmr_controller.nodes.qos import contract_qos  # noqa: PLC0415
+
+    domain = next_domain()
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    me = Node("bench_startup", context=ctx)
+    seen = []
+    topic, kind = {
+        "path_publisher": ("/desired_trajectory", JointTrajectory),
+        "ct_controller": (CMD, Float64MultiArray),
+        "plant_sim": ("/odom", Odometry),
+        "recorder": ("/lockstep/ack", TimeReference),
+    }[node]
+    qos = contract_qos(topic)
+    me.create_subscription(kind, topic, lambda d: seen.append(time.perf_counter()), qos, raw=True)
+    # what the node waits for: a command publisher (plant), /odom and /clock publishers (recorder)
+    me.create_publisher(Float64MultiArray, CMD, 10)
+    me.create_publisher(Odometry, "/odom", 10)
+    me.create_publisher(Clock, "/clock", 10)
+    ex = executor_with(ctx, [me], "single")
+    params = {
+        "path_publisher": {},
+        "ct_controller": {},
+        "plant_sim": {"min_odom_subscribers": 1},
+        "recorder": {"lockstep.participate": True, "topics": ["/odom"], "use_sim_time": True},
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        if node == "recorder":
+            params["recorder"]["output"] = str(Path(tmp) / "bag")
+        from wmr_controller.tools.scenario_params import params_file_text  # noqa: PLC0415
+
+        pfile = Path(tmp) / "p.yaml"
+        pfile.write_text(params_file_text({node: params[node]}))
+        exe = Path(tree) / "install" / "wmr_controller" / "lib" / "wmr_controller" / node
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        spin_until(ex, lambda: False, 0.3)
+        start = time.perf_counter()
+        proc = subprocess.Popen(
+            [str(exe), "--ros-args", "--params-file", str(pfile)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            spin_until(ex, lambda: bool(seen), 30)
+        finally:
+            _stop([proc])
     ex.shutdown()
     rclpy.shutdown(context=ctx)
-    metrics = tmp / f"{clock}_{kind}.json"
-    if clock == "realtime" and metrics.exists():  # in lockstep wall intervals mean nothing
-        out["controller_tick_jitter_ms"] = json.loads(metrics.read_text())["timing"]["jitter"]
+    return {"first_message_s": round(seen[0] - start, 3) if seen else None}
+
+
+def measure_run_sh(tree: str = str(REPO)) -> dict:
+    """scripts/run.sh (set up already: only its checks run) for the default scenario, 10 s."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain()))
+        for key in ("PYTHONPATH", "AMENT_PREFIX_PATH", "VIRTUAL_ENV"):
+            env.pop(key, None)
+        start = time.perf_counter()
+        proc = subprocess.run(
+            ["bash", "scripts/run.sh", "--output", str(Path(tmp) / "run")],
+            cwd=tree,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        wall = time.perf_counter() - start
+    return {"seconds": round(wall, 2), "exit": proc.returncode}
+
+
+# ---- the run -----------------------------------------------------------------------------------
+def summarize(rows: list[dict]) -> dict:
+    """The median of every number over the repetitions (nested dicts too)."""
+    if not rows:
+        return {}
+    if any("error" in r for r in rows):
+        return next(r for r in rows if "error" in r)
+    out = {}
+    for key, value in max(rows, key=len).items():
+        if isinstance(value, dict):
+            out[key] = summarize([r[key] for r in rows if isinstance(r.get(key), dict)])
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            values = [r[key] for r in rows if isinstance(r.get(key), (int, float))]
+            out[key] = round(statistics.median(values), 3) if values else None
+        else:
+            out[key] = value
+    if len(rows) > 1:
+        out["repeats"] = len(rows)
     return out
+
+
+def compare(trees, section: str, repeat: int, **kwargs) -> dict:
+    """``section`` on each tree, alternately, ``repeat`` times: {tree name: medians}."""
+    rows = {t.name: [] for t in trees}
+    for _ in range(repeat):
+        for t in trees:
+            rows[t.name].append(run_child(t, section, **kwargs))
+    return {name: summarize(r) for name, r in rows.items()}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    parser.add_argument("--baseline", help="git revision measured alongside the working tree")
+    parser.add_argument("--repeat", type=int, default=3, help="repetitions of each figure")
+    parser.add_argument("--only", default="ceiling,lockstep,jitter,startup")
+    parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    seconds, duration = (1.0, 5.0) if args.quick else (3.0, 20.0)
-    result = {"machine_cpus": os.cpu_count(), "scenario_duration_s": duration}
-    with tempfile.TemporaryDirectory() as tmp:
-        for kind in ("events", "single"):
-            result[kind] = {
-                "ping_pong_round_trips_per_s_one_process": ping_pong_in_process(kind, seconds),
-                "ping_pong_round_trips_per_s_two_processes": ping_pong_two_processes(kind, seconds),
-                "lockstep_one_process": lockstep_in_process(kind, duration, observed=False),
-                "lockstep_one_process_observed": lockstep_in_process(kind, duration, True),
-                "lockstep_three_processes": processes(kind, "lockstep", duration, Path(tmp)),
-                "realtime_three_processes": processes(
-                    kind, "realtime", min(duration, 10.0), Path(tmp)
-                ),
-            }
-    result["targets"] = {
-        "lockstep_rtf_one_process": 50,
-        "lockstep_rtf_three_processes": 25,
-        "realtime_jitter_p99_ms": 0.5,
+    if args.child:
+        print(json.dumps(child_main(json.loads(args.child))))
+        return
+    sections = set(args.only.split(","))
+    duration = 5.0 if args.quick else 20.0
+    repeat = 1 if args.quick else args.repeat
+    result = {
+        "machine_cpus": os.cpu_count(),
+        "load_average_at_start": [round(v, 2) for v in os.getloadavg()],
+        "scenario_duration_s": duration,
     }
-    print(json.dumps(result, indent=2))
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = [Tree(REPO, "working_tree")]
+        if args.baseline:
+            trees.append(export_tree(args.baseline, Path(tmp)))
+        if "ceiling" in sections:
+            seconds = 1.0 if args.quick else 3.0
+            result["ceiling_ping_pong"] = {
+                f"{n}_process{'es' if n > 1 else ''}": summarize(
+                    [
+                        run_child(trees[0], "ping_pong", processes=n, seconds=seconds)
+                        for _ in range(repeat)
+                    ]
+                )
+                for n in (1, 2)
+            }
+        if "lockstep" in sections:
+            result["lockstep_one_process"] = compare(
+                trees, "lockstep_in_process", repeat, duration=duration
+            )
+            result["lockstep_processes_recorded"] = compare(
+                trees, "lockstep_processes", repeat, duration=duration
+            )
+        if "jitter" in sections:
+            rt = 5.0 if args.quick else 10.0
+            result["realtime_tick_jitter"] = {
+                f"{'hog' if hog else 'idle'}_{'fifo' if prio else 'normal'}": compare(
+                    trees[:1], "jitter", repeat, duration=rt, priority=prio, hog=hog
+                )["working_tree"]
+                for hog in (False, True)
+                for prio in (0, 80)
+            }
+        if "startup" in sections:
+            result["first_message_s"] = {
+                node: compare(trees, "startup", repeat, node=node)
+                for node in ("path_publisher", "ct_controller", "plant_sim", "recorder")
+            }
+            result["run_sh"] = compare(trees, "run_sh", repeat)
+    result["load_average_at_end"] = [round(v, 2) for v in os.getloadavg()]
+    result["targets"] = TARGETS
+    print(json.dumps(result, indent=1))
 
 
 if __name__ == "__main__":

@@ -28,9 +28,9 @@ from wmr_controller.common.angles import yaw_quaternion
 from wmr_controller.common.constants import NS
 from wmr_controller.nodes.cdr import (
     CdrError,
+    JointStateWriter,
     OdometryWriter,
     clock_cdr,
-    joint_state_cdr,
     read_command,
     read_time_reference,
 )
@@ -84,7 +84,7 @@ class PlantNode(Node):
         self._command_sources: dict[str, float] = {}  # realtime: source -> wall time last seen
         # published as CDR bytes (nodes/cdr.py): rclpy's conversions are most of a sample's cost
         self._odom = OdometryWriter(v["odom_frame"], v["base_frame"])
-        self._joint_names = [v["left_wheel_joint"], v["right_wheel_joint"]]
+        self._joints = JointStateWriter("", [v["left_wheel_joint"], v["right_wheel_joint"]])
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, 10)
         self.joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, 10)
         self.clock_pub = (
@@ -306,10 +306,8 @@ class PlantNode(Node):
         if self.clock_pub is not None:
             self.clock_pub.publish(clock_cdr(t_ns))
         self.joint_pub.publish(
-            joint_state_cdr(
+            self._joints.encode(
                 t_ns,
-                "",
-                self._joint_names,
                 (s.phi_left, s.phi_right),
                 model.wheel_rates(s.v, s.omega),
                 self.sim.applied_command(t_ns),

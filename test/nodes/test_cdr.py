@@ -219,3 +219,12 @@ def test_big_endian_payloads_are_read():
     # dim count, label "ab", size, stride, data_offset, data count, pad to 8, one double
     body = struct.pack(">II3sx", 1, 3, b"ab\x00") + struct.pack(">IIIIxxxxd", 1, 1, 0, 1, 1.5)
     assert cdr.read_command(be + body) == ("ab", (1.5,))
+
+
+def test_one_joint_state_writer_for_messages_of_any_lengths():
+    writer = cdr.JointStateWriter("base", ["left_wheel", "r"])
+    for counts in ((2, 2, 2), (0, 1, 3), (2, 2, 2), (0, 0, 0)):
+        values = [[float(k + 10 * j) for k in range(n)] for j, n in enumerate(counts)]
+        msg = deserialize_message(writer.encode(7, *values), JointState)
+        assert [list(msg.position), list(msg.velocity), list(msg.effort)] == values
+        assert list(msg.name) == ["left_wheel", "r"] and msg.header.frame_id == "base"

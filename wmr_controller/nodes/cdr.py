@@ -118,26 +118,60 @@ def clock_cdr(t_ns: int) -> bytes:
 
 def joint_state_cdr(stamp_ns: int, frame_id: str, names, position, velocity, effort) -> bytes:
     """sensor_msgs/JointState."""
-    w = Writer()
-    w.header(stamp_ns, frame_id)
-    w.strings(names)
-    w.double_seq(position)
-    w.double_seq(velocity)
-    w.double_seq(effort)
-    return w.bytes()
+    return JointStateWriter(frame_id, names).encode(stamp_ns, position, velocity, effort)
+
+
+class JointStateWriter:
+    """sensor_msgs/JointState with a fixed frame and fixed joint names: the strings are
+    written once, each message is one struct.pack of the stamp and the three sequences."""
+
+    def __init__(self, frame_id: str, names):
+        w = Writer()
+        w.header(0, frame_id)
+        w.strings(list(names))
+        w.align(4)
+        self._middle = bytes(w.buf[12:])  # after the stamp: frame, names, padding
+        self._start = len(w.buf) - 4  # where the position count goes (4-aligned)
+        self._structs: dict[tuple[int, int, int], struct.Struct] = {}
+
+    def _struct(self, counts) -> struct.Struct:
+        fmt, at = f"<4siI{len(self._middle)}s", self._start
+        for n in counts:
+            pad = -(at + 4) % 8 if n else 0
+            fmt += f"I{pad}x{n}d"
+            at += 4 + pad + 8 * n
+        return struct.Struct(fmt)
+
+    def encode(self, stamp_ns: int, position, velocity, effort) -> bytes:
+        counts = (len(position), len(velocity), len(effort))
+        packer = self._structs.get(counts)
+        if packer is None:
+            packer = self._structs[counts] = self._struct(counts)
+        sec, nanosec = divmod(int(stamp_ns), NS)
+        return packer.pack(
+            LITTLE,
+            sec,
+            nanosec,
+            self._middle,
+            counts[0],
+            *position,
+            counts[1],
+            *velocity,
+            counts[2],
+            *effort,
+        )
 
 
 def command_cdr(label: str, values) -> bytes:
     """std_msgs/Float64MultiArray: one dimension (label, size = stride = len(values)), the
     values (the lockstep command: label ``controller@t_ns``)."""
-    w = Writer()
-    w.u32(1)
-    w.string(label)
-    w.u32(len(values))
-    w.u32(len(values))
-    w.u32(0)  # data_offset
-    w.double_seq(values)
-    return w.bytes()
+    text = label.encode()
+    n, count = len(text) + 1, len(values)
+    pad = -(8 + n) % 4  # after the label, to the dimension's size
+    at = 8 + n + pad + 16  # the data count is at at - 4; the values 8-aligned after it
+    pad2 = -at % 8 if count else 0
+    fmt = f"<4sII{n}s{pad}xIIII{pad2}x{count}d"  # struct NUL-pads the label: its terminator
+    return struct.pack(fmt, LITTLE, 1, n, text, count, count, 0, count, *values)
 
 
 def time_reference_cdr(stamp_ns: int, frame_id: str, time_ref_ns: int, source: str) -> bytes:

@@ -24,7 +24,7 @@ from wmr_controller.common import topics
 from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.parameters import law_parameter_names
-from wmr_controller.nodes.cdr import CdrError, command_cdr, joint_state_cdr, read_odometry
+from wmr_controller.nodes.cdr import CdrError, JointStateWriter, command_cdr, read_odometry
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos
@@ -43,6 +43,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("ct_controller", **kwargs)
         self._name = self.get_name()  # the label of each command
+        self._error = JointStateWriter("", AXES)  # /tracking_error
         self.params = DeclaredParameters(self, controller_spec())
         values = self.params.values
         self.period = values["sample_period"]
@@ -153,9 +154,7 @@ class ControllerNode(Node):
         self.commands_published += 1
         if result.output is not None:  # after the command: off the loop's critical path
             out = result.output
-            self.err_pub.publish(
-                joint_state_cdr(now_ns, "", AXES, out.error, out.error_rate, out.tau3)
-            )
+            self.err_pub.publish(self._error.encode(now_ns, out.error, out.error_rate, out.tau3))
         self.stats.add(start, time.perf_counter() - start)
 
     def _matched(self) -> bool:

@@ -32,6 +32,23 @@ def one_line(exc: BaseException) -> str:
     return " ".join(re.sub(r", at \S+:\d+", "", str(exc)).split())
 
 
+DDS_PROFILE = "fastdds_profile.xml"  # in config/: a 0.25 s participant announcement period
+DDS_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def use_dds_profile() -> None:
+    """Make config/fastdds_profile.xml the Fast DDS default profile of this process, unless
+    one is set already: a node is then discovered in well under a second after it starts,
+    where Fast DDS's 3 s announcement period often made it 3 s (docs/performance.md)."""
+    if any(os.environ.get(v) for v in DDS_PROFILE_VARIABLES):
+        return
+    from wmr_controller.common.paths import CONFIG_DIR  # noqa: PLC0415
+
+    path = CONFIG_DIR / DDS_PROFILE
+    if path.is_file():
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+
+
 def init_or_report(prog: str, args=None) -> bool:
     """rclpy.init(args); on a command line or params file rcl refuses (bad YAML, a bad ``-p``)
     print one line ``prog: reason`` and return False. rcl also logs that failure itself on
@@ -119,6 +136,7 @@ def run_node(
     if wants_help(argv):
         print(help_text(node_class, argv))
         return 0
+    use_dds_profile()
     if not init_or_report(name, argv):
         return 2
     try:
