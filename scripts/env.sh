@@ -11,3 +11,8 @@ unset _wmr_root
 _wmr_site="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/install/wmr_controller/lib/python3.11/site-packages"
 export PYTHONPATH="$_wmr_site${PYTHONPATH:+:$PYTHONPATH}"
 unset _wmr_site
+# Every participant started from here (nodes, tests, tools) announces itself every 0.25 s, not
+# Fast DDS's 3 s: a new or restarted node is discovered at once (config/fastdds_profile.xml).
+if [[ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/config/fastdds_profile.xml"
+fi

@@ -113,8 +113,20 @@ collect() {  # exit codes of every node, by name (after stop_all); the first to 
     wait "${pids[$i]}" 2>/dev/null; codes+=("${names[$i]}=$?")
   done
 }
+report_pid=""
+prepare_report() {  # the report's process, started with the nodes: its imports overlap the run
+  python -m wmr_controller.tools.run_report "$output" --when-ready "$output/.run_status" &
+  report_pid=$!
+}
 report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report
-  python -m wmr_controller.tools.run_report "$output" --status "$1" "${codes[@]}"
+  if [[ -z "$report_pid" ]]; then
+    python -m wmr_controller.tools.run_report "$output" --status "$1" "${codes[@]}"; return
+  fi
+  printf '%s\n' "$1" "${codes[@]}" >"$output/.run_status.tmp"
+  mv "$output/.run_status.tmp" "$output/.run_status"
+  wait "$report_pid"; local rc=$?
+  rm -f "$output/.run_status"
+  return $rc
 }
 interrupted() {
   trap - INT TERM
@@ -129,6 +141,7 @@ sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
 start path_publisher
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
 start plant_sim
+prepare_report
 echo "run_closed_loop: $clock run of $scenario in $output"
 
 # the first node to end ends the run: the plant at its duration (exit 0), or a failure

@@ -28,6 +28,17 @@ fi
 
 # shellcheck source=scripts/env.sh
 source scripts/env.sh
+# Rebuild only when a file the build installs changed (name, size or mtime): a no-op run of
+# this script then takes ~0.1 s instead of colcon's ~2 s (scripts/run.sh runs it each time).
+sources="$(find wmr_controller wmr_sim config resource setup.py setup.cfg package.xml \
+  -type f ! -path '*/__pycache__/*' -printf '%p %s %T@\n' 2>/dev/null | sort | sha256sum)"
+built=install/.wmr_sources.sha
+if [[ -f $built && "$(cat "$built")" == "$sources" && -x install/wmr_controller/lib/wmr_controller/plant_sim ]]; then
+  echo "setup: ready (.venv, install/wmr_controller; nothing changed since the last build)"
+  exit 0
+fi
+rm -f "$built"
 colcon build --packages-select wmr_controller --base-paths . >/dev/null 2>build.log ||
   { cat build.log >&2; echo "setup: colcon build failed (see build.log)" >&2; exit 1; }
+echo "$sources" >"$built"
 echo "setup: ready (.venv, install/wmr_controller)"

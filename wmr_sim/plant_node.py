@@ -75,6 +75,7 @@ class PlantNode(Node):
             v["lockstep_settle"],
         )
         self.warnings = ThrottledWarnings(self.get_logger())
+        self._created = time.monotonic()
         self.started = False
         self.finished = False
         self.done = Future()  # completes when the run ends (duration reached, or failed)
@@ -253,6 +254,10 @@ class PlantNode(Node):
             return
         self.started = True
         v = self.params.values
+        self.get_logger().info(
+            f"robot time starts: {len(self.handshake.participants)} participants ready, "
+            f"{time.monotonic() - self._created:.2f} s after start-up"
+        )
         if self.mode == "realtime":
             self.sim.time_ns = self.get_clock().now().nanoseconds
         self.start_ns = self.sim.time_ns

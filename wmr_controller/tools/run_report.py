@@ -3,6 +3,11 @@ the bag (repaired when the recorder did not close it) and its report.
 
     python -m wmr_controller.tools.run_report RUN_DIR --status completed|failed|interrupted \
         plant_sim=0 ct_controller=0 ...
+    python -m wmr_controller.tools.run_report RUN_DIR --when-ready FILE &   # started early
+
+With ``--when-ready FILE`` it imports what the report needs (numpy, matplotlib: most of its
+time) while the run goes on, then waits for FILE to appear: its lines are the status and the
+NODE=EXIT_CODE items. It gives up if the process that started it is gone.
 
 Node exit codes are as bash reports them (128 + N: killed by signal N). Exit 0 only for a run
 that completed with every node ending cleanly and a readable bag; 130 when interrupted.
@@ -11,11 +16,15 @@ that completed with every node ending cleanly and a readable bag; 130 when inter
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
+import os
 import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from wmr_controller.common.errors import ConfigError
@@ -149,30 +158,54 @@ def finish_bag(run: Path, codes: dict[str, int]) -> tuple[int, list[str]]:
         else:
             out.append(f"run_closed_loop: bag not repaired: {repair.stderr.strip()}")
             rc = 1
-    report = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "wmr_controller.tools.bag_report",
-            str(bag),
-            "--output",
-            str(run / "report"),
-            "--metrics-from",
-            str(metrics_from(run)),
-        ],
-        capture_output=True,
-        text=True,
+    report_rc, lines = bag_report_here(
+        [str(bag), "--output", str(run / "report"), "--metrics-from", str(metrics_from(run))]
     )
-    out += report.stdout.rstrip().splitlines() + report.stderr.rstrip().splitlines()
-    return rc or (1 if report.returncode else 0), out
+    return rc or (1 if report_rc else 0), out + lines
+
+
+def bag_report_here(argv: list[str]) -> tuple[int, list[str]]:
+    """bag_report in this process (its imports paid once): (exit code, its output lines)."""
+    from wmr_controller.tools import bag_report  # noqa: PLC0415
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = bag_report.main(argv)
+        except SystemExit as exc:  # argparse
+            rc = exc.code if isinstance(exc.code, int) else 1
+    return rc, out.getvalue().rstrip().splitlines() + err.getvalue().rstrip().splitlines()
+
+
+def wait_for_run(path: Path, poll: float = 0.02) -> list[str] | None:
+    """--when-ready: import the report's modules, then wait for ``path`` (written when the run
+    ended) and return its lines; None when the process that started us is gone."""
+    from wmr_controller.tools import bag_report, plots  # noqa: F401, PLC0415
+
+    plots._pyplot()  # matplotlib with its Agg backend: the bulk of the report's imports
+    parent = os.getppid()
+    while not path.exists():
+        if os.getppid() != parent:
+            return None
+        time.sleep(poll)
+    return path.read_text().split()
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="run_report", description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path, help="the run's folder")
-    parser.add_argument("--status", choices=("completed", "failed", "interrupted"), required=True)
+    statuses = ("completed", "failed", "interrupted")
+    parser.add_argument("--status", choices=statuses)
+    parser.add_argument("--when-ready", type=Path, metavar="FILE", help=argparse.SUPPRESS)
     parser.add_argument("codes", nargs="*", help="NODE=EXIT_CODE, the first node to end first")
     args = parser.parse_intermixed_args(argv)
+    if args.when_ready is not None:
+        lines = wait_for_run(args.when_ready)
+        if not lines or lines[0] not in statuses:
+            return 1  # the run's script is gone (or wrote nonsense): nothing to report to
+        args.status, args.codes = lines[0], lines[1:]
+    elif args.status is None:
+        parser.error("--status is required")
     codes = {}
     for item in args.codes:
         name, _, code = item.partition("=")
