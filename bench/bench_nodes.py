@@ -11,8 +11,8 @@ idle and under a CPU hog on every core, with and without ``thread_priority`` (SC
 ``lock_memory``; ``startup`` each node from process start to its first message, and
 ``scripts/run.sh`` (after set-up) for the 10 s default scenario.
 
-``--baseline REV`` (e.g. ``main``, a commit) exports that revision beside this one (git
-archive, the same .venv, its own colcon install) and measures it alternately with the
+``--baseline REV[,REV...]`` (e.g. ``main``, commits) exports each revision beside this one
+(git archive, the same .venv, its own colcon install) and measures it alternately with the
 working tree, ``--repeat`` times each (medians reported): the before/after of a change on a
 shared machine. The ping-pong ceiling is the same code for both.
 Targets (2-core machine): lockstep <= 200 us a sample in one process (>= 100x real time),
@@ -71,20 +71,35 @@ class Tree:
         self.root, self.name = root, name
         self.lib = root / "install" / "wmr_controller" / "lib"
         self.exe = self.lib / "wmr_controller"
+        self._env = None
 
     def env(self, **extra) -> dict:
-        site = self.lib / "python3.11" / "site-packages"
-        env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([str(site), str(self.root)])
-        env["AMENT_PREFIX_PATH"] = os.pathsep.join(
-            [str(self.root / "install" / "wmr_controller"), str(REPO / ".venv")]
-        )
-        env.update({k: str(v) for k, v in extra.items()})
-        return env
+        """This environment as the tree's scripts/env.sh makes it (from scratch: the other
+        tree's paths and DDS profile removed)."""
+        if self._env is None:
+            base = {k: v for k, v in os.environ.items() if k not in TREE_VARIABLES}
+            dump = subprocess.run(
+                ["bash", "-c", f"source {self.root / 'scripts' / 'env.sh'} && env -0"],
+                env=base,
+                capture_output=True,
+                check=True,
+            ).stdout.decode()
+            self._env = dict(item.split("=", 1) for item in dump.split("\0") if "=" in item)
+            self._env["PYTHONPATH"] += os.pathsep + str(self.root)
+        return {**self._env, **{k: str(v) for k, v in extra.items()}}
+
+
+TREE_VARIABLES = (
+    "PYTHONPATH",
+    "AMENT_PREFIX_PATH",
+    "VIRTUAL_ENV",
+    "FASTRTPS_DEFAULT_PROFILES_FILE",
+    "FASTDDS_DEFAULT_PROFILES_FILE",
+)
 
 
 def export_tree(rev: str, parent: Path) -> Tree:
-    root = parent / "baseline"
+    root = parent / f"baseline_{rev.replace('/', '_')}"
     root.mkdir()
     archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], capture_output=True)
     if archive.returncode:
@@ -418,9 +433,8 @@ def measure_startup(node: str, tree: str = str(REPO)) -> dict:
 def measure_run_sh(tree: str = str(REPO)) -> dict:
     """scripts/run.sh (set up already: only its checks run) for the default scenario, 10 s."""
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain()))
-        for key in ("PYTHONPATH", "AMENT_PREFIX_PATH", "VIRTUAL_ENV"):
-            env.pop(key, None)
+        env = {k: v for k, v in os.environ.items() if k not in TREE_VARIABLES}
+        env["ROS_DOMAIN_ID"] = str(next_domain())
         start = time.perf_counter()
         proc = subprocess.run(
             ["bash", "scripts/run.sh", "--output", str(Path(tmp) / "run")],
@@ -467,7 +481,9 @@ def compare(trees, section: str, repeat: int, **kwargs) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
-    parser.add_argument("--baseline", help="git revision measured alongside the working tree")
+    parser.add_argument(
+        "--baseline", help="git revision(s), comma-separated, measured alongside the working tree"
+    )
     parser.add_argument("--repeat", type=int, default=3, help="repetitions of each figure")
     parser.add_argument("--only", default="ceiling,lockstep,jitter,startup")
     parser.add_argument("--child", help=argparse.SUPPRESS)
@@ -485,8 +501,8 @@ def main(argv=None):
     }
     with tempfile.TemporaryDirectory() as tmp:
         trees = [Tree(REPO, "working_tree")]
-        if args.baseline:
-            trees.append(export_tree(args.baseline, Path(tmp)))
+        for rev in filter(None, (args.baseline or "").split(",")):
+            trees.append(export_tree(rev, Path(tmp)))
         if "ceiling" in sections:
             seconds = 1.0 if args.quick else 3.0
             result["ceiling_ping_pong"] = {
