@@ -4,12 +4,14 @@
 
 Sections (``--only``): ``ceiling`` a bare rclpy ping-pong (Float64MultiArray round trips/s,
 one process and two); ``lockstep`` the three nodes in lockstep (T = 20 ms, 1 ms RK4 steps,
-figure-eight) in one process (real-time factor, wall us per sample) and as processes with the
-recorder (factor, and the odometry-to-command latency from the DDS source timestamps of /odom
-t_k and of the command answering it); ``jitter`` the controller's tick jitter in realtime,
-idle and under a CPU hog on every core, with and without ``thread_priority`` (SCHED_FIFO) and
-``lock_memory``; ``startup`` each node from process start to its first message, and
-``scripts/run.sh`` (after set-up) for the 10 s default scenario.
+figure-eight) in one process (real-time factor, wall and CPU us per sample: the CPU figure
+is what a sample costs whatever else loads the machine) and as processes with the recorder
+(factor, CPU of the four processes per sample, the odometry-to-command latency from the DDS
+source timestamps of /odom t_k and of the command answering it); ``jitter`` the
+controller's tick jitter in realtime, idle and under a CPU hog on every core, with and
+without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
+process start to its first message, and ``scripts/run.sh`` (after set-up) for the 10 s
+default scenario.
 
 ``--baseline REV[,REV...]`` (e.g. ``main``, commits) exports each revision beside this one
 (git archive, the same .venv, its own colcon install) and measures it alternately with the
@@ -224,14 +226,16 @@ def measure_lockstep_in_process(duration: float) -> dict:
     plant = nodes["plant_sim"]
     spin_until(ex, lambda: plant.samples_published > 0, 60)
     start, first = time.perf_counter(), plant.samples_published
+    cpu = time.process_time()  # every thread of this process: rclpy's and the DDS's too
     ex.spin_until_future_complete(plant.done, timeout_sec=600)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     n = plant.samples_published - first
     ex.shutdown()
     rclpy.shutdown(context=ctx)
     return {
         "samples": n,
         "us_per_sample": round(wall / n * 1e6, 1),
+        "cpu_us_per_sample": round(cpu / n * 1e6, 1),
         "real_time_factor": round(n * 0.02 / wall, 1),
     }
 
@@ -288,6 +292,24 @@ def _start_nodes(tree_root: Path, params: dict, names, tmp: Path, env_extra=None
     ]
 
 
+def _steal_ms() -> float:
+    """CPU time stolen from this VM by its host, all CPUs, so far (/proc/stat)."""
+    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    return int(fields[8]) * 1000 / os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_seconds(procs) -> float | None:
+    """User + system CPU of the processes so far (None once one has ended)."""
+    total = 0
+    for p in procs:
+        try:
+            fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return None
+        total += int(fields[11]) + int(fields[12])  # utime, stime (fields 14, 15)
+    return total / os.sysconf("SC_CLK_TCK")
+
+
 def _stop(procs):
     for p in procs:
         if p.poll() is None:
@@ -318,12 +340,21 @@ def measure_lockstep_processes(duration: float, tree: str = str(REPO)) -> dict:
         ex = executor_with(ctx, [observer.node], "single")
         names = ("recorder", "path_publisher", "ct_controller", "plant_sim")
         procs = _start_nodes(Path(tree), params, names, Path(tmp), {"ROS_DOMAIN_ID": str(domain)})
+        first = last = None  # (samples seen, CPU s of the four processes) while the plant runs
+        deadline = time.monotonic() + duration * 5 + 60
         try:
-            spin_until(ex, lambda: procs[-1].poll() is not None, duration * 5 + 60)
+            while procs[-1].poll() is None and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+                cpu = _cpu_seconds(procs)
+                if observer.odom and cpu is not None:
+                    first = first or (len(observer.odom), cpu)
+                    last = (len(observer.odom), cpu)
             spin_until(ex, lambda: len(observer.cmd) >= len(observer.odom) - 1, 2)
         finally:
             _stop(procs)
         out = observer.lockstep_figures()
+        if first and last and last[0] > first[0]:
+            out["cpu_us_per_sample"] = round((last[1] - first[1]) / (last[0] - first[0]) * 1e6)
         out["plant_exit"] = procs[-1].returncode
         ex.shutdown()
         rclpy.shutdown(context=ctx)
@@ -346,6 +377,7 @@ def measure_jitter(duration: float, priority: int, hog: bool, tree: str = str(RE
             subprocess.Popen([sys.executable, "-c", "while True: pass"])
             for _ in range(os.cpu_count() or 1)
         ]
+    steal = _steal_ms()
     try:
         with tempfile.TemporaryDirectory() as tmp:
             metrics = Path(tmp) / "metrics.json"
@@ -360,7 +392,12 @@ def measure_jitter(duration: float, priority: int, hog: bool, tree: str = str(RE
             if not metrics.exists():
                 return {"error": "no controller metrics"}
             data = json.loads(metrics.read_text())
-            return {"jitter_ms": data["timing"]["jitter"], "samples": data["samples"]}
+            return {
+                "jitter_ms": data["timing"]["jitter"],
+                "samples": data["samples"],
+                # time the hypervisor ran something else on our vCPUs: no priority helps there
+                "steal_ms_during_run": _steal_ms() - steal,
+            }
     finally:
         for h in hogs:
             h.kill()
