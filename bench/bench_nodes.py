@@ -367,7 +367,6 @@ def measure_jitter(duration: float, priority: int, hog: bool, tree: str = str(RE
     from wmr_controller.tools.scenario_params import node_parameters  # noqa: PLC0415
 
     params = node_parameters(parse_scenario(SCENARIO), "realtime", duration)
-    params["plant_sim"]["min_odom_subscribers"] = 1
     for name in ("ct_controller", "plant_sim"):
         if priority:
             params[name].update(thread_priority=priority, lock_memory=True)
@@ -432,8 +431,17 @@ def measure_startup(node: str, tree: str = str(REPO)) -> dict:
     me.create_subscription(kind, topic, lambda d: seen.append(time.perf_counter()), qos, raw=True)
     # what the node waits for: a command publisher (plant), /odom and /clock publishers (recorder)
     me.create_publisher(Float64MultiArray, CMD, 10)
-    me.create_publisher(Odometry, "/odom", 10)
+    odom = me.create_publisher(Odometry, "/odom", contract_qos("/odom"))
     me.create_publisher(Clock, "/clock", 10)
+    if node == "path_publisher":  # on the wall clock its first window waits for the robot's /odom
+        robot = Odometry()
+        robot.pose.pose.orientation.w = 1.0
+
+        def send_odometry():
+            robot.header.stamp = me.get_clock().now().to_msg()
+            odom.publish(robot)
+
+        me.create_timer(0.02, send_odometry)
     ex = executor_with(ctx, [me], "single")
     params = {
         "path_publisher": {},

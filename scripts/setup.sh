@@ -3,6 +3,19 @@
 # ament_python package into install/ (executables in install/wmr_controller/lib/wmr_controller/,
 # where `ros2 run` looks). Safe to run again: it only does what is missing or changed.
 set -euo pipefail
+if [[ "${1:-}" == "-h" || "${1:-}" == "--help" ]]; then
+  cat <<'USAGE'
+Usage: bash scripts/setup.sh
+  Creates .venv (python3.11; PYTHON=... to choose) with the pinned requirements.txt, then
+  builds the package with colcon into install/. Idempotent: a second run only rebuilds.
+  WMR_USE_SYSTEM_ROS=1 with a sourced ROS 2 Jazzy: colcon build only, no venv.
+  Then: source scripts/env.sh   (executables on PATH: experiment --help, ct_controller --help)
+Example:
+  bash scripts/setup.sh && source scripts/env.sh && experiment pd_digital_case1
+USAGE
+  exit 0
+fi
+[[ $# -eq 0 ]] || { echo "setup: unknown argument $1 (see --help)" >&2; exit 2; }
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 PYTHON="${PYTHON:-python3.11}"
@@ -27,18 +40,28 @@ if [[ ! -f $stamp || "$(cat "$stamp")" != "$want" ]]; then
 fi
 
 # shellcheck source=scripts/env.sh
-source scripts/env.sh
+WMR_ENV_QUIET=1 source scripts/env.sh
+# colcon's generated local_setup scripts expand the interpreter's path unquoted: quote it, so
+# that `source install/setup.bash` works in a path with spaces too (colcon-core template bug)
+quote_local_setup() {
+  for f in install/local_setup.sh install/local_setup.bash install/local_setup.zsh; do
+    [[ -f $f ]] && sed -i 's/"\$(\$_colcon_python_executable /"$("$_colcon_python_executable" /' "$f"
+  done
+  return 0
+}
 # Rebuild only when a file the build installs changed (name, size or mtime): a no-op run of
 # this script then takes ~0.1 s instead of colcon's ~2 s (scripts/run.sh runs it each time).
 sources="$(find wmr_controller wmr_sim config resource setup.py setup.cfg package.xml \
   -type f ! -path '*/__pycache__/*' -printf '%p %s %T@\n' 2>/dev/null | sort | sha256sum)"
 built=install/.wmr_sources.sha
 if [[ -f $built && "$(cat "$built")" == "$sources" && -x install/wmr_controller/lib/wmr_controller/plant_sim ]]; then
-  echo "setup: ready (.venv, install/wmr_controller; nothing changed since the last build)"
+  quote_local_setup
+  echo "setup: ready (.venv, install/wmr_controller; nothing changed since the last build); now: source scripts/env.sh"
   exit 0
 fi
 rm -f "$built"
 colcon build --packages-select wmr_controller --base-paths . >/dev/null 2>build.log ||
   { cat build.log >&2; echo "setup: colcon build failed (see build.log)" >&2; exit 1; }
+quote_local_setup
 echo "$sources" >"$built"
-echo "setup: ready (.venv, install/wmr_controller)"
+echo "setup: ready (.venv, install/wmr_controller); now: source scripts/env.sh"

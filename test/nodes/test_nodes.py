@@ -16,14 +16,15 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from wmr_controller.nodes.messages import ns_to_stamp, yaw_to_quaternion  # noqa: E402
+from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion  # noqa: E402
+from wmr_controller.runtime.lockstep import parse_command_label  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
 
 HOLD = {
     "trajectory": {"type": "hold", "pose": [0.0, 0.0, 0.0]},
     "controller": {"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02},
-    "duration": 14.0,
+    "duration": 16.0,
     "initial_state": {"x": 0.0, "y": 0.0, "theta": 0.0},
 }
 
@@ -36,7 +37,7 @@ def lockstep_params(**plant):
 
 @pytest.mark.timeout(120)
 def test_plan_in_gives_a_trajectory_the_controller_follows(ros_context):
-    params = lockstep_params(min_odom_subscribers=2)
+    params = lockstep_params(min_odom_subscribers=3)  # + the listener
     nodes = make_nodes(ros_context, params)
     nodes["ct_controller"].set_parameters([Parameter("robot.cg_offset", value=0.1)])
     planner = Node("planner", context=ros_context)
@@ -71,7 +72,8 @@ def test_plan_in_gives_a_trajectory_the_controller_follows(ros_context):
     assert spin_until(executor, lambda: plant.finished, 90.0)
     traj = nodes["path_publisher"].trajectory
     end = traj.evaluate(traj.duration)[0]
-    assert traj.duration < 12.0  # the run covers the whole plan and a rest at its end
+    # the run covers the whole plan and 2 s at rest at its end
+    assert traj.duration < HOLD["duration"] - 2.0
     final = np.array(odom[-1])
     assert np.hypot(*(final - end[:2])) < 0.02
     assert final[1] > 2.0  # it really went up the plan, not just stayed
@@ -84,12 +86,13 @@ def test_parameters_are_validated_on_set(ros_context):
     nodes = make_nodes(ros_context, lockstep_params(), names=("ct_controller", "plant_sim"))
     ctrl, plant = nodes["ct_controller"], nodes["plant_sim"]
     bad = [
-        ("gains.x.p", -1.0, "out of range"),
-        ("gains.y.d", math.nan, ""),
-        ("input_timeout", 0.0, ""),
-        ("controller_type", "lqr", "unknown 'lqr'"),
-        ("gains.theta.i", "high", ""),
-        ("sample_period", 0.01, "read-only"),
+        # each reason names the parameter and the rule it broke (the node's spec words it)
+        ("gains.x.p", -1.0, "gains.x.p: must be >= 0, got -1.0"),
+        ("gains.y.d", math.nan, "gains.y.d: must be finite, got nan"),
+        ("input_timeout", 0.0, "input_timeout: must be >= 0.001"),
+        ("controller_type", "lqr", "controller_type: unknown 'lqr'"),
+        ("gains.theta.i", "high", "gains.theta.i: expected a number, got 'high'"),
+        ("sample_period", 0.01, "read-only parameter: sample_period"),
     ]
     for name, value, reason in bad:
         before = ctrl.get_parameter(name).value
@@ -179,6 +182,7 @@ def test_plant_refuses_malformed_commands_and_times_out(ros_context):
     params = lockstep_params()["plant_sim"]
     params.update(clock_mode="realtime", command_timeout=0.2, duration=0.0)
     params["lockstep.participants"] = []
+    params["min_odom_subscribers"] = 1  # the fake controller only
     nodes = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))
     plant = nodes["plant_sim"]
     ctl = Node("fake_controller", context=ros_context)
@@ -240,4 +244,56 @@ def test_fast_clock_mode_drives_sim_time_and_the_controller_timer(ros_context):
     assert ctrl.get_clock().now().nanoseconds >= 3_900_000_000
     worst = max(m["max_abs"] for m in ctrl.core.metrics.as_dict().values())
     assert worst < 0.05  # on a feasible reference from a consistent start
+    executor.shutdown()
+
+
+@pytest.mark.timeout(60)
+def test_controller_predicts_to_when_its_command_acts_and_says_so(ros_context):
+    """Realtime: with the prediction the error is for t_k + actuation_latency (stamped so) and
+    the robot is predicted under the commands sent; both parameters act at runtime."""
+    params = node_parameters(parse_scenario(HOLD), "realtime")
+    nodes = make_nodes(ros_context, params, names=("path_publisher", "ct_controller"))
+    ctrl = nodes["ct_controller"]
+    fake = Node("fake_plant", context=ros_context)
+    odom_pub = fake.create_publisher(Odometry, "/odom", 10)
+    labels, samples = set(), []  # t_k of each command (its label); (stamp, e_x) of each error
+    fake.create_subscription(
+        Float64MultiArray,
+        "/wheel_effort_controller/commands",
+        lambda m: labels.add(parse_command_label(m.layout.dim[0].label)[1]),
+        100,
+    )
+    fake.create_subscription(
+        JointState,
+        "/tracking_error",
+        lambda m: samples.append((stamp_to_ns(m.header.stamp), m.position[0])),
+        100,
+    )
+
+    def publish():  # a robot standing 0.1 m behind the hold pose, whatever it is commanded
+        msg = Odometry()
+        msg.header.stamp = fake.get_clock().now().to_msg()
+        msg.pose.pose.position.x = -0.1
+        msg.pose.pose.orientation = yaw_to_quaternion(0.0)
+        odom_pub.publish(msg)
+
+    fake.create_timer(0.02, publish)
+    executor = executor_with(ros_context, [*nodes.values(), fake], kind="single")
+    latency = 0.03
+    ctrl.set_parameters([Parameter("prediction.actuation_latency", value=latency)])
+    assert spin_until(executor, lambda: len(samples) > 20, 20.0)
+    spin_until(executor, lambda: False, 0.1)  # the commands of the last errors
+    on = samples[5:]
+    # the error is for the instant the command acts; the prediction moved the robot forward
+    # (the law pushes it towards the pose): |e_x| < 0.1 m, the odometry's own error
+    assert all(stamp - int(latency * 1e9) in labels for stamp, _ in on), on[:3]
+    assert all(0.0 < e < 0.1 for _, e in on), on[:3]
+    assert ctrl.core.predictor.predictions >= len(on)
+    ctrl.set_parameters([Parameter("prediction.enabled", value=False)])
+    spin_until(executor, lambda: False, 0.1)
+    samples.clear()
+    assert spin_until(executor, lambda: len(samples) > 10, 20.0)
+    spin_until(executor, lambda: False, 0.1)
+    off = samples[3:]  # past any error of a predicted sample still on its way
+    assert all(stamp in labels for stamp, _ in off) and all(e == 0.1 for _, e in off), off[:3]
     executor.shutdown()

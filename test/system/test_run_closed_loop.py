@@ -6,7 +6,9 @@ bag report's numbers equal the offline simulator's at the sample instants.
 
 import json
 import os
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -123,3 +125,120 @@ def test_bad_option_is_one_line_and_exit_2(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "--clock" in proc.stderr
+
+
+@pytest.mark.timeout(300)
+def test_bad_options_leave_the_previous_run_intact(tmp_path):
+    """Each bad option is one line, exit 2, and touches nothing: the previous run's folder is
+    byte for byte what it was; an existing run is only replaced with --force."""
+    run = tmp_path / "run"
+    first = run_script(run, "--duration", "1", "--no-record")
+    assert first.returncode == 0, first.stdout + first.stderr
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    params = tmp_path / "params.yaml"
+    params.write_text("ct_controller:\n  ros__parameters:\n    gains:\n      x:\n        p: abc\n")
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("teleop:\n  ros__parameters:\n    speed: 1.0\n")
+    cases = [
+        (["--duration", "-1"], "--duration"),
+        (["--duration", "0"], "--duration"),
+        (["--duration", "nan"], "--duration"),
+        (["--duration", "inf"], "--duration"),
+        (["--duration", "soon"], "--duration"),
+        (["--duration"], "--duration needs a value"),
+        (["--scenario", "no_such_scenario.yaml"], "no_such_scenario"),
+        (["--clock", "warp"], "--clock"),
+        (["--params-file", str(params)], "gains.x.p"),
+        (["--params-file", str(unknown)], "teleop"),
+        (["--params-file", str(tmp_path / "missing.yaml")], "missing.yaml"),
+        (["--bogus"], "unknown option"),
+        ([], "not empty"),  # the previous run, without --force
+    ]
+    for args, words in cases:
+        proc = run_script(run, *args, timeout=60)
+        assert proc.returncode == 2, (args, proc.stdout + proc.stderr)
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], (args, proc.stderr)
+        assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before, args
+    again = run_script(run, "--duration", "1", "--no-record", "--force")
+    assert again.returncode == 0, again.stdout + again.stderr
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_prints_the_metrics_of_what_ran(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    command = ["bash", str(SCRIPT), "--output", str(tmp_path / "run"), "--clock", "realtime"]
+    command += ["--duration", "60", "--no-record"]
+    # bash ignores SIGINT in background jobs it starts; a new session lets us send it as a
+    # terminal would (to the whole foreground group)
+    proc = subprocess.Popen(
+        command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+    log = tmp_path / "run" / "logs" / "plant_sim.log"
+    deadline = time.monotonic() + 60
+    while not (log.exists() and "realtime clock" in log.read_text()):
+        assert time.monotonic() < deadline and proc.poll() is None, "the run never started"
+        time.sleep(0.2)
+    time.sleep(3.0)  # some seconds of control to report
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr.decode()
+    assert "controller: " in stdout.decode() and "max|e|" in stdout.decode()
+    leftovers = subprocess.run(
+        ["pgrep", "-f", f"params-file {tmp_path}/run/params.yaml"], capture_output=True, text=True
+    ).stdout.split()
+    assert not leftovers
+
+
+@pytest.mark.timeout(180)
+def test_live_serves_the_run_to_a_foxglove_client(tmp_path):
+    """--live: a Foxglove WebSocket client connected while the robot runs gets /odom and the
+    tracking errors; every /odom message it gets is, byte for byte, one the bag recorded."""
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    import re
+    import socket
+
+    from live_client import LiveClient
+    from websockets.exceptions import ConnectionClosed
+
+    from wmr_controller.recording.bag_reader import BagReader
+
+    with socket.socket() as probe:  # a free port for this run's bridge
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    params = tmp_path / "bridge.yaml"
+    params.write_text(f"foxglove_bridge:\n  ros__parameters:\n    port: {port}\n")
+    run = tmp_path / "run"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    command = ["bash", str(SCRIPT), "--output", str(run), "--clock", "realtime"]
+    command += ["--duration", "8", "--live", "--params-file", str(params)]
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    log = run / "logs" / "foxglove_bridge.log"
+    deadline = time.monotonic() + 60
+    topics = ["/odom", "/tracking_error"]
+    # connect once the bridge serves both topics (foxglove-sdk 0.x advertises a channel a
+    # moment before it accepts subscriptions to it: "subscribe to unknown channel")
+    served = [rf"serving ws://\S+:{port}", *(rf"serving {t} \[" for t in topics)]
+    while not (log.exists() and all(re.search(s, log.read_text()) for s in served)):
+        assert time.monotonic() < deadline and proc.poll() is None, "the bridge never served"
+        time.sleep(0.2)
+    with LiveClient(f"ws://127.0.0.1:{port}") as client:
+        assert client.wait_for(lambda: all(client.channel_for(t) for t in topics), 20)
+        client.subscribe(topics)
+        try:  # until the run ends and the bridge with it
+            while True:
+                client.pump(timeout=0.05)
+        except ConnectionClosed:
+            pass
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stdout.decode() + stderr.decode()
+    got = [data for _, data in client.messages["/odom"]]
+    assert len(got) >= 50 and client.messages["/tracking_error"]  # seconds of a 50 Hz plant
+    recorded = [m.data for m in BagReader(run / "bag") if m.topic == "/odom"]
+    it = iter(recorded)
+    assert all(data in it for data in got)  # in the bag, in the same order
+    stamps = [client.decode("/odom", d).header.stamp for d in got]
+    ns = [s.sec * 10**9 + s.nanosec for s in stamps]
+    assert all(b > a for a, b in zip(ns, ns[1:], strict=False))  # wall-clock stamps, in order

@@ -3,7 +3,9 @@
 Subscribes /odom (nav_msgs/Odometry) and /desired_trajectory (trajectory_msgs/JointTrajectory);
 publishes /wheel_effort_controller/commands (std_msgs/Float64MultiArray [left, right] N m) and
 /tracking_error (sensor_msgs/JointState: name [x, y, theta], position = e, velocity = de,
-effort = tau3). Parameters: runtime/controller_params.py; all the logic: TrackingController.
+effort = tau3, stamped with the instant e is for: t_k, or with the prediction the instant the
+command acts). Parameters: runtime/controller_params.py; all the logic: TrackingController and
+its StatePredictor (runtime/predictor.py).
 """
 
 from __future__ import annotations
@@ -31,7 +33,11 @@ from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.nodes.reference_cdr import sampled_from_cdr
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.controller import Reference, TrackingController
-from wmr_controller.runtime.controller_params import build_law, controller_spec
+from wmr_controller.runtime.controller_params import (
+    build_law,
+    build_predictor,
+    controller_spec,
+)
 from wmr_controller.runtime.lockstep import command_label
 from wmr_controller.runtime.tick_stats import TickStats
 from wmr_controller.runtime.warnings import ThrottledWarnings
@@ -50,6 +56,7 @@ class ControllerNode(Node):
         self.core = TrackingController(
             build_law(values), values["input_timeout"], values["trigger"], values["metrics_from"]
         )
+        self.core.set_predictor(build_predictor(values))
         self.warnings = ThrottledWarnings(self.get_logger())
         self.stats = TickStats(self.period)
         self.commands_published = 0
@@ -77,9 +84,14 @@ class ControllerNode(Node):
                 matched=self._matched,
             )
         self.timer = self.create_timer(self.period, self._on_timer)
+        predicting = "off"
+        if self.core.predicting():
+            latency = values["prediction.actuation_latency"]
+            predicting = f"to the odometry's age + {latency * 1e3:g} ms"
         self.get_logger().info(
             f"{values['controller_type']} every {self.period * 1e3:g} ms, trigger "
-            f"{values['trigger']}, input_timeout {values['input_timeout']} s"
+            f"{values['trigger']}, input_timeout {values['input_timeout']} s, prediction "
+            f"{predicting}"
         )
 
     def _on_params_set(self, names: set[str]):
@@ -91,6 +103,9 @@ class ControllerNode(Node):
                 self.get_logger().error(f"law not changed: {exc}")
         if "input_timeout" in names:
             self.core.set_input_timeout(values["input_timeout"])
+        predictor = self.core.predictor  # changes keep the commands it has learnt
+        predictor.enabled = values["prediction.enabled"]
+        predictor.set_actuation_latency(values["prediction.actuation_latency"])
 
     # ---- inputs ----------------------------------------------------------------------------
     def _on_odom(self, data: bytes):
@@ -154,7 +169,9 @@ class ControllerNode(Node):
         self.commands_published += 1
         if result.output is not None:  # after the command: off the loop's critical path
             out = result.output
-            self.err_pub.publish(self._error.encode(now_ns, out.error, out.error_rate, out.tau3))
+            # stamped t_k, or when the command acts (prediction)
+            err = self._error.encode(result.error_ns, out.error, out.error_rate, out.tau3)
+            self.err_pub.publish(err)
         self.stats.add(start, time.perf_counter() - start)
 
     def _matched(self) -> bool:

@@ -1,7 +1,8 @@
 """Generate the documents that follow from the code, so that they cannot drift:
 
 - docs/nodes.md: the topic contract and every node's parameter table (from the specs);
-- the parameter tables of docs/recording.md (between ``<!-- parameters:NODE -->`` markers);
+- the parameter tables of docs/recording.md and docs/live_view.md (between
+  ``<!-- parameters:NODE -->`` markers);
 - docs/parameters/<node>.yaml: each spec as a generate_parameter_library file.
 
     python -m wmr_controller.tools.gen_docs          # rewrites them; a test checks they match
@@ -16,12 +17,15 @@ from wmr_controller.common.paths import DOCS_DIR
 from wmr_controller.common.topics import CONTRACT
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.link import link_spec
+from wmr_controller.runtime.live_bridge import bridge_spec
+from wmr_controller.runtime.nav_client import nav_client_spec
 from wmr_controller.runtime.path_params import path_spec
 from wmr_controller.runtime.recording_params import player_spec, recorder_spec
+from wmr_controller.tools.cli import Parser, option, parse
 from wmr_sim.plant_params import plant_spec
 
 NODES_DOC = DOCS_DIR / "nodes.md"
-RECORDING_DOC = DOCS_DIR / "recording.md"
+BLOCK_DOCS = (DOCS_DIR / "recording.md", DOCS_DIR / "live_view.md")  # with parameter blocks
 PARAMETER_DIR = DOCS_DIR / "parameters"
 
 HEADER = """# Nodes, topics and parameters
@@ -34,6 +38,7 @@ contract; a test fails when this file and the code disagree. All topics are rema
 | executable | node | role |
 |---|---|---|
 | `path_publisher` | `path_publisher` | navigation interface: analytic reference or Nav2 `/plan` -> look-ahead windows |
+| `nav_client` | `nav_client` | example navigation client: a planner's path on `/plan`, re-planned at a rate from `/odom` |
 | `ct_controller` | `ct_controller` | samples the selected computed-torque law every `sample_period` on ROS time |
 | `plant_sim` | `plant_sim` | Bearcat III dynamics, RK4 with zero-order hold; realtime / fast / lockstep clock |
 | `recorder`, `player` | `recorder`, `player` | MCAP bags and replay, see [recording.md](recording.md) |
@@ -50,12 +55,23 @@ Message conventions:
   counted from the reference's time origin; `header.stamp` is the first point's instant and
   `time_from_start` counts from it (exact integer nanoseconds). A window is a planned
   trajectory: the controller uses it up to its last point.
+- `/plan`: `nav_msgs/Path` in `frame_id`; each pose is the robot's **axle midpoint** (Nav2's
+  `base_link` of a diff-drive robot; the CG is `robot.cg_offset` ahead of it), its yaw the
+  robot's heading there: on a reverse segment opposite to the motion; a plan whose poses all
+  carry the identity orientation has no direction information (driven forwards; only a
+  non-zero last yaw is a goal yaw). Joined to the reference being tracked without a jump;
+  see [navigation.md](navigation.md). Each plan is answered on `/plan_status`.
+- `/plan_status`: `diagnostic_msgs/DiagnosticStatus`, `name` `path_publisher/plan`, level OK
+  (accepted, unchanged, rejoined), WARN (deferred), ERROR (refused, stopped); `message` the
+  reason; `values`: `status`, `stamp` (the plan's header stamp, ns), `duration` (s), `join`.
 - `/odom`: frame `odom`, child `base_link` at the CG (the paper's q); twist in `base_link`:
   `linear.x = v`, `linear.y = cg_offset * omega` (the CG is ahead of the axle), `angular.z = omega`.
 - `/wheel_effort_controller/commands`: `[left, right]` wheel torques in N m, the ros2_control
   `JointGroupEffortController` convention.
-- `/tracking_error`: stamped with the sample instant; `name = [x, y, theta]`, `position` = e =
-  q_d - q (heading wrapped), `velocity` = de, `effort` = tau3, the generalized force of eq. 4.
+- `/tracking_error`: stamped with the instant the error is for: the sample instant, or, with
+  `prediction.enabled` (timer trigger), the instant the sample's command acts (t_k +
+  `prediction.actuation_latency`); `name = [x, y, theta]`, `position` = e = q_d - q (heading
+  wrapped; q predicted), `velocity` = de, `effort` = tau3, the generalized force of eq. 4.
 - `/joint_states`: the two wheel joints: angle, rate, applied (saturated) effort.
 
 Sampling: in the node every law is sampled at `sample_period`; the paper's continuous PD and PID
@@ -63,6 +79,10 @@ CT become their sampled forms there (the offline `experiment` keeps them continu
 at every integration step). In `lockstep` the plant publishes `/clock` and `/odom` at t_k, the
 controller (`trigger: odom`) answers that sample, the plant holds the command over
 [t_k, t_k + T) and advances: a lockstep run reproduces the offline simulator sample for sample.
+With the timer trigger (realtime, fast) the odometry a sample uses is older than t_k, and its
+command acts later still: `prediction.enabled` (default on) runs the law on the odometry
+predicted to that instant (docs/controllers.md, "Latency"); with the odom trigger it does
+nothing (no latency to predict through).
 """
 
 
@@ -72,9 +92,11 @@ def specs():
         "ct_controller": controller_spec(),
         "plant_sim": plant_spec(),
         "path_publisher": path_spec(),
+        "nav_client": nav_client_spec(),
         "link": link_spec(),
         "recorder": recorder_spec(),
         "player": player_spec(),
+        "foxglove_bridge": bridge_spec(),
     }
 
 
@@ -96,27 +118,56 @@ def render_nodes() -> str:
     sections = [HEADER.format(topics=topics_table())]
     for name in ("ct_controller", "plant_sim", "path_publisher", "link"):
         sections.append(f"## `{name}` parameters\n\n{specs()[name].table()}")
-    sections.append("The `recorder` and `player` parameters are in [recording.md](recording.md).")
+    sections.append(
+        "The `recorder` and `player` parameters are in [recording.md](recording.md), "
+        "`foxglove_bridge`'s in [live_view.md](live_view.md)."
+    )
     return "\n\n".join(sections) + "\n"
 
 
 BLOCK = re.compile(r"(<!-- parameters:(\w+) -->\n).*?(<!-- end parameters -->)", re.S)
 
 
-def render_recording(text: str) -> str:
+def render_blocks(text: str) -> str:
     """``text`` with each marked parameter block replaced by its node's table."""
     return BLOCK.sub(lambda m: m.group(1) + specs()[m.group(2)].table() + "\n" + m.group(3), text)
 
 
 def outputs() -> dict:
     """{path: the text it must hold}."""
-    out = {NODES_DOC: render_nodes(), RECORDING_DOC: render_recording(RECORDING_DOC.read_text())}
+    out = {NODES_DOC: render_nodes()}
+    for doc in BLOCK_DOCS:
+        out[doc] = render_blocks(doc.read_text())
     for name, spec in specs().items():
         out[PARAMETER_DIR / f"{name}.yaml"] = spec.to_gpl_yaml()
     return out
 
 
-def main() -> int:
+def build_parser() -> Parser:
+    parser = Parser(
+        "gen_docs",
+        "Write the documents that follow from the code (in the source tree): docs/nodes.md, "
+        "the parameter tables of docs/recording.md and docs/parameters/<node>.yaml.",
+        examples=(
+            "python -m wmr_controller.tools.gen_docs",
+            "python -m wmr_controller.tools.gen_docs --check",
+        ),
+    )
+    option(parser, "--check", action="store_true",
+           help="write nothing; exit 1 naming the documents that differ from the code")  # fmt: skip
+    return parser
+
+
+def main(argv=None) -> int:
+    args = parse(build_parser(), argv)
+    if args is None:
+        return 2
+    stale = [path for path, text in outputs().items() if not path.is_file()
+             or path.read_text() != text]  # fmt: skip
+    if args.check:
+        for path in stale:
+            print(f"gen_docs: {path} differs from the code", file=sys.stderr)
+        return 1 if stale else 0
     PARAMETER_DIR.mkdir(exist_ok=True)
     for path, text in outputs().items():
         path.write_text(text)

@@ -15,7 +15,6 @@ that completed with every node ending cleanly and a readable bag; 130 when inter
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import io
 import json
@@ -27,11 +26,14 @@ import sys
 import time
 from pathlib import Path
 
+from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
+from wmr_controller.tools.cli import Parser, UsageError, option
 from wmr_controller.tools.report import metrics_table
 
+STATUSES = ("completed", "failed", "interrupted")
 ERROR_LINE = re.compile(r"\[(?:ERROR|FATAL)\][^:]*\]: (.*)")
 LOG_TAIL = 5
 
@@ -103,7 +105,7 @@ def robot_time(run: Path) -> str:
     if (run / "bag").exists():
         try:
             clocks = [m.log_time_ns for m in BagReader(run / "bag", lambda text: None)]
-            last = max(clocks) / 1e9 if clocks else None
+            last = max(clocks) / NS if clocks else None
         except BagReadError:
             last = None
     if last is None:
@@ -191,21 +193,43 @@ def wait_for_run(path: Path, poll: float = 0.02) -> list[str] | None:
     return path.read_text().split()
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="run_report", description=__doc__.splitlines()[0])
+def build_parser() -> Parser:
+    parser = Parser(
+        "run_report",
+        "The end of a scripts/run_closed_loop.sh run: the verdict in one line (which node "
+        "ended the run, with what code, at what robot time, and the tail of its log), the "
+        "controller's metrics, and the bag closed (bag_reindex when the recorder did not close "
+        "it) and reported. Exit 0 only for a completed run with a sound bag.",
+        examples=(
+            "python -m wmr_controller.tools.run_report runs/closed_loop/latest --status completed "
+            "plant_sim=0 ct_controller=0",
+        ),
+    )
     parser.add_argument("run", type=Path, help="the run's folder")
-    statuses = ("completed", "failed", "interrupted")
-    parser.add_argument("--status", choices=statuses)
-    parser.add_argument("--when-ready", type=Path, metavar="FILE", help=argparse.SUPPRESS)
+    option(parser, "--status", choices=STATUSES,
+           help="how the script saw the run end (required unless --when-ready)")  # fmt: skip
+    option(parser, "--when-ready", type=Path, metavar="FILE",
+           help="import the report's modules now, then wait for FILE (the status and the "
+           "NODE=EXIT_CODE items, one a line; written when the run ended) and report; gives up "
+           "when the process that started it is gone")  # fmt: skip
     parser.add_argument("codes", nargs="*", help="NODE=EXIT_CODE, the first node to end first")
-    args = parser.parse_intermixed_args(argv)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_intermixed_args(argv)
+        if args.when_ready is None and args.status is None:
+            parser.error("--status is required")
+    except UsageError as exc:
+        print(f"run_report: {exc}", file=sys.stderr)
+        return 2
     if args.when_ready is not None:
         lines = wait_for_run(args.when_ready)
-        if not lines or lines[0] not in statuses:
+        if not lines or lines[0] not in STATUSES:
             return 1  # the run's script is gone (or wrote nonsense): nothing to report to
         args.status, args.codes = lines[0], lines[1:]
-    elif args.status is None:
-        parser.error("--status is required")
     codes = {}
     for item in args.codes:
         name, _, code = item.partition("=")
