@@ -328,6 +328,22 @@ def test_sampled_single_point_is_held():
     np.testing.assert_array_equal(dq, [[0.1, 0, 0]] * 2)
 
 
+def test_sampled_sample_agrees_with_evaluate_at_the_first_point_tolerance():
+    # the controller's scalar path: a one-point reference taken just before its point is
+    # that point, as evaluate() says (it once indexed a segment the point does not have)
+    single = SampledTrajectory([1e-9], [[1, 2, 3]], [[0.1, 0, 0]], [[0, 0, 0]])
+    several = sampled_example()
+    for traj in (single, several):
+        t0 = traj.times[0]
+        for t in (t0 - 0.5e-9, t0, 0.5 * (t0 + traj.times[-1]), traj.times[-1] + 1.0, 0.0):
+            if t < t0 - 1e-9:
+                continue
+            scalar = traj.sample(float(t))
+            vector = traj.evaluate(np.array([t]))
+            for a, b in zip(scalar, vector, strict=True):
+                np.testing.assert_allclose(a, b[0], rtol=0, atol=1e-12)
+
+
 GOOD = np.zeros((3, 3))
 
 

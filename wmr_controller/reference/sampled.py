@@ -65,9 +65,9 @@ class SampledTrajectory(Trajectory):
             self._last_points = [a[-1].tolist() for a in self.points]
         if t < self.start_time - START_TOLERANCE:
             raise ValueError(f"reference: t={t!r} before the first point at {self.start_time!r}")
+        t = max(t, self.start_time)  # first, as _evaluate: a one-point reference is its point
         if t >= self.end_time:
             return tuple(list(p) for p in self._last_points)
-        t = max(t, self.start_time)
         k = bisect.bisect_right(self._times_list, t) - 1
         b = self._segment(k)
         u = t - self._times_list[k]

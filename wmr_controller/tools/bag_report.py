@@ -155,7 +155,11 @@ def main(argv=None) -> int:
         "tracking error from the bag, at the controller's samples (/tracking_error), from "
         f"{args.metrics_from:g} s after the first:"
     )
-    print(metrics_table(metrics, title) if metrics else "(no sample from then on: the run ended)")
+    print(
+        metrics_table(metrics, title)
+        if metrics
+        else "(no sample from then on: the run ended before)"
+    )
     if not run.lockstep:
         print("(realtime run: the plots take q as the last odometry before each sample)")
     print(f"wrote {output / 'metrics.json'}" + "".join(f"\nwrote {p}" for p in plots))
