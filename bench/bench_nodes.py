@@ -28,6 +28,7 @@ import argparse
 import json
 import os
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -240,9 +241,29 @@ def measure_lockstep_in_process(duration: float) -> dict:
     }
 
 
+def _cdr_stamp_ns(data: bytes) -> int:
+    """The header stamp of a stamped message's CDR (after the 4-byte encapsulation)."""
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def _cdr_command_t_ns(data: bytes) -> int | None:
+    """t_k of a command labelled ``ct_controller@<t_k ns>`` (Float64MultiArray's CDR: layout.dim
+    count, then the first dimension's label), or None without a label."""
+    (dims,) = struct.unpack_from("<I", data, 4)
+    if not dims:
+        return None
+    (n,) = struct.unpack_from("<I", data, 8)
+    label = data[12 : 12 + n - 1].decode()
+    at = label.rpartition("@")[2]
+    return int(at) if at.isdigit() else None
+
+
 class _Observer:
     """Raw subscriptions to /odom and the commands with 2-argument callbacks: the DDS source
-    timestamps (when the plant and the controller published) and the stamps."""
+    timestamps (when the plant and the controller published) keyed by the sample they are of
+    (the odometry's stamp, the command's label): an observer that matched one publisher later
+    than the other (discovery) misses some of the first messages, so pairing is by sample."""
 
     def __init__(self, ctx):
         from nav_msgs.msg import Odometry  # noqa: PLC0415
@@ -251,24 +272,32 @@ class _Observer:
 
         self.node = Node("bench_observer", context=ctx)
         self.odom, self.cmd = [], []
-        self.node.create_subscription(
-            Odometry, "/odom", lambda d, info: self.odom.append(info), 1000, raw=True
-        )
-        self.node.create_subscription(
-            Float64MultiArray, CMD, lambda d, info: self.cmd.append(info), 1000, raw=True
-        )
+        self.odom_at, self.cmd_at = {}, {}  # t_k ns -> DDS source timestamp ns
+
+        def on_odom(data, info):
+            self.odom.append(info)
+            self.odom_at.setdefault(_cdr_stamp_ns(data), info["source_timestamp"])
+
+        def on_cmd(data, info):
+            self.cmd.append(info)
+            t_k = _cdr_command_t_ns(data)
+            if t_k is not None:
+                self.cmd_at.setdefault(t_k, info["source_timestamp"])
+
+        self.node.create_subscription(Odometry, "/odom", on_odom, 1000, raw=True)
+        self.node.create_subscription(Float64MultiArray, CMD, on_cmd, 1000, raw=True)
 
     def lockstep_figures(self) -> dict:
-        """Command k answers odometry k: latency = source time of the command - of /odom."""
-        n = min(len(self.odom), len(self.cmd))
-        if n < 10:
-            return {"samples": n}
+        """Latency = source time of the command labelled t_k - of /odom stamped t_k."""
+        common = sorted(set(self.odom_at) & set(self.cmd_at))
+        if len(common) < 10:
+            return {"samples": len(self.odom), "paired": len(common)}
         t_odom = [i["source_timestamp"] for i in self.odom]
-        t_cmd = [i["source_timestamp"] for i in self.cmd]
         wall = (t_odom[-1] - t_odom[0]) / 1e9
-        lat = [(c - o) / 1e3 for o, c in zip(t_odom[:n], t_cmd[:n], strict=True)]
+        lat = [(self.cmd_at[t] - self.odom_at[t]) / 1e3 for t in common]
         return {
             "samples": len(self.odom),
+            "paired": len(common),
             "real_time_factor": round((len(self.odom) - 1) * 0.02 / wall, 1),
             "odom_to_command_us": _percentiles(lat),
         }
