@@ -20,6 +20,11 @@ _wmr_site="$_wmr_root/install/wmr_controller/lib/python3.11/site-packages"
 case ":${PYTHONPATH:-}:" in *":$_wmr_site:"*) ;; *)
   export PYTHONPATH="$_wmr_site${PYTHONPATH:+:$PYTHONPATH}" ;;
 esac
+# Every participant started from here (nodes, tests, tools) announces itself every 0.25 s, not
+# Fast DDS's 3 s: a new or restarted node is discovered at once (config/fastdds_profile.xml).
+if [[ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_wmr_root/config/fastdds_profile.xml"
+fi
 if [[ ! -d "$_wmr_exe" && -z "${WMR_ENV_QUIET:-}" ]]; then
   echo "env.sh: no build at $_wmr_exe yet: run bash \"$_wmr_root/scripts/setup.sh\"" >&2
 fi

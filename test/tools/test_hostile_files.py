@@ -7,6 +7,7 @@ reader are fuzzed in-process (hypothesis).
 """
 
 import os
+import re
 import resource
 import struct
 import subprocess
@@ -21,7 +22,12 @@ from conftest import fresh_domain_id
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wmr_controller.common.yaml_io import MAX_YAML_NODES, YamlTooLargeError, safe_load_bounded
+from wmr_controller.common.yaml_io import (
+    MAX_YAML_NODES,
+    YamlTooLargeError,
+    safe_load,
+    safe_load_bounded,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 GOOD_SCENARIO = (REPO / "config" / "paper" / "pd_digital_case1.yaml").read_text()
@@ -188,10 +194,14 @@ yaml_data = st.recursive(
 @settings(max_examples=200, deadline=None, database=None)
 @given(yaml_data, st.booleans())
 def test_bounded_loader_reads_what_safe_load_reads(data, shared):
-    """Below its limits it is yaml.safe_load (the same value, aliases included)."""
+    """Below its limits it is the unbounded loader (the same value, aliases included), and
+    that is yaml.safe_load but for YAML 1.2 floats (``0E0``: a string to PyYAML's 1.1)."""
     document = [data, data] if shared else data  # safe_dump writes an anchor for a shared list
     text = yaml.safe_dump(document)
-    assert safe_load_bounded(text) == yaml.safe_load(text)
+    value = safe_load_bounded(text)
+    assert value == safe_load(text)
+    if not re.search(r"(?m)(^|[\s\[{,:-])[-+]?[.0-9][0-9.]*[eE]", text):  # no 1.2-only float
+        assert value == yaml.safe_load(text)
 
 
 def test_bounded_loader_counts_expanded_nodes():

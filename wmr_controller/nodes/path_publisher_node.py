@@ -29,12 +29,14 @@ from trajectory_msgs.msg import JointTrajectory
 from wmr_controller.common import topics
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.nodes.cdr import CdrError, read_odometry
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos
-from wmr_controller.nodes.reference_msgs import path_msg, window_msg
+from wmr_controller.nodes.reference_cdr import window_cdr
+from wmr_controller.nodes.reference_msgs import path_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.runtime.path import ReferencePublisher
@@ -75,7 +77,10 @@ class PathPublisherNode(Node):
         )
         self.robot = None  # the robot's state from the last usable /odom
         self.odom_ns = None  # its stamp
-        self.create_subscription(Odometry, topics.ODOM, self._on_odom, contract_qos(topics.ODOM))
+        # taken raw: only the fields robot_from_odometry needs are read (nodes/cdr.py)
+        self.create_subscription(
+            Odometry, topics.ODOM, self._on_odom, contract_qos(topics.ODOM), raw=True
+        )
         self.create_subscription(Path, topics.PLAN, self._on_plan, contract_qos(topics.PLAN))
         # on sim time the robot's time starts at 0 with this reference already; on the wall
         # clock the reference waits for the robot
@@ -135,7 +140,8 @@ class PathPublisherNode(Node):
         now_ns = self.get_clock().now().nanoseconds if now_ns is None else now_ns
         self._window_due_ns = now_ns + int(round(self.params.values["publish_period"] * NS))
         grid, q, dq, d2q = self.reference.window(now_ns)
-        self.traj_pub.publish(window_msg(grid, q, dq, d2q, self.params.values["frame_id"]))
+        # as CDR bytes (nodes/reference_cdr.py): rclpy's conversion of a window costs ~0.6 ms
+        self.traj_pub.publish(window_cdr(grid, q, dq, d2q, self.params.values["frame_id"]))
         self.windows_published += 1
         # finished through the last sample the window covers with one point to spare
         self._covered_ns = int(grid[-2])
@@ -149,20 +155,28 @@ class PathPublisherNode(Node):
                 done = min(done, self.odom_ns)
             self.lockstep.allow(done)
 
-    def _on_odom(self, msg: Odometry):
-        p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-        robot = robot_from_odometry(p.x, p.y, (o.x, o.y, o.z, o.w), tw.linear.x, tw.angular.z)
-        if robot is None:
-            self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
+    def _on_odom(self, data: bytes):
+        """A nav_msgs/Odometry, as CDR (taken raw: only the stamp, pose and twist are read)."""
+        try:
+            stamp, position, orientation, linear, angular = read_odometry(data)
+        except CdrError as exc:
+            robot = stamp = None
+            self.warnings.warn("bad_odometry", f"/odom refused: not an Odometry: {exc}")
         else:
+            robot = robot_from_odometry(
+                position[0], position[1], orientation, linear[0], angular[2]
+            )
+            if robot is None:
+                text = "/odom refused: not unit quaternion or not finite"
+                self.warnings.warn("bad_odometry", text)
+        if robot is not None:
             self.robot = robot
-            stamp = stamp_to_ns(msg.header.stamp)
             if self._waiting_for_robot:
                 self._start_with_robot(stamp)
             self.odom_ns = stamp if self.odom_ns is None else max(stamp, self.odom_ns)
             self._handle(self.plans.check(self.get_clock().now().nanoseconds, robot))
-            if self.lockstep is not None and stamp >= self._window_due_ns:
-                self._publish_window(stamp)
+        if self.lockstep is not None and stamp is not None and stamp >= self._window_due_ns:
+            self._publish_window(stamp)
         self._allow()
 
     def _start_with_robot(self, stamp_ns: int):

@@ -3,6 +3,11 @@ the bag (repaired when the recorder did not close it) and its report.
 
     python -m wmr_controller.tools.run_report RUN_DIR --status completed|failed|interrupted \
         plant_sim=0 ct_controller=0 ...
+    python -m wmr_controller.tools.run_report RUN_DIR --when-ready FILE &   # started early
+
+With ``--when-ready FILE`` it imports what the report needs (numpy, matplotlib: most of its
+time) while the run goes on, then waits for FILE to appear: its lines are the status and the
+NODE=EXIT_CODE items. It gives up if the process that started it is gone.
 
 Node exit codes are as bash reports them (128 + N: killed by signal N). Exit 0 only for a run
 that completed with every node ending cleanly and a readable bag; 130 when interrupted.
@@ -10,11 +15,15 @@ that completed with every node ending cleanly and a readable bag; 130 when inter
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
 import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from wmr_controller.common.constants import NS
@@ -24,6 +33,7 @@ from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.tools.cli import Parser, UsageError, option
 from wmr_controller.tools.report import metrics_table
 
+STATUSES = ("completed", "failed", "interrupted")
 ERROR_LINE = re.compile(r"\[(?:ERROR|FATAL)\][^:]*\]: (.*)")
 LOG_TAIL = 5
 
@@ -150,22 +160,37 @@ def finish_bag(run: Path, codes: dict[str, int]) -> tuple[int, list[str]]:
         else:
             out.append(f"run_closed_loop: bag not repaired: {repair.stderr.strip()}")
             rc = 1
-    report = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "wmr_controller.tools.bag_report",
-            str(bag),
-            "--output",
-            str(run / "report"),
-            "--metrics-from",
-            str(metrics_from(run)),
-        ],
-        capture_output=True,
-        text=True,
+    report_rc, lines = bag_report_here(
+        [str(bag), "--output", str(run / "report"), "--metrics-from", str(metrics_from(run))]
     )
-    out += report.stdout.rstrip().splitlines() + report.stderr.rstrip().splitlines()
-    return rc or (1 if report.returncode else 0), out
+    return rc or (1 if report_rc else 0), out + lines
+
+
+def bag_report_here(argv: list[str]) -> tuple[int, list[str]]:
+    """bag_report in this process (its imports paid once): (exit code, its output lines)."""
+    from wmr_controller.tools import bag_report  # noqa: PLC0415
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = bag_report.main(argv)
+        except SystemExit as exc:  # argparse
+            rc = exc.code if isinstance(exc.code, int) else 1
+    return rc, out.getvalue().rstrip().splitlines() + err.getvalue().rstrip().splitlines()
+
+
+def wait_for_run(path: Path, poll: float = 0.02) -> list[str] | None:
+    """--when-ready: import the report's modules, then wait for ``path`` (written when the run
+    ended) and return its lines; None when the process that started us is gone."""
+    from wmr_controller.tools import bag_report, plots  # noqa: F401, PLC0415
+
+    plots._pyplot()  # matplotlib with its Agg backend: the bulk of the report's imports
+    parent = os.getppid()
+    while not path.exists():
+        if os.getppid() != parent:
+            return None
+        time.sleep(poll)
+    return path.read_text().split()
 
 
 def build_parser() -> Parser:
@@ -181,8 +206,12 @@ def build_parser() -> Parser:
         ),
     )
     parser.add_argument("run", type=Path, help="the run's folder")
-    option(parser, "--status", choices=("completed", "failed", "interrupted"), required=True,
-           help="how the script saw the run end")  # fmt: skip
+    option(parser, "--status", choices=STATUSES,
+           help="how the script saw the run end (required unless --when-ready)")  # fmt: skip
+    option(parser, "--when-ready", type=Path, metavar="FILE",
+           help="import the report's modules now, then wait for FILE (the status and the "
+           "NODE=EXIT_CODE items, one a line; written when the run ended) and report; gives up "
+           "when the process that started it is gone")  # fmt: skip
     parser.add_argument("codes", nargs="*", help="NODE=EXIT_CODE, the first node to end first")
     return parser
 
@@ -191,9 +220,16 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_intermixed_args(argv)
+        if args.when_ready is None and args.status is None:
+            parser.error("--status is required")
     except UsageError as exc:
         print(f"run_report: {exc}", file=sys.stderr)
         return 2
+    if args.when_ready is not None:
+        lines = wait_for_run(args.when_ready)
+        if not lines or lines[0] not in STATUSES:
+            return 1  # the run's script is gone (or wrote nonsense): nothing to report to
+        args.status, args.codes = lines[0], lines[1:]
     codes = {}
     for item in args.codes:
         name, _, code = item.partition("=")
