@@ -205,6 +205,17 @@ def test_documented_commands_run_as_written(document, scratch, tmp_path):
     if not blocks:
         pytest.skip(f"{document} has no shell block")
     failures, skipped = [], []
+    latest = scratch / "runs" / "closed_loop" / "latest"
+    if not latest.exists() and any(
+        "runs/closed_loop/latest" in c for _, cs in blocks for c in flat(cs)
+    ):
+        # a document that reads the last run assumes the README's main command ran: it runs
+        # here too when this document is tested on its own (-k)
+        run = subprocess.run(
+            ["bash", "scripts/run.sh"], cwd=scratch, capture_output=True, text=True,
+            env=bare_env(ROS_DOMAIN_ID=str(fresh_domain_id())), timeout=600,
+        )  # fmt: skip
+        assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     for line, commands in blocks:
         logs = tmp_path / f"block{line}"
         logs.mkdir()
