@@ -22,23 +22,20 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "test")]
 os.environ.setdefault("WMR_TEST_DOMAINS", "201-232")
 
 import rclpy  # noqa: E402
 from conftest import fresh_domain_id  # noqa: E402
-from link_rig import CIRCLE, NEUTRAL, closed_loop, measure, set_link, set_params  # noqa: E402
+from link_rig import NEUTRAL, closed_loop, measure, set_link, set_params  # noqa: E402
 from link_rig import spin_for as spin  # noqa: E402
 
 from wmr_controller.runtime.link import LinkSettings  # noqa: E402
 from wmr_controller.runtime.virtual_loop import LoopTiming, run_virtual_loop  # noqa: E402
-from wmr_controller.sim.scenario import load_scenario, parse_scenario  # noqa: E402
+from wmr_controller.study import latency_rig as rig  # noqa: E402
+from wmr_controller.study.latency_rig import COMPUTE, TRANSPORT, circle, figure_eight  # noqa: E402
 
-CONTROLLERS = REPO / "config" / "controllers"
-MISMATCH = {"robot": {"scale": {"mass": 1.2, "inertia_z": 1.2}}}
 MIXED = {"delay": 0.02, "jitter": 0.02, "jitter_distribution": "gaussian", "drop_rate": 0.1}
 MIXED |= {"duplicate_rate": 0.1, "reorder_rate": 0.1}
 ROWS = {  # in the order a loop runs them: those that disturb the loop most come last
@@ -55,22 +52,6 @@ MISMATCH_ROWS = ("ideal link", "delay 50 ms")
 # s per segment; s before the first row: the rig's start leaves the robot behind the reference,
 # and pd_digital's slow (sideways) mode takes ~4 s per factor e to forget it
 SETTLE, MEASURE, START = 1.5, 3.0, 10.0
-# the virtual loop: DDS hop, controller compute, tick lateness (what the rig has, about)
-TRANSPORT, COMPUTE, JITTER = 0.0005, 0.0005, 0.001
-
-
-def circle(mismatch=False):
-    spec = dict(CIRCLE)
-    if mismatch:
-        spec["controller"] = {**CIRCLE["controller"], **MISMATCH}
-    return parse_scenario(spec)
-
-
-def figure_eight(mismatch=False):
-    suffix = "_mismatch" if mismatch else ""
-    return load_scenario(CONTROLLERS / f"figure_eight_backstepping_ct{suffix}.yaml")
-
-
 CASES = {  # case: (scenario, rows, virtual run duration, measured from)
     "pd_digital circle": (circle, tuple(ROWS), 6.0, 3.0),
     "pd_digital circle, model mass/inertia +20 %": (lambda: circle(True), MISMATCH_ROWS, 6.0, 3.0),
@@ -118,24 +99,11 @@ def realtime_case(scenario, rows, mode):
 def virtual_case(scenario, rows, duration, start, seeds):
     out = {}
     for label in rows:
-        link = LinkSettings(**ROWS[label])
         out[label] = {}
         for mode in ("on", "off"):
             rms, worst, zero = [], [], []
             for seed in range(seeds):
-                phase = float(np.random.default_rng(1000 + seed).uniform(0.0, 0.02))
-                r = run_virtual_loop(
-                    scenario,
-                    duration,
-                    link,
-                    link,
-                    LoopTiming(phase, TRANSPORT, COMPUTE, JITTER),
-                    seed,
-                    0.2,
-                    input_timeout=0.2,
-                    prediction__enabled=mode == "on",
-                    prediction__actuation_latency=link.delay + 2 * TRANSPORT + COMPUTE,
-                )
+                r = rig.run(scenario, duration, ROWS[label], seed, predict=mode == "on")
                 rms.append(1e3 * r.position_rms(start))
                 worst.append(1e3 * r.position_max(start))
                 zero.append(r.zero_fraction(start))

@@ -6,65 +6,22 @@ and the predictor's targets on the rig of test/system/test_faults_links.py.
 quotes.
 """
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from wmr_controller.runtime.link import LinkSettings
 from wmr_controller.runtime.virtual_loop import LoopTiming, run_virtual_loop
 from wmr_controller.sim.closed_loop import run_scenario
-from wmr_controller.sim.scenario import load_scenario, parse_scenario
+from wmr_controller.study.latency_rig import (
+    SPEED,
+    TIMEOUT,
+    TRANSPORT,
+    T,
+    circle,
+    figure_eight,
+    run,
+)
 
-CONTROLLERS = Path(__file__).resolve().parents[2] / "config" / "controllers"
-T = 0.02
-TRANSPORT, COMPUTE, JITTER = 0.0005, 0.0005, 0.001  # s: DDS hop, controller compute, tick lateness
-SPEED, RADIUS = 0.3, 1.0
-CIRCLE = {
-    "trajectory": {"type": "circle", "radius": RADIUS, "speed": SPEED},
-    "controller": {"type": "pd_digital", "kp": 9.0, "kv": 6.0, "sample_period": T},
-    "duration": 60.0,
-}
-MISMATCH = {"robot": {"scale": {"mass": 1.2, "inertia_z": 1.2}}}  # the controller's model
-TIMEOUTS = {"input_timeout": 0.2, "command_timeout": 0.2}  # as the realtime rig
-
-
-def circle(mismatch=False):
-    spec = dict(CIRCLE)
-    if mismatch:
-        spec["controller"] = {**CIRCLE["controller"], **MISMATCH}
-    return parse_scenario(spec)
-
-
-def figure_eight(mismatch=False):
-    suffix = "_mismatch" if mismatch else ""
-    return load_scenario(CONTROLLERS / f"figure_eight_backstepping_ct{suffix}.yaml")
-
-
-def phase(seed):
-    """The controller's timer phase of a run: a seeded draw in [0, T)."""
-    return float(np.random.default_rng(1000 + seed).uniform(0.0, T))
-
-
-def run(scenario, duration, link=None, seed=0, predict=True, latency=None, jitter=JITTER):
-    """Both links with ``link``; the actuation latency by default the one the loop has: the
-    link's delay, two transports and the compute time."""
-    link = LinkSettings(**(link or {}))
-    if latency is None:
-        latency = link.delay + 2 * TRANSPORT + COMPUTE
-    timing = LoopTiming(phase(seed), TRANSPORT, COMPUTE, jitter)
-    return run_virtual_loop(
-        scenario,
-        duration,
-        link,
-        link,
-        timing,
-        seed,
-        TIMEOUTS["command_timeout"],
-        input_timeout=TIMEOUTS["input_timeout"],
-        prediction__enabled=predict,
-        prediction__actuation_latency=latency if predict else 0.0,
-    )
+TIMEOUTS = {"input_timeout": TIMEOUT, "command_timeout": TIMEOUT}  # as the realtime rig
 
 
 @pytest.mark.parametrize("kind", ["pd_digital circle", "backstepping_ct figure-eight"])

@@ -21,20 +21,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from wmr_controller.common.paths import CONFIG_DIR, DOCS_DIR  # noqa: E402
-from wmr_controller.runtime.link import LinkSettings  # noqa: E402
-from wmr_controller.runtime.virtual_loop import LoopTiming, run_virtual_loop  # noqa: E402
 from wmr_controller.sim.scenario import load_scenario, parse_scenario  # noqa: E402
+from wmr_controller.study import latency_rig as rig  # noqa: E402
+from wmr_controller.study.latency_rig import CIRCLE, COMPUTE, MISMATCH, TRANSPORT  # noqa: E402
 
 OUT = DOCS_DIR / "figures" / "controllers"
-T, TRANSPORT, COMPUTE, JITTER = 0.02, 0.0005, 0.0005, 0.001
 SEEDS = range(5)
 DELAYS = (0.0, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.125, 0.15)
-CIRCLE = {
-    "trajectory": {"type": "circle", "radius": 1.0, "speed": 0.3},
-    "controller": {"type": "pd_digital", "kp": 9.0, "kv": 6.0, "sample_period": T},
-    "duration": 60.0,
-}
-MISMATCH = {"robot": {"scale": {"mass": 1.2, "inertia_z": 1.2}}}
 
 
 def scenarios():
@@ -59,24 +52,9 @@ def scenarios():
 
 def rms_spread(scenario, duration, start, delay, predict, latency=None):
     """(min, max) over the seeds of the true position error RMS [m]."""
-    link = LinkSettings(delay=delay)
-    if latency is None:
-        latency = delay + 2 * TRANSPORT + COMPUTE
     values = []
     for seed in SEEDS:
-        phase = float(np.random.default_rng(1000 + seed).uniform(0.0, T))
-        r = run_virtual_loop(
-            scenario,
-            duration,
-            link,
-            link,
-            LoopTiming(phase, TRANSPORT, COMPUTE, JITTER),
-            seed,
-            0.2,
-            input_timeout=0.2,
-            prediction__enabled=predict,
-            prediction__actuation_latency=latency if predict else 0.0,
-        )
+        r = rig.run(scenario, duration, {"delay": delay}, seed, predict, latency)
         values.append(r.position_rms(start))
     return min(values), max(values)
 
