@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 
 from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD, NS
 from wmr_controller.common.errors import ConfigError
@@ -263,22 +264,7 @@ def plan_settings(values: dict) -> PlanSettings:
         values["plan.max_yaw_acceleration"],
         values["plan.smoothing_time"],
     )
-    names = (
-        "corridor",
-        "min_spacing",
-        "pivot_angle",
-        "goal_yaw_tolerance",
-        "cusps",
-        "same_tolerance",
-        "max_join_distance",
-        "rejoin_distance",
-        "blend_time",
-        "blend_min_speed",
-        "blend_max_heading",
-        "torque_fraction",
-        "max_defer",
-        "max_poses",
-    )
+    names = [f.name for f in fields(PlanSettings) if f.name != "limits"]  # plan.<name> each
     return PlanSettings(limits=limits, **{n: values[f"plan.{n}"] for n in names})
 
 
