@@ -5,7 +5,8 @@ if [[ "${1:-}" == "-h" || "${1:-}" == "--help" ]]; then
   cat <<'USAGE'
 Usage: scripts/test.sh [PYTEST ARGS...]
   Sets up (scripts/setup.sh), then runs ruff check, ruff format --check and pytest on test/;
-  arguments go to pytest. WMR_TEST_DOMAINS=lo-hi confines the DDS domains the tests use.
+  arguments go to pytest. WMR_TEST_DOMAINS=lo-hi confines the DDS domains the tests use;
+  the property-based tests draw the same examples every run, WMR_HYPOTHESIS=explore new ones.
 Examples:
   scripts/test.sh
   scripts/test.sh -x -q -k replay

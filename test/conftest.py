@@ -5,12 +5,13 @@ import random
 
 import pytest
 
-try:  # property-based tests: reproducible in CI (the same examples every run), printed on failure
+try:  # property-based tests: the same examples every run (a suite that cannot flake), printed
+    # on failure; WMR_HYPOTHESIS=explore draws new ones each run (to look for bugs, not in CI)
     from hypothesis import settings
 
-    settings.register_profile("ci", derandomize=True, print_blob=True)
-    settings.register_profile("dev", print_blob=True)
-    settings.load_profile("ci" if os.environ.get("CI") else "dev")
+    settings.register_profile("repeatable", derandomize=True, print_blob=True)
+    settings.register_profile("explore", print_blob=True)
+    settings.load_profile(os.environ.get("WMR_HYPOTHESIS", "repeatable"))
 except ImportError:
     pass
 

@@ -25,19 +25,13 @@ from wmr_controller.nodes.link_node import LinkNode
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.path_publisher_node import PathPublisherNode
 from wmr_controller.sim.scenario import Scenario, parse_scenario
+from wmr_controller.study.latency_rig import CIRCLE, TIMEOUT, T  # noqa: F401 (T for the tests)
 from wmr_controller.tools.scenario_params import node_parameters
 from wmr_sim.plant_node import PlantNode
 
 NS = 1_000_000_000
-T = 0.02
-INPUT_TIMEOUT = 0.2
-COMMAND_TIMEOUT = 0.2
+INPUT_TIMEOUT = COMMAND_TIMEOUT = TIMEOUT  # the virtual rig's (study/latency_rig.py)
 CMD = "/wheel_effort_controller/commands"
-CIRCLE = {
-    "trajectory": {"type": "circle", "radius": 1.0, "speed": 0.3},
-    "controller": {"type": "pd_digital", "kp": 9.0, "kv": 6.0, "sample_period": T},
-    "duration": 60.0,
-}
 NEUTRAL = {"delay": 0.0, "jitter": 0.0, "drop_rate": 0.0, "duplicate_rate": 0.0}
 NEUTRAL |= {"reorder_rate": 0.0, "jitter_distribution": "uniform"}
 

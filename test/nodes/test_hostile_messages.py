@@ -533,7 +533,11 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
                 refused = status == "refused"
                 assert refused or not must_refuse, (arg, status)
                 counts["refused"] += refused
-                assert node.warnings.counts["bad_plan"] == counts["refused"]
+            # every refusal is warned and answered "refused" on /plan_status: the answers to
+            # /plan, and a deferred plan that its retry (at a window) then refuses
+            refusals = sum(m.values[0].value == "refused" for m in node.status_pub.messages)
+            assert node.warnings.counts["bad_plan"] == refusals
+            if kind in ("plan", "near"):
                 if status in ("refused", "unchanged", "deferred"):  # on_refusal hold: as it was
                     assert node.trajectory is before
                 else:

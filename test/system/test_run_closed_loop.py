@@ -8,6 +8,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -20,6 +21,11 @@ from wmr_controller.sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "run_closed_loop.sh"
+DEFAULT_SIGINT_EXEC = (  # exec argv[1:] with SIGINT (and what Python ignores) at the default
+    "import os, signal as s, sys\n"
+    "for n in (s.SIGINT, s.SIGPIPE, s.SIGXFSZ): s.signal(n, s.SIG_DFL)\n"
+    "os.execvp(sys.argv[1], sys.argv[1:])"
+)
 INSTALL = REPO / "install" / "wmr_controller" / "lib" / "wmr_controller"
 
 pytestmark = pytest.mark.skipif(
@@ -167,7 +173,10 @@ def test_bad_options_leave_the_previous_run_intact(tmp_path):
 @pytest.mark.timeout(120)
 def test_ctrl_c_prints_the_metrics_of_what_ran(tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    command = ["bash", str(SCRIPT), "--output", str(tmp_path / "run"), "--clock", "realtime"]
+    # as a terminal runs it: SIGINT at its default (a shell cannot trap a signal ignored on
+    # entry, and this suite may itself run in a background job, which ignores SIGINT)
+    command = [sys.executable, "-c", DEFAULT_SIGINT_EXEC, "bash", str(SCRIPT)]
+    command += ["--output", str(tmp_path / "run"), "--clock", "realtime"]
     command += ["--duration", "60", "--no-record"]
     # bash ignores SIGINT in background jobs it starts; a new session lets us send it as a
     # terminal would (to the whole foreground group)

@@ -32,12 +32,13 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from types import SimpleNamespace
 
 import numpy as np
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.numbers import positive
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.plan_direction import (
     orientations_informative,
@@ -97,25 +98,9 @@ class PlanSettings:
             raise ConfigError("plan.limits: expected a Limits")
         if self.cusps not in CUSP_CHOICES:
             raise ConfigError(f"plan.cusps: expected one of {CUSP_CHOICES}, got {self.cusps!r}")
-        for name in (
-            "corridor",
-            "min_spacing",
-            "pivot_angle",
-            "goal_yaw_tolerance",
-            "same_tolerance",
-            "max_join_distance",
-            "rejoin_distance",
-            "blend_time",
-            "blend_min_speed",
-            "blend_max_heading",
-            "torque_fraction",
-            "max_defer",
-        ):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"plan.{name}: expected a number, got {value!r}")
-            if not (math.isfinite(value) and value > 0.0):
-                raise ConfigError(f"plan.{name}: must be finite and > 0, got {value!r}")
+        for f in fields(self):
+            if f.type == "float":  # every number of the settings is > 0
+                positive(getattr(self, f.name), f"plan.{f.name}")
         if not 0.0 < self.pivot_angle <= math.pi:
             raise ConfigError(f"plan.pivot_angle: must be in (0, pi], got {self.pivot_angle!r}")
         if self.torque_fraction > 1.0:
