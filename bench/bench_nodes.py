@@ -6,8 +6,9 @@ Sections (``--only``): ``ceiling`` a bare rclpy ping-pong (Float64MultiArray rou
 one process and two); ``lockstep`` the three nodes in lockstep (T = 20 ms, 1 ms RK4 steps,
 figure-eight) in one process (real-time factor, wall and CPU us per sample: the CPU figure
 is what a sample costs whatever else loads the machine) and as processes with the recorder
-(factor, CPU of the four processes per sample, the odometry-to-command latency from the DDS
-source timestamps of /odom t_k and of the command answering it); ``jitter`` the
+(factor, CPU of the four processes per sample, each and summed, the odometry-to-command
+latency from the DDS source timestamps of /odom t_k and of the command answering it);
+``jitter`` the
 controller's tick jitter in realtime, idle and under a CPU hog on every core, with and
 without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
 process start to its first message, and ``scripts/run.sh`` (after set-up) for the 10 s
@@ -327,16 +328,16 @@ def _steal_ms() -> float:
     return int(fields[8]) * 1000 / os.sysconf("SC_CLK_TCK")
 
 
-def _cpu_seconds(procs) -> float | None:
-    """User + system CPU of the processes so far (None once one has ended)."""
-    total = 0
+def _cpu_seconds(procs) -> list[float] | None:
+    """User + system CPU of each process so far (None once one has ended)."""
+    out = []
     for p in procs:
         try:
             fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
         except OSError:
             return None
-        total += int(fields[11]) + int(fields[12])  # utime, stime (fields 14, 15)
-    return total / os.sysconf("SC_CLK_TCK")
+        out.append((int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK"))  # utime+stime
+    return out
 
 
 def _stop(procs):
@@ -383,7 +384,12 @@ def measure_lockstep_processes(duration: float, tree: str = str(REPO)) -> dict:
             _stop(procs)
         out = observer.lockstep_figures()
         if first and last and last[0] > first[0]:
-            out["cpu_us_per_sample"] = round((last[1] - first[1]) / (last[0] - first[0]) * 1e6)
+            n = last[0] - first[0]
+            per = [(b - a) / n * 1e6 for a, b in zip(first[1], last[1], strict=True)]
+            out["cpu_us_per_sample"] = round(sum(per))
+            out["cpu_us_per_sample_by_process"] = {
+                name: round(us) for name, us in zip(names, per, strict=True)
+            }
         out["plant_exit"] = procs[-1].returncode
         ex.shutdown()
         rclpy.shutdown(context=ctx)

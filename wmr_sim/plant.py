@@ -11,7 +11,10 @@ publishers have matched their subscribers; then it publishes sample t_0 = 0. Eac
 other than the controller tells the plant how far it is finished (the recorder: the last /clock
 it recorded; the path publisher: one point before the end of the reference it has published).
 Robot time advances from t_k to t_{k+1} only when the loop's controller answered t_k (a command
-labelled with its name and t_k) and every participant is finished through t_k. A command that is
+labelled with its name and t_k) and every participant is finished through t_k. A participant given a
+``lag`` (the recorder: it does not affect the result) may be up to that many robot ns behind:
+robot time runs ahead of its acknowledgements by a bounded window, and the last sample waits
+for it to be finished through that sample too (nothing lost). A command that is
 not the controller's answer to the current sample is refused and counted per source. Waiting
 longer than ``timeout`` (wall time) for an answer ends the run, naming who is missing and the
 robot time: nothing hangs, nothing is silently skipped.
@@ -117,10 +120,12 @@ class Lockstep:
     timeout: float  # wall s without the answers of a sample: the run ends
     start_timeout: float  # wall s to wait for every participant to be ready
     settle: float = 0.0  # wall s between all ready and t = 0 (discovery of the far side)
+    lag: dict = field(default_factory=dict)  # participant -> robot ns it may be behind
     ready: set = field(default_factory=set)
     allowed: dict = field(default_factory=dict)  # participant -> finished through [ns]
     current_ns: int | None = None  # the sample published and not yet finished
     answered: bool = False  # the controller answered current_ns
+    last: bool = False  # current_ns is the run's last sample: no lag allowed
     refused: dict = field(default_factory=dict)  # source -> commands refused
     _since: float | None = None  # wall time the wait began (start, or current sample)
     _all_ready_at: float | None = None
@@ -158,9 +163,11 @@ class Lockstep:
         return self._since is not None and wall_now - self._since > self.start_timeout
 
     # ---- samples ------------------------------------------------------------------------------
-    def published(self, t_ns: int, wall_now: float) -> None:
-        """Sample t_ns is out: its answers are awaited from now on."""
+    def published(self, t_ns: int, wall_now: float, last: bool = False) -> None:
+        """Sample t_ns is out: its answers are awaited from now on (``last``: the run ends
+        after it, so every participant must be finished through it, lag or not)."""
         self.current_ns, self.answered, self._since = t_ns, False, wall_now
+        self.last = last
 
     def command(self, label: str) -> str | None:
         """A command arrived: None if it is the controller's answer to the current sample (it
@@ -180,7 +187,8 @@ class Lockstep:
             self.allowed[name] = allowed_ns
 
     def _lagging(self, t_ns: int) -> tuple[str, ...]:
-        return tuple(n for n in self.allowing() if self.allowed.get(n, -1) < t_ns)
+        lag = {} if self.last else self.lag
+        return tuple(n for n in self.allowing() if self.allowed.get(n, -1) < t_ns - lag.get(n, 0))
 
     def missing(self) -> tuple[str, ...]:
         """Who keeps robot time from advancing past the current sample (empty: it may)."""

@@ -73,6 +73,8 @@ class PlantNode(Node):
             v["lockstep.timeout"],
             v["lockstep.start_timeout"],
             v["lockstep_settle"],
+            # the recorder does not affect the result: it may lag (plant_params.RECORDER_LAG)
+            lag={v["lockstep.recorder"]: v["lockstep.recorder_lag"] * self.period_ns},
         )
         self.warnings = ThrottledWarnings(self.get_logger())
         self._created = time.monotonic()
@@ -300,8 +302,8 @@ class PlantNode(Node):
         t_ns = self.sim.time_ns
         s = self.sim.plant.state
         model = self.sim.model
-        if self.mode == "lockstep":
-            self.handshake.published(t_ns, time.monotonic())
+        if self.mode == "lockstep":  # after the last sample every participant is waited for
+            self.handshake.published(t_ns, time.monotonic(), self._duration_reached())
         vx, vy, omega = model.body_twist(s.v, s.omega)
         self.odom_pub.publish(
             self._odom.encode(

@@ -12,10 +12,21 @@ from wmr_controller.common.params import (
     integer_param,
     string,
 )
+from wmr_controller.common.topics import RECORDER_DEPTH
 from wmr_controller.runtime.lockstep import realtime_specs
 from wmr_sim.robot_file import robot_param_specs
 
 CLOCK_MODES = ("realtime", "fast", "lockstep")
+# Samples robot time may run ahead of the recorder's acknowledgement (lockstep.recorder_lag).
+# Unwritten messages on a recorded topic: at most (lag + 2) samples' worth (the samples the
+# recorder may be behind, the one just published and one of ordering between its topics, its
+# ack following the /clock it wrote), one message per sample on every loop topic (/odom,
+# /clock, /joint_states, the command, /tracking_error; /desired_trajectory at most one). So
+# lag <= RECORDER_DEPTH - 2 never overwrites the DDS reader history of the recorder's
+# subscriptions (keep last RECORDER_DEPTH = 1000); 100 leaves a margin of ten for bursts (a
+# foreign command publisher's messages, refused but recorded).
+RECORDER_LAG = 100
+MAX_RECORDER_LAG = RECORDER_DEPTH - 2
 STATE_UNITS = {"x": "m", "y": "m", "theta": "rad", "v": "m/s", "omega": "rad/s"}
 
 
@@ -80,6 +91,24 @@ def plant_spec() -> NodeSpec:
             "each is on the graph), and in lockstep at each sample (the controller by its "
             "answer, path_publisher and recorder by what they allow; each runs with "
             "lockstep.participate)",
+            read_only=True,
+        ),
+        string(
+            "lockstep.recorder",
+            "recorder",
+            "Node name of the participant that records the run: it does not affect the result, "
+            "so robot time may run ahead of its acknowledgements by lockstep.recorder_lag "
+            "samples (the last sample waits for it: nothing is lost)",
+            read_only=True,
+        ),
+        integer_param(
+            "lockstep.recorder_lag",
+            RECORDER_LAG,
+            "Lockstep: samples robot time may run ahead of the recorder's acknowledgement "
+            "(0: it is waited for at every sample); at most the recorder's history depth - 2",
+            "",
+            0,
+            MAX_RECORDER_LAG,
             read_only=True,
         ),
         double(

@@ -85,6 +85,24 @@ plant_sim:
         by its answer, path_publisher and recorder by what they allow; each runs with
         lockstep.participate)'
       read_only: true
+    recorder:
+      type: string
+      default_value: recorder
+      description: 'Node name of the participant that records the run: it does not
+        affect the result, so robot time may run ahead of its acknowledgements by
+        lockstep.recorder_lag samples (the last sample waits for it: nothing is lost)'
+      read_only: true
+    recorder_lag:
+      type: int
+      default_value: 100
+      description: 'Lockstep: samples robot time may run ahead of the recorder''s
+        acknowledgement (0: it is waited for at every sample); at most the recorder''s
+        history depth - 2'
+      read_only: true
+      validation:
+        bounds<>:
+        - 0
+        - 998
     timeout:
       type: double
       default_value: 3.0

@@ -30,6 +30,11 @@ TRACKING_ERROR = "/tracking_error"
 CLOCK = "/clock"
 LOCKSTEP_ACK = "/lockstep/ack"
 
+# History depth of each of the recorder's subscriptions (keep last): deep enough to ride out a
+# chunk compression stall at >10k msg/s, and bound of how far a lockstep run may run ahead of
+# the recorder (plant_sim's lockstep.recorder_lag)
+RECORDER_DEPTH = 1000
+
 CONTRACT: dict[str, Topic] = {
     t.name: t
     for t in (

@@ -127,7 +127,10 @@ class ControllerNode(Node):
         )
         if refused:
             self.warnings.warn(refused.kind, str(refused))
-        elif self.core.trigger == "odom":
+            return
+        if self.lockstep is not None:
+            self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
+        if self.core.trigger == "odom":
             self._answer_pending()
 
     def _on_reference(self, data: bytes):

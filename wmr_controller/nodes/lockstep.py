@@ -1,13 +1,18 @@
 """A lockstep participant on the graph: "ready" and "allow" acknowledgements on /lockstep/ack
 (sensor_msgs/TimeReference: ``source`` the node's name, ``time_ref`` and the header stamp the
 robot time allowed, ``header.frame_id`` the kind), and the watch on a silent plant: the node
-runs on sim time, so its own clock is the robot time of the last sample it got."""
+runs on sim time, so its own clock is the robot time of the last sample it got.
+
+A participant's clock is set from the stamps of the samples it handles (``robot_time``), not by
+rclpy's TimeSource: its own /clock subscription would be one more delivery (and a message
+conversion) per sample for a time every participant has already in the sample it waits for."""
 
 from __future__ import annotations
 
 import time
 
 from rclpy.clock import Clock, ClockType
+from rclpy.time import Time
 from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
@@ -15,17 +20,35 @@ from wmr_controller.nodes.cdr import time_reference_cdr
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
 
+ROS_TIME = ClockType.ROS_TIME
+
 
 class LockstepParticipant:
     """Makes ``node`` a participant: call ``allow(t_ns)`` when robot time may go to t_ns;
     ``idle()`` says whether the node waits for nothing (its own work is done); ``on_failure``
     gets the one-line reason when the plant went silent; ``allow_at_start()`` what it allows
-    before the first sample (default t = 0); ``matched()`` when it may say it is ready."""
+    before the first sample (default t = 0); ``matched()`` when it may say it is ready.
+    On sim time the node's clock follows ``robot_time(t_ns)`` (rclpy's /clock subscription is
+    removed): call it with the stamp of each sample before anything reads the clock."""
 
     def __init__(
-        self, node, idle, on_failure, silence_timeout: float, allow_at_start=None, matched=None
+        self,
+        node,
+        idle,
+        on_failure,
+        silence_timeout: float,
+        allow_at_start=None,
+        matched=None,
+        time_from_samples: bool = True,
     ):
         self.node = node
+        self._clock = node.get_clock()
+        self._clock_ns = self._clock.now().nanoseconds
+        self._sample_clock = time_from_samples and bool(node.get_parameter("use_sim_time").value)
+        if self._sample_clock:
+            # rclpy has no public way to drop its TimeSource's /clock subscription: detaching
+            # the node destroys it and leaves the node's clock on ROS time, set here instead
+            node._time_source.detach_node()
         # ready once this holds (default: the plant's /clock is seen); each node adds what it
         # must have matched for t = 0 to lose nothing
         self._matched = matched or (lambda: node.count_publishers(topics.CLOCK) >= 1)
@@ -45,6 +68,13 @@ class LockstepParticipant:
 
     def allow(self, t_ns: int) -> None:
         self._send(ALLOW, t_ns)
+
+    def robot_time(self, t_ns: int) -> None:
+        """A sample of robot time t_ns is being handled: the node's clock goes there (never
+        back), with its ROS-time timers, as rclpy's TimeSource would on its /clock."""
+        if self._sample_clock and t_ns > self._clock_ns:
+            self._clock_ns = t_ns
+            self._clock.set_ros_time_override(Time(nanoseconds=t_ns, clock_type=ROS_TIME))
 
     def _watch(self):
         now = time.monotonic()

@@ -171,6 +171,8 @@ class PathPublisherNode(Node):
                 self.warnings.warn("bad_odometry", text)
         if robot is not None:
             self.robot = robot
+            if self.lockstep is not None:
+                self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
             if self._waiting_for_robot:
                 self._start_with_robot(stamp)
             self.odom_ns = stamp if self.odom_ns is None else max(stamp, self.odom_ns)

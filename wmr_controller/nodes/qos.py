@@ -17,14 +17,14 @@ def contract_qos(topic: str) -> QoSProfile:
     )
 
 
-def contract_subscription_qos(topic: str) -> QoSProfile:
+def contract_subscription_qos(topic: str, depth: int = 10) -> QoSProfile:
     """What a recorder-like subscriber asks of a contract topic before it has seen its
     publishers: reliable (best effort for /clock, which a simulator may offer so), transient
-    local for the latched topics, depth 10; rematched to the publishers once seen."""
+    local for the latched topics, ``depth``; rematched to the publishers once seen."""
     t = CONTRACT[topic]
     best_effort = topic in BEST_EFFORT_TOPICS
     return QoSProfile(
-        depth=10,
+        depth=depth,
         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if t.latched else DurabilityPolicy.VOLATILE,
     )

@@ -19,6 +19,7 @@ from wmr_controller.common.topics import (
     JOINT_STATES,
     ODOM,
     RECORDED_TOPICS,
+    RECORDER_DEPTH,
     TRACKING_ERROR,
     WHEEL_COMMANDS,
 )
@@ -38,9 +39,7 @@ from wmr_controller.runtime.recording_params import recorder_spec
 DISCOVERY_PERIOD_S = 0.25
 DRAIN_S = 1.0  # at the end, at most this wall time to take the messages still on their way
 LOOP_TOPICS = (ODOM, JOINT_STATES, WHEEL_COMMANDS, TRACKING_ERROR, CLOCK, DESIRED_TRAJECTORY)
-# Deep enough to ride out a chunk compression stall at >10k msg/s without the DDS reader
-# history overwriting samples.
-SUBSCRIPTION_DEPTH = 1000
+SUBSCRIPTION_DEPTH = RECORDER_DEPTH  # every subscription, the contract ones too (topics.py)
 
 
 def to_qos_record(qos: QoSProfile) -> QosProfileRecord:
@@ -122,6 +121,8 @@ class RecorderNode(Node):
                 self._lockstep_failed,
                 v["lockstep.silence_timeout"],
                 matched=self._loop_topics_seen,
+                # its clock: each /clock it records (set in its callback), when it records it
+                time_from_samples=CLOCK in self.requested_names.values(),
             )
         self.recorded_subscriptions: dict[str, object] = {}
         self._provisional: dict[str, str] = {}  # contract subscriptions not yet seen matched
@@ -143,7 +144,7 @@ class RecorderNode(Node):
             name = self.requested_names.get(topic, topic)
             if name not in CONTRACT_TOPICS:
                 continue
-            qos = contract_subscription_qos(name)
+            qos = contract_subscription_qos(name, SUBSCRIPTION_DEPTH)
             self.pending_topics.remove(topic)
             self._subscribe(topic, CONTRACT_TOPICS[name], [qos])
             if topic in self.recorded_subscriptions:
@@ -213,13 +214,16 @@ class RecorderNode(Node):
 
     def _make_callback(self, topic: str, type_name: str, stamped: bool):
         write, now_ns, header_stamp_ns = self.bag.write, self._now_ns, schemas.header_stamp_ns
-        acknowledge = None
+        acknowledge = robot_time = None
         if self.lockstep is not None and self.requested_names.get(topic) == CLOCK:
             acknowledge = self.lockstep.allow  # finished through each /clock it has written
+            robot_time = self.lockstep.robot_time
 
         def on_message(data: bytes) -> None:
             if self.failure is not None:
                 return
+            if robot_time is not None:
+                robot_time(header_stamp_ns(data))  # a Clock's CDR starts with its Time
             log_time = now_ns()
             self.last_message_wall = time.monotonic()
             stamp = header_stamp_ns(data) if stamped else None

@@ -1,0 +1,91 @@
+"""The plant's side of the lockstep handshake (wmr_sim/plant.py, ``Lockstep``), without ROS:
+who holds robot time back at each sample, the recorder's bounded lag, the last sample."""
+
+import pytest
+
+from wmr_controller.runtime.lockstep import command_label
+from wmr_sim.plant import Lockstep
+
+T = 20_000_000  # ns, the sample period
+PARTICIPANTS = ("ct_controller", "path_publisher", "recorder")
+
+
+def handshake(lag_samples: int = 0) -> Lockstep:
+    ls = Lockstep("ct_controller", PARTICIPANTS, timeout=3.0, start_timeout=30.0)
+    ls.lag = {"recorder": lag_samples * T}
+    for name in PARTICIPANTS:
+        ls.participant_ready(name, -1 if name == "path_publisher" else 0)
+    return ls
+
+
+def run(ls: Lockstep, samples: int, recorder_acks: bool, last: int | None = None) -> int:
+    """Drive the loop as the plant does: publish t_k, the controller and the path publisher
+    answer it, the recorder acks it when ``recorder_acks``; the number of samples that were
+    complete (robot time advanced past them) before one was held back."""
+    for k in range(samples):
+        t = k * T
+        ls.published(t, wall_now=float(k), last=k == last)
+        assert ls.command(command_label("ct_controller", t)) is None
+        ls.acknowledged("path_publisher", t)
+        if recorder_acks:
+            ls.acknowledged("recorder", t)
+        if not ls.complete():
+            return k
+    return samples
+
+
+def test_without_lag_every_participant_holds_every_sample():
+    ls = handshake(0)
+    # the recorder acked t = 0 when it said ready: t_0 passes, t_1 waits for it
+    assert run(ls, 10, recorder_acks=False) == 1
+    assert ls.missing() == ("recorder",)
+    ls.acknowledged("recorder", T)
+    assert ls.complete()
+
+
+@pytest.mark.parametrize("lag", [1, 5, 37])
+def test_a_silent_recorder_is_run_ahead_of_by_exactly_its_lag(lag):
+    ls = handshake(lag)
+    # allowed through 0 at ready: t_k passes while k T - lag T <= 0
+    assert run(ls, 10 * lag + 10, recorder_acks=False) == lag + 1
+    assert ls.missing() == ("recorder",)
+    assert ls.stall(wall_now=lag + 1 + 2.9) is not None  # waiting, not yet past the timeout
+    assert not ls.stall(wall_now=lag + 1 + 2.9).final
+    stall = ls.stall(wall_now=lag + 1 + 3.1)
+    assert stall.final and stall.missing == ("recorder",) and stall.t_ns == (lag + 1) * T
+    assert "recorder" in stall.text() and f"t = {(lag + 1) * T / 1e9:.3f} s" in stall.text()
+    # the window's edge: finished through t_1 lets t_(lag+1) pass
+    ls.acknowledged("recorder", T - 1)
+    assert not ls.complete()
+    ls.acknowledged("recorder", T)
+    assert ls.complete()
+
+
+def test_the_lag_is_the_recorders_only():
+    ls = handshake(50)
+    ls.published(0, 0.0)
+    ls.command(command_label("ct_controller", 0))
+    assert ls.missing() == ("path_publisher",)  # not even t = 0 before its /odom is handled
+    ls.acknowledged("path_publisher", 0)
+    assert ls.complete()
+    ls.published(T, 1.0)
+    ls.acknowledged("path_publisher", T)
+    assert ls.missing() == ("ct_controller",)  # the controller's answer is always waited for
+
+
+def test_the_last_sample_waits_for_the_recorder_through_it():
+    ls = handshake(100)
+    assert run(ls, 20, recorder_acks=False) == 20  # well inside the lag
+    ls.published(20 * T, 20.0, last=True)
+    ls.command(command_label("ct_controller", 20 * T))
+    ls.acknowledged("path_publisher", 20 * T)
+    assert ls.missing() == ("recorder",)
+    ls.acknowledged("recorder", 19 * T)
+    assert not ls.complete()
+    ls.acknowledged("recorder", 20 * T)
+    assert ls.complete()
+
+
+def test_a_recorder_that_keeps_up_never_holds_robot_time():
+    ls = handshake(3)
+    assert run(ls, 200, recorder_acks=True, last=199) == 200
