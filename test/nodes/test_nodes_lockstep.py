@@ -137,8 +137,13 @@ def test_a_foreign_command_publisher_is_refused_counted_and_changes_nothing(ros_
 
 @pytest.mark.timeout(120)
 def test_two_controllers_on_one_lockstep_loop_is_a_configuration_error(ros_context):
+    # the plant looks at the graph every GRAPH_PERIOD (1 s) of wall time: a run must last
+    # longer than that (30 s of robot time at ~300 us a sample in one process did not always)
+    duration = 600.0
     params = node_parameters(
-        parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 30.0}), "lockstep", 30.0
+        parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": duration}),
+        "lockstep",
+        duration,
     )
     nodes = make_nodes(ros_context, params)
     second = NODE_CLASSES["ct_controller"](
@@ -149,3 +154,58 @@ def test_two_controllers_on_one_lockstep_loop_is_a_configuration_error(ros_conte
     assert spin_until(executor, lambda: plant.finished, 60.0)
     executor.shutdown()
     assert plant.exit_code == 3 and "2 nodes named ct_controller" in plant.failure, plant.failure
+
+
+@pytest.mark.timeout(120)
+def test_participants_take_their_clock_from_the_samples_and_the_bag_loses_nothing(
+    ros_context, tmp_path
+):
+    """A recorded lockstep run in one process: no participant has rclpy's own /clock
+    subscription (the recorder only its recording one), each participant's clock ends at the
+    robot time of the last sample it handled, the controller's ROS-time timer still ran, and
+    the bag holds every /odom and /clock although robot time may run ahead of the recorder
+    (lockstep.recorder_lag), each /clock logged at its own robot time."""
+    from wmr_controller.nodes.recorder_node import RecorderNode  # noqa: PLC0415
+    from wmr_controller.recording.bag_reader import BagReader  # noqa: PLC0415
+
+    duration = 2.0
+    scenario = parse_scenario(
+        {**SCENARIOS["pid_figure_eight"], "duration": duration, "integration_step": 0.001}
+    )
+    params = node_parameters(scenario, "lockstep", duration, recording=True)
+    params["recorder"]["output"] = str(tmp_path / "bag")
+    params["plant_sim"]["lockstep.recorder_lag"] = 7
+    nodes = make_nodes(ros_context, params)
+    nodes["recorder"] = RecorderNode(
+        context=ros_context, parameter_overrides=overrides(params["recorder"])
+    )
+    ticks = []
+    controller = nodes["ct_controller"]
+    controller.create_timer(0.1, lambda: ticks.append(controller.get_clock().now().nanoseconds))
+    executor = executor_with(ros_context, list(nodes.values()))
+    plant = nodes["plant_sim"]
+    assert spin_until(executor, lambda: plant.finished, 90.0), "lockstep run did not finish"
+    assert plant.failure is None
+    last_ns = (plant.samples_published - 1) * 20_000_000
+    assert last_ns == round(duration * 1e9)
+    # the recorder was finished through the last sample before the plant ended
+    assert plant.handshake.allowed["recorder"] == last_ns
+    subscribers = [i.node_name for i in plant.get_subscriptions_info_by_topic("/clock")]
+    assert subscribers == ["recorder"], subscribers
+    for name in ("ct_controller", "path_publisher", "recorder"):
+        assert nodes[name].get_clock().now().nanoseconds == last_ns, name
+    # a 0.1 s timer on the controller's ROS clock ran on robot time: once per 0.1 s of it (the
+    # last one perhaps after the plant ended), never ahead of the clock (the EventsExecutor runs
+    # the calls a ROS-time timer missed at once, as with rclpy's TimeSource: the time read in
+    # them may repeat)
+    assert round(duration / 0.1) - 1 <= len(ticks) <= round(duration / 0.1)
+    assert ticks == sorted(ticks) and ticks[0] >= 100_000_000
+    assert ticks[-1] <= last_ns
+    nodes["recorder"].close()
+    executor.shutdown()
+    messages = list(BagReader(tmp_path / "bag", on_warning=lambda text: None))
+    odom = [m for m in messages if m.topic == "/odom"]
+    clock = [m for m in messages if m.topic == "/clock"]
+    expected = [k * 20_000_000 for k in range(plant.samples_published)]
+    assert [m.log_time_ns for m in clock] == expected
+    assert len(odom) == plant.samples_published
