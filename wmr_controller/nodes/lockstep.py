@@ -44,6 +44,7 @@ class LockstepParticipant:
         self.node = node
         self._clock = node.get_clock()
         self._clock_ns = self._clock.now().nanoseconds
+        self._allowed_ns = -(2**63)  # the last "allow" sent
         self._sample_clock = time_from_samples and bool(node.get_parameter("use_sim_time").value)
         if self._sample_clock:
             # rclpy has no public way to drop its TimeSource's /clock subscription: detaching
@@ -67,7 +68,11 @@ class LockstepParticipant:
         self._pub.publish(time_reference_cdr(t_ns, kind, t_ns, self.core.name))  # CDR bytes
 
     def allow(self, t_ns: int) -> None:
-        self._send(ALLOW, t_ns)
+        """Finished through t_ns; a repeat of the last one is not sent (it tells the plant
+        nothing). An older one is: what was said before the plant listened may be lost."""
+        if t_ns != self._allowed_ns:
+            self._allowed_ns = t_ns
+            self._send(ALLOW, t_ns)
 
     def robot_time(self, t_ns: int) -> None:
         """A sample of robot time t_ns is being handled: the node's clock goes there (never

@@ -64,6 +64,8 @@ class NavClientNode(Node):
         p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
         robot = robot_from_odometry(p.x, p.y, (o.x, o.y, o.z, o.w), tw.linear.x, tw.angular.z)
         stamp = stamp_to_ns(msg.header.stamp)
+        if self.lockstep is not None and robot is not None:
+            self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
         if robot is None:
             self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
             self._allow(stamp)
