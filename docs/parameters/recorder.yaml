@@ -59,3 +59,15 @@ recorder:
         bounds<>:
         - 0.1
         - 3600.0
+    ack_period:
+      type: double
+      default_value: 0.01
+      description: 'Lockstep: at most one acknowledgement per this wall time (0: one
+        per /clock written). Robot time runs ahead of the recorder by plant_sim''s
+        lockstep.recorder_lag samples, so a sample waits for this only past that lag
+        (and the last one, once) [s]'
+      read_only: true
+      validation:
+        bounds<>:
+        - 0.0
+        - 1.0

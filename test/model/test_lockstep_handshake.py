@@ -3,7 +3,7 @@ who holds robot time back at each sample, the recorder's bounded lag, the last s
 
 import pytest
 
-from wmr_controller.runtime.lockstep import command_label
+from wmr_controller.runtime.lockstep import AckThrottle, command_label
 from wmr_sim.plant import Lockstep
 
 T = 20_000_000  # ns, the sample period
@@ -89,3 +89,41 @@ def test_the_last_sample_waits_for_the_recorder_through_it():
 def test_a_recorder_that_keeps_up_never_holds_robot_time():
     ls = handshake(3)
     assert run(ls, 200, recorder_acks=True, last=199) == 200
+
+
+def test_acknowledgements_are_throttled_never_late_and_the_last_is_sent():
+    """The recorder's AckThrottle: sends at most one per period, holds the newest in between,
+    and the flush every period sends it: the plant sees each held robot time at most one
+    period late, and the last one whatever happens after it."""
+    period = 0.01
+    throttle = AckThrottle(period)
+    sent = []  # (wall, t_ns)
+    wall, next_flush = 0.0, period
+    for k in range(500):  # a sample every 0.7 ms of wall time, flush timer every period
+        wall = k * 0.0007
+        while next_flush <= wall:
+            t = throttle.flush(next_flush)
+            if t is not None:
+                sent.append((next_flush, t))
+            next_flush += period
+        t = throttle.offer(k * T, wall)
+        if t is not None:
+            sent.append((wall, t))
+    t = throttle.flush(next_flush)  # the flush after the last sample
+    if t is not None:
+        sent.append((next_flush, t))
+    stamps = [t for _, t in sent]
+    assert stamps == sorted(set(stamps)) and stamps[-1] == 499 * T  # in order, the last one too
+    assert len(sent) <= 500 * 0.0007 / period * 2 + 2  # one per period, and a flush per period
+    assert len(sent) >= 500 * 0.0007 / period  # but not fewer than one per period
+    # every sample's robot time is covered by an ack sent within one period of the wall time
+    # it was offered at
+    for k in range(500):
+        first = next(w for w, t in sent if t >= k * T)
+        assert first - k * 0.0007 <= period + 1e-12
+
+
+def test_a_zero_ack_period_sends_every_offer():
+    throttle = AckThrottle(0.0)
+    assert [throttle.offer(k * T, 0.0) for k in range(5)] == [k * T for k in range(5)]
+    assert throttle.flush(0.0) is None

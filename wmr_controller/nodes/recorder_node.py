@@ -8,6 +8,7 @@ publishers the way rosbag2 does it. SIGINT or SIGTERM finish the bag and exit 0.
 import sys
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -34,6 +35,7 @@ from wmr_controller.recording.bag_writer import (
     BagWriter,
 )
 from wmr_controller.recording.qos_profiles import QosProfileRecord
+from wmr_controller.runtime.lockstep import AckThrottle
 from wmr_controller.runtime.recording_params import recorder_spec
 
 DISCOVERY_PERIOD_S = 0.25
@@ -124,6 +126,15 @@ class RecorderNode(Node):
                 # its clock: each /clock it records (set in its callback), when it records it
                 time_from_samples=CLOCK in self.requested_names.values(),
             )
+            # robot time does not wait for each of its acknowledgements (plant_sim's
+            # lockstep.recorder_lag): one per ack_period of wall time is enough
+            self._acks = AckThrottle(v["lockstep.ack_period"])
+            if self._acks.period > 0:
+                self.create_timer(
+                    self._acks.period,
+                    self._flush_ack,
+                    clock=Clock(clock_type=ClockType.STEADY_TIME),
+                )
         self.recorded_subscriptions: dict[str, object] = {}
         self._provisional: dict[str, str] = {}  # contract subscriptions not yet seen matched
         sim_time = self.get_parameter("use_sim_time").value
@@ -216,7 +227,7 @@ class RecorderNode(Node):
         write, now_ns, header_stamp_ns = self.bag.write, self._now_ns, schemas.header_stamp_ns
         acknowledge = robot_time = None
         if self.lockstep is not None and self.requested_names.get(topic) == CLOCK:
-            acknowledge = self.lockstep.allow  # finished through each /clock it has written
+            acknowledge = self._acknowledge  # finished through each /clock it has written
             robot_time = self.lockstep.robot_time
 
         def on_message(data: bytes) -> None:
@@ -236,6 +247,16 @@ class RecorderNode(Node):
                 acknowledge(header_stamp_ns(data))  # a Clock's CDR starts with its Time
 
         return on_message
+
+    def _acknowledge(self, t_ns: int) -> None:
+        t_ns = self._acks.offer(t_ns, time.monotonic())
+        if t_ns is not None:
+            self.lockstep.allow(t_ns)
+
+    def _flush_ack(self) -> None:
+        t_ns = self._acks.flush(time.monotonic())
+        if t_ns is not None:
+            self.lockstep.allow(t_ns)
 
     def _loop_topics_seen(self) -> bool:
         """Ready for t = 0: every loop topic we record has a publisher we have seen (so our

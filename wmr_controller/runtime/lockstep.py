@@ -67,6 +67,35 @@ class Participant:
         )
 
 
+class AckThrottle:
+    """At most one acknowledgement per ``period`` wall seconds, for a participant robot time
+    need not wait for at each sample (the recorder: the plant lets robot time run ahead of it,
+    lockstep.recorder_lag): a publish per sample is most of what an acknowledgement costs. An
+    offer within ``period`` of the last one sent is held; ``flush``, every ``period``, sends
+    what is held. So no acknowledgement is later than ``period``, and the last one is sent.
+    ``period`` 0: every offer is sent."""
+
+    def __init__(self, period: float):
+        self.period = period
+        self.held: int | None = None
+        self._sent_wall = -1e300
+
+    def offer(self, t_ns: int, wall_now: float) -> int | None:
+        """Finished through t_ns: the robot time to acknowledge now, or None (held)."""
+        if wall_now - self._sent_wall >= self.period:
+            self._sent_wall, self.held = wall_now, None
+            return t_ns
+        self.held = t_ns
+        return None
+
+    def flush(self, wall_now: float) -> int | None:
+        """The held robot time to acknowledge now, or None."""
+        held, self.held = self.held, None
+        if held is not None:
+            self._sent_wall = wall_now
+        return held
+
+
 def participant_specs():
     """The parameters of a node that can take part in a lockstep run."""
     return (

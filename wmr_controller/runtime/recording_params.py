@@ -48,6 +48,18 @@ def recorder_spec() -> NodeSpec:
             ),
             boolean("use_sim_time", False, "Log times from /clock (fast and lockstep runs)"),
             *participant_specs(),
+            double(
+                "lockstep.ack_period",
+                0.01,
+                "Lockstep: at most one acknowledgement per this wall time (0: one per /clock "
+                "written). Robot time runs ahead of the recorder by plant_sim's "
+                "lockstep.recorder_lag samples, so a sample waits for this only past that lag "
+                "(and the last one, once)",
+                "s",
+                0.0,
+                1.0,
+                read_only=True,
+            ),
         ),
         example="recorder --ros-args -p output:=bag_run1 -p topics:=\"['/odom', '/clock']\"",
     )
