@@ -8,9 +8,8 @@ figure-eight) in one process (real-time factor, wall and CPU us per sample: the 
 is what a sample costs whatever else loads the machine) and as processes with the recorder
 (factor, CPU of the four processes per sample, each and summed, the odometry-to-command
 latency from the DDS source timestamps of /odom t_k and of the command answering it);
-``jitter`` the
-controller's tick jitter in realtime, idle and under a CPU hog on every core, with and
-without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
+``jitter`` the controller's tick jitter in realtime, idle and under a CPU hog on every core,
+with and without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
 process start to its first message, and ``scripts/run.sh`` (after set-up) for the 10 s
 default scenario.
 
