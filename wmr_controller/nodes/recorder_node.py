@@ -8,6 +8,7 @@ publishers the way rosbag2 does it. SIGINT or SIGTERM finish the bag and exit 0.
 import sys
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -19,6 +20,7 @@ from wmr_controller.common.topics import (
     JOINT_STATES,
     ODOM,
     RECORDED_TOPICS,
+    RECORDER_DEPTH,
     TRACKING_ERROR,
     WHEEL_COMMANDS,
 )
@@ -33,14 +35,13 @@ from wmr_controller.recording.bag_writer import (
     BagWriter,
 )
 from wmr_controller.recording.qos_profiles import QosProfileRecord
+from wmr_controller.runtime.lockstep import AckThrottle
 from wmr_controller.runtime.recording_params import recorder_spec
 
 DISCOVERY_PERIOD_S = 0.25
 DRAIN_S = 1.0  # at the end, at most this wall time to take the messages still on their way
 LOOP_TOPICS = (ODOM, JOINT_STATES, WHEEL_COMMANDS, TRACKING_ERROR, CLOCK, DESIRED_TRAJECTORY)
-# Deep enough to ride out a chunk compression stall at >10k msg/s without the DDS reader
-# history overwriting samples.
-SUBSCRIPTION_DEPTH = 1000
+SUBSCRIPTION_DEPTH = RECORDER_DEPTH  # every subscription, the contract ones too (topics.py)
 
 
 def to_qos_record(qos: QoSProfile) -> QosProfileRecord:
@@ -122,7 +123,18 @@ class RecorderNode(Node):
                 self._lockstep_failed,
                 v["lockstep.silence_timeout"],
                 matched=self._loop_topics_seen,
+                # its clock: each /clock it records (set in its callback), when it records it
+                time_from_samples=CLOCK in self.requested_names.values(),
             )
+            # robot time does not wait for each of its acknowledgements (plant_sim's
+            # lockstep.recorder_lag): one per ack_period of wall time is enough
+            self._acks = AckThrottle(v["lockstep.ack_period"])
+            if self._acks.period > 0:
+                self.create_timer(
+                    self._acks.period,
+                    self._flush_ack,
+                    clock=Clock(clock_type=ClockType.STEADY_TIME),
+                )
         self.recorded_subscriptions: dict[str, object] = {}
         self._provisional: dict[str, str] = {}  # contract subscriptions not yet seen matched
         sim_time = self.get_parameter("use_sim_time").value
@@ -143,7 +155,7 @@ class RecorderNode(Node):
             name = self.requested_names.get(topic, topic)
             if name not in CONTRACT_TOPICS:
                 continue
-            qos = contract_subscription_qos(name)
+            qos = contract_subscription_qos(name, SUBSCRIPTION_DEPTH)
             self.pending_topics.remove(topic)
             self._subscribe(topic, CONTRACT_TOPICS[name], [qos])
             if topic in self.recorded_subscriptions:
@@ -213,13 +225,16 @@ class RecorderNode(Node):
 
     def _make_callback(self, topic: str, type_name: str, stamped: bool):
         write, now_ns, header_stamp_ns = self.bag.write, self._now_ns, schemas.header_stamp_ns
-        acknowledge = None
+        acknowledge = robot_time = None
         if self.lockstep is not None and self.requested_names.get(topic) == CLOCK:
-            acknowledge = self.lockstep.allow  # finished through each /clock it has written
+            acknowledge = self._acknowledge  # finished through each /clock it has written
+            robot_time = self.lockstep.robot_time
 
         def on_message(data: bytes) -> None:
             if self.failure is not None:
                 return
+            if robot_time is not None:
+                robot_time(header_stamp_ns(data))  # a Clock's CDR starts with its Time
             log_time = now_ns()
             self.last_message_wall = time.monotonic()
             stamp = header_stamp_ns(data) if stamped else None
@@ -232,6 +247,16 @@ class RecorderNode(Node):
                 acknowledge(header_stamp_ns(data))  # a Clock's CDR starts with its Time
 
         return on_message
+
+    def _acknowledge(self, t_ns: int) -> None:
+        t_ns = self._acks.offer(t_ns, time.monotonic())
+        if t_ns is not None:
+            self.lockstep.allow(t_ns)
+
+    def _flush_ack(self) -> None:
+        t_ns = self._acks.flush(time.monotonic())
+        if t_ns is not None:
+            self.lockstep.allow(t_ns)
 
     def _loop_topics_seen(self) -> bool:
         """Ready for t = 0: every loop topic we record has a publisher we have seen (so our
