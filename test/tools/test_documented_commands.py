@@ -12,11 +12,14 @@ few seconds and then exit 0 on SIGTERM. A command listed nowhere runs, so a new 
 the docs is covered; an exclusion that matches no command any more fails the test.
 """
 
+import contextlib
+import fcntl
 import os
 import re
 import shutil
 import socket
 import subprocess
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -57,6 +60,9 @@ SERVERS = {  # (pattern, seconds it must stay up before SIGTERM; it must then ex
     r"^(\S*/)?foxglove_bridge( --ros-args|\s*(#|$))": 4.0,
 }
 FOXGLOVE_PORT = 8765
+# Suites side by side on one machine keep their DDS domains apart (conftest), but the live
+# bridge's TCP port is the machine's: a block that opens it holds this machine-wide lock
+LIVE_PORT_LOCK = Path(tempfile.gettempdir()) / "wmr_controller_live_port.lock"
 
 
 TERMINALS = re.compile(r"^\s*#.*\bin (two|three|four|five|six|\d+) terminals\b")
@@ -194,6 +200,20 @@ def block_script(commands, root: Path, logs: Path, results: Path) -> tuple[str, 
     return "\n".join(lines) + "\n", plan
 
 
+@contextlib.contextmanager
+def live_port_lock(commands):
+    """Held (exclusively, across processes) while a block that opens the live port runs."""
+    if not any("foxglove_bridge" in c or "--live" in c for c in commands):
+        yield
+        return
+    with open(LIVE_PORT_LOCK, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def q(path) -> str:
     return "'" + str(path).replace("'", "'\\''") + "'"
 
@@ -220,11 +240,12 @@ def test_documented_commands_run_as_written(document, scratch, tmp_path):
         logs = tmp_path / f"block{line}"
         logs.mkdir()
         results = logs / "results"
-        text, plan = block_script(commands, scratch, logs, results)
-        proc = subprocess.run(
-            ["bash", "-c", text], env=bare_env(ROS_DOMAIN_ID=str(fresh_domain_id())),
-            capture_output=True, text=True, timeout=1700,
-        )  # fmt: skip
+        with live_port_lock(flat(commands)):
+            text, plan = block_script(commands, scratch, logs, results)
+            proc = subprocess.run(
+                ["bash", "-c", text], env=bare_env(ROS_DOMAIN_ID=str(fresh_domain_id())),
+                capture_output=True, text=True, timeout=1700,
+            )  # fmt: skip
         codes = dict(r.split(" ", 1) for r in results.read_text().splitlines() if r)
         for i, command, kind, why in plan:
             where = f"{document}:{line}: {command.splitlines()[0]}"
