@@ -1,7 +1,10 @@
 """Shared fixtures. ROS tests get their own rclpy Context on their own DDS domain."""
 
+import collections
+import math
 import os
 import random
+import time
 
 import pytest
 
@@ -32,16 +35,40 @@ def _domain_range() -> tuple[int, int]:
     return lo, hi
 
 
-_cycle: list[int] = []
+# A domain is handed out again only QUARANTINE_S after the test that used it ended: a node a
+# test killed stays on the graph until its DDS lease (Fast DDS: 20 s) runs out, and one that
+# is still exiting still publishes. Suites reusing domains within that time saw a third
+# "ct_controller" on a loop of two, and a replay that stalled.
+QUARANTINE_S = 25.0
+_queue: collections.deque[int] = collections.deque()  # least recently released first
+_released: dict[int, float] = {}  # domain -> when the test that had it ended (monotonic)
+_in_use: list[int] = []  # handed out during the running test
 
 
 def fresh_domain_id() -> int:
-    """The next domain of a shuffled cycle through the range: a test never gets the domain of
-    the tests just before it, whose processes may still be winding down."""
-    if not _cycle:
+    """The least recently released domain of the range (shuffled at first), waiting for its
+    quarantine to end if needed: a test never meets the nodes of an earlier one."""
+    if not _queue and not _released:
         lo, hi = _domain_range()
-        _cycle.extend(_rng.sample(range(lo, hi + 1), hi - lo + 1))
-    return _cycle.pop()
+        _queue.extend(_rng.sample(range(lo, hi + 1), hi - lo + 1))
+    domain = _queue.popleft()
+    wait = _released.get(domain, -math.inf) + QUARANTINE_S - time.monotonic()
+    if wait > 0:
+        time.sleep(wait)
+    _in_use.append(domain)
+    return domain
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_teardown(item, nextitem):  # noqa: ARG001 - pytest's hook signature
+    """After each test and its fixtures (its processes stopped), its domains go to the back of
+    the queue, released now."""
+    yield
+    now = time.monotonic()
+    while _in_use:
+        domain = _in_use.pop()
+        _released[domain] = now
+        _queue.append(domain)
 
 
 @pytest.fixture

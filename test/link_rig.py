@@ -147,26 +147,29 @@ set_link = set_params
 
 
 def measure(nodes, obs, executor, settle, seconds):
-    """Spin ``settle`` s, then measure over ``seconds``: the true error and the counts."""
+    """Spin ``settle`` s, then measure over ``seconds``: the true error and the counts. The
+    gaps cover the whole segment (a stall in the settling also moves the robot off the path);
+    a segment in which the plant published nothing has infinite gaps and errors."""
     ctrl = nodes["ct_controller"]
+    segment_start, ticks = obs.now(), len(ctrl.stats.intervals)
     spin_for(executor, settle)
     start, samples, zeros = obs.now(), ctrl.core.samples, ctrl.core.zero_samples
     backwards = ctrl.warnings.counts["odometry_backwards"]
-    ticks = len(ctrl.stats.intervals)
     spin_for(executor, seconds)
     end = obs.now()
     errors = obs.position_errors(start, end)
     efforts = [e for t, e in obs.efforts if start <= t < end]
-    plant_ticks = np.diff([t for t, _ in obs.truth if start <= t < end]) / NS
-    assert len(errors) > 1, f"{len(errors)} plant odometry observed in {seconds} s (starved?)"
+    plant_ticks = np.diff([t for t, _ in obs.truth if segment_start <= t < end]) / NS
+    starved = len(errors) < 2
     return {
         # how late the nodes ran (a loaded machine): the longest gaps between their ticks [ms]
         "controller_gap_max_ms": 1e3 * max(ctrl.stats.intervals[ticks:], default=math.inf),
-        "plant_gap_max_ms": 1e3 * float(plant_ticks.max()) if len(plant_ticks) else math.inf,
-        "rms_mm": 1e3 * float(np.sqrt(np.mean(errors**2))),
-        "max_mm": 1e3 * float(errors.max()),
-        "zero_torque_samples": (ctrl.core.zero_samples - zeros) / (ctrl.core.samples - samples),
-        "plant_zero_effort": sum(e == (0.0, 0.0) for e in efforts) / len(efforts),
+        "plant_gap_max_ms": math.inf if starved else 1e3 * float(plant_ticks.max()),
+        "rms_mm": math.inf if starved else 1e3 * float(np.sqrt(np.mean(errors**2))),
+        "max_mm": math.inf if starved else 1e3 * float(errors.max()),
+        "zero_torque_samples": (ctrl.core.zero_samples - zeros)
+        / max(1, ctrl.core.samples - samples),
+        "plant_zero_effort": sum(e == (0.0, 0.0) for e in efforts) / max(1, len(efforts)),
         "odometry_refused": ctrl.warnings.counts["odometry_backwards"] - backwards,
         "start_ns": start,
         "end_ns": end,

@@ -293,15 +293,39 @@ def test_random_corruption_never_raises(tmp_path, flips):
     assert len(list(_quiet_reader(damaged))) <= 220
 
 
-def test_playback_schedule_and_remaps():
+class _VirtualClock:
+    """A monotonic clock in ns that each reading advances by ``tick_ns`` and each sleep by
+    its duration: playback's schedule without the machine's scheduling in it."""
+
+    def __init__(self, tick_ns: int = 1_000):
+        self.t_ns, self.tick_ns = 10**12, tick_ns
+
+    def now_ns(self) -> int:
+        self.t_ns += self.tick_ns
+        return self.t_ns
+
+    def sleep(self, seconds: float) -> None:
+        self.t_ns += int(seconds * 1e9)
+
+
+def test_playback_schedule_and_remaps(monkeypatch):
     class Message:
         def __init__(self, t):
             self.log_time_ns = t
 
+    clock = _VirtualClock()
+    monkeypatch.setattr(playback.time, "sleep", clock.sleep)
     published = []
-    stats = playback.play([Message(i * 2_000_000) for i in range(200)], published.append, rate=2.0)
-    assert len(published) == 200 and stats.published == 200
-    assert stats.percentile_ns(50) < 1_000_000
+    messages = [Message(i * 2_000_000) for i in range(200)]
+    stats = playback.play(
+        messages, lambda m: published.append((clock.t_ns, m)), rate=2.0, now_ns=clock.now_ns
+    )
+    monkeypatch.undo()
+    assert [m for _, m in published] == messages and stats.published == 200
+    # each at start + (log time - first log time) / rate, never early
+    start = published[0][0] - stats.errors_ns[0]
+    lateness = [t - (start + m.log_time_ns // 2) for t, m in published]
+    assert all(0 <= e <= 5 * clock.tick_ns for e in lateness), lateness  # a few readings
     fast = playback.play([Message(i * 10**9) for i in range(5)], lambda m: None, rate=0)
     assert fast.published == 5 and fast.errors_ns == []
     assert playback.parse_remaps(["/a:=/b", " /c := /d "]) == {"/a": "/b", "/c": "/d"}

@@ -128,7 +128,31 @@ SETTLE, MEASURE = 1.0, 2.0  # s per segment
 LATE = 5e3 * T  # ms: a node that did not tick for 5 periods ran late (input_timeout is 10)
 
 
-@pytest.mark.timeout(90)
+ATTEMPTS = 3  # measurements of a segment at most, while a node stalls in it
+RECOVERED_MM = 20.0  # back on the path: the law's transient margin of the bound below
+
+
+def on_time(row) -> bool:
+    """No node went without a tick for more than LATE during the segment."""
+    return max(row["controller_gap_max_ms"], row["plant_gap_max_ms"]) < LATE
+
+
+def recover(links, ctrl, obs, executor, timeout_s=30.0) -> bool:
+    """Ideal links until the true error stays under RECOVERED_MM for half a second."""
+    for link in links:
+        set_link(link, **NEUTRAL)
+    set_params(ctrl, **{"prediction.actuation_latency": 0.0})
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        start = obs.now()
+        spin_for(executor, 0.5)
+        errors = obs.position_errors(start, obs.now())
+        if len(errors) > 10 and 1e3 * errors.max() < RECOVERED_MM:
+            return True
+    return False
+
+
+@pytest.mark.timeout(240)
 @pytest.mark.parametrize("prediction", ["off", "on"])
 def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, prediction):
     """One running loop, the links reconfigured segment by segment; each row measured over the
@@ -141,11 +165,17 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
     links = (nodes["odom_link"], nodes["command_link"])
     rows = []
     for label, settings in SWEEP:
-        for link in links:
-            set_link(link, **(NEUTRAL | settings))
-        set_params(ctrl, **{"prediction.actuation_latency": settings.get("delay", 0.0)})
-        row = measure(nodes, obs, executor, SETTLE, MEASURE)
-        rows.append({"label": label, **row})
+        for _attempt in range(ATTEMPTS):  # a segment in which a node stalled is measured again
+            for link in links:
+                set_link(link, **(NEUTRAL | settings))
+            set_params(ctrl, **{"prediction.actuation_latency": settings.get("delay", 0.0)})
+            row = {"label": label, **measure(nodes, obs, executor, SETTLE, MEASURE)}
+            if on_time(row):
+                break
+            # the robot drifted off the path during the stall: back on it (ideal links)
+            # before the next measurement, which must not start from someone else's fault
+            recover(links, ctrl, obs, executor)
+        rows.append(row)
         commands = [c for t, c in obs.commands if row["start_ns"] <= t < row["end_ns"]]
         limit = plant.sim.model.max_wheel_torque
         assert all(math.isfinite(v) and abs(v) <= limit for c in commands for v in c)
@@ -167,8 +197,8 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
     # did not tick for more than LATE (measured) is reported, not checked. A stalled node
     # ages the odometry by its stall, the controller's watchdog then trips without any loss
     # (on a 2-core machine at a load of 10 a stall lasts seconds)
-    on_time = [r for r in rows if max(r["controller_gap_max_ms"], r["plant_gap_max_ms"]) < LATE]
-    late = [r["label"] for r in rows if r not in on_time]
+    checked = [r for r in rows if on_time(r)]
+    late = [r["label"] for r in rows if r not in checked]
     if late:
         print(f"not checked (a node did not tick for more than {LATE:g} ms): {late}")
     # graceful: no configuration of the sweep loses the path. The controller acts on
@@ -177,10 +207,10 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
     # what the 20 ms of the period and the law's transient add (2 cm)
     speed = CIRCLE["trajectory"]["speed"]
     bound_mm = 1e3 * (speed * (INPUT_TIMEOUT + COMMAND_TIMEOUT + T) + 0.02)
-    assert all(r["max_mm"] < bound_mm for r in on_time), on_time
+    assert all(r["max_mm"] < bound_mm for r in checked), checked
     # the watchdogs trip only when input_timeout / T = 10 odometry samples in a row are lost:
     # at a drop rate p that is the fraction p^10 of the samples (0.1 % at 50 %, 11 % at 80 %)
-    for r in on_time:
+    for r in checked:
         if r["label"] in ("ideal link", "drop 20 %", "drop 50 %", "delay 100 ms"):
             assert r["zero_torque_samples"] < 0.02, r
     # How the error grows with delay and loss (the robot leads the reference by v times the
@@ -189,7 +219,8 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
     # here they include how late each node runs on the machine, which no margin bounds on a
     # loaded one.
     # reordered/duplicated odometry is older than what the controller has: refused, counted
-    assert by[SWEEP[-1][0]]["odometry_refused"] > 0
+    last = by[SWEEP[-1][0]]  # 10 % of ~100 samples reordered and as many duplicated
+    assert last["odometry_refused"] > 0 or not on_time(last)
     assert by["ideal link"]["odometry_refused"] == 0
     if prediction == "on":  # it predicted through the odometry's age at every sample it ran
         assert ctrl.core.predictor.predictions >= ctrl.core.samples - ctrl.core.zero_samples

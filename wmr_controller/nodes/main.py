@@ -100,17 +100,17 @@ def apply_realtime_scheduling(node) -> None:
 MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
 
 
-def _drain(executor, node, seconds: float) -> None:
-    """Keep taking messages for up to ``seconds`` after the stop, until a 0.1 s wait brings
-    none (``node.last_message_wall`` unchanged): what was received but not yet taken on a
-    loaded machine, and what the last samples sent, is still handled."""
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline and rclpy.ok():
+def _drain(executor, node, seconds: float, idle_slices: int = 2) -> None:
+    """Keep taking messages for up to ``seconds`` after the stop, until ``idle_slices``
+    0.1 s waits in a row bring none (``node.last_message_wall`` unchanged): what was received
+    but not yet taken on a loaded machine, and what the last samples sent, is still handled.
+    One slice is not enough: a timer callback descheduled for 0.1 s looks like a wait."""
+    deadline, quiet = time.monotonic() + seconds, 0
+    while time.monotonic() < deadline and rclpy.ok() and quiet < idle_slices:
         before, waited = getattr(node, "last_message_wall", 0.0), time.monotonic()
         executor.spin_once(timeout_sec=0.1)
         idle = time.monotonic() - waited >= 0.09  # timed out: nothing at all was ready
-        if idle and getattr(node, "last_message_wall", 0.0) == before:
-            return
+        quiet = quiet + 1 if idle and getattr(node, "last_message_wall", 0.0) == before else 0
 
 
 def wants_help(argv) -> bool:
