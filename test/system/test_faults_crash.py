@@ -81,10 +81,18 @@ def test_controller_sigkill_then_restart(ros_context, processes, tmp_path):
     obs.spin(2.0)
     processes.kill("ct_controller")
     killed = obs.now()
-    obs.spin(1.0)
+
+    def zero_after_last_command():  # the stamps are the senders' (DDS source timestamps)
+        last = max(t for t, _ in obs.commands)
+        return next((t for t, e in obs.efforts if t > last and e == (0.0, 0.0)), None)
+
+    # however late this process takes what was sent (no fixed wait: a loaded machine)
+    obs.wait_for(lambda: zero_after_last_command() is not None, 30.0, "effort never zero")
+    obs.spin(0.2)
     last_cmd = max(t for t, _ in obs.commands)
     assert last_cmd <= killed + int(SLACK * NS)
-    zero = next(t for t, e in obs.efforts if t > last_cmd and e == (0.0, 0.0))
+    zero = zero_after_last_command()
+    assert zero is not None
     time_to_safe = (zero - last_cmd) / NS
     # the plant acts at its ticks: zero by the first tick after command_timeout, however late
     # the loaded machine ran that tick (its gap is measured, not assumed)

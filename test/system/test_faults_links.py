@@ -228,7 +228,7 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
 
 @pytest.mark.timeout(60)
 def test_link_executable_drops_what_its_seeded_core_drops(ros_context, processes):
-    settings = {"drop_rate": 0.5, "delay": 0.01, "seed": 3}
+    settings = {"drop_rate": 0.5, "delay": 0.01, "seed": 4}
     args = ["-r", "__node:=test_link", "-p", "input_topic:=/link_in", "-p"]
     args += ["output_topic:=/link_out", "-p", "message_type:=std_msgs/msg/Float64MultiArray"]
     for key, value in settings.items():
@@ -242,14 +242,26 @@ def test_link_executable_drops_what_its_seeded_core_drops(ros_context, processes
     linked = lambda: pub.get_subscription_count() and node.count_publishers("/link_out")  # noqa: E731
     assert spin_until(executor, linked, 30.0), processes.log("lossy_link")
     spin_until(executor, lambda: False, 0.5)  # both directions of the match
+    # The seeded core says which messages pass. After each that passes, wait until it is out:
+    # the link then took everything before it, so its reliable depth 10 (and ours) is never
+    # overrun however slowly it runs, if no more than 9 in a row are dropped (checked first).
     count = 300
-    for i in range(count):
-        pub.publish(Float64MultiArray(data=[float(i)]))
-        time.sleep(0.003)  # the link's reliable depth 10 is never overrun
-    spin_until(executor, lambda: False, 1.0)
-    core = LinkCore(LinkSettings(drop_rate=0.5, delay=0.01), seed=3)
+    core = LinkCore(LinkSettings(drop_rate=0.5, delay=0.01), seed=4)
+    passes = []
     for i in range(count):
         core.offer(float(i), 0)
-    assert got == core.release(10**18)  # the same messages pass, in order
+        passes.append(bool(core.release(10**18)))
+    dropped_runs = "".join("p" if p else "d" for p in passes).split("p")
+    assert max(len(run) for run in dropped_runs) <= 9 and passes[-1]  # of seed 4: fixed
+    expected = []
+    for i in range(count):
+        pub.publish(Float64MultiArray(data=[float(i)]))
+        if passes[i]:
+            expected.append(float(i))
+            n = len(expected)
+            out = lambda n=n: len(got) >= n  # noqa: E731
+            assert spin_until(executor, out, 30.0), f"message {i} never came out; got {got[-3:]}"
+    spin_until(executor, lambda: False, 0.1)  # anything more that would come out
+    assert got == expected  # the same messages pass, in order
     assert abs(len(got) - count / 2) <= 4.5 * math.sqrt(count / 4)
     executor.shutdown()

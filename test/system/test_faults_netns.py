@@ -143,8 +143,9 @@ def test_cut_veth_between_plant_and_controller_stops_safely_and_resumes(two_host
             )
             time.sleep(0.5)
         time.sleep(1.0)
-        cut = time.time_ns()
+        cut_start = time.time_ns()
         ip("-n", ns_p, "link", "set", dev_p, "down")
+        cut = time.time_ns()  # down by now (starting `ip` alone took 0.5 s on a loaded machine)
         time.sleep(1.5)
         restored = time.time_ns()
         ip("-n", ns_p, "link", "set", dev_p, "up")
@@ -166,10 +167,21 @@ def test_cut_veth_between_plant_and_controller_stops_safely_and_resumes(two_host
     last = max(t for t in commands if t < restored)
     # the cut cuts: what the recorder logs after it was in flight or queued in this process
     # (its callbacks run late on a loaded machine), never sent across the downed link
-    assert last <= cut + int(IN_FLIGHT * NS)
+    # a callback runs late by the recorder's backlog: the plant's messages it logged meanwhile
+    # (same host, not cut) carry their send stamps, and tell how late
+    backlog = max(
+        (
+            m.log_time_ns - m.publish_time_ns
+            for m in messages
+            if m.topic == "/joint_states" and cut <= m.log_time_ns <= last
+        ),
+        default=0,
+    )
+    assert last <= cut + int(IN_FLIGHT * NS) + backlog, backlog
     # commands were flowing until the cut, at the controller's pace as the recorder saw it
-    before = [t for t in commands if cut - NS <= t <= cut]
-    assert before and cut - last <= max_gap(before + [cut], cut - NS, cut) + int(SLACK * NS)
+    before = [t for t in commands if cut_start - NS <= t <= cut_start]
+    gap = max_gap(before + [cut_start], cut_start - NS, cut_start)
+    assert before and cut_start - last <= gap + int(SLACK * NS)
     zero = next(t for t, e in efforts if t > last and e == (0.0, 0.0))
     time_to_safe = (zero - last) / NS
     tick = max_gap([t for t, _ in efforts], last, zero)  # the plant's ticks, as it ran them

@@ -83,3 +83,40 @@ def test_a_realtime_recording_is_refused_in_one_line(realtime_bag, capsys):
     captured = capsys.readouterr()
     assert captured.err.count("\n") == 1 and "is not a lockstep recording" in captured.err
     assert "--clock lockstep" in captured.err and captured.out == ""
+
+
+def test_a_replay_is_invisible_to_other_participants_on_its_domain(ros_context):
+    """The replay's context discovers no one and no one discovers it (a run of the same domain
+    beside it, as a suite beside another had, corrupted nothing); the environment is kept."""
+    import rclpy  # noqa: PLC0415
+    from nodes_harness import spin_until  # noqa: PLC0415
+
+    from wmr_controller.tools.replay_check import _no_discovery  # noqa: PLC0415
+
+    before = dict(os.environ)
+    hidden = rclpy.context.Context()
+    with _no_discovery():
+        rclpy.init(context=hidden, domain_id=ros_context.test_domain_id)
+    assert dict(os.environ) == before
+    seen = rclpy.context.Context()
+    rclpy.init(context=seen, domain_id=ros_context.test_domain_id)
+    nodes = [
+        rclpy.create_node("hidden_node", context=hidden),
+        rclpy.create_node("control_node", context=seen),
+    ]
+    observer = rclpy.create_node("observer", context=ros_context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    executor.add_node(observer)
+    try:
+        names = lambda: observer.get_node_names()  # noqa: E731
+        # discovery works on this domain: the control node, started with it, is seen
+        assert spin_until(executor, lambda: "control_node" in names(), 30.0)
+        spin_until(executor, lambda: False, 1.0)
+        assert "hidden_node" not in names()
+        assert nodes[0].get_node_names() == ["hidden_node"]  # it sees no one either
+    finally:
+        executor.shutdown()
+        for node in [*nodes, observer]:
+            node.destroy_node()
+        rclpy.shutdown(context=hidden)
+        rclpy.shutdown(context=seen)

@@ -17,7 +17,9 @@ answer the controller's timer, whose phase the bag does not hold).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import random
 import sys
 import time
@@ -157,6 +159,25 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
     return out
 
 
+@contextlib.contextmanager
+def _no_discovery():
+    """A context initialised meanwhile discovers no other participant, and none discovers it
+    (ROS_AUTOMATIC_DISCOVERY_RANGE=OFF, read by rcl at init): the replay's two nodes share its
+    participant and need none, and another run on the same domain (a live system, a second
+    replay) can neither disturb it nor be disturbed. The environment is restored after."""
+    names = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"], os.environ["ROS_STATIC_PEERS"] = "OFF", ""
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 class Replay:
     """A ct_controller and a driver on a private DDS domain; ``answer(t_k)`` plays one
     lockstep sample and returns the controller's command for it."""
@@ -165,7 +186,8 @@ class Replay:
         from wmr_controller.nodes.controller_node import ControllerNode  # noqa: PLC0415
 
         self.context = rclpy.context.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        with _no_discovery():
+            rclpy.init(context=self.context, domain_id=domain_id)
         overrides = [Parameter(k, value=v) for k, v in params.items() if v != []]
         self.controller = ControllerNode(context=self.context, parameter_overrides=overrides)
         self.driver = Node("replay_check", context=self.context)
