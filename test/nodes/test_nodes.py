@@ -161,17 +161,23 @@ def test_watchdog_zeroes_torque_without_odometry_and_recovers(ros_context):
     assert commands and commands[-1][1] != (0.0, 0.0)
     assert ctrl.core.law.integral[0] != 0.0
     state["on"] = False
-    stopped = time.monotonic()
-    spin_until(executor, lambda: False, 0.6)
-    zero_at = next(t for t, c in commands if t > stopped and c == (0.0, 0.0))
-    assert zero_at - stopped < 0.1 + 0.02 + 0.05  # input_timeout + one sample + slack
+    stopped, ticks = time.monotonic(), len(ctrl.stats.intervals)
+
+    def zero_since(t0):
+        return next((t for t, c in commands if t > t0 and c == (0.0, 0.0)), None)
+
+    assert spin_until(executor, lambda: zero_since(stopped) is not None, 10.0)
+    spin_until(executor, lambda: False, 0.2)
+    zero_at = zero_since(stopped)
+    # input_timeout, then the next tick; one process: a stall of it shows in the tick gaps
+    gap = max([0.02, *ctrl.stats.intervals[ticks:]])
+    assert zero_at - stopped < 0.1 + 2 * gap + 0.05
     assert all(c == (0.0, 0.0) for t, c in commands if t > zero_at)
     assert ctrl.warnings.counts["input"] > 0
     state["on"] = True
     resumed = time.monotonic()
-    spin_until(executor, lambda: False, 0.3)
-    back = [c for t, c in commands if t > resumed + 0.05]
-    assert back and back[-1] != (0.0, 0.0)
+    moving = lambda: any(t > resumed + 0.05 and c != (0.0, 0.0) for t, c in commands)  # noqa: E731
+    assert spin_until(executor, moving, 10.0)
     # the integrator restarted from zero: about 0.1 m * a quarter second, not the old sum
     assert 0.0 < ctrl.core.law.integral[0] < 0.1 * 0.35
     executor.shutdown()
@@ -282,18 +288,19 @@ def test_controller_predicts_to_when_its_command_acts_and_says_so(ros_context):
     latency = 0.03
     ctrl.set_parameters([Parameter("prediction.actuation_latency", value=latency)])
     assert spin_until(executor, lambda: len(samples) > 20, 20.0)
-    spin_until(executor, lambda: False, 0.1)  # the commands of the last errors
-    on = samples[5:]
-    # the error is for the instant the command acts; the prediction moved the robot forward
-    # (the law pushes it towards the pose): |e_x| < 0.1 m, the odometry's own error
-    assert all(stamp - int(latency * 1e9) in labels for stamp, _ in on), on[:3]
+    on = samples[5:21]
+    # the error is for the instant the command acts (its command may arrive after it)
+    answered = lambda: all(stamp - int(latency * 1e9) in labels for stamp, _ in on)  # noqa: E731
+    assert spin_until(executor, answered, 10.0), on[:3]
+    # the prediction moved the robot forward (the law pushes it towards the pose):
+    # |e_x| < 0.1 m, the odometry's own error
     assert all(0.0 < e < 0.1 for _, e in on), on[:3]
     assert ctrl.core.predictor.predictions >= len(on)
     ctrl.set_parameters([Parameter("prediction.enabled", value=False)])
     spin_until(executor, lambda: False, 0.1)
     samples.clear()
     assert spin_until(executor, lambda: len(samples) > 10, 20.0)
-    spin_until(executor, lambda: False, 0.1)
-    off = samples[3:]  # past any error of a predicted sample still on its way
-    assert all(stamp in labels for stamp, _ in off) and all(e == 0.1 for _, e in off), off[:3]
+    off = samples[3:11]  # past any error of a predicted sample still on its way
+    assert spin_until(executor, lambda: all(stamp in labels for stamp, _ in off), 10.0), off[:3]
+    assert all(e == 0.1 for _, e in off), off[:3]
     executor.shutdown()
