@@ -238,3 +238,27 @@ def test_unrolled_scalar_rk4_equals_the_generic_one():
             rtol=1e-13,
             atol=1e-13,
         )
+
+
+def test_fused_rk4_steps_equal_single_steps_bit_for_bit():
+    """Plant.advance runs n steps in one loop (rk4_steps_scalar): the same floats as n calls
+    of the single step, and as the disturbed path with a zero disturbance (g_d = 0)."""
+    from wmr_sim.integrator import rk4_step_scalar, rk4_steps_scalar  # noqa: PLC0415
+
+    model = DiffDriveModel(BEARCAT)
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        s0 = tuple(float(v) for v in rng.uniform(-3, 3, 7))
+        tl, tr, h = rng.uniform(-60, 60), rng.uniform(-60, 60), rng.uniform(1e-4, 0.01)
+        n = int(rng.integers(1, 30))
+        s = s0
+        for _ in range(n):
+            s = rk4_step_scalar(model, s, tl, tr, h)
+        assert rk4_steps_scalar(model, s0, tl, tr, h, n) == s
+        plant = Plant(model, RobotState.from_tuple(s0), integration_step=h)
+        plant.advance(tl, tr, n * h)  # saturated, in n steps of (n h) / n
+        tl, tr = model.saturate(tl, tr)
+        s, h = s0, n * h / n
+        for _ in range(n):
+            s = rk4_step_scalar(model, s, tl, tr, h)
+        assert plant.state.as_tuple() == s
