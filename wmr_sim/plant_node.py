@@ -297,8 +297,9 @@ class PlantNode(Node):
         return duration > 0.0 and self.sim.time_ns - self.start_ns >= int(round(duration * NS))
 
     def _publish(self):
-        """/odom first (the controller answers it), then /clock and /joint_states, each as
-        CDR bytes written here (nodes/cdr.py): this is the lockstep critical path."""
+        """/odom first (the controller answers it), then /clock and /joint_states (only when
+        someone subscribes), each as CDR bytes written here (nodes/cdr.py): this is the
+        lockstep critical path."""
         t_ns = self.sim.time_ns
         s = self.sim.plant.state
         model = self.sim.model
@@ -310,16 +311,19 @@ class PlantNode(Node):
                 t_ns, (s.x, s.y, 0.0), yaw_quaternion(s.theta), (vx, vy, 0.0), (0.0, 0.0, omega)
             )
         )
-        if self.clock_pub is not None:
+        # /clock and /joint_states are volatile: with no matched reader (the writer's count,
+        # read each time, ~1 us) a publish reaches nobody, so the message is not even built
+        if self.clock_pub is not None and self.clock_pub.get_subscription_count():
             self.clock_pub.publish(clock_cdr(t_ns))
-        self.joint_pub.publish(
-            self._joints.encode(
-                t_ns,
-                (s.phi_left, s.phi_right),
-                model.wheel_rates(s.v, s.omega),
-                self.sim.applied_command(t_ns),
+        if self.joint_pub.get_subscription_count():
+            self.joint_pub.publish(
+                self._joints.encode(
+                    t_ns,
+                    (s.phi_left, s.phi_right),
+                    model.wheel_rates(s.v, s.omega),
+                    self.sim.applied_command(t_ns),
+                )
             )
-        )
         self.samples_published += 1
         if self.mode != "lockstep" and self._duration_reached():
             self._finish()

@@ -157,6 +157,7 @@ def test_trajectory_both_ways(s, frame, joints, n, data):
     )
     assert (read.stamp_ns, read.frame_id, read.joint_names) == (s, frame, joint_names)
     assert list(read.offsets_ns) == offsets
+    assert read.count == n  # before points is built (from the block, if read as one)
     assert [tuple(map(list, p)) for p in read.points] == [
         (q[j].tolist(), dq[j].tolist(), d2q[j].tolist()) for j in range(n)
     ]
@@ -174,6 +175,7 @@ def test_trajectory_with_ragged_points_and_effort_is_read_as_sent():
         effort=(9.0,),
     )
     read = cdr.read_trajectory(serialize_message(msg), 10)
+    assert read.count == 2
     assert read.points == [((1.0,), (), (5.0, 6.0, 7.0, 8.0)), ((2.0, 3.0), (4.0,), ())]
 
 

@@ -361,6 +361,11 @@ class TrajectoryPoints:
         self.offsets_ns, self.values, self._points = offsets_ns, values, points
 
     @property
+    def count(self) -> int:
+        """How many points (without building ``points``)."""
+        return len(self.values) if self._points is None else len(self._points)
+
+    @property
     def points(self) -> list:
         if self._points is None:
             self._points = [tuple(map(tuple, p)) for p in self.values.tolist()]

@@ -170,7 +170,9 @@ class ControllerNode(Node):
         tau = (float(result.tau_wheels[0]), float(result.tau_wheels[1]))
         self.cmd_pub.publish(command_cdr(command_label(self._name, now_ns), tau))
         self.commands_published += 1
-        if result.output is not None:  # after the command: off the loop's critical path
+        # after the command: off the loop's critical path; volatile, so with no matched reader
+        # (the writer's count, ~1 us) it would reach nobody: not even built then
+        if result.output is not None and self.err_pub.get_subscription_count():
             out = result.output
             # stamped t_k, or when the command acts (prediction)
             err = self._error.encode(result.error_ns, out.error, out.error_rate, out.tau3)

@@ -31,7 +31,7 @@ def sampled_from_cdr(data: bytes) -> tuple[int, SampledTrajectory]:
         raise ConfigError(f"not a trajectory_msgs/JointTrajectory: {exc}") from None
     if msg.joint_names != JOINT_NAMES:
         raise ConfigError(f"joint_names: expected {JOINT_NAMES}, got {msg.joint_names}")
-    n = len(msg.points)
+    n = msg.count
     if not n:
         raise ConfigError("points: empty trajectory")
     if n > MAX_WINDOW_POINTS:

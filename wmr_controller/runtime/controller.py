@@ -24,8 +24,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
@@ -89,23 +87,28 @@ class TrackingMetrics:
 
     def __init__(self):
         self.n = 0
-        self.sum_sq = np.zeros(3)
-        self.ise = np.zeros(3)
-        self.lo = np.full(3, np.inf)
-        self.hi = np.full(3, -np.inf)
+        self.sum_sq = [0.0, 0.0, 0.0]
+        self.ise = [0.0, 0.0, 0.0]
+        self.lo = [math.inf] * 3
+        self.hi = [-math.inf] * 3
         self._last = None
 
     def add(self, t: float, error) -> None:
-        e = np.asarray(error, dtype=float)
-        sq = e * e
+        """One sample (plain floats: 3 values, a tenth of numpy's cost; the same arithmetic)."""
+        e0, e1, e2 = (float(v) for v in error)
+        sq = (e0 * e0, e1 * e1, e2 * e2)
         if self._last is not None:
             t0, sq0 = self._last
-            self.ise += 0.5 * (sq + sq0) * (t - t0)
+            dt, ise = t - t0, self.ise
+            for i in range(3):
+                ise[i] += 0.5 * (sq[i] + sq0[i]) * dt
         self._last = (t, sq)
         self.n += 1
-        self.sum_sq += sq
-        self.lo = np.minimum(self.lo, e)
-        self.hi = np.maximum(self.hi, e)
+        sum_sq, lo, hi = self.sum_sq, self.lo, self.hi
+        for i, e in enumerate((e0, e1, e2)):
+            sum_sq[i] += sq[i]
+            lo[i] = min(lo[i], e)
+            hi[i] = max(hi[i], e)
 
     def as_dict(self) -> dict:
         if self.n == 0:
