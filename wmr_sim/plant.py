@@ -198,7 +198,16 @@ class Lockstep:
         return out + self._lagging(self.current_ns)
 
     def complete(self) -> bool:
-        return self.current_ns is not None and not self.missing()
+        """``not missing()``, without building it (asked at every command and ack)."""
+        if self.current_ns is None or not self.answered:
+            return False
+        lag = {} if self.last else self.lag
+        t_ns, allowed = self.current_ns, self.allowed
+        controller = self.controller
+        for n in self.participants:
+            if n != controller and allowed.get(n, -1) < t_ns - lag.get(n, 0):
+                return False
+        return True
 
     def stall(self, wall_now: float) -> Stall | None:
         """The current wait, if answers are missing (``final`` once past the timeout)."""

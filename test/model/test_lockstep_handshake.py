@@ -127,3 +127,24 @@ def test_a_zero_ack_period_sends_every_offer():
     throttle = AckThrottle(0.0)
     assert [throttle.offer(k * T, 0.0) for k in range(5)] == [k * T for k in range(5)]
     assert throttle.flush(0.0) is None
+
+
+def test_complete_is_exactly_nothing_missing_in_any_order_of_events():
+    """complete() (the fast check asked at every command and ack) equals ``not missing()``
+    over random events: samples (some last), commands of any sample and source, acks."""
+    import random  # noqa: PLC0415
+
+    rng = random.Random(4)
+    for lag in (0, 3):
+        ls = handshake(lag)
+        assert not ls.complete() and ls.current_ns is None
+        for _ in range(3000):
+            k = rng.randrange(40)
+            event = rng.randrange(4)
+            if event == 0:
+                ls.published(k * T, wall_now=0.0, last=rng.random() < 0.1)
+            elif event == 1:
+                ls.command(command_label(rng.choice(("ct_controller", "other")), k * T))
+            else:
+                ls.acknowledged(rng.choice(PARTICIPANTS[1:]), k * T)
+            assert ls.complete() == (ls.current_ns is not None and not ls.missing())

@@ -86,7 +86,8 @@ class LockstepParticipant:
         robot_ns = self.node.get_clock().now().nanoseconds
         if robot_ns > 0:
             self.core.sample(robot_ns, now)
-        if self.core.ready_due(now, self._matched()):
+        # the graph query (count_publishers) only while "ready" may still be due
+        if not self.core.started and self.core.ready_due(now, self._matched()):
             allowed = self._allow_at_start() if self._allow_at_start else 0
             self._send(READY, 0 if allowed is None else allowed)
         reason = self.core.silence(now, self._idle())
