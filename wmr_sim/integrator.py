@@ -127,6 +127,11 @@ class Plant:
     def state(self) -> RobotState:
         return RobotState.from_tuple(self._s)
 
+    @property
+    def values(self) -> tuple[float, ...]:
+        """The state as RobotState.as_tuple() gives it, without building a RobotState."""
+        return self._s
+
     @state.setter
     def state(self, value: RobotState):
         value.check_finite()

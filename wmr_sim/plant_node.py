@@ -301,14 +301,14 @@ class PlantNode(Node):
         someone subscribes), each as CDR bytes written here (nodes/cdr.py): this is the
         lockstep critical path."""
         t_ns = self.sim.time_ns
-        s = self.sim.plant.state
+        x, y, theta, v, omega, phi_left, phi_right = self.sim.plant.values
         model = self.sim.model
         if self.mode == "lockstep":  # after the last sample every participant is waited for
             self.handshake.published(t_ns, time.monotonic(), self._duration_reached())
-        vx, vy, omega = model.body_twist(s.v, s.omega)
+        vx, vy, wz = model.body_twist(v, omega)
         self.odom_pub.publish(
             self._odom.encode(
-                t_ns, (s.x, s.y, 0.0), yaw_quaternion(s.theta), (vx, vy, 0.0), (0.0, 0.0, omega)
+                t_ns, (x, y, 0.0), yaw_quaternion(theta), (vx, vy, 0.0), (0.0, 0.0, wz)
             )
         )
         # /clock and /joint_states are volatile: with no matched reader (the writer's count,
@@ -319,8 +319,8 @@ class PlantNode(Node):
             self.joint_pub.publish(
                 self._joints.encode(
                     t_ns,
-                    (s.phi_left, s.phi_right),
-                    model.wheel_rates(s.v, s.omega),
+                    (phi_left, phi_right),
+                    model.wheel_rates(v, omega),
                     self.sim.applied_command(t_ns),
                 )
             )

@@ -214,13 +214,20 @@ def test_a_huge_count_is_refused_before_anything_is_allocated():
 
 
 def test_big_endian_payloads_are_read():
-    """A Clock and a command in big-endian CDR (encapsulation 00 00), written by hand."""
+    """A Clock, a command and an Odometry in big-endian CDR (encapsulation 00 00), by hand."""
     be = b"\x00\x00\x00\x00"
     clock = be + struct.pack(">iI", 7, 9)
     assert cdr.read_clock(clock) == 7 * NS + 9
     # dim count, label "ab", size, stride, data_offset, data count, pad to 8, one double
     body = struct.pack(">II3sx", 1, 3, b"ab\x00") + struct.pack(">IIIIxxxxd", 1, 1, 0, 1, 1.5)
     assert cdr.read_command(be + body) == ("ab", (1.5,))
+    # an Odometry: stamp, frame "o", child "b", pad to 8, pose, covariance, twist, covariance
+    values = [float(k) for k in range(13)]
+    covariance = struct.pack(">36d", *range(36))
+    odom = struct.pack(">iII2sxxI2s", 3, 4, 2, b"o\x00", 2, b"b\x00") + bytes(2)
+    odom += struct.pack(">7d", *values[:7]) + covariance + struct.pack(">6d", *values[7:])
+    stamp, position, orientation, linear, angular = cdr.read_odometry(be + odom + covariance)
+    assert stamp == 3 * NS + 4 and [*position, *orientation, *linear, *angular] == values
 
 
 def test_one_joint_state_writer_for_messages_of_any_lengths():

@@ -194,6 +194,8 @@ def test_participants_take_their_clock_from_the_samples_and_the_bag_loses_nothin
     assert subscribers == ["recorder"], subscribers
     for name in ("ct_controller", "path_publisher", "recorder"):
         assert nodes[name].get_clock().now().nanoseconds == last_ns, name
+    for name in ("ct_controller", "path_publisher"):  # the clock as the nodes read it
+        assert nodes[name].lockstep.now_ns() == last_ns, name
     # a 0.1 s timer on the controller's ROS clock ran on robot time: it read robot times (not
     # the wall clock, not a clock stuck at 0), in order, never ahead of the last sample. How
     # often it ran is the executor's business: the EventsExecutor's timer thread runs the calls

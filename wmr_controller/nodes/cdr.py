@@ -302,6 +302,9 @@ class Reader:
             raise CdrError("truncated")
 
 
+_ODOMETRY_LE, _ODOMETRY_BE = (struct.Struct(f"{o}7d288x6d288x") for o in "<>")
+
+
 def read_odometry(data: bytes):
     """(stamp ns, position (x, y, z), orientation (x, y, z, w), linear, angular) of a
     nav_msgs/Odometry (twist in child_frame_id)."""
@@ -309,11 +312,12 @@ def read_odometry(data: bytes):
     stamp = r.time_ns()
     r.string()
     r.string()
-    pose = r.doubles(7)
-    r.skip_doubles(36)  # covariance
-    twist = r.doubles(6)
-    r.skip_doubles(36)
-    return stamp, pose[:3], pose[3:], twist[:3], twist[3:]
+    r.align(8)
+    try:  # pose, its covariance (skipped), twist, its covariance (skipped): one unpack
+        v = (_ODOMETRY_LE if r.order == "<" else _ODOMETRY_BE).unpack_from(data, r.pos)
+    except struct.error:
+        raise CdrError("truncated") from None
+    return stamp, v[0:3], v[3:7], v[7:10], v[10:13]
 
 
 def read_command(data: bytes) -> tuple[str, tuple[float, ...]]:

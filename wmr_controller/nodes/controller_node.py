@@ -123,7 +123,7 @@ class ControllerNode(Node):
             linear[0],
             linear[1],
             angular[2],
-            self.get_clock().now().nanoseconds,
+            self._now_ns(),
         )
         if refused:
             self.warnings.warn(refused.kind, str(refused))
@@ -150,8 +150,14 @@ class ControllerNode(Node):
         if stamp is not None:
             self._sample(stamp)
 
+    def _now_ns(self) -> int:
+        """The node's clock (ns; in lockstep read from the participant, without a Time)."""
+        if self.lockstep is not None:
+            return self.lockstep.now_ns()
+        return self.get_clock().now().nanoseconds
+
     def _on_timer(self):
-        now = self.get_clock().now().nanoseconds
+        now = self._now_ns()
         if self.core.trigger == "timer":
             self._sample(now)
             return

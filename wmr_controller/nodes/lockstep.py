@@ -81,6 +81,13 @@ class LockstepParticipant:
             self._clock_ns = t_ns
             self._clock.set_ros_time_override(Time(nanoseconds=t_ns, clock_type=ROS_TIME))
 
+    def now_ns(self) -> int:
+        """The node's clock now (ns): on sample time the robot time ``robot_time`` last set,
+        which is what ``get_clock().now()`` reads then, without building its Time (~3 us)."""
+        if self._sample_clock:
+            return self._clock_ns
+        return self._clock.now().nanoseconds
+
     def _watch(self):
         now = time.monotonic()
         robot_ns = self.node.get_clock().now().nanoseconds

@@ -113,6 +113,12 @@ class PathPublisherNode(Node):
         if self.lockstep is None:
             self.timer = self.create_timer(v["publish_period"], self._publish_window)
 
+    def _now_ns(self) -> int:
+        """The node's clock (ns; in lockstep read from the participant, without a Time)."""
+        if self.lockstep is not None:
+            return self.lockstep.now_ns()
+        return self.get_clock().now().nanoseconds
+
     @property
     def trajectory(self):
         return self.reference.trajectory
@@ -137,7 +143,7 @@ class PathPublisherNode(Node):
     def _publish_window(self, now_ns: int | None = None):
         if self._waiting_for_robot:  # a window now would be timed from the wrong origin
             return
-        now_ns = self.get_clock().now().nanoseconds if now_ns is None else now_ns
+        now_ns = self._now_ns() if now_ns is None else now_ns
         self._window_due_ns = now_ns + int(round(self.params.values["publish_period"] * NS))
         grid, q, dq, d2q = self.reference.window(now_ns)
         # as CDR bytes (nodes/reference_cdr.py): rclpy's conversion of a window costs ~0.6 ms
@@ -176,7 +182,7 @@ class PathPublisherNode(Node):
             if self._waiting_for_robot:
                 self._start_with_robot(stamp)
             self.odom_ns = stamp if self.odom_ns is None else max(stamp, self.odom_ns)
-            self._handle(self.plans.check(self.get_clock().now().nanoseconds, robot))
+            self._handle(self.plans.check(self._now_ns(), robot))
         if self.lockstep is not None and stamp is not None and stamp >= self._window_due_ns:
             self._publish_window(stamp)
         self._allow()
@@ -198,7 +204,7 @@ class PathPublisherNode(Node):
         /plan_status; joined from the robot's state (/odom) when it is far from its
         reference."""
         stamp = stamp_to_ns(msg.header.stamp)
-        now = self.get_clock().now().nanoseconds
+        now = self._now_ns()
         try:
             poses = poses_from_path(msg, self.params.values["plan.max_poses"])
         except (ConfigError, ValueError) as exc:
@@ -215,7 +221,7 @@ class PathPublisherNode(Node):
         """Log, republish and answer a PlanEvent (None: nothing happened)."""
         if event is None:
             return
-        self.plan_events.append((self.get_clock().now().nanoseconds, event))
+        self.plan_events.append((self._now_ns(), event))
         for kind, text in event.warnings:
             self.warnings.warn(kind, text)
         if event.changed:
