@@ -1,6 +1,7 @@
 """ROS 2 node figures, printed as JSON, each beside its baseline measured in the same run.
 
     python bench/bench_nodes.py [--quick] [--baseline REV] [--repeat N] [--only SECTION,...]
+                                [--duration S]
 
 Sections (``--only``): ``ceiling`` a bare rclpy ping-pong (Float64MultiArray round trips/s,
 one process and two); ``lockstep`` the three nodes in lockstep (T = 20 ms, 1 ms RK4 steps,
@@ -564,6 +565,12 @@ def main(argv=None):
         "--baseline", help="git revision(s), comma-separated, measured alongside the working tree"
     )
     parser.add_argument("--repeat", type=int, default=3, help="repetitions of each figure")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        help="robot seconds of each lockstep run (default 20, 5 with --quick): longer runs "
+        "average out a loaded machine's noise in the CPU per sample",
+    )
     parser.add_argument("--only", default="ceiling,lockstep,jitter,startup")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -571,7 +578,7 @@ def main(argv=None):
         print(json.dumps(child_main(json.loads(args.child))))
         return
     sections = set(args.only.split(","))
-    duration = 5.0 if args.quick else 20.0
+    duration = args.duration or (5.0 if args.quick else 20.0)
     repeat = 1 if args.quick else args.repeat
     result = {
         "machine_cpus": os.cpu_count(),
