@@ -212,3 +212,27 @@ def test_participants_take_their_clock_from_the_samples_and_the_bag_loses_nothin
     expected = [k * 20_000_000 for k in range(plant.samples_published)]
     assert [m.log_time_ns for m in clock] == expected
     assert len(odom) == plant.samples_published
+
+
+@pytest.mark.timeout(60)
+def test_a_lockstep_sample_without_its_reference_waits_and_says_why(ros_context):
+    """In lockstep the controller's input watch runs as each sample is handled (no timer on
+    the sample clock): an odometry sample with no reference window is not answered, and the
+    controller says what it waits for."""
+    scenario = parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 2.0})
+    params = node_parameters(scenario, "lockstep", 2.0)
+    controller = NODE_CLASSES["ct_controller"](
+        context=ros_context, parameter_overrides=overrides(params["ct_controller"])
+    )
+    plant = Node("plant_sim", context=ros_context)  # stands in for it: one sample, no window
+    odom_pub = plant.create_publisher(Odometry, "/odom", 10)
+    msg = Odometry()
+    msg.header.stamp.nanosec = 20_000_000
+    msg.pose.pose.orientation.w = 1.0
+    plant.create_timer(0.05, lambda: odom_pub.publish(msg))
+    executor = executor_with(ros_context, [controller, plant])
+    assert spin_until(executor, lambda: controller.warnings.counts["input"] > 0, 30.0)
+    executor.shutdown()
+    assert controller.core.odometry.stamp_ns == 20_000_000
+    assert controller.commands_published == 0 and controller.core.answered_ns is None
+    assert controller.lockstep.now_ns() == 20_000_000

@@ -84,6 +84,15 @@ class ControllerNode(Node):
                 matched=self._matched,
             )
         self.timer = self.create_timer(self.period, self._on_timer)
+        # lockstep on sample time: the clock moves only with the samples, so the input watch
+        # runs as each one is handled (a timer would fire at every sample for it)
+        self._watch_on_samples = (
+            self.lockstep is not None
+            and self.lockstep.samples_clock
+            and self.core.trigger == "odom"
+        )
+        if self._watch_on_samples:
+            self.timer.cancel()
         predicting = "off"
         if self.core.predicting():
             latency = values["prediction.actuation_latency"]
@@ -132,6 +141,8 @@ class ControllerNode(Node):
             self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
         if self.core.trigger == "odom":
             self._answer_pending()
+            if self._watch_on_samples and not self._idle():  # it waits: say why
+                self._watch_inputs(self._now_ns())
 
     def _on_reference(self, data: bytes):
         """A trajectory_msgs/JointTrajectory window, as CDR (nodes/reference_cdr.py)."""
@@ -161,7 +172,10 @@ class ControllerNode(Node):
         if self.core.trigger == "timer":
             self._sample(now)
             return
-        reason = self.core.fault(now)  # lockstep: the timer only watches the inputs
+        self._watch_inputs(now)  # the odom trigger: the timer only watches the inputs
+
+    def _watch_inputs(self, now: int):
+        reason = self.core.fault(now)
         if reason and self.core.odometry is not None:
             self.warnings.warn("input", f"waiting: {reason}", reason.kind)
 

@@ -81,6 +81,11 @@ class LockstepParticipant:
             self._clock_ns = t_ns
             self._clock.set_ros_time_override(Time(nanoseconds=t_ns, clock_type=ROS_TIME))
 
+    @property
+    def samples_clock(self) -> bool:
+        """Whether the node's clock is set from the samples (sim time), not by rclpy."""
+        return self._sample_clock
+
     def now_ns(self) -> int:
         """The node's clock now (ns): on sample time the robot time ``robot_time`` last set,
         which is what ``get_clock().now()`` reads then, without building its Time (~3 us)."""
