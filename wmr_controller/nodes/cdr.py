@@ -176,11 +176,29 @@ def command_cdr(label: str, values) -> bytes:
 
 def time_reference_cdr(stamp_ns: int, frame_id: str, time_ref_ns: int, source: str) -> bytes:
     """sensor_msgs/TimeReference."""
-    w = Writer()
-    w.header(stamp_ns, frame_id)
-    w.time(time_ref_ns)
-    w.string(source)
-    return w.bytes()
+    return TimeReferenceWriter(frame_id, source).encode(stamp_ns, time_ref_ns)
+
+
+class TimeReferenceWriter:
+    """sensor_msgs/TimeReference with a fixed frame and source (a lockstep acknowledgement
+    of one kind): each message is one struct.pack of the two times."""
+
+    def __init__(self, frame_id: str, source: str):
+        w = Writer()
+        w.string(frame_id)
+        w.align(4)
+        frame = bytes(w.buf[4:])  # after the stamp (4-aligned already): frame and padding
+        w = Writer()
+        w.string(source)
+        self._struct = struct.Struct(f"<4siI{len(frame)}siI{len(w.buf) - 4}s")
+        self._frame, self._source = frame, bytes(w.buf[4:])
+
+    def encode(self, stamp_ns: int, time_ref_ns: int) -> bytes:
+        sec, nanosec = divmod(int(stamp_ns), NS)
+        ref_sec, ref_nanosec = divmod(int(time_ref_ns), NS)
+        return self._struct.pack(
+            LITTLE, sec, nanosec, self._frame, ref_sec, ref_nanosec, self._source
+        )
 
 
 def trajectory_cdr(stamp_ns: int, frame_id: str, joint_names, offsets_ns, q, dq, d2q) -> bytes:

@@ -16,7 +16,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.cdr import time_reference_cdr
+from wmr_controller.nodes.cdr import TimeReferenceWriter
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
 
@@ -54,6 +54,7 @@ class LockstepParticipant:
         # must have matched for t = 0 to lose nothing
         self._matched = matched or (lambda: node.count_publishers(topics.CLOCK) >= 1)
         self.core = Participant(node.get_name(), silence_timeout)
+        self._writers: dict[str, TimeReferenceWriter] = {}  # kind -> its acknowledgement
         self._idle, self._on_failure = idle, on_failure
         self._allow_at_start = allow_at_start
         self._pub = node.create_publisher(
@@ -65,7 +66,10 @@ class LockstepParticipant:
         )
 
     def _send(self, kind: str, t_ns: int) -> None:
-        self._pub.publish(time_reference_cdr(t_ns, kind, t_ns, self.core.name))  # CDR bytes
+        writer = self._writers.get(kind)
+        if writer is None:
+            writer = self._writers[kind] = TimeReferenceWriter(kind, self.core.name)
+        self._pub.publish(writer.encode(t_ns, t_ns))  # CDR bytes
 
     def allow(self, t_ns: int) -> None:
         """Finished through t_ns; a repeat of the last one is not sent (it tells the plant
