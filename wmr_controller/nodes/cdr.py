@@ -176,11 +176,29 @@ def command_cdr(label: str, values) -> bytes:
 
 def time_reference_cdr(stamp_ns: int, frame_id: str, time_ref_ns: int, source: str) -> bytes:
     """sensor_msgs/TimeReference."""
-    w = Writer()
-    w.header(stamp_ns, frame_id)
-    w.time(time_ref_ns)
-    w.string(source)
-    return w.bytes()
+    return TimeReferenceWriter(frame_id, source).encode(stamp_ns, time_ref_ns)
+
+
+class TimeReferenceWriter:
+    """sensor_msgs/TimeReference with a fixed frame and source (a lockstep acknowledgement
+    of one kind): each message is one struct.pack of the two times."""
+
+    def __init__(self, frame_id: str, source: str):
+        w = Writer()
+        w.string(frame_id)
+        w.align(4)
+        frame = bytes(w.buf[4:])  # after the stamp (4-aligned already): frame and padding
+        w = Writer()
+        w.string(source)
+        self._struct = struct.Struct(f"<4siI{len(frame)}siI{len(w.buf) - 4}s")
+        self._frame, self._source = frame, bytes(w.buf[4:])
+
+    def encode(self, stamp_ns: int, time_ref_ns: int) -> bytes:
+        sec, nanosec = divmod(int(stamp_ns), NS)
+        ref_sec, ref_nanosec = divmod(int(time_ref_ns), NS)
+        return self._struct.pack(
+            LITTLE, sec, nanosec, self._frame, ref_sec, ref_nanosec, self._source
+        )
 
 
 def trajectory_cdr(stamp_ns: int, frame_id: str, joint_names, offsets_ns, q, dq, d2q) -> bytes:
@@ -302,6 +320,9 @@ class Reader:
             raise CdrError("truncated")
 
 
+_ODOMETRY_LE, _ODOMETRY_BE = (struct.Struct(f"{o}7d288x6d288x") for o in "<>")
+
+
 def read_odometry(data: bytes):
     """(stamp ns, position (x, y, z), orientation (x, y, z, w), linear, angular) of a
     nav_msgs/Odometry (twist in child_frame_id)."""
@@ -309,11 +330,12 @@ def read_odometry(data: bytes):
     stamp = r.time_ns()
     r.string()
     r.string()
-    pose = r.doubles(7)
-    r.skip_doubles(36)  # covariance
-    twist = r.doubles(6)
-    r.skip_doubles(36)
-    return stamp, pose[:3], pose[3:], twist[:3], twist[3:]
+    r.align(8)
+    try:  # pose, its covariance (skipped), twist, its covariance (skipped): one unpack
+        v = (_ODOMETRY_LE if r.order == "<" else _ODOMETRY_BE).unpack_from(data, r.pos)
+    except struct.error:
+        raise CdrError("truncated") from None
+    return stamp, v[0:3], v[3:7], v[7:10], v[10:13]
 
 
 def read_command(data: bytes) -> tuple[str, tuple[float, ...]]:
@@ -359,6 +381,11 @@ class TrajectoryPoints:
     def __init__(self, stamp_ns, frame_id, joint_names, offsets_ns, values=None, points=None):
         self.stamp_ns, self.frame_id, self.joint_names = stamp_ns, frame_id, joint_names
         self.offsets_ns, self.values, self._points = offsets_ns, values, points
+
+    @property
+    def count(self) -> int:
+        """How many points (without building ``points``)."""
+        return len(self.values) if self._points is None else len(self._points)
 
     @property
     def points(self) -> list:

@@ -84,6 +84,15 @@ class ControllerNode(Node):
                 matched=self._matched,
             )
         self.timer = self.create_timer(self.period, self._on_timer)
+        # lockstep on sample time: the clock moves only with the samples, so the input watch
+        # runs as each one is handled (a timer would fire at every sample for it)
+        self._watch_on_samples = (
+            self.lockstep is not None
+            and self.lockstep.samples_clock
+            and self.core.trigger == "odom"
+        )
+        if self._watch_on_samples:
+            self.timer.cancel()
         predicting = "off"
         if self.core.predicting():
             latency = values["prediction.actuation_latency"]
@@ -123,7 +132,7 @@ class ControllerNode(Node):
             linear[0],
             linear[1],
             angular[2],
-            self.get_clock().now().nanoseconds,
+            self._now_ns(),
         )
         if refused:
             self.warnings.warn(refused.kind, str(refused))
@@ -132,6 +141,8 @@ class ControllerNode(Node):
             self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
         if self.core.trigger == "odom":
             self._answer_pending()
+            if self._watch_on_samples and not self._idle():  # it waits: say why
+                self._watch_inputs(self._now_ns())
 
     def _on_reference(self, data: bytes):
         """A trajectory_msgs/JointTrajectory window, as CDR (nodes/reference_cdr.py)."""
@@ -150,12 +161,21 @@ class ControllerNode(Node):
         if stamp is not None:
             self._sample(stamp)
 
+    def _now_ns(self) -> int:
+        """The node's clock (ns; in lockstep read from the participant, without a Time)."""
+        if self.lockstep is not None:
+            return self.lockstep.now_ns()
+        return self.get_clock().now().nanoseconds
+
     def _on_timer(self):
-        now = self.get_clock().now().nanoseconds
+        now = self._now_ns()
         if self.core.trigger == "timer":
             self._sample(now)
             return
-        reason = self.core.fault(now)  # lockstep: the timer only watches the inputs
+        self._watch_inputs(now)  # the odom trigger: the timer only watches the inputs
+
+    def _watch_inputs(self, now: int):
+        reason = self.core.fault(now)
         if reason and self.core.odometry is not None:
             self.warnings.warn("input", f"waiting: {reason}", reason.kind)
 
@@ -170,7 +190,9 @@ class ControllerNode(Node):
         tau = (float(result.tau_wheels[0]), float(result.tau_wheels[1]))
         self.cmd_pub.publish(command_cdr(command_label(self._name, now_ns), tau))
         self.commands_published += 1
-        if result.output is not None:  # after the command: off the loop's critical path
+        # after the command: off the loop's critical path; volatile, so with no matched reader
+        # (the writer's count, ~1 us) it would reach nobody: not even built then
+        if result.output is not None and self.err_pub.get_subscription_count():
             out = result.output
             # stamped t_k, or when the command acts (prediction)
             err = self._error.encode(result.error_ns, out.error, out.error_rate, out.tau3)

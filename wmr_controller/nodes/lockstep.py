@@ -16,7 +16,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.cdr import time_reference_cdr
+from wmr_controller.nodes.cdr import TimeReferenceWriter
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
 
@@ -54,6 +54,7 @@ class LockstepParticipant:
         # must have matched for t = 0 to lose nothing
         self._matched = matched or (lambda: node.count_publishers(topics.CLOCK) >= 1)
         self.core = Participant(node.get_name(), silence_timeout)
+        self._writers: dict[str, TimeReferenceWriter] = {}  # kind -> its acknowledgement
         self._idle, self._on_failure = idle, on_failure
         self._allow_at_start = allow_at_start
         self._pub = node.create_publisher(
@@ -65,7 +66,10 @@ class LockstepParticipant:
         )
 
     def _send(self, kind: str, t_ns: int) -> None:
-        self._pub.publish(time_reference_cdr(t_ns, kind, t_ns, self.core.name))  # CDR bytes
+        writer = self._writers.get(kind)
+        if writer is None:
+            writer = self._writers[kind] = TimeReferenceWriter(kind, self.core.name)
+        self._pub.publish(writer.encode(t_ns, t_ns))  # CDR bytes
 
     def allow(self, t_ns: int) -> None:
         """Finished through t_ns; a repeat of the last one is not sent (it tells the plant
@@ -81,12 +85,25 @@ class LockstepParticipant:
             self._clock_ns = t_ns
             self._clock.set_ros_time_override(Time(nanoseconds=t_ns, clock_type=ROS_TIME))
 
+    @property
+    def samples_clock(self) -> bool:
+        """Whether the node's clock is set from the samples (sim time), not by rclpy."""
+        return self._sample_clock
+
+    def now_ns(self) -> int:
+        """The node's clock now (ns): on sample time the robot time ``robot_time`` last set,
+        which is what ``get_clock().now()`` reads then, without building its Time (~3 us)."""
+        if self._sample_clock:
+            return self._clock_ns
+        return self._clock.now().nanoseconds
+
     def _watch(self):
         now = time.monotonic()
         robot_ns = self.node.get_clock().now().nanoseconds
         if robot_ns > 0:
             self.core.sample(robot_ns, now)
-        if self.core.ready_due(now, self._matched()):
+        # the graph query (count_publishers) only while "ready" may still be due
+        if not self.core.started and self.core.ready_due(now, self._matched()):
             allowed = self._allow_at_start() if self._allow_at_start else 0
             self._send(READY, 0 if allowed is None else allowed)
         reason = self.core.silence(now, self._idle())
