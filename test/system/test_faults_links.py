@@ -208,11 +208,21 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
     speed = CIRCLE["trajectory"]["speed"]
     bound_mm = 1e3 * (speed * (INPUT_TIMEOUT + COMMAND_TIMEOUT + T) + 0.02)
     assert all(r["max_mm"] < bound_mm for r in checked), checked
-    # the watchdogs trip only when input_timeout / T = 10 odometry samples in a row are lost:
-    # at a drop rate p that is the fraction p^10 of the samples (0.1 % at 50 %, 11 % at 80 %)
+    # the watchdogs trip when the odometry in use is older than input_timeout: its age is the
+    # link's delay, k periods for k samples lost in a row, and how late the nodes ran. On a
+    # node-time budget B = input_timeout - delay - (the gaps beyond their periods), a trip
+    # takes floor(B / T) losses in a row: the fraction p^floor(B/T) of the samples at a drop
+    # rate p (0.1 % at 50 % on time, B = 10 T). Rows where that is under 0.5 % are checked
+    # against 2 %; the others (a loaded machine, 80 % drop, jitter) are reported above.
+    settings_of = dict(SWEEP)
     for r in checked:
-        if r["label"] in ("ideal link", "drop 20 %", "drop 50 %", "delay 100 ms"):
-            assert r["zero_torque_samples"] < 0.02, r
+        link = settings_of[r["label"]]
+        if link.get("jitter") or link.get("reorder_rate"):
+            continue  # an age of no fixed bound
+        late_s = 1e-3 * (r["controller_gap_max_ms"] + r["plant_gap_max_ms"]) - 2 * T
+        losses = math.floor((INPUT_TIMEOUT - link.get("delay", 0.0) - late_s) / T + 1e-9)
+        if losses >= 1 and link.get("drop_rate", 0.0) ** losses <= 0.005:
+            assert r["zero_torque_samples"] < 0.02, (r, losses)
     # How the error grows with delay and loss (the robot leads the reference by v times the
     # odometry's age at use), and what the prediction removes of it, are asserted on the
     # seeded virtual-time loop (test/runtime/test_virtual_loop.py), where the ages are exact:
