@@ -225,7 +225,7 @@ class Recorded:
         self.lines.append(text)
 
     def get_subscription_count(self):
-        return 0
+        return 1  # it takes every message: a subscriber
 
 
 def wire(msg) -> bytes:
