@@ -186,28 +186,27 @@ class Lockstep:
         if name in self.allowing() and allowed_ns > self.allowed.get(name, -1):
             self.allowed[name] = allowed_ns
 
-    def _lagging(self, t_ns: int) -> tuple[str, ...]:
-        lag = {} if self.last else self.lag
-        return tuple(n for n in self.allowing() if self.allowed.get(n, -1) < t_ns - lag.get(n, 0))
+    def _lagging(self, t_ns: int):
+        """The participants (not the controller) not finished through t_ns, lag allowed."""
+        lag, allowed, controller = {} if self.last else self.lag, self.allowed, self.controller
+        for n in self.participants:
+            if n != controller and allowed.get(n, -1) < t_ns - lag.get(n, 0):
+                yield n
 
     def missing(self) -> tuple[str, ...]:
         """Who keeps robot time from advancing past the current sample (empty: it may)."""
         if self.current_ns is None:
             return ()
         out = () if self.answered else (self.controller,)
-        return out + self._lagging(self.current_ns)
+        return out + tuple(self._lagging(self.current_ns))
 
     def complete(self) -> bool:
         """``not missing()``, without building it (asked at every command and ack)."""
-        if self.current_ns is None or not self.answered:
-            return False
-        lag = {} if self.last else self.lag
-        t_ns, allowed = self.current_ns, self.allowed
-        controller = self.controller
-        for n in self.participants:
-            if n != controller and allowed.get(n, -1) < t_ns - lag.get(n, 0):
-                return False
-        return True
+        return (
+            self.current_ns is not None
+            and self.answered
+            and next(self._lagging(self.current_ns), None) is None
+        )
 
     def stall(self, wall_now: float) -> Stall | None:
         """The current wait, if answers are missing (``final`` once past the timeout)."""

@@ -27,7 +27,7 @@ from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.parameters import law_parameter_names
 from wmr_controller.nodes.cdr import CdrError, JointStateWriter, command_cdr, read_odometry
-from wmr_controller.nodes.lockstep import LockstepParticipant
+from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.nodes.reference_cdr import sampled_from_cdr
@@ -162,10 +162,7 @@ class ControllerNode(Node):
             self._sample(stamp)
 
     def _now_ns(self) -> int:
-        """The node's clock (ns; in lockstep read from the participant, without a Time)."""
-        if self.lockstep is not None:
-            return self.lockstep.now_ns()
-        return self.get_clock().now().nanoseconds
+        return node_now_ns(self, self.lockstep)
 
     def _on_timer(self):
         now = self._now_ns()

@@ -110,3 +110,10 @@ class LockstepParticipant:
         if reason:
             self._timer.cancel()
             self._on_failure(reason)
+
+
+def node_now_ns(node, participant: LockstepParticipant | None) -> int:
+    """A node's clock (ns): in lockstep its participant's (no Time built), else the node's."""
+    if participant is not None:
+        return participant.now_ns()
+    return node.get_clock().now().nanoseconds

@@ -30,7 +30,7 @@ from wmr_controller.common import topics
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.cdr import CdrError, read_odometry
-from wmr_controller.nodes.lockstep import LockstepParticipant
+from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
@@ -114,10 +114,7 @@ class PathPublisherNode(Node):
             self.timer = self.create_timer(v["publish_period"], self._publish_window)
 
     def _now_ns(self) -> int:
-        """The node's clock (ns; in lockstep read from the participant, without a Time)."""
-        if self.lockstep is not None:
-            return self.lockstep.now_ns()
-        return self.get_clock().now().nanoseconds
+        return node_now_ns(self, self.lockstep)
 
     @property
     def trajectory(self):
