@@ -218,10 +218,16 @@ class Replay:
         return True
 
     def connect(self, timeout: float) -> bool:
-        """Every publisher matched by the controller, the controller's commands by us."""
+        """Matched on both sides, each way: our writers by the controller's readers and those
+        readers to our writers (a writer counts a reader before the reader knows the writer,
+        and a reliable volatile reader drops what comes meanwhile), and the controller's
+        commands to our reader."""
+        readers = [s for s in self.controller.subscriptions if s.topic_name in self.pub]
         return self.spin_until(
             lambda: (
                 all(p.get_subscription_count() > 0 for p in self.pub.values())
+                and {s.topic_name for s in readers} == set(self.pub)
+                and all(s.get_publisher_count() > 0 for s in readers)
                 and self.commands.get_publisher_count() > 0
             ),
             timeout,
