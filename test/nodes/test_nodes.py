@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion  # noqa: E402
+from wmr_controller.nodes.qos import matched_both_ways  # noqa: E402
 from wmr_controller.runtime.lockstep import parse_command_label  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
@@ -43,7 +44,9 @@ def test_plan_in_gives_a_trajectory_the_controller_follows(ros_context):
     planner = Node("planner", context=ros_context)
     plan_pub = planner.create_publisher(Path, "/plan", 10)
     executor = executor_with(ros_context, [*nodes.values(), planner])
-    assert spin_until(executor, lambda: plan_pub.get_subscription_count() >= 1, 10.0)
+    assert spin_until(
+        executor, lambda: matched_both_ways(plan_pub, nodes["path_publisher"].subscriptions), 10.0
+    )
     # what a planner publishes: the robot's axle path from where it stands (CG 0.1 m ahead)
     d = nodes["path_publisher"].cg_offset
     waypoints = [(-d, 0.0), (1.0, 0.0), (2.0, 1.0), (2.0, 2.5)]
@@ -202,7 +205,7 @@ def test_plant_refuses_malformed_commands_and_times_out(ros_context):
         100,
     )
     executor = executor_with(ros_context, [plant, ctl])
-    assert spin_until(executor, lambda: pub.get_subscription_count() >= 1, 10.0)
+    assert spin_until(executor, lambda: matched_both_ways(pub, plant.subscriptions), 10.0)
     for data in ([1.0], [math.nan, 1.0], [1.0, 2.0, 3.0], []):
         pub.publish(Float64MultiArray(data=data))
     assert spin_until(executor, lambda: plant.sim.refused == 4, 5.0)

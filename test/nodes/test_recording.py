@@ -32,6 +32,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
 from wmr_controller.nodes.player_node import PlayerNode  # noqa: E402
+from wmr_controller.nodes.qos import matched_both_ways  # noqa: E402
 from wmr_controller.nodes.recorder_node import RecorderNode  # noqa: E402
 from wmr_controller.recording.bag_reader import BagReader  # noqa: E402
 from wmr_controller.recording.bag_writer import BagWriter  # noqa: E402
@@ -326,10 +327,10 @@ def test_player_topic_filter_and_remap(ros_context, tmp_path):
     player = _player(ros_context, bag, rate=0.0, topics=["/odom"], remap=["/odom:=/replayed_odom"])
     try:
         deadline = time.monotonic() + 10
-        while player.publishers_by_topic["/odom"].get_subscription_count() == 0:
+        publisher = player.publishers_by_topic["/odom"]
+        while not matched_both_ways(publisher, collector.node.subscriptions):
             assert time.monotonic() < deadline
             time.sleep(0.02)
-        time.sleep(0.2)
         assert player.run().published == 100
         deadline = time.monotonic() + 5
         while len(collector.received["/replayed_odom"]) < 100 and time.monotonic() < deadline:

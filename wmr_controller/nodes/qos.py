@@ -28,3 +28,16 @@ def contract_subscription_qos(topic: str, depth: int = 10) -> QoSProfile:
         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if t.latched else DurabilityPolicy.VOLATILE,
     )
+
+
+def matched_both_ways(publisher, subscriptions) -> bool:
+    """``publisher`` counts a reader and each of ``subscriptions`` (the in-process readers of
+    its topic) counts a writer. A writer counts a reader before the reader knows the writer,
+    and a reliable volatile reader drops what arrives in between: only both sides matched
+    make a publication certain to arrive."""
+    readers = [s for s in subscriptions if s.topic_name == publisher.topic_name]
+    return (
+        publisher.get_subscription_count() > 0
+        and bool(readers)
+        and all(s.get_publisher_count() > 0 for s in readers)
+    )

@@ -40,7 +40,7 @@ from wmr_controller.common.numbers import number
 from wmr_controller.common.yaml_io import load_yaml, safe_load
 from wmr_controller.nodes.main import make_executor
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns
-from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.nodes.qos import contract_qos, matched_both_ways
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.lockstep import parse_command_label
@@ -218,16 +218,12 @@ class Replay:
         return True
 
     def connect(self, timeout: float) -> bool:
-        """Matched on both sides, each way: our writers by the controller's readers and those
-        readers to our writers (a writer counts a reader before the reader knows the writer,
-        and a reliable volatile reader drops what comes meanwhile), and the controller's
+        """Our writers and the controller's readers matched both ways, and the controller's
         commands to our reader."""
-        readers = [s for s in self.controller.subscriptions if s.topic_name in self.pub]
+        readers = list(self.controller.subscriptions)
         return self.spin_until(
             lambda: (
-                all(p.get_subscription_count() > 0 for p in self.pub.values())
-                and {s.topic_name for s in readers} == set(self.pub)
-                and all(s.get_publisher_count() > 0 for s in readers)
+                all(matched_both_ways(p, readers) for p in self.pub.values())
                 and self.commands.get_publisher_count() > 0
             ),
             timeout,
