@@ -115,3 +115,30 @@ sys.exit(1 if failed else 0)
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert len(pure) > 40
+
+
+# What each start-up path must not import (a process start is mostly imports: issue 15)
+STARTUP_EXCLUDES = {
+    "wmr_controller.tools.scenario_params": ("rclpy", "foxglove", "mcap", "matplotlib"),
+    "wmr_controller.nodes.controller_node": ("foxglove", "mcap", "matplotlib"),
+    "wmr_controller.nodes.path_publisher_node": ("foxglove", "mcap", "matplotlib"),
+    "wmr_sim.plant_node": ("foxglove", "mcap", "matplotlib"),
+    "wmr_controller.nodes.recorder_node": ("foxglove", "matplotlib"),
+}
+
+
+@pytest.mark.parametrize("module", sorted(STARTUP_EXCLUDES))
+def test_start_up_paths_import_no_more_than_they_use(module):
+    script = (
+        f"import sys, {module}; print(' '.join(sorted({{m.split('.')[0] for m in sys.modules}})))"
+    )
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    loaded = set(proc.stdout.split())
+    assert "numpy" in loaded  # the check sees what the module loads
+    assert not loaded & set(STARTUP_EXCLUDES[module]), sorted(
+        loaded & set(STARTUP_EXCLUDES[module])
+    )

@@ -16,13 +16,9 @@ from mcap import writer as mcap_writer
 
 from . import qos_profiles, schemas
 from .bag_metadata import BagSummary, TopicRecord, write_metadata_file
+from .options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE
 
-DEFAULT_CHUNK_SIZE = 1024 * 1024  # bytes of uncompressed records per chunk
-COMPRESSIONS = {
-    "zstd": mcap_writer.CompressionType.ZSTD,
-    "lz4": mcap_writer.CompressionType.LZ4,
-    "none": mcap_writer.CompressionType.NONE,
-}
+COMPRESSIONS = {name: mcap_writer.CompressionType[name.upper()] for name in COMPRESSION_NAMES}
 
 
 class BagWriteError(RuntimeError):

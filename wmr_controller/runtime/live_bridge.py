@@ -27,21 +27,23 @@ from typing import Protocol
 import foxglove
 from foxglove.websocket import Capability, ServerListener
 
-from wmr_controller.common.params import NodeSpec, ParamSpec, boolean, choice, integer_param, string
-from wmr_controller.common.topics import CLOCK, CONTRACT_TOPICS, RECORDED_TOPICS, WHEEL_COMMANDS
+from wmr_controller.common.topics import CLOCK, CONTRACT_TOPICS
 from wmr_controller.recording import schemas
+from wmr_controller.runtime.live_bridge_params import (  # noqa: F401 - bridge_spec: its home
+    COMMAND_TOPIC,
+    DEFAULT_ADDRESS,
+    DEFAULT_CLIENT_TOPICS,
+    DEFAULT_MESSAGE_BACKLOG,
+    DEFAULT_PORT,
+    PLANT_CLOCK_MODES,
+    bridge_spec,
+)
 
-DEFAULT_ADDRESS = "127.0.0.1"
-DEFAULT_PORT = 8765
-DEFAULT_MESSAGE_BACKLOG = 1024
-COMMAND_TOPIC = WHEEL_COMMANDS
 COMMAND_TYPE = "std_msgs/msg/Float64MultiArray"
 CLOCK_TOPIC = CLOCK
 MESSAGE_ENCODING = "cdr"
 SCHEMA_ENCODING = "ros2msg"
 SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk's server accepts in the handshake
-PLANT_CLOCK_MODES = ("unknown", "realtime", "fast", "lockstep")
-DEFAULT_CLIENT_TOPICS = ("/plan", COMMAND_TOPIC)
 # Client requests waiting for the node's executor; beyond this a client flood is dropped.
 MAX_PENDING_REQUESTS = 10_000
 
@@ -504,75 +506,3 @@ class _Listener(ServerListener):
         self._guard(
             "client message", self.server._on_message_data, client.id, client_channel_id, data
         )
-
-
-def bridge_spec() -> NodeSpec:
-    """``foxglove_bridge``'s parameters (all read only: fixed for the server's life)."""
-    return NodeSpec(
-        "foxglove_bridge",
-        "Serves the robot's topics live over the Foxglove WebSocket protocol (foxglove.sdk.v1): "
-        "connect Foxglove to ws://localhost:8765 and import config/foxglove_layout.json. "
-        "Read-only unless client_publish (docs/live_view.md).",
-        (
-            string(
-                "address",
-                DEFAULT_ADDRESS,
-                "Address to listen on: 127.0.0.1 is this machine only; 0.0.0.0 every interface",
-                read_only=True,
-            ),
-            integer_param(
-                "port",
-                DEFAULT_PORT,
-                "WebSocket port (0: any free port, logged)",
-                "",
-                0,
-                65535,
-                True,
-            ),
-            ParamSpec(
-                "topics",
-                "string_array",
-                list(RECORDED_TOPICS),
-                "Topics to serve (subscribed once they have a publisher)",
-                read_only=True,
-            ),
-            boolean(
-                "client_publish",
-                False,
-                "Let clients publish on client_topics (false: read-only)",
-                True,
-            ),
-            ParamSpec(
-                "client_topics",
-                "string_array",
-                list(DEFAULT_CLIENT_TOPICS),
-                "Topics clients may publish on when client_publish is true",
-                read_only=True,
-            ),
-            choice(
-                "plant_clock_mode",
-                "unknown",
-                PLANT_CLOCK_MODES,
-                "The plant's clock mode; only realtime opens command_topic to clients (and only "
-                "while no /clock is seen)",
-                read_only=True,
-            ),
-            string(
-                "command_topic",
-                COMMAND_TOPIC,
-                "Wheel command topic, closed to clients unless the plant runs in realtime",
-                read_only=True,
-            ),
-            integer_param(
-                "message_backlog",
-                DEFAULT_MESSAGE_BACKLOG,
-                "Messages queued per client; a slow client loses the oldest",
-                "",
-                1,
-                1_000_000,
-                True,
-            ),
-            boolean("use_sim_time", False, "Stamp with /clock (fast and lockstep runs)"),
-        ),
-        example="foxglove_bridge --ros-args -p use_sim_time:=true",
-    )

@@ -12,8 +12,8 @@ from wmr_controller.common.params import (
     string,
 )
 from wmr_controller.common.topics import RECORDED_TOPICS
-from wmr_controller.recording.bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
 from wmr_controller.recording.mcap_scan import MAX_CHUNK_BYTES
+from wmr_controller.recording.options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE
 from wmr_controller.runtime.lockstep import participant_specs
 
 
@@ -36,7 +36,7 @@ def recorder_spec() -> NodeSpec:
                 "Bag folder to create (must not exist or be empty); empty: bag_<date-time> here",
                 read_only=True,
             ),
-            choice("compression", "zstd", tuple(COMPRESSIONS), "MCAP chunk compression", True),
+            choice("compression", "zstd", COMPRESSION_NAMES, "MCAP chunk compression", True),
             integer_param(
                 "chunk_size",
                 DEFAULT_CHUNK_SIZE,

@@ -17,7 +17,7 @@ from wmr_controller.common.paths import DOCS_DIR
 from wmr_controller.common.topics import CONTRACT
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.link import link_spec
-from wmr_controller.runtime.live_bridge import bridge_spec
+from wmr_controller.runtime.live_bridge_params import bridge_spec
 from wmr_controller.runtime.nav_client import nav_client_spec
 from wmr_controller.runtime.path_params import path_spec
 from wmr_controller.runtime.recording_params import player_spec, recorder_spec

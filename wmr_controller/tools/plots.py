@@ -81,31 +81,40 @@ def write_plots(t, q, q_d, error, output: Path, title: str = "") -> list[Path]:
 
 def overlapping_ticks(fig) -> list[str]:
     """'<axis label>: a / b' for each pair of neighbouring tick labels that touch, as drawn."""
-    out = []
-    for ax in fig.axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            name = axis.get_label_text() or ax.get_title()
-            out += [f"{name}: {a} / {b}" for a, b in _touching(fig, axis)]
-    return out
+    fig.canvas.draw()
+    return _overlaps(fig)
 
 
 def thin_ticks(fig, max_rounds: int = 8) -> None:
-    """Fewer ticks on each axis whose tick labels overlap, until none do."""
+    """Fewer ticks on each axis whose tick labels overlap, until none do. Laid out, not drawn:
+    the labels' extents come from the text layout of the current ticks (a draw per axis and
+    round cost most of a report)."""
     from matplotlib.ticker import MaxNLocator  # noqa: PLC0415
 
-    for ax in fig.axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            bins = 9
-            for _ in range(max_rounds):
-                if not _touching(fig, axis) or bins <= 2:
-                    break
-                bins -= 2 if bins > 5 else 1
-                axis.set_major_locator(MaxNLocator(nbins=bins, steps=[1, 2, 2.5, 5, 10]))
+    bins = {}
+    for _ in range(max_rounds):
+        crowded = [a for a in _axes(fig) if _touching(fig, a) and bins.get(a, 9) > 2]
+        if not crowded:
+            return
+        for axis in crowded:
+            bins[axis] = bins.get(axis, 9) - (2 if bins.get(axis, 9) > 5 else 1)
+            axis.set_major_locator(MaxNLocator(nbins=bins[axis], steps=[1, 2, 2.5, 5, 10]))
+
+
+def _axes(fig):
+    return [axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)]
+
+
+def _overlaps(fig) -> list[str]:
+    return [
+        f"{axis.get_label_text() or axis.axes.get_title()}: {a} / {b}"
+        for axis in _axes(fig)
+        for a, b in _touching(fig, axis)
+    ]
 
 
 def _touching(fig, axis) -> list[tuple[str, str]]:
-    """Neighbouring tick labels of ``axis`` whose boxes (with 5 % air) overlap, as drawn."""
-    fig.canvas.draw()
+    """Neighbouring tick labels of ``axis`` whose boxes (with 5 % air) overlap."""
     renderer = fig.canvas.get_renderer()
     horizontal = axis.axis_name == "x"
     labels = [lb for lb in axis.get_ticklabels() if lb.get_visible() and lb.get_text()]

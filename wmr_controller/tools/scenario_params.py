@@ -22,7 +22,7 @@ from wmr_controller.common.numbers import positive
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.laws.parameters import flatten, parameters_of_law
 from wmr_controller.runtime.controller_params import controller_spec
-from wmr_controller.runtime.live_bridge import bridge_spec
+from wmr_controller.runtime.live_bridge_params import bridge_spec
 from wmr_controller.runtime.path_params import parameters_of_trajectory, path_spec
 from wmr_controller.runtime.recording_params import recorder_spec
 from wmr_controller.sim.scenario import Scenario, load_scenario
