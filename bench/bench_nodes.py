@@ -12,7 +12,7 @@ latency from the DDS source timestamps of /odom t_k and of the command answering
 ``jitter`` the controller's tick jitter in realtime, idle and under a CPU hog on every core,
 with and without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
 process start to its first message, and ``scripts/run.sh`` (after set-up) for the 10 s
-default scenario.
+default scenario (``run_sh`` alone: only that, with where its seconds go).
 
 ``--baseline REV[,REV...]`` (e.g. ``main``, commits) exports each revision beside this one
 (git archive, the same .venv, its own colcon install) and measures it alternately with the
@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import statistics
 import struct
 import subprocess
@@ -510,12 +511,43 @@ def measure_startup(node: str, tree: str = str(REPO)) -> dict:
     return {"first_message_s": round(seen[0] - start, 3) if seen else None}
 
 
+LOG_STAMP = re.compile(r"^\[\w+\] \[(\d+\.\d+)\] \[\w+\]: (.*)$")
+RUN_NODES = ("recorder", "path_publisher", "ct_controller", "plant_sim")
+
+
+def run_phases(run: Path, start: float) -> dict:
+    """Where a run.sh's seconds went, from its folder: the parameters written, each node's
+    first log line (imports and init done), robot time's start and end, the bag closed and the
+    report's last plot, each in seconds after run.sh started."""
+    out = {}
+    if (run / "params.yaml").exists():
+        out["params_written"] = (run / "params.yaml").stat().st_mtime - start
+    for name in RUN_NODES:
+        log = run / "logs" / f"{name}.log"
+        lines = log.read_text(errors="replace").splitlines() if log.exists() else []
+        stamped = [(float(m[1]), m[2]) for m in map(LOG_STAMP.match, lines) if m]
+        if stamped:
+            out[f"{name}_up"] = stamped[0][0] - start
+        for stamp, text in stamped:
+            if name == "plant_sim" and text.startswith("robot time starts"):
+                out["robot_time_starts"] = stamp - start
+            elif name == "plant_sim" and text.startswith("finished at"):
+                out["robot_time_ends"] = stamp - start
+            elif name == "recorder" and text.startswith("wrote "):
+                out["bag_closed"] = stamp - start
+    plots = list((run / "report").glob("*.png"))
+    if plots:
+        out["report_written"] = max(p.stat().st_mtime for p in plots) - start
+    return {k: round(v, 3) for k, v in out.items()}
+
+
 def measure_run_sh(tree: str = str(REPO)) -> dict:
-    """scripts/run.sh (set up already: only its checks run) for the default scenario, 10 s."""
+    """scripts/run.sh (set up already: only its checks run) for the default scenario, 10 s,
+    and where its seconds went (``run_phases``)."""
     with tempfile.TemporaryDirectory() as tmp:
         env = {k: v for k, v in os.environ.items() if k not in TREE_VARIABLES}
         env["ROS_DOMAIN_ID"] = str(next_domain())
-        start = time.perf_counter()
+        start, epoch = time.perf_counter(), time.time()
         proc = subprocess.run(
             ["bash", "scripts/run.sh", "--output", str(Path(tmp) / "run")],
             cwd=tree,
@@ -525,7 +557,8 @@ def measure_run_sh(tree: str = str(REPO)) -> dict:
             timeout=300,
         )
         wall = time.perf_counter() - start
-    return {"seconds": round(wall, 2), "exit": proc.returncode}
+        phases = run_phases(Path(tmp) / "run", epoch)
+    return {"seconds": round(wall, 2), "exit": proc.returncode, "phases_s": phases}
 
 
 # ---- the run -----------------------------------------------------------------------------------
@@ -621,6 +654,7 @@ def main(argv=None):
                 node: compare(trees, "startup", repeat, node=node)
                 for node in ("path_publisher", "ct_controller", "plant_sim", "recorder")
             }
+        if sections & {"startup", "run_sh"}:
             result["run_sh"] = compare(trees, "run_sh", repeat)
     result["load_average_at_end"] = [round(v, 2) for v in os.getloadavg()]
     result["targets"] = TARGETS

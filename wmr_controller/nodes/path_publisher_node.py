@@ -112,6 +112,11 @@ class PathPublisherNode(Node):
         self.timer = None
         if self.lockstep is None:
             self.timer = self.create_timer(v["publish_period"], self._publish_window)
+        every = "at the samples' robot times" if self.lockstep else f"every {v['publish_period']} s"
+        self.get_logger().info(
+            f"{v['trajectory.type']} reference, windows of {v['horizon']:g} s (points "
+            f"{v['point_spacing'] * 1e3:g} ms apart) {every}"
+        )
 
     def _now_ns(self) -> int:
         return node_now_ns(self, self.lockstep)
