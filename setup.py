@@ -10,10 +10,12 @@ package_name = "wmr_controller"
 LAUNCHER = """{shebang}# `{name}` of wmr_controller: {target}
 # (written by setup.py: no package-metadata lookup; started without the environment, it says
 # in one line what to source).
+import gc
 import os
 import shlex
 import sys
 
+gc.disable()  # the imports make no garbage worth a collection: ~10 % of a start's CPU
 try:
     from {module} import {function} as _main
 except ModuleNotFoundError as _exc:
@@ -25,6 +27,7 @@ except ModuleNotFoundError as _exc:
     else:
         _what = "source " + shlex.quote(_env)
     sys.exit(f"{name}: the environment is not set ({{_exc}}): first run: {{_what}}")
+gc.enable()
 
 if __name__ == "__main__":
     sys.exit(_main())

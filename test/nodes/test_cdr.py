@@ -105,6 +105,11 @@ def test_joint_state_is_read_back_by_rclpy(s, frame, joint_names, data):
     assert list(msg.name) == joint_names
     for got, want in ((msg.position, position), (msg.velocity, velocity), (msg.effort, effort)):
         assert same_floats(list(got), want)
+    # and rclpy's own bytes of it read by us
+    stamp, frame_back, names_back, *arrays = cdr.read_joint_state(serialize_message(msg))
+    assert (stamp, frame_back, names_back) == (s, frame, joint_names)
+    for got, want in zip(arrays, (position, velocity, effort), strict=True):
+        assert same_floats(list(got), want)
 
 
 @settings(max_examples=40, deadline=None)
@@ -184,7 +189,12 @@ def test_trajectory_with_ragged_points_and_effort_is_read_as_sent():
     [b"", b"\x00\x01\x00", b"\x00\x01\x00\x00\x01", b"\x07\x07\x00\x00" + bytes(40)],
 )
 def test_garbage_is_a_cdr_error_not_a_crash(data):
-    for read in (cdr.read_odometry, cdr.read_command, cdr.read_time_reference):
+    for read in (
+        cdr.read_odometry,
+        cdr.read_command,
+        cdr.read_time_reference,
+        cdr.read_joint_state,
+    ):
         with pytest.raises(cdr.CdrError):
             read(data)
     with pytest.raises(cdr.CdrError):
@@ -195,9 +205,11 @@ def test_a_truncated_message_is_a_cdr_error_at_every_length():
     odom = cdr.OdometryWriter("odom", "base_link").encode(1, (0,) * 3, (0,) * 4, (0,) * 3, (0,) * 3)
     window = cdr.trajectory_cdr(0, "odom", ["x"], [0, 1, 2], *[np.ones((3, 1))] * 3)
     command = cdr.command_cdr("ct_controller@5", [1.0, 2.0])
+    joints = cdr.joint_state_cdr(1, "odom", ["x", "y"], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
     for data, read in (
         (odom, cdr.read_odometry),
         (command, cdr.read_command),
+        (joints, cdr.read_joint_state),
         (window, lambda d: cdr.read_trajectory(d, 10)),
     ):
         read(data)

@@ -63,3 +63,44 @@ def test_the_overlap_check_sees_the_crowded_axis_it_fixes(monkeypatch):
     assert any(o.startswith("x [m]") for o in plots.overlapping_ticks(figures["xy_path.png"]))
     for fig in figures.values():
         plots._pyplot().close(fig)
+
+
+def _run_in_a_fresh_process(code: str):
+    """Plots forked from this pytest process would inherit its threads' state: the forked
+    rendering is tried where it runs, in a process of its own (no rclpy, one thread)."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+def test_plots_rendered_in_forked_processes_equal_those_rendered_in_one(tmp_path):
+    out = _run_in_a_fresh_process(f"""
+import os
+import numpy as np
+from wmr_controller.tools import plots
+t = np.linspace(0.0, 10.0, 300)
+q_d = np.column_stack([np.sin(t), np.cos(t), np.sin(t)])
+q = q_d + 0.01 * np.column_stack([np.cos(3 * t), np.sin(2 * t), np.sin(t)])
+for k in (1, 2, 3):
+    plots.write_plots(t, q, q_d, q_d - q, {str(tmp_path)!r} + f"/p{{k}}", "x", processes=k)
+parent = os.getpid()
+build = plots.FIGURES["desired_vs_actual.png"]
+def failing_in_a_copy(*args):
+    if os.getpid() != parent:
+        open({str(tmp_path)!r} + "/a_copy_ran", "w").close()
+        raise RuntimeError("a copy failed")
+    return build(*args)
+plots.FIGURES["desired_vs_actual.png"] = failing_in_a_copy
+plots.write_plots(t, q, q_d, q_d - q, {str(tmp_path)!r} + "/failed", "x", processes=2)
+print("ok")
+""")
+    assert out.strip() == "ok"
+    assert (tmp_path / "a_copy_ran").exists()  # the share went to a forked copy
+    for name in plots.FIGURES:
+        one = (tmp_path / "p1" / name).read_bytes()
+        assert (tmp_path / "p2" / name).read_bytes() == one, name
+        assert (tmp_path / "p3" / name).read_bytes() == one, name
+        assert (tmp_path / "failed" / name).read_bytes() == one, name  # written again here

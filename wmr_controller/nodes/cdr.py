@@ -352,6 +352,15 @@ def read_command(data: bytes) -> tuple[str, tuple[float, ...]]:
     return label, r.double_seq()
 
 
+def read_joint_state(data: bytes):
+    """(stamp ns, frame_id, names, position, velocity, effort) of a sensor_msgs/JointState."""
+    r = Reader(data)
+    stamp = r.time_ns()
+    frame = r.string()
+    names = r.strings()
+    return stamp, frame, names, r.double_seq(), r.double_seq(), r.double_seq()
+
+
 def read_time_reference(data: bytes) -> tuple[int, str, int, str]:
     """(header stamp ns, header frame_id, time_ref ns, source) of a sensor_msgs/TimeReference."""
     r = Reader(data)

@@ -11,14 +11,15 @@ after the first (sim.metrics.tracking_metrics).
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
-from rclpy.serialization import deserialize_message
 
+from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import NS
-from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns
+from wmr_controller.nodes.cdr import CdrError, read_command, read_joint_state, read_odometry
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.tools.cli import Parser, option, parse
@@ -26,6 +27,7 @@ from wmr_controller.tools.plots import write_plots
 from wmr_controller.tools.report import metrics_table, write_metrics_json
 
 ODOM, ERROR, COMMANDS = "/odom", "/tracking_error", "/wheel_effort_controller/commands"
+PLOT_PROCESSES = min(2, os.cpu_count() or 1)  # the plots rendered side by side (plots.py)
 
 
 class RunData:
@@ -43,33 +45,30 @@ class RunData:
 
 
 def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
-    from nav_msgs.msg import Odometry  # noqa: PLC0415
-    from sensor_msgs.msg import JointState  # noqa: PLC0415
-    from std_msgs.msg import Float64MultiArray  # noqa: PLC0415
-
     warnings: list[str] = []
     reader = BagReader(bag_path, on_warning=warnings.append)
     poses, errors, commands = {}, [], []  # every sample kept, even two at one stamp (fast)
     undecodable: dict[str, int] = {}
-    types = {odom_topic: Odometry, error_topic: JointState, COMMANDS: Float64MultiArray}
+    readers = {odom_topic: read_odometry, error_topic: read_joint_state, COMMANDS: read_command}
     for m in reader:
-        if m.topic not in types:
+        if m.topic not in readers:
             continue
         try:
-            msg = deserialize_message(m.data, types[m.topic])
-        except RuntimeError:  # rclpy's RMWError: bytes that are not a CDR message of the type
+            msg = readers[m.topic](m.data)
+        except CdrError:  # bytes that are not a CDR message of the type
             undecodable[m.topic] = undecodable.get(m.topic, 0) + 1
             continue
         if m.topic == odom_topic:
-            yaw = quaternion_to_yaw(msg.pose.pose.orientation)
-            p = msg.pose.pose.position
+            stamp, position, orientation, _, _ = msg
+            yaw = quaternion_yaw(*orientation)
             if yaw is not None:
-                poses[stamp_to_ns(msg.header.stamp)] = (p.x, p.y, yaw)
+                poses[stamp] = (position[0], position[1], yaw)
         elif m.topic == error_topic:
-            if len(msg.position) == 3 and len(msg.effort) == 3:
-                errors.append((stamp_to_ns(msg.header.stamp), list(msg.position), list(msg.effort)))
+            stamp, _, _, position, _, effort = msg
+            if len(position) == 3 and len(effort) == 3:
+                errors.append((stamp, list(position), list(effort)))
         else:
-            commands.append((m.log_time_ns, list(msg.data)))
+            commands.append((m.log_time_ns, list(msg[1])))
     warnings += [f"{topic}: skipped {n} undecodable messages" for topic, n in undecodable.items()]
     errors.sort(key=lambda sample: sample[0])  # stable: samples in the order they came
     stamps, odom_stamps = [s for s, _, _ in errors], sorted(poses)
@@ -143,7 +142,9 @@ def main(argv=None) -> int:
         plots = (
             []
             if args.no_plots
-            else write_plots(run.t, run.q, run.q_d, run.error, output, Path(args.bag).name)
+            else write_plots(
+                run.t, run.q, run.q_d, run.error, output, Path(args.bag).name, PLOT_PROCESSES
+            )
         )
     except (BagReadError, OSError, ValueError) as exc:
         print(f"bag_report: {exc}", file=sys.stderr)

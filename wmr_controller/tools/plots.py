@@ -5,6 +5,9 @@ Legible at their default size: tick labels never overlap (``thin_ticks``).
 
 from __future__ import annotations
 
+import os
+import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -21,13 +24,7 @@ def _pyplot():
     return plt
 
 
-def make_figures(t, q, q_d, error, title: str = "") -> list:
-    """[(file name, figure)] of the three plots (thinned ticks; close them after use)."""
-    plt = _pyplot()
-    q, q_d = np.array(q, dtype=float), np.array(q_d, dtype=float)
-    q[:, 2], q_d[:, 2] = np.unwrap(q[:, 2]), np.unwrap(q_d[:, 2])
-    figures = []
-
+def _errors(plt, t, q, q_d, error, title):
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, name in enumerate(("e_x [m]", "e_y [m]", "e_theta [rad]")):
         ax.plot(t, error[:, i], label=name)
@@ -36,8 +33,10 @@ def make_figures(t, q, q_d, error, title: str = "") -> list:
     ax.set_title(f"Tracking errors {title}".strip())
     ax.grid(True, alpha=0.3)
     ax.legend()
-    figures.append(("tracking_errors.png", fig))
+    return fig
 
+
+def _desired_vs_actual(plt, t, q, q_d, error, title):
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(t, q_d[:, i], "--", label="desired")
@@ -47,8 +46,10 @@ def make_figures(t, q, q_d, error, title: str = "") -> list:
     axes[0].legend()
     axes[0].set_title(f"Desired vs actual {title}".strip())
     axes[-1].set_xlabel("t [s]")
-    figures.append(("desired_vs_actual.png", fig))
+    return fig
 
+
+def _xy_path(plt, t, q, q_d, error, title):
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.plot(q_d[:, 0], q_d[:, 1], "--", label="desired")
     ax.plot(q[:, 0], q[:, 1], label="actual")
@@ -59,24 +60,68 @@ def make_figures(t, q, q_d, error, title: str = "") -> list:
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title(f"Path of the CG {title}".strip())
-    figures.append(("xy_path.png", fig))
+    return fig
+
+
+FIGURES = {
+    "tracking_errors.png": _errors,
+    "desired_vs_actual.png": _desired_vs_actual,
+    "xy_path.png": _xy_path,
+}
+
+
+def make_figures(t, q, q_d, error, title: str = "", names=tuple(FIGURES)) -> list:
+    """[(file name, figure)] of the plots ``names`` (thinned ticks; close them after use)."""
+    plt = _pyplot()
+    q, q_d = np.array(q, dtype=float), np.array(q_d, dtype=float)
+    q[:, 2], q_d[:, 2] = np.unwrap(q[:, 2]), np.unwrap(q_d[:, 2])
+    figures = [(name, FIGURES[name](plt, t, q, q_d, error, title)) for name in names]
     for _, fig in figures:
         fig.tight_layout()
         thin_ticks(fig)
     return figures
 
 
-def write_plots(t, q, q_d, error, output: Path, title: str = "") -> list[Path]:
-    """Three PNGs in ``output``; returns their paths."""
+def _write(names, t, q, q_d, error, output: Path, title: str) -> None:
     plt = _pyplot()
-    output = Path(output)
-    output.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, fig in make_figures(t, q, q_d, error, title):
+    for name, fig in make_figures(t, q, q_d, error, title, names):
         fig.savefig(output / name, dpi=110)
         plt.close(fig)
-        paths.append(output / name)
-    return paths
+
+
+def write_plots(t, q, q_d, error, output: Path, title: str = "", processes: int = 1) -> list:
+    """The PNGs of FIGURES in ``output``; returns their paths. ``processes`` > 1 shares them
+    out to forked copies of this process, only where no other thread can hold a lock the copy
+    would inherit held (no Python thread, no rclpy and its DDS threads); what a copy failed to
+    write is written here after."""
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    names = list(FIGURES)
+    shares = [names[k :: max(1, processes)] for k in range(max(1, processes))]
+    children = {}
+    alone = threading.active_count() == 1 and "rclpy" not in sys.modules
+    if len(shares) > 1 and hasattr(os, "fork") and alone:
+        for share in shares[1:]:
+            if not share:
+                continue
+            pid = os.fork()
+            if pid == 0:  # the copy: its share, then out without the parent's exit handlers
+                code = 1
+                try:
+                    _write(share, t, q, q_d, error, output, title)
+                    code = 0
+                finally:
+                    os._exit(code)
+            children[pid] = share
+        mine = shares[0]
+    else:
+        mine = names
+    _write(mine, t, q, q_d, error, output, title)
+    for pid, share in children.items():
+        _, status = os.waitpid(pid, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            _write(share, t, q, q_d, error, output, title)
+    return [output / name for name in names]
 
 
 def overlapping_ticks(fig) -> list[str]:
