@@ -116,7 +116,7 @@ collect() {  # exit codes of every node, by name (after stop_all); the first to 
 }
 report_pid=""
 prepare_report() {  # the report's process, started with the nodes: its imports overlap the run
-  python -m wmr_controller.tools.run_report "$output" --when-ready "$output/.run_status" &
+  nice -n 10 python -m wmr_controller.tools.run_report "$output" --when-ready "$output/.run_status" &
   report_pid=$!
 }
 report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report

@@ -104,7 +104,11 @@ def _drain(executor, node, seconds: float, idle_slices: int = 2) -> None:
     """Keep taking messages for up to ``seconds`` after the stop, until ``idle_slices``
     0.1 s waits in a row bring none (``node.last_message_wall`` unchanged): what was received
     but not yet taken on a loaded machine, and what the last samples sent, is still handled.
-    One slice is not enough: a timer callback descheduled for 0.1 s looks like a wait."""
+    One slice is not enough: a timer callback descheduled for 0.1 s looks like a wait. The
+    node's timers are cancelled first (after the stop they have nothing to do): one firing
+    every 50 ms woke each wait, no slice was ever idle, and every drain lasted ``seconds``."""
+    for timer in list(node.timers):
+        timer.cancel()
     deadline, quiet = time.monotonic() + seconds, 0
     while time.monotonic() < deadline and rclpy.ok() and quiet < idle_slices:
         before, waited = getattr(node, "last_message_wall", 0.0), time.monotonic()
