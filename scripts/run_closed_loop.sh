@@ -96,11 +96,11 @@ start() {  # start NAME ARGS...: a node in the background, its log in logs/NAME.
     >"$output/logs/$name.log" 2>&1 &
   names+=("$name"); pids+=($!)
 }
-stop_all() {  # continue stopped ones, SIGINT, then SIGKILL after 5 s
+stop_all() {  # continue stopped ones, SIGINT, then SIGKILL after 5 s (checked every 20 ms)
   for pid in "${pids[@]}"; do kill -CONT "$pid" 2>/dev/null; kill -INT "$pid" 2>/dev/null; done
-  for _ in $(seq 50); do
+  for _ in $(seq 250); do
     alive=0; for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-    [[ $alive -eq 0 ]] && break; sleep 0.1
+    [[ $alive -eq 0 ]] && break; sleep 0.02
   done
   for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null; done
 }
