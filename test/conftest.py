@@ -51,6 +51,12 @@ def fresh_domain_id() -> int:
     if not _queue and not _released:
         lo, hi = _domain_range()
         _queue.extend(_rng.sample(range(lo, hi + 1), hi - lo + 1))
+    if not _queue:  # every domain of the range is held by the running test
+        lo, hi = _domain_range()
+        raise RuntimeError(
+            f"WMR_TEST_DOMAINS={lo}-{hi}: this test holds all {hi - lo + 1} domains at once and "
+            "asks for another; give the run a wider range"
+        )
     domain = _queue.popleft()
     wait = _released.get(domain, -math.inf) + QUARANTINE_S - time.monotonic()
     if wait > 0:

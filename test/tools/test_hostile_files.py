@@ -42,8 +42,9 @@ def _limit_memory():
     resource.setrlimit(resource.RLIMIT_AS, (2 * GIB, 2 * GIB))
 
 
-def run_module(module, args, cwd, timeout=60):
-    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(fresh_domain_id()))
+def run_module(module, args, cwd, timeout=60, domain=None):
+    domain = fresh_domain_id() if domain is None else domain
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(domain))
     return subprocess.run(
         [sys.executable, "-m", module, *map(str, args)],
         cwd=cwd,
@@ -55,11 +56,21 @@ def run_module(module, args, cwd, timeout=60):
     )
 
 
+OFFLINE = "wmr_controller.tools."  # the tools run here join no ROS graph
+
+
 def run_all(jobs):
-    """{id: CompletedProcess} of (id, module, args, cwd) jobs, four at a time."""
-    start = time.monotonic()
+    """{id: CompletedProcess} of (id, module, args, cwd) jobs, four at a time: each node on a
+    domain of its own, the offline tools all on one (a domain each held dozens of the suite's
+    range at once)."""
+    start, shared = time.monotonic(), fresh_domain_id()
+
+    def run(job):
+        key, module, *rest = job
+        return key, run_module(module, *rest, domain=shared if module.startswith(OFFLINE) else None)
+
     with ThreadPoolExecutor(max_workers=4) as pool:
-        results = dict(pool.map(lambda j: (j[0], run_module(*j[1:])), jobs))
+        results = dict(pool.map(run, jobs))
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"\n{len(jobs)} runs in {time.monotonic() - start:.1f} s, peak RSS {peak_mb:.0f} MB")
     return results
