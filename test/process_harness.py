@@ -22,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from wmr_controller.nodes.messages import stamp_to_ns  # noqa: E402
 from wmr_controller.nodes.reference_msgs import sampled_from_msg  # noqa: E402
+from wmr_controller.runtime.lockstep import parse_command_label  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters, params_file_text  # noqa: E402
 
@@ -140,17 +141,13 @@ class Observer:
     def __init__(self, context):
         self.node = rclpy.create_node("observer", context=context)
         self.odom, self.commands, self.efforts, self.errors = [], [], [], []
+        self.command_ticks = []  # (the tick's clock read, ns, data) of each command
         self.reference = ReferenceWindows()
         sub = self.node.create_subscription
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         sub(JointTrajectory, "/desired_trajectory", self.reference.add, latched)
         sub(Odometry, "/odom", lambda m, i: self.odom.append((sent(i), m)), 1000)
-        sub(
-            Float64MultiArray,
-            CMD,
-            lambda m, i: self.commands.append((sent(i), tuple(m.data))),
-            1000,
-        )
+        sub(Float64MultiArray, CMD, self._on_command, 1000)
         sub(
             JointState,
             "/joint_states",
@@ -159,6 +156,12 @@ class Observer:
         )
         sub(JointState, "/tracking_error", lambda m, i: self.errors.append((sent(i), m)), 1000)
         self.executor = executor_with(context, [self.node], kind="single")
+
+    def _on_command(self, msg, info):
+        self.commands.append((sent(info), tuple(msg.data)))
+        # the instant the controller's tick read its clock (its label: ct_controller@<ns>)
+        _, read = parse_command_label(msg.layout.dim[0].label if msg.layout.dim else "")
+        self.command_ticks.append((read, tuple(msg.data)))
 
     def now(self) -> int:
         return self.node.get_clock().now().nanoseconds

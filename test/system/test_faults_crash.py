@@ -159,7 +159,7 @@ def test_controller_sigkill_then_restart(ros_context, processes, tmp_path):
 
 
 # ---- plant crash ----------------------------------------------------------------------------
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(120)  # a hang guard: it took 52 s at load 16
 def test_plant_sigkill_controller_warns_and_publishes_zero(ros_context, processes, tmp_path):
     params_path, _ = write_params(
         tmp_path, PID_CIRCLE, recording=False, ct_controller={"input_timeout": TIMEOUT}
@@ -170,17 +170,32 @@ def test_plant_sigkill_controller_warns_and_publishes_zero(ros_context, processe
     assert any(c != (0.0, 0.0) for _, c in obs.commands[-10:])
     processes.kill("plant_sim")
     killed = obs.now()
+    # zero commands for at least half a second's worth of the controller's samples (after the
+    # kill: what this process had not yet taken of the plant's last odometry is in by then)
+    zeros_after = lambda: [c for t, c in obs.commands if t > killed + TIMEOUT * NS]  # noqa: E731
+    obs.wait_for(lambda: len(zeros_after()) >= 0.5 / T, 30.0, "the controller went silent")
     last_odom = max(t for t, _ in obs.odom)
     assert last_odom <= killed  # sent before the kill
-    # zero commands for at least half a second's worth of the controller's samples
-    zeros_after = lambda: [c for t, c in obs.commands if t > last_odom + TIMEOUT * NS]  # noqa: E731
-    obs.wait_for(lambda: len(zeros_after()) >= 0.5 / T, 30.0, "the controller went silent")
     zero = next(t for t, c in obs.commands if t > last_odom and c == (0.0, 0.0))
-    time_to_zero = (zero - last_odom) / NS
-    print(f"\nplant SIGKILL: zero commands {time_to_zero * 1e3:.0f} ms after the last odometry")
-    tick = max_gap([t for t, _ in obs.commands], last_odom, zero)  # the controller's ticks
-    assert time_to_zero <= TIMEOUT + max(tick, T) + SLACK
+    print(
+        f"\nplant SIGKILL: zero commands {(zero - last_odom) / 1e6:.0f} ms after the last odometry"
+    )
     assert all(c == (0.0, 0.0) for t, c in obs.commands if t >= zero)
+    # The controller's own account, exact whatever the load: each command carries the instant
+    # its tick read the clock, and a tick runs the law while the odometry it holds is at most
+    # input_timeout old (runtime/controller.py fault()). The odometry it holds is the last one
+    # seen here, give or take the one the kill cut (one period either way).
+    stamp = max(stamp_to_ns(m.header.stamp) for _, m in obs.odom)
+    period = int(T * NS)  # the plant's odometry period (the sample period)
+    ticks = sorted((r, c) for r, c in obs.command_ticks if r is not None)
+    after = [(r, c) for r, c in ticks if r > stamp]
+    assert all(c != (0.0, 0.0) for r, c in after if r <= stamp - period + TIMEOUT * NS)
+    assert all(c == (0.0, 0.0) for r, c in after if r > stamp + period + TIMEOUT * NS)
+    first_zero = next(r for r, c in after if c == (0.0, 0.0))
+    reads = [r for r, _ in ticks if r <= first_zero]
+    since = [r for r in reads if r >= max(r for r in reads if r <= stamp)]  # from the tick before
+    gap = int(np.diff(since).max())  # the controller's longest tick spacing meanwhile
+    assert first_zero - stamp <= TIMEOUT * NS + gap + period  # the first tick past the timeout
     assert processes.kill("ct_controller", signal.SIGINT) == 0
     assert "zero torque: odometry is" in processes.log("ct_controller")
 
