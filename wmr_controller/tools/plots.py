@@ -97,13 +97,12 @@ def write_plots(t, q, q_d, error, output: Path, title: str = "", processes: int 
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     names = list(FIGURES)
-    shares = [names[k :: max(1, processes)] for k in range(max(1, processes))]
+    n = max(1, min(processes, len(names)))
+    shares = [names[k::n] for k in range(n)]  # none empty
     children = {}
     alone = threading.active_count() == 1 and "rclpy" not in sys.modules
-    if len(shares) > 1 and hasattr(os, "fork") and alone:
+    if n > 1 and hasattr(os, "fork") and alone:
         for share in shares[1:]:
-            if not share:
-                continue
             pid = os.fork()
             if pid == 0:  # the copy: its share, then out without the parent's exit handlers
                 code = 1
