@@ -352,16 +352,20 @@ def _stop(procs):
             p.kill()
 
 
-def measure_lockstep_processes(duration: float, tree: str = str(REPO)) -> dict:
-    """path_publisher, ct_controller, plant_sim and the recorder as processes; observed."""
+def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = str(REPO)) -> dict:
+    """path_publisher, ct_controller, plant_sim and the recorder as processes; observed
+    (``priority``: SCHED_FIFO for the loop's critical path, the plant and the controller)."""
     import rclpy  # noqa: PLC0415
-    from nodes_harness import executor_with, spin_until  # noqa: PLC0415
+    from nodes_harness import executor_with  # noqa: PLC0415
 
     from wmr_controller.sim.scenario import parse_scenario  # noqa: PLC0415
     from wmr_controller.tools.scenario_params import node_parameters  # noqa: PLC0415
 
     params = node_parameters(parse_scenario(SCENARIO), "lockstep", duration, recording=True)
     params["plant_sim"]["min_odom_subscribers"] += 1  # the observer sees every sample
+    if priority:
+        for name in ("ct_controller", "plant_sim"):
+            params[name].update(thread_priority=priority, lock_memory=True)
     domain = next_domain()
     with tempfile.TemporaryDirectory() as tmp:
         params["recorder"]["output"] = str(Path(tmp) / "bag")
@@ -380,7 +384,16 @@ def measure_lockstep_processes(duration: float, tree: str = str(REPO)) -> dict:
                 if observer.odom and cpu is not None:
                     first = first or (len(observer.odom), cpu)
                     last = (len(observer.odom), cpu)
-            spin_until(ex, lambda: len(observer.cmd) >= len(observer.odom) - 1, 2)
+            # the observer (normally scheduled: behind SCHED_FIFO nodes it lags) takes what is
+            # still queued for it: every sample of the run, or until 1 s brings nothing new
+            expected = round(duration / params["plant_sim"]["publish_period"]) + 1
+            seen, quiet_since = None, time.monotonic()
+            while time.monotonic() - quiet_since < 1.0 and (
+                len(observer.odom) < expected or len(observer.cmd) < expected - 1
+            ):
+                ex.spin_once(timeout_sec=0.05)
+                if (len(observer.odom), len(observer.cmd)) != seen:
+                    seen, quiet_since = (len(observer.odom), len(observer.cmd)), time.monotonic()
         finally:
             _stop(procs)
         out = observer.lockstep_figures()
@@ -640,6 +653,10 @@ def main(argv=None):
             result["lockstep_processes_recorded"] = compare(
                 trees, "lockstep_processes", repeat, duration=duration
             )
+            # the same with the plant and the controller on SCHED_FIFO (thread_priority 80)
+            result["lockstep_processes_recorded_fifo"] = compare(
+                trees[:1], "lockstep_processes", repeat, duration=duration, priority=80
+            )["working_tree"]
         if "jitter" in sections:
             rt = 5.0 if args.quick else 10.0
             result["realtime_tick_jitter"] = {

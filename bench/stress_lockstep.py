@@ -1,7 +1,7 @@
 """Lockstep under load: N recorded runs of a scenario through the separate node processes
 (scripts/run_closed_loop.sh) while a CPU hog occupies every core; every /odom of every run must
-hold exactly the offline simulator's values (bit for bit), and the recorded bytes must be the
-same in every run. Prints JSON.
+hold exactly the offline simulator's values (bit for bit), and every run must record the first
+run's bytes on every topic (windows, commands, diagnostics, /clock). Prints JSON.
 
     python bench/stress_lockstep.py [--runs 10] [--duration 60] [--hogs N] [--scenario FILE]
 """
@@ -53,13 +53,14 @@ def main(argv=None) -> int:
                 wall = time.monotonic() - start
                 row = {"run": k, "exit": proc.returncode, "wall_s": round(wall, 2)}
                 if proc.returncode == 0:
-                    recorded = lockstep_check.recorded_odometry(Path(tmp) / f"run{k}" / "bag")
+                    recorded = lockstep_check.recorded_topics(Path(tmp) / f"run{k}" / "bag")
                     first_bytes = first_bytes or recorded
-                    row["odom"] = len(recorded)
+                    row["odom"] = len(recorded.get("/odom", []))
                     row["vs_offline"] = lockstep_check.compare(
-                        expected, lockstep_check.decoded(recorded)
+                        expected, lockstep_check.decoded(recorded.get("/odom", []))
                     )
-                    row["vs_run0_bytes"] = lockstep_check.compare(first_bytes, recorded)
+                    # every topic: the windows, the commands, the diagnostics, /clock
+                    row["vs_run0_bytes"] = lockstep_check.compare_runs(first_bytes, recorded)
                 else:
                     row["stderr"] = proc.stderr.strip().splitlines()[-3:]
                 row["identical"] = (

@@ -68,9 +68,26 @@ def expected_odometry(scenario_file, duration: float) -> list[tuple]:
     return out
 
 
-def recorded_odometry(bag) -> list[bytes]:
-    """The recorded CDR of every /odom, in order."""
-    return [m.data for m in BagReader(bag, on_warning=lambda text: None) if m.topic == "/odom"]
+def recorded_topics(bag) -> dict[str, list[bytes]]:
+    """The recorded CDR of every message of every topic, each topic in order."""
+    out: dict[str, list[bytes]] = {}
+    for m in BagReader(bag, on_warning=lambda text: None):
+        out.setdefault(m.topic, []).append(m.data)
+    return out
+
+
+def compare_runs(first: dict[str, list[bytes]], other: dict[str, list[bytes]]) -> str | None:
+    """None when two runs recorded the same bytes on every topic (their log times aside: the
+    recorder may lag), else the first difference."""
+    if sorted(first) != sorted(other):
+        return f"topics {sorted(other)} recorded, {sorted(first)} in the first run"
+    for topic, payloads in sorted(first.items()):
+        if len(other[topic]) != len(payloads):
+            return f"{topic}: {len(other[topic])} messages, {len(payloads)} in the first run"
+        for k, (a, b) in enumerate(zip(payloads, other[topic], strict=True)):
+            if a != b:
+                return f"{topic}: message {k} differs from the first run's"
+    return None
 
 
 def decoded(payloads: list[bytes]) -> list[tuple]:

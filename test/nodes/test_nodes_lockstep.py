@@ -236,3 +236,55 @@ def test_a_lockstep_sample_without_its_reference_waits_and_says_why(ros_context)
     assert controller.core.odometry.stamp_ns == 20_000_000
     assert controller.commands_published == 0 and controller.core.answered_ns is None
     assert controller.lockstep.now_ns() == 20_000_000
+
+
+@pytest.mark.timeout(60)
+def test_the_path_publisher_allows_robot_time_only_through_the_odometry_it_handled(ros_context):
+    """Its windows cover 2 s ahead, but robot time may pass a sample only once the path
+    publisher has handled that sample's /odom: it says "ready" allowing nothing (-1), and
+    before its first /odom no acknowledgement allows t >= 0 (the window it publishes at
+    start-up used to allow its whole 2 s: a starved path publisher then missed the first
+    samples, and its windows came at other robot times than offline)."""
+    from rosgraph_msgs.msg import Clock  # noqa: PLC0415
+    from sensor_msgs.msg import TimeReference  # noqa: PLC0415
+    from trajectory_msgs.msg import JointTrajectory  # noqa: PLC0415
+
+    from wmr_controller.common import topics  # noqa: PLC0415
+    from wmr_controller.nodes.qos import contract_qos, matched_both_ways  # noqa: PLC0415
+    from wmr_controller.runtime.lockstep import ALLOW, READY  # noqa: PLC0415
+
+    scenario = parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 2.0})
+    params = node_parameters(scenario, "lockstep", 2.0)
+    path = NODE_CLASSES["path_publisher"](
+        context=ros_context, parameter_overrides=overrides(params["path_publisher"])
+    )
+    # what it said at start-up, before anyone could have matched its acknowledgements
+    assert path.lockstep.allowed_ns < 0, path.lockstep.allowed_ns
+    plant = Node("plant_sim", context=ros_context)  # stands in for it: /clock, /odom, the acks
+    plant.create_publisher(Clock, topics.CLOCK, 10)
+    odom_pub = plant.create_publisher(Odometry, topics.ODOM, contract_qos(topics.ODOM))
+    windows, acks = [], []
+    qos = contract_qos(topics.DESIRED_TRAJECTORY)
+    plant.create_subscription(JointTrajectory, topics.DESIRED_TRAJECTORY, windows.append, qos)
+    plant.create_subscription(
+        TimeReference,
+        topics.LOCKSTEP_ACK,
+        lambda m: acks.append((m.header.frame_id, stamp_to_ns(m.header.stamp))),
+        contract_qos(topics.LOCKSTEP_ACK),
+    )
+    executor = executor_with(ros_context, [path, plant])
+    assert spin_until(executor, lambda: any(kind == READY for kind, _ in acks), 30.0)
+    assert spin_until(executor, lambda: bool(windows), 10.0), "no window at start-up"
+    readers = [sub for sub in path.subscriptions if sub.topic_name == topics.ODOM]
+    assert spin_until(executor, lambda: matched_both_ways(odom_pub, readers), 10.0)
+    spin_until(executor, lambda: False, 0.3)  # whatever else it would say before a sample
+    assert all(t < 0 for _, t in acks), acks
+    msg = Odometry()
+    msg.pose.pose.orientation.w = 1.0
+    for k in (0, 1, 2):
+        msg.header.stamp.nanosec = k * 20_000_000
+        odom_pub.publish(msg)
+        assert spin_until(executor, lambda k=k: (ALLOW, k * 20_000_000) in acks, 10.0), acks
+    executor.shutdown()
+    assert max(t for _, t in acks) == 40_000_000, acks  # never past the last /odom handled
+    assert path.lockstep.allowed_ns == 40_000_000

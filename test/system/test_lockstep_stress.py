@@ -1,5 +1,6 @@
 """Three recorded lockstep runs through the separate processes: every /odom equals the offline
-simulation bit for bit, and every run's recorded bytes equal the first's. (bench/
+simulation bit for bit, and every run recorded the first run's bytes on every topic (the
+reference windows, the commands, the diagnostics too). (bench/
 stress_lockstep.py runs ten 60 s runs of it under a CPU hog on every core.)"""
 
 import pytest
@@ -23,6 +24,7 @@ def test_three_lockstep_runs_are_the_offline_simulation_byte_for_byte(tmp_path):
             scenario, DURATION, tmp_path / f"run{k}", fresh_domain_id()
         )
         assert proc.returncode == 0, proc.stdout + proc.stderr
-        runs.append(lockstep_check.recorded_odometry(tmp_path / f"run{k}" / "bag"))
-        assert lockstep_check.compare(expected, lockstep_check.decoded(runs[-1])) is None
-        assert lockstep_check.compare(runs[0], runs[-1]) is None
+        runs.append(lockstep_check.recorded_topics(tmp_path / f"run{k}" / "bag"))
+        odom = runs[-1]["/odom"]
+        assert lockstep_check.compare(expected, lockstep_check.decoded(odom)) is None
+        assert lockstep_check.compare_runs(runs[0], runs[-1]) is None

@@ -86,6 +86,11 @@ class LockstepParticipant:
             self._clock.set_ros_time_override(Time(nanoseconds=t_ns, clock_type=ROS_TIME))
 
     @property
+    def allowed_ns(self) -> int:
+        """The robot time this node last allowed (-2**63 before its first "allow")."""
+        return self._allowed_ns
+
+    @property
     def samples_clock(self) -> bool:
         """Whether the node's clock is set from the samples (sim time), not by rclpy."""
         return self._sample_clock

@@ -156,12 +156,11 @@ class PathPublisherNode(Node):
         self._allow()
 
     def _allow(self):
-        """Lockstep: finished through the last /odom handled, as far as the windows cover."""
-        if self.lockstep is not None and self._covered_ns is not None:
-            done = self._covered_ns
-            if self.odom_ns is not None:
-                done = min(done, self.odom_ns)
-            self.lockstep.allow(done)
+        """Lockstep: finished through the last /odom handled, as far as the windows cover.
+        Nothing before the first /odom is handled: a window alone (the one at start-up) let
+        robot time run on to its end while a starved node took none of those samples."""
+        if self.lockstep is not None and self._covered_ns is not None and self.odom_ns is not None:
+            self.lockstep.allow(min(self._covered_ns, self.odom_ns))
 
     def _on_odom(self, data: bytes):
         """A nav_msgs/Odometry, as CDR (taken raw: only the stamp, pose and twist are read)."""
