@@ -1,0 +1,15 @@
+# The loop's critical path on SCHED_FIFO with its memory locked, as ros2_control's controller
+# manager does (thread_priority, lock_memory: docs/nodes.md). Use with --params-file, e.g.
+#   scripts/run_closed_loop.sh --clock realtime --params-file config/realtime_scheduling.yaml
+# Needs CAP_SYS_NICE and CAP_IPC_LOCK (root, or a limits.conf rtprio/memlock entry); refused,
+# each node says so in one warning and runs normally scheduled. Measured (docs/performance.md):
+# realtime tick jitter p99 under a CPU hog on every core 3.1 -> 0.4 ms; lockstep across the
+# processes, odometry-to-command latency p99 2.4 -> 0.6 ms.
+ct_controller:
+  ros__parameters:
+    thread_priority: 80
+    lock_memory: true
+plant_sim:
+  ros__parameters:
+    thread_priority: 80
+    lock_memory: true
