@@ -55,9 +55,10 @@ def main(argv=None) -> int:
                 if proc.returncode == 0:
                     recorded = lockstep_check.recorded_topics(Path(tmp) / f"run{k}" / "bag")
                     first_bytes = first_bytes or recorded
-                    row["odom"] = len(recorded.get("/odom", []))
+                    odom = recorded.get("/odom", [])
+                    row["odom"] = len(odom)
                     row["vs_offline"] = lockstep_check.compare(
-                        expected, lockstep_check.decoded(recorded.get("/odom", []))
+                        expected, lockstep_check.decoded(odom)
                     )
                     # every topic: the windows, the commands, the diagnostics, /clock
                     row["vs_run0_bytes"] = lockstep_check.compare_runs(first_bytes, recorded)
