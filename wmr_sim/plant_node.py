@@ -50,6 +50,9 @@ GRAPH_PERIOD = 1.0  # s of wall time between looks at who publishes commands
 STALL_WARNING = 1.0  # s of waiting before the first "waiting for" warning
 
 
+UNNAMED = "_NODE_NAME_UNKNOWN_"  # rmw_fastrtps: the node of an endpoint not yet known
+
+
 class PlantNode(Node):
     spec = staticmethod(plant_spec)
 
@@ -205,6 +208,9 @@ class PlantNode(Node):
                 self.warnings.warn("lockstep_stall", stall.text(), ",".join(stall.missing))
 
     def _watch_graph(self):
+        # an endpoint whose node is not yet known by name (rmw's UNNAMED: its participant's
+        # node list has not arrived) is judged at a later watch, once named: at t = 0 under
+        # load the loop's own path publisher was once taken for a rival
         others = sorted(
             {
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
@@ -227,7 +233,9 @@ class PlantNode(Node):
             del allowed[topics.CLOCK]
         for topic, owners in allowed.items():
             publishers = self.get_publishers_info_by_topic(topic)
-            rivals = sorted({i.node_name for i in publishers if i.node_name not in owners})
+            rivals = sorted(
+                {i.node_name for i in publishers if i.node_name not in owners | {UNNAMED}}
+            )
             if rivals and self.mode == "lockstep" and not self.finished:
                 self._fail(
                     f"lockstep: {', '.join(rivals)} also publishes {topic}: another run on this "
