@@ -93,6 +93,17 @@ class PlantSimulator:
 
 
 # ---- lockstep -------------------------------------------------------------------------------
+UNNAMED = "_NODE_NAME_UNKNOWN_"  # rmw_fastrtps: the node of an endpoint not yet known
+
+
+def rival_publishers(publishers: list[str], owners: set[str]) -> list[str]:
+    """Node names publishing a topic that only ``owners`` may publish, sorted, each once.
+    An endpoint whose node is not yet known by name (UNNAMED: its participant's node list has
+    not arrived) is judged at a later look, once named: under load at t = 0 the loop's own
+    path publisher was once taken for a rival."""
+    return sorted(set(publishers) - owners - {UNNAMED})
+
+
 @dataclass
 class Stall:
     """Answers missing for sample ``t_ns`` since ``waited`` wall seconds."""

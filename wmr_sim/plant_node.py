@@ -41,16 +41,13 @@ from wmr_controller.runtime.lockstep import READY
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_sim.integrator import RobotState
 from wmr_sim.model import DiffDriveModel
-from wmr_sim.plant import Lockstep, PlantSimulator
+from wmr_sim.plant import Lockstep, PlantSimulator, rival_publishers
 from wmr_sim.plant_params import STATE_UNITS, plant_spec
 from wmr_sim.robot_file import robot_from_parameters
 
 WATCH_PERIOD = 0.05  # s of wall time between checks of the start, the stalls, the graph
 GRAPH_PERIOD = 1.0  # s of wall time between looks at who publishes commands
 STALL_WARNING = 1.0  # s of waiting before the first "waiting for" warning
-
-
-UNNAMED = "_NODE_NAME_UNKNOWN_"  # rmw_fastrtps: the node of an endpoint not yet known
 
 
 class PlantNode(Node):
@@ -208,9 +205,6 @@ class PlantNode(Node):
                 self.warnings.warn("lockstep_stall", stall.text(), ",".join(stall.missing))
 
     def _watch_graph(self):
-        # an endpoint whose node is not yet known by name (rmw's UNNAMED: its participant's
-        # node list has not arrived) is judged at a later watch, once named: at t = 0 under
-        # load the loop's own path publisher was once taken for a rival
         others = sorted(
             {
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
@@ -233,9 +227,7 @@ class PlantNode(Node):
             del allowed[topics.CLOCK]
         for topic, owners in allowed.items():
             publishers = self.get_publishers_info_by_topic(topic)
-            rivals = sorted(
-                {i.node_name for i in publishers if i.node_name not in owners | {UNNAMED}}
-            )
+            rivals = rival_publishers([i.node_name for i in publishers], owners)
             if rivals and self.mode == "lockstep" and not self.finished:
                 self._fail(
                     f"lockstep: {', '.join(rivals)} also publishes {topic}: another run on this "

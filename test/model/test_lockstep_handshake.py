@@ -4,7 +4,7 @@ who holds robot time back at each sample, the recorder's bounded lag, the last s
 import pytest
 
 from wmr_controller.runtime.lockstep import AckThrottle, command_label
-from wmr_sim.plant import Lockstep
+from wmr_sim.plant import UNNAMED, Lockstep, rival_publishers
 
 T = 20_000_000  # ns, the sample period
 PARTICIPANTS = ("ct_controller", "path_publisher", "recorder")
@@ -148,3 +148,14 @@ def test_complete_is_exactly_nothing_missing_in_any_order_of_events():
             else:
                 ls.acknowledged(rng.choice(PARTICIPANTS[1:]), k * T)
             assert ls.complete() == (ls.current_ns is not None and not ls.missing())
+
+
+def test_a_rival_is_a_named_node_beside_the_owners_and_an_unnamed_endpoint_waits():
+    owners = {"plant_sim", "path_publisher"}
+    assert rival_publishers(["plant_sim", "path_publisher"], owners) == []
+    # rmw names an endpoint's node only once that participant's node list has arrived
+    assert rival_publishers(["plant_sim", UNNAMED, UNNAMED], owners) == []
+    assert rival_publishers(["teleop", UNNAMED, "plant_sim", "teleop", "nav"], owners) == [
+        "nav",
+        "teleop",
+    ]
