@@ -29,6 +29,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import statistics
 import struct
 import subprocess
@@ -556,7 +557,9 @@ def run_phases(run: Path, start: float) -> dict:
 
 def measure_run_sh(tree: str = str(REPO)) -> dict:
     """scripts/run.sh (set up already: only its checks run) for the default scenario, 10 s,
-    and where its seconds went (``run_phases``)."""
+    where its seconds went (``run_phases``), and the CPU seconds of all its processes (user and
+    system; over the machine's cores, the floor of its wall time)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     with tempfile.TemporaryDirectory() as tmp:
         env = {k: v for k, v in os.environ.items() if k not in TREE_VARIABLES}
         env["ROS_DOMAIN_ID"] = str(next_domain())
@@ -571,7 +574,14 @@ def measure_run_sh(tree: str = str(REPO)) -> dict:
         )
         wall = time.perf_counter() - start
         phases = run_phases(Path(tmp) / "run", epoch)
-    return {"seconds": round(wall, 2), "exit": proc.returncode, "phases_s": phases}
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {
+        "seconds": round(wall, 2),
+        "cpu_s": round(cpu, 2),
+        "exit": proc.returncode,
+        "phases_s": phases,
+    }
 
 
 # ---- the run -----------------------------------------------------------------------------------

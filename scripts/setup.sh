@@ -52,7 +52,7 @@ quote_local_setup() {
 # Rebuild only when a file the build installs changed (name, size or mtime): a no-op run of
 # this script then takes ~0.1 s instead of colcon's ~2 s (scripts/run.sh runs it each time).
 sources="$(find wmr_controller wmr_sim config resource setup.py setup.cfg package.xml \
-  -type f ! -path '*/__pycache__/*' -printf '%p %s %T@\n' 2>/dev/null | sort | sha256sum)"
+  -type f ! -path '*/__pycache__/*' -printf '%p %s %T@\n' 2>/dev/null | sort | sha256sum) bytecode"
 built=install/.wmr_sources.sha
 if [[ -f $built && "$(cat "$built")" == "$sources" && -x install/wmr_controller/lib/wmr_controller/plant_sim ]]; then
   quote_local_setup
@@ -62,6 +62,12 @@ fi
 rm -f "$built"
 colcon build --packages-select wmr_controller --base-paths . >/dev/null 2>build.log ||
   { cat build.log >&2; echo "setup: colcon build failed (see build.log)" >&2; exit 1; }
+# the bytecode of the modules the nodes (install/) and run_closed_loop.sh's tools (the source
+# tree, `python -m` from here) import, written once here: with PYTHONDONTWRITEBYTECODE set (as
+# on the development machine) neither colcon nor the imports write it, and each start compiled
+# its modules again (docs/performance.md, Round 7)
+python -m compileall -q -j 0 install/wmr_controller/lib/python3.11/site-packages \
+  wmr_controller wmr_sim >/dev/null
 quote_local_setup
 echo "$sources" >"$built"
 echo "setup: ready (.venv, install/wmr_controller); now: source scripts/env.sh"
