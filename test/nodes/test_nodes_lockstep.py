@@ -135,10 +135,10 @@ def test_a_foreign_command_publisher_is_refused_counted_and_changes_nothing(ros_
     assert np.array_equal(ros, rows[:, [0, 3]])  # bit for bit
 
 
-@pytest.mark.timeout(120)
-def test_a_second_odometry_publisher_ends_a_lockstep_run_naming_it(ros_context):
-    """Another run's plant on the same ROS_DOMAIN_ID would corrupt this one: the plant ends the
-    run (exit code 3) naming the rival and the topic, once the graph knows the rival's name."""
+def _long_run_beside(ros_context, intruder):
+    """The plant of a lockstep run beside the node ``intruder(params)`` builds, once it ended.
+    The plant looks at the graph every GRAPH_PERIOD (1 s) of wall time: a run must last
+    longer than that (30 s of robot time at ~300 us a sample in one process did not always)."""
     duration = 600.0
     params = node_parameters(
         parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": duration}),
@@ -146,12 +146,24 @@ def test_a_second_odometry_publisher_ends_a_lockstep_run_naming_it(ros_context):
         duration,
     )
     nodes = make_nodes(ros_context, params)
-    rival = Node("other_plant", context=ros_context)
-    rival.create_publisher(Odometry, "/odom", 10)
-    executor = executor_with(ros_context, [*nodes.values(), rival])
+    executor = executor_with(ros_context, [*nodes.values(), intruder(params)])
     plant = nodes["plant_sim"]
     assert spin_until(executor, lambda: plant.finished, 60.0)
     executor.shutdown()
+    return plant
+
+
+@pytest.mark.timeout(120)
+def test_a_second_odometry_publisher_ends_a_lockstep_run_naming_it(ros_context):
+    """Another run's plant on the same ROS_DOMAIN_ID would corrupt this one: the plant ends the
+    run (exit code 3) naming the rival and the topic, once the graph knows the rival's name."""
+
+    def rival(_params):
+        node = Node("other_plant", context=ros_context)
+        node.create_publisher(Odometry, "/odom", 10)
+        return node
+
+    plant = _long_run_beside(ros_context, rival)
     assert plant.exit_code == 3, plant.failure
     assert plant.failure == (
         "lockstep: other_plant also publishes /odom: another run on this ROS_DOMAIN_ID would "
@@ -161,22 +173,12 @@ def test_a_second_odometry_publisher_ends_a_lockstep_run_naming_it(ros_context):
 
 @pytest.mark.timeout(120)
 def test_two_controllers_on_one_lockstep_loop_is_a_configuration_error(ros_context):
-    # the plant looks at the graph every GRAPH_PERIOD (1 s) of wall time: a run must last
-    # longer than that (30 s of robot time at ~300 us a sample in one process did not always)
-    duration = 600.0
-    params = node_parameters(
-        parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": duration}),
-        "lockstep",
-        duration,
+    plant = _long_run_beside(
+        ros_context,
+        lambda params: NODE_CLASSES["ct_controller"](
+            context=ros_context, parameter_overrides=overrides(params["ct_controller"])
+        ),
     )
-    nodes = make_nodes(ros_context, params)
-    second = NODE_CLASSES["ct_controller"](
-        context=ros_context, parameter_overrides=overrides(params["ct_controller"])
-    )
-    executor = executor_with(ros_context, [*nodes.values(), second])
-    plant = nodes["plant_sim"]
-    assert spin_until(executor, lambda: plant.finished, 60.0)
-    executor.shutdown()
     assert plant.exit_code == 3 and "2 nodes named ct_controller" in plant.failure, plant.failure
 
 
