@@ -51,6 +51,8 @@ quote_local_setup() {
 }
 # Rebuild only when a file the build installs changed (name, size or mtime): a no-op run of
 # this script then takes ~0.1 s instead of colcon's ~2 s (scripts/run.sh runs it each time).
+# The " bytecode" suffix marks a stamp written after compileall below: an install built by an
+# older setup.sh, without bytecode, is rebuilt once.
 sources="$(find wmr_controller wmr_sim config resource setup.py setup.cfg package.xml \
   -type f ! -path '*/__pycache__/*' -printf '%p %s %T@\n' 2>/dev/null | sort | sha256sum) bytecode"
 built=install/.wmr_sources.sha
