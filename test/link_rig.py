@@ -10,6 +10,7 @@ own state (/odom_raw, before the link) against the analytic reference at the sam
 from __future__ import annotations
 
 import math
+import zlib
 
 import numpy as np
 from nav_msgs.msg import Odometry
@@ -92,7 +93,9 @@ def closed_loop(context, odom_link=None, command_link=None, scenario=None, contr
 
     def link(name, topic_in, topic_out, message_type, extra):
         values = {"input_topic": topic_in, "output_topic": topic_out}
-        values.update(message_type=message_type, seed=hash(name) % 1000, **(extra or {}))
+        values.update(
+            message_type=message_type, seed=zlib.crc32(name.encode()) % 1000, **(extra or {})
+        )
         return LinkNode(name, context=context, parameter_overrides=overrides(values))
 
     nodes = {
@@ -169,6 +172,7 @@ def measure(nodes, obs, executor, settle, seconds):
         "max_mm": math.inf if starved else 1e3 * float(errors.max()),
         "zero_torque_samples": (ctrl.core.zero_samples - zeros)
         / max(1, ctrl.core.samples - samples),
+        "samples": ctrl.core.samples - samples,
         "plant_zero_effort": sum(e == (0.0, 0.0) for e in efforts) / max(1, len(efforts)),
         "odometry_refused": ctrl.warnings.counts["odometry_backwards"] - backwards,
         "start_ns": start,

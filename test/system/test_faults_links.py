@@ -132,6 +132,31 @@ ATTEMPTS = 3  # measurements of a segment at most, while a node stalls in it
 RECOVERED_MM = 20.0  # back on the path: the law's transient margin of the bound below
 
 
+def zero_samples_bound(samples: int, drop_rate: float, losses: int, risk: float = 1e-6) -> int:
+    """The fewest zero-torque samples k with P(more than k) <= ``risk``, when each of
+    ``samples`` odometry messages is lost independently at ``drop_rate`` and the watchdog
+    zeroes a sample whose last ``losses`` messages were all lost. Exact, by a walk over the
+    run of losses in a row (capped at ``losses``), started from its stationary law: the
+    segment starts in the middle of the link's sequence."""
+    p, m = drop_rate, losses
+    run = [(1 - p) * p**j for j in range(m)] + [p**m]  # P(run = j), j = m: m or more
+    law = {(j, 0): w for j, w in enumerate(run)}  # (run, zeros so far) -> probability
+    for _ in range(samples):
+        step = {}
+        for (j, z), w in law.items():
+            lost = min(j + 1, m)
+            key = (lost, z + (lost == m))
+            step[key] = step.get(key, 0.0) + w * p
+            step[(0, z)] = step.get((0, z), 0.0) + w * (1 - p)
+        law = step
+    above = 1.0
+    for k in range(samples + 1):
+        above -= sum(w for (_, z), w in law.items() if z == k)
+        if above <= risk:
+            return k
+    return samples
+
+
 def on_time(row) -> bool:
     """No node went without a tick for more than LATE during the segment."""
     return max(row["controller_gap_max_ms"], row["plant_gap_max_ms"]) < LATE
@@ -213,7 +238,9 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
     # node-time budget B = input_timeout - delay - (the gaps beyond their periods), a trip
     # takes floor(B / T) losses in a row: the fraction p^floor(B/T) of the samples at a drop
     # rate p (0.1 % at 50 % on time, B = 10 T). Rows where that is under 0.5 % are checked
-    # against 2 %; the others (a loaded machine, 80 % drop, jitter) are reported above.
+    # against the count that independent losses exceed once in a million segments
+    # (zero_samples_bound: a fixed 2 % failed when 11 odometry messages in a row were lost);
+    # the others (a loaded machine, 80 % drop, jitter) are reported above.
     settings_of = dict(SWEEP)
     for r in checked:
         link = settings_of[r["label"]]
@@ -222,7 +249,9 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
         late_s = 1e-3 * (r["controller_gap_max_ms"] + r["plant_gap_max_ms"]) - 2 * T
         losses = math.floor((INPUT_TIMEOUT - link.get("delay", 0.0) - late_s) / T + 1e-9)
         if losses >= 1 and link.get("drop_rate", 0.0) ** losses <= 0.005:
-            assert r["zero_torque_samples"] < 0.02, (r, losses)
+            zeros = round(r["zero_torque_samples"] * r["samples"])
+            most = zero_samples_bound(r["samples"], link.get("drop_rate", 0.0), losses)
+            assert zeros <= most, (r, losses, most)
     # How the error grows with delay and loss (the robot leads the reference by v times the
     # odometry's age at use), and what the prediction removes of it, are asserted on the
     # seeded virtual-time loop (test/runtime/test_virtual_loop.py), where the ages are exact:
