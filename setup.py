@@ -30,7 +30,18 @@ except ModuleNotFoundError as _exc:
 gc.enable()
 
 if __name__ == "__main__":
-    sys.exit(_main())
+{tail}"""
+
+TAIL = "    sys.exit(_main())\n"
+# a node: main returns once its node is destroyed (its DDS participant deleted) and rclpy is
+# shut down; the interpreter's teardown would only free memory, 0.11 s of every node's exit
+NODE_TAIL = """\
+    _code = _main()
+    if not isinstance(_code, int):
+        sys.exit(_code)
+    from wmr_controller.common.process import exit_without_teardown
+
+    exit_without_teardown(_code)
 """
 
 
@@ -59,6 +70,7 @@ class InstallScripts(install_scripts):
                 target=target,
                 module=module,
                 function=function,
+                tail=NODE_TAIL if module.endswith("_node") else TAIL,
             )
             self.write_script(name, text)
 

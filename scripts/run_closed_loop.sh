@@ -65,7 +65,14 @@ fi
 
 # ---- validate everything before touching anything --------------------------------------------
 staging="$(mktemp -d)" || fail "cannot create a temporary folder"
-trap 'rm -rf "$staging"' EXIT
+report_pid=""
+trap '[[ -n $report_pid ]] && kill "$report_pid" 2>/dev/null; rm -rf "$staging"' EXIT
+# the report's process first: its imports (matplotlib, ~0.7 s of CPU) take the core that
+# scenario_params leaves idle rather than the nodes' start (docs/performance.md, Round 8); it
+# waits for the run's status and learns the run's folder from the link $staging/run
+nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
+  --when-ready "$staging/.run_status" &
+report_pid=$!
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $record -eq 1 ]] && extra+=(--recording)
 [[ $live -eq 1 ]] && extra+=(--live)
@@ -87,6 +94,7 @@ output="$(cd "$output" && pwd)"
 mv "$staging/params.yaml" "$output/params.yaml"
 params="$output/params.yaml"
 [[ -n "${latest:-}" ]] && ln -sfn "$output" "$latest"
+ln -s "$output" "$staging/run"
 
 # ---- the nodes -------------------------------------------------------------------------------
 names=(); pids=()
@@ -114,19 +122,14 @@ collect() {  # exit codes of every node, by name (after stop_all); the first to 
     wait "${pids[$i]}" 2>/dev/null; codes+=("${names[$i]}=$?")
   done
 }
-report_pid=""
-prepare_report() {  # the report's process, started with the nodes: its imports overlap the run
-  nice -n 10 python -m wmr_controller.tools.run_report "$output" --when-ready "$output/.run_status" &
-  report_pid=$!
-}
 report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report
   if [[ -z "$report_pid" ]]; then
     python -m wmr_controller.tools.run_report "$output" --status "$1" "${codes[@]}"; return
   fi
-  printf '%s\n' "$1" "${codes[@]}" >"$output/.run_status.tmp"
-  mv "$output/.run_status.tmp" "$output/.run_status"
+  printf '%s\n' "$1" "${codes[@]}" >"$staging/.run_status.tmp"
+  mv "$staging/.run_status.tmp" "$staging/.run_status"
   wait "$report_pid"; local rc=$?
-  rm -f "$output/.run_status"
+  report_pid=""
   return $rc
 }
 interrupted() {
@@ -142,7 +145,6 @@ sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
 start path_publisher
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
 start plant_sim
-prepare_report
 echo "run_closed_loop: $clock run of $scenario in $output"
 
 # the first node to end ends the run: the plant at its duration (exit 0), or a failure

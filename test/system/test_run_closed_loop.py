@@ -34,7 +34,12 @@ pytestmark = pytest.mark.skipif(
 
 
 def run_script(tmp_path, *args, timeout=120):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    """The script on a fresh domain, its temporary folder under ``<tmp_path>.tmp``: when it
+    has exited, no process of it is left (the nodes, the report started before validation)
+    and its staging folder is gone."""
+    scratch = tmp_path.with_name(tmp_path.name + ".tmp")
+    scratch.mkdir(exist_ok=True)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()), TMPDIR=str(scratch))
     proc = subprocess.run(
         ["bash", str(SCRIPT), "--output", str(tmp_path), *args],
         env=env,
@@ -42,10 +47,10 @@ def run_script(tmp_path, *args, timeout=120):
         text=True,
         timeout=timeout,
     )
-    leftovers = subprocess.run(
-        ["pgrep", "-f", f"params-file {tmp_path}/params.yaml"], capture_output=True, text=True
-    ).stdout.split()
-    assert not leftovers, f"orphan processes {leftovers}"
+    for pattern in (f"params-file {tmp_path}/params.yaml", str(scratch)):
+        leftovers = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
+        assert not leftovers.stdout.split(), f"orphan processes {leftovers.stdout.split()}"
+    assert not list(scratch.iterdir()), "the staging folder was left behind"
     return proc
 
 
@@ -63,6 +68,7 @@ def test_lockstep_run_recorded_report_equals_offline(tmp_path, scenario):
     proc = run_script(tmp_path, "--scenario", str(path), "--duration", "4", "--clock", "lockstep")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "max|e|" in proc.stdout
+    assert f"wrote {tmp_path}/report/metrics.json" in proc.stdout  # the run's folder, by name
     controller = json.loads((tmp_path / "controller_metrics.json").read_text())
     report = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert controller["samples"] == report["samples"] == 201

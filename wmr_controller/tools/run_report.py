@@ -28,6 +28,7 @@ from pathlib import Path
 
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.process import exit_without_teardown
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.tools.cli import Parser, UsageError, option
@@ -230,6 +231,8 @@ def main(argv=None) -> int:
         if not lines or lines[0] not in STATUSES:
             return 1  # the run's script is gone (or wrote nonsense): nothing to report to
         args.status, args.codes = lines[0], lines[1:]
+        if args.run.is_symlink():  # run_closed_loop's link to the run's folder: name the folder
+            args.run = Path(os.readlink(args.run))
     codes = {}
     for item in args.codes:
         name, _, code = item.partition("=")
@@ -245,4 +248,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # the last step of every run: its plots are written and closed, its forked copies waited
+    # for; the interpreter's teardown of matplotlib and numpy would add 0.15-0.25 s
+    exit_without_teardown(main())

@@ -1,0 +1,28 @@
+"""The end of a process whose work is done: out without the interpreter's teardown."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+
+
+def exit_without_teardown(code: int) -> None:
+    """Flush Python's and C's output streams, then ``os._exit(code)``.
+
+    For a process that has released what it holds itself (a node: its node destroyed, which
+    deletes its DDS participant, and rclpy shut down; a report: its files written and closed):
+    the interpreter's teardown then only frees memory, and costs a node 0.11 s of its exit
+    (docs/performance.md, Round 8). Exit handlers (``atexit``) do not run: not for a process
+    that relies on them.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):  # closed or replaced: nothing to flush
+            pass
+    try:
+        ctypes.CDLL(None).fflush(None)  # rcutils' log lines when it writes to a buffered stdout
+    except (AttributeError, OSError):
+        pass
+    os._exit(code)
