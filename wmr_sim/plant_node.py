@@ -41,7 +41,7 @@ from wmr_controller.runtime.lockstep import READY
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_sim.integrator import RobotState
 from wmr_sim.model import DiffDriveModel
-from wmr_sim.plant import Lockstep, PlantSimulator, rival_publishers
+from wmr_sim.plant import UNNAMED, Lockstep, PlantSimulator, rival_publishers
 from wmr_sim.plant_params import STATE_UNITS, plant_spec
 from wmr_sim.robot_file import robot_from_parameters
 
@@ -209,7 +209,7 @@ class PlantNode(Node):
             {
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                 for info in self.get_publishers_info_by_topic(topics.WHEEL_COMMANDS)
-                if info.node_name != self.controller
+                if info.node_name not in (self.controller, UNNAMED)  # UNNAMED: see rival_publishers
             }
         )
         if others:
