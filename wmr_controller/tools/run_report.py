@@ -232,7 +232,7 @@ def main(argv=None) -> int:
             return 1  # the run's script is gone (or wrote nonsense): nothing to report to
         args.status, args.codes = lines[0], lines[1:]
         if args.run.is_symlink():  # run_closed_loop's link to the run's folder: name the folder
-            args.run = Path(os.readlink(args.run))
+            args.run = args.run.parent / os.readlink(args.run)  # (a relative target: from there)
     codes = {}
     for item in args.codes:
         name, _, code = item.partition("=")
