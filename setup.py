@@ -17,7 +17,7 @@ import sys
 
 gc.disable()  # the imports make no garbage worth a collection: ~10 % of a start's CPU
 try:
-    from {module} import {function} as _main
+{head}    from {module} import {function} as _main
 except ModuleNotFoundError as _exc:
     _here = os.path.dirname(os.path.realpath(__file__))  # <install>/<pkg>/lib/<pkg>
     _root = os.path.normpath(os.path.join(_here, *[os.pardir] * 4))
@@ -33,6 +33,13 @@ if __name__ == "__main__":
 {tail}"""
 
 TAIL = "    sys.exit(_main())\n"
+# a node: SIGINT/SIGTERM are caught before its imports (a background job of a script starts
+# with SIGINT ignored: a Ctrl-C while it started was lost); run_node polls the request
+NODE_HEAD = """\
+    from wmr_controller.common.stop import catch_stop_signals
+
+    catch_stop_signals()
+"""
 # a node: main returns once its node is destroyed (its DDS participant deleted) and rclpy is
 # shut down; the interpreter's teardown would only free memory, 0.11 s of every node's exit
 NODE_TAIL = """\
@@ -70,6 +77,7 @@ class InstallScripts(install_scripts):
                 target=target,
                 module=module,
                 function=function,
+                head=NODE_HEAD if module.endswith("_node") else "",
                 tail=NODE_TAIL if module.endswith("_node") else TAIL,
             )
             self.write_script(name, text)

@@ -104,13 +104,21 @@ start() {  # start NAME ARGS...: a node in the background, its log in logs/NAME.
     >"$output/logs/$name.log" 2>&1 &
   names+=("$name"); pids+=($!)
 }
-stop_all() {  # continue stopped ones, SIGINT, then SIGKILL after 5 s (checked every 20 ms)
-  for pid in "${pids[@]}"; do kill -CONT "$pid" 2>/dev/null; kill -INT "$pid" 2>/dev/null; done
+stuck=()
+stop_all() {  # continue stopped ones, SIGTERM; 5 s later (checked every 20 ms) the ones still
+  # running write their threads' stacks into their log (SIGUSR1, common/stop.py), then SIGKILL.
+  # Not SIGINT: bash starts its background jobs with SIGINT ignored, and a node still starting
+  # Python, before its launcher catches the stop signals, would lose it and run on
+  for pid in "${pids[@]}"; do kill -CONT "$pid" 2>/dev/null; kill -TERM "$pid" 2>/dev/null; done
   for _ in $(seq 250); do
     alive=0; for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
     [[ $alive -eq 0 ]] && break; sleep 0.02
   done
-  for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null; done
+  for i in "${!pids[@]}"; do kill -0 "${pids[$i]}" 2>/dev/null && stuck+=("$i"); done
+  [[ ${#stuck[@]} -eq 0 ]] && return
+  for i in "${stuck[@]}"; do kill -USR1 "${pids[$i]}" 2>/dev/null; done
+  sleep 0.3
+  for i in "${stuck[@]}"; do kill -KILL "${pids[$i]}" 2>/dev/null; done
 }
 codes=(); ended=""; ended_name=""; ended_code=0
 collect() {  # exit codes of every node, by name (after stop_all); the first to end, first
@@ -119,7 +127,11 @@ collect() {  # exit codes of every node, by name (after stop_all); the first to 
   [[ -n "${ended:-}" ]] && codes+=("$ended_name=$ended_code")
   for i in "${!pids[@]}"; do
     [[ ${pids[$i]} == "${ended:-}" ]] && continue
-    wait "${pids[$i]}" 2>/dev/null; codes+=("${names[$i]}=$?")
+    wait "${pids[$i]}" 2>/dev/null; local code=$?; codes+=("${names[$i]}=$code")
+    if [[ $code -eq 137 && " ${stuck[*]} " == *" $i "* ]]; then  # its reason, for the report
+      echo "had not stopped 5 s after SIGTERM: killed (its threads' stacks are above)" \
+        >>"$output/logs/${names[$i]}.log"
+    fi
   done
 }
 report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report

@@ -33,13 +33,13 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def run_script(tmp_path, *args, timeout=120):
+def run_script(tmp_path, *args, timeout=120, env=None):
     """The script on a fresh domain, its temporary folder under ``<tmp_path>.tmp``: when it
     has exited, no process of it is left (the nodes, the report started before validation)
     and its staging folder is gone."""
     scratch = tmp_path.with_name(tmp_path.name + ".tmp")
     scratch.mkdir(exist_ok=True)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()), TMPDIR=str(scratch))
+    env = dict(env or os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()), TMPDIR=str(scratch))
     proc = subprocess.run(
         ["bash", str(SCRIPT), "--output", str(tmp_path), *args],
         env=env,
@@ -204,6 +204,43 @@ def test_ctrl_c_prints_the_metrics_of_what_ran(tmp_path):
         ["pgrep", "-f", f"params-file {tmp_path}/run/params.yaml"], capture_output=True, text=True
     ).stdout.split()
     assert not leftovers
+
+
+STUBBORN_NODE = """
+import faulthandler, signal, time
+signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a node whose stop never comes
+faulthandler.register(signal.SIGUSR1, all_threads=True)
+while True:
+    time.sleep(0.1)
+"""
+
+
+@pytest.mark.timeout(180)
+def test_a_node_that_does_not_stop_is_killed_and_named_with_its_stacks(tmp_path):
+    """A path_publisher that ignores the stop: 5 s after SIGTERM the script has it write its
+    threads' stacks into its log and kills it, and says so at the end of that log."""
+    fake = tmp_path.with_name(tmp_path.name + ".bin")
+    fake.mkdir()
+    (fake / "stubborn.py").write_text(STUBBORN_NODE)
+    ros2 = fake / "ros2"  # `ros2 run wmr_controller EXE ARGS...`: the install, but one node
+    ros2.write_text(
+        "#!/bin/bash\n"
+        f"[[ $3 == path_publisher ]] && exec {sys.executable} {fake}/stubborn.py\n"
+        f'exe=$3; shift 3; exec {INSTALL}/"$exe" "$@"\n'
+    )
+    ros2.chmod(0o755)
+    env = dict(os.environ, PATH=f"{fake}:{os.environ['PATH']}", ROS_DISTRO="jazzy")
+    quick = fake / "quick.yaml"  # the plant gives up on the missing reference after 1 s
+    quick.write_text("plant_sim:\n  ros__parameters:\n    lockstep.start_timeout: 1.0\n")
+    args = ("--clock", "realtime", "--duration", "1", "--no-record", "--params-file", str(quick))
+    proc = run_script(tmp_path / "run", *args, env=env)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    # the plant ends the run naming the node it waited for, shown with the end of its log
+    assert "plant_sim exited with 3: lockstep: never got ready: path_publisher" in proc.stderr
+    assert "path_publisher was killed by SIGKILL; the end of its log:" in proc.stderr
+    assert "had not stopped 5 s after SIGTERM: killed" in proc.stderr.splitlines()[-1]
+    log = (tmp_path / "run" / "logs" / "path_publisher.log").read_text()
+    assert "most recent call first" in log and "stubborn.py" in log  # its stack, then why
 
 
 @pytest.mark.timeout(180)

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import os
 import sys
+import threading
+from collections.abc import Callable
 
 
 def exit_without_teardown(code: int) -> None:
@@ -26,3 +29,22 @@ def exit_without_teardown(code: int) -> None:
     except (AttributeError, OSError):
         pass
     os._exit(code)
+
+
+def exit_unless_cancelled(seconds: float, code: Callable[[], int], what: str) -> threading.Timer:
+    """A started daemon timer: unless cancelled within ``seconds``, it writes on stderr that
+    ``what`` did not finish, with the stack of every thread, then ``exit_without_teardown(code())``.
+
+    For the last step of a process whose results are written (a node's teardown: DDS deletes
+    its participant), which must not keep the process from ending with its own code.
+    """
+
+    def expire():
+        print(f"{what} did not finish within {seconds:g} s: exiting without it", file=sys.stderr)
+        faulthandler.dump_traceback(all_threads=True)
+        exit_without_teardown(code())
+
+    timer = threading.Timer(seconds, expire)
+    timer.daemon = True
+    timer.start()
+    return timer

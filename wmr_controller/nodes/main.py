@@ -6,7 +6,6 @@ import ctypes
 import gc
 import os
 import re
-import signal
 import sys
 import tempfile
 import time
@@ -16,6 +15,9 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+
+from wmr_controller.common.process import exit_unless_cancelled
+from wmr_controller.common.stop import catch_stop_signals
 
 
 def make_executor(kind: str = "events", context=None):
@@ -98,6 +100,10 @@ def apply_realtime_scheduling(node) -> None:
 
 
 MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
+# the spin's slice: a stop signal is seen at its end (EventsExecutor runs no Python signal
+# handler while it waits), so a node stops at most this long after SIGINT or SIGTERM
+STOP_POLL_S = 0.05
+TEARDOWN_S = 2.0  # the executor, the node and rclpy shut down: ~0.02 s (docs/performance.md)
 
 
 def _drain(executor, node, seconds: float, idle_slices: int = 2) -> None:
@@ -143,6 +149,9 @@ def run_node(
     if wants_help(argv):
         print(help_text(node_class, argv))
         return 0
+    stop = catch_stop_signals()  # caught already by the node's launcher (setup.py)
+    if stop.requested:  # asked to stop while it imported: nothing to undo
+        return 0
     use_dds_profile()
     if not init_or_report(name, argv):
         return 2
@@ -153,17 +162,9 @@ def run_node(
         rclpy.try_shutdown()
         return 2
     apply_realtime_scheduling(node)
-    stop = Future()
-
-    def request_stop(signum, _frame=None):
-        if not stop.done():
-            stop.set_result(signum)
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    done = getattr(node, "done", None)
-    if done is not None:
-        done.add_done_callback(lambda _f: request_stop("done"))
+    # the node's end: its own (``done``, a Future the executor completes) or a stop signal,
+    # which only sets a flag (common/stop.py) read between slices of the spin
+    done = getattr(node, "done", None) or Future()
     # WMR_EXECUTOR=single selects the SingleThreadedExecutor (for comparisons in bench/)
     executor = make_executor(os.environ.get("WMR_EXECUTOR", executor_kind))
     # The objects built so far live as long as the node: keep the cyclic GC off them, so its
@@ -173,17 +174,23 @@ def run_node(
     executor.add_node(node)
     try:
         if hasattr(node, "run"):  # a node with its own blocking work (the player)
-            node.run(should_stop=stop.done)
+            node.run(should_stop=lambda: stop.requested)
         else:
-            while not stop.done() and rclpy.ok():
-                executor.spin_until_future_complete(stop, timeout_sec=0.25)
+            while not stop.requested and not done.done() and rclpy.ok():
+                executor.spin_until_future_complete(done, timeout_sec=STOP_POLL_S)
             _drain(executor, node, drain)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if on_exit is not None:
             on_exit(node)
+        # what the node makes is written: a teardown stuck in DDS cannot change it, and must
+        # not keep the node from ending with its code
+        stuck = exit_unless_cancelled(
+            TEARDOWN_S, lambda: getattr(node, "exit_code", 0), f"{name}: the teardown"
+        )
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()
+        stuck.cancel()
     return getattr(node, "exit_code", 0)
