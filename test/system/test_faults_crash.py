@@ -138,8 +138,19 @@ def test_controller_sigkill_then_restart(ros_context, processes, tmp_path):
     e = np.array([list(m.position) for _, m in new[:50]])
     # consecutive samples (a tick the loaded machine skipped is no sample: nothing integrates)
     assert all(a < b for (a, _), (b, _) in zip(new, new[1:50], strict=False))
+
+    def faulted_between(a, b):  # a zero command of a tick between two published samples: a
+        # sample that refused its input (odometry older than input_timeout on a loaded
+        # machine); the law restarts from its reset state at the next good one
+        # (runtime/controller.py). A command's label holds its tick's clock read, the stamp
+        # of that tick's /tracking_error
+        return any(a < t < b and effort == (0.0, 0.0) for t, effort in obs.command_ticks)
+
     for k in range(len(z) - 1):  # the reconstruction obeys the law's own update
-        expected = integral_after(z[k], e[k], states[k][1]) + T * e[k + 1]
+        if faulted_between(new[k][0], new[k + 1][0]):
+            expected = T * e[k + 1]  # z = 0, then this sample's step
+        else:
+            expected = integral_after(z[k], e[k], states[k][1]) + T * e[k + 1]
         assert np.allclose(z[k + 1], expected, rtol=1e-6, atol=1e-9), k
     data = json.loads(metrics.read_text())
     unseen = data["samples"] - data["zero_torque_samples"] - len(new)  # before we matched
