@@ -42,13 +42,34 @@ CIRCLE_FAST = {
 }
 
 
-def test_tick_stats_count_missed_ticks_and_overruns():
-    stats = TickStats(0.002)
-    stats.intervals = [0.002, 0.0041, 0.0059, 0.0021, 0.0029, 0.0031]  # 1, 2, 3, 1, 1, 2 periods
-    stats.compute = [0.0001, 0.0025, 0.001, 0.002, 0.0020001]
+@pytest.mark.parametrize("keep", [100, 3])
+def test_tick_stats_count_missed_ticks_and_overruns(keep):
+    """Sample instants (ns on the node's clock) on a 2 ms grid with 4 of its 11 instants
+    skipped, some late by up to 0.1 ms, counted past ``keep`` too; an overrun is a
+    computation longer than the period."""
+    stats = TickStats(0.002, keep=keep)
+    instants_ms = [0.0, 2.0, 6.1, 12.0, 14.1, 17.9, 20.1]  # 0, 2, 6, 12, 14, 18, 20 answered
+    compute = [0.0001, 0.0025, 0.001, 0.002, 0.0020001, 0.0001, 0.0001]
+    for t_ms, c in zip(instants_ms, compute, strict=True):
+        stats.add(round(t_ms * 1e6), c)
     summary = stats.summary()
-    assert summary["missed_ticks"] == 0 + 1 + 2 + 0 + 0 + 1
-    assert summary["overruns"] == 2
+    assert summary["missed_ticks"] == 4  # 4, 8, 10, 16
+    assert summary["overruns"] == (2 if keep == 100 else 1)
+    assert summary["jitter"]["n"] == min(keep, 6)
+    assert summary["jitter"]["max_ms"] == pytest.approx(5.9 - 2.0)
+
+
+def test_tick_stats_a_late_tick_then_one_on_time_skips_nothing():
+    """rcl keeps a timer's ticks on its grid: a tick 1.2 periods late and the next one on
+    time answer every instant (an interval of 2.2 periods, then one of 0.8)."""
+    stats = TickStats(0.02)
+    for t_ms in (0.0, 20.0, 64.0, 80.0, 100.0):  # 40 or 60 ms answered at 64 ms
+        stats.add(round(t_ms * 1e6), 0.001)
+    assert stats.summary()["missed_ticks"] == 1  # the other one
+    stats = TickStats(0.02)
+    for t_ms in (0.0, 20.0, 52.0, 60.0, 80.0):  # 40 ms answered 12 ms late, 60 on time
+        stats.add(round(t_ms * 1e6), 0.001)
+    assert stats.summary()["missed_ticks"] == 0
 
 
 def odometry_sources(messages):

@@ -15,6 +15,9 @@ from pathlib import Path
 import pytest
 from conftest import fresh_domain_id
 
+from wmr_controller.nodes.cdr import read_command
+from wmr_controller.recording.bag_reader import BagReader
+from wmr_controller.runtime.lockstep import parse_command_label
 from wmr_controller.sim.closed_loop import run_scenario
 from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.sim.scenario import load_scenario
@@ -116,6 +119,7 @@ def test_realtime_and_fast_runs_finish_green_and_their_tables_agree(tmp_path, cl
             assert report["metrics"][axis][key] == pytest.approx(
                 controller["metrics"][axis][key], rel=1e-12, abs=1e-15
             ), (axis, key)
+    check_skipped_instants(tmp_path / "bag", controller, proc.stdout)
     if clock == "fast":
         # fast mode's plant does not wait for the controller: on a loaded machine it skips
         # samples (the run says how many it ran), so no bound against offline holds there
@@ -129,6 +133,32 @@ def test_realtime_and_fast_runs_finish_green_and_their_tables_agree(tmp_path, cl
     for axis in ("x", "y"):
         measured = controller["metrics"][axis]["max_abs"]
         assert abs(measured - offline[axis]["max_abs"]) <= bound, (axis, measured, offline)
+
+
+def check_skipped_instants(bag, controller, stdout):
+    """The sample instants the controller's timer skipped from its first odometry on, read
+    again from the recorded commands' labels (each names the instant it answers, on the
+    controller's clock), are the count in its metrics, and the terminal says it whenever it
+    is not zero; none of those commands is missing from the bag."""
+    timing = controller["timing"]
+    instants = []
+    for m in BagReader(bag):
+        if m.topic == "/wheel_effort_controller/commands":
+            instants.append(parse_command_label(read_command(m.data)[0])[1])
+    assert instants == sorted(instants)
+    timed = [t for t in instants if t >= timing["from_ns"]]
+    # the timer's instants lie on its grid (plus their lateness): those between the first
+    # and the last that no command answers
+    skipped = round((timed[-1] - timed[0]) / 20_000_000) + 1 - len(timed)
+    line = next(x for x in stdout.splitlines() if x.startswith("controller: "))
+    assert (f"; {timing['missed_ticks']} sample instants skipped" in line) == (
+        timing["missed_ticks"] > 0
+    ), line
+    if timed[0] == timing["from_ns"]:  # the recorder had matched the controller by then
+        assert len(timed) == timing["samples"]
+        assert timing["missed_ticks"] == skipped
+    else:  # realtime does not wait for that match (only for the recorder's /odom)
+        assert timing["missed_ticks"] >= skipped
 
 
 def test_bad_option_is_one_line_and_exit_2(tmp_path):

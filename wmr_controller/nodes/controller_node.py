@@ -194,7 +194,8 @@ class ControllerNode(Node):
             # stamped t_k, or when the command acts (prediction)
             err = self._error.encode(result.error_ns, out.error, out.error_rate, out.tau3)
             self.err_pub.publish(err)
-        self.stats.add(start, time.perf_counter() - start)
+        if self.core.odometry is not None:  # timed from the loop's start, not its wait
+            self.stats.add(now_ns, time.perf_counter() - start)
 
     def _matched(self) -> bool:
         """Ready for t = 0: the plant's odometry and clock seen, our commands matched to it."""

@@ -6,22 +6,26 @@ import numpy as np
 
 
 class TickStats:
-    """Per tick: wall interval between tick *starts* vs the period (jitter), and compute time
-    (so a slow computation shows as compute time and overruns, not as jitter)."""
+    """Per sample: the interval between sample instants on the node's clock vs the period
+    (jitter; the wall clock in realtime, robot time on /clock), and compute time (so a slow
+    computation shows as compute time and overruns, not as jitter)."""
 
     def __init__(self, period: float, keep: int = 100_000):
         self.period = period
         self.keep = keep
         self.intervals: list[float] = []
         self.compute: list[float] = []
-        self._last_wall = None
+        self.samples = 0  # over the whole run, beyond ``keep``
+        self._first_ns = self._last_ns = None
 
-    def add(self, wall_start: float, compute_seconds: float) -> None:
-        """A tick that began at ``wall_start`` (time.perf_counter()) and computed for
-        ``compute_seconds``."""
-        if self._last_wall is not None and len(self.intervals) < self.keep:
-            self.intervals.append(wall_start - self._last_wall)
-        self._last_wall = wall_start
+    def add(self, sample_ns: int, compute_seconds: float) -> None:
+        """A sample at ``sample_ns`` on the node's clock that computed for ``compute_seconds``."""
+        if self._last_ns is None:
+            self._first_ns = sample_ns
+        elif len(self.intervals) < self.keep:
+            self.intervals.append((sample_ns - self._last_ns) / 1e9)
+        self._last_ns = sample_ns
+        self.samples += 1
         if len(self.compute) < self.keep:
             self.compute.append(compute_seconds)
 
@@ -38,13 +42,23 @@ class TickStats:
             }
 
         jitter = [abs(i - self.period) for i in self.intervals]
-        # rcl timers skip the ticks they are too late for: an interval of k periods is k - 1
-        # missed ticks; an overrun is a sample whose computation took longer than the period
-        missed = sum(max(0, round(i / self.period) - 1) for i in self.intervals)
+        # an overrun is a sample whose computation took longer than the period
         overruns = sum(c > self.period for c in self.compute)
         return {
+            "from_ns": self._first_ns,  # the first sample timed (int: exact)
+            "samples": self.samples,
             "jitter": pct(jitter),
             "compute": pct(self.compute),
-            "missed_ticks": int(missed),
+            "missed_ticks": self.missed(),
             "overruns": int(overruns),
         }
+
+    def missed(self) -> int:
+        """Sample instants skipped: an rcl timer keeps its ticks on the grid of its period and
+        skips those it is too late for, so the instants between the first sample and the last
+        that none answered. Counted over the whole span, not interval by interval: a tick late
+        by over half a period followed by one on time is no skip."""
+        if self._first_ns is None:
+            return 0
+        span = round((self._last_ns - self._first_ns) / 1e9 / self.period)
+        return max(0, span + 1 - self.samples)

@@ -126,6 +126,12 @@ def controller_metrics(run: Path) -> list[str]:
     lines = [
         f"controller: {data['samples']} samples, {data['zero_torque_samples']} with zero torque"
     ]
+    skipped = (data.get("timing") or {}).get("missed_ticks", 0)
+    if skipped:
+        lines[0] += (
+            f"; {skipped} sample instants skipped: its timer ran too late for them"
+            " (a loaded machine; a lockstep run waits instead)"
+        )
     window = data.get("metrics_window", "")
     lines.append(f"tracking error at the controller's samples{window}:")
     lines.append(
