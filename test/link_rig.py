@@ -155,6 +155,7 @@ def measure(nodes, obs, executor, settle, seconds):
     a segment in which the plant published nothing has infinite gaps and errors."""
     ctrl = nodes["ct_controller"]
     segment_start, ticks = obs.now(), len(ctrl.stats.intervals)
+    ctrl.core.odometry_arrival_age_max_ns = 0  # a running max: this segment's from here
     spin_for(executor, settle)
     start, samples, zeros = obs.now(), ctrl.core.samples, ctrl.core.zero_samples
     backwards = ctrl.warnings.counts["odometry_backwards"]
@@ -162,12 +163,17 @@ def measure(nodes, obs, executor, settle, seconds):
     end = obs.now()
     errors = obs.position_errors(start, end)
     efforts = [e for t, e in obs.efforts if start <= t < end]
-    plant_ticks = np.diff([t for t, _ in obs.truth if segment_start <= t < end]) / NS
+    plant_stamps = [t for t, _ in obs.truth if segment_start <= t < end]
+    plant_ticks = np.diff(plant_stamps) / NS
     starved = len(errors) < 2
     return {
         # how late the nodes ran (a loaded machine): the longest gaps between their ticks [ms]
         "controller_gap_max_ms": 1e3 * max(ctrl.stats.intervals[ticks:], default=math.inf),
         "plant_gap_max_ms": math.inf if starved else 1e3 * float(plant_ticks.max()),
+        "plant_stamps_ns": plant_stamps,  # of its odometry, before the link
+        # the age of each odometry when the controller took it: link delay, transport, and
+        # how late the link and the controller's callback ran
+        "odometry_arrival_age_max_ms": 1e-6 * ctrl.core.odometry_arrival_age_max_ns,
         "rms_mm": math.inf if starved else 1e3 * float(np.sqrt(np.mean(errors**2))),
         "max_mm": math.inf if starved else 1e3 * float(errors.max()),
         "zero_torque_samples": (ctrl.core.zero_samples - zeros)

@@ -13,6 +13,7 @@ docs/reliability.md quotes. The rig itself: test/link_rig.py.
 import math
 import time
 
+import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
@@ -157,6 +158,31 @@ def zero_samples_bound(samples: int, drop_rate: float, losses: int, risk: float 
     return samples
 
 
+def losses_to_trip(stamps_ns, arrival_age_max_ms, timeout=INPUT_TIMEOUT) -> int:
+    """The fewest odometry messages lost in a row that can leave a sample's odometry older
+    than ``timeout``: the least k with W_k + A > timeout, W_k the longest span of k + 1
+    consecutive intervals of ``stamps_ns`` and A the largest age of an odometry when the
+    controller took it."""
+    s = np.asarray(stamps_ns, dtype=np.int64)
+    budget_ns = timeout * NS - arrival_age_max_ms * 1e6
+    for k in range(len(s) - 1):
+        if (s[k + 1 :] - s[: len(s) - k - 1]).max() > budget_ns:
+            return k
+    return len(s)  # not even the whole segment lost would
+
+
+def test_losses_to_trip_counts_the_plants_late_ticks_and_the_arrival_age():
+    """Odometry every 20 ms taken 100 ms old: a 200 ms watchdog needs 5 lost in a row
+    (6 intervals span 120 ms, 120 + 100 > 200); one tick 20 ms late makes it 4; taken 181 ms
+    old, 0 (one interval already exceeds the 19 ms left)."""
+    on_time = [20_000_000 * i for i in range(50)]
+    late = on_time[:20] + [t + 20_000_000 for t in on_time[20:]]
+    assert losses_to_trip(on_time, 100.0) == 5
+    assert losses_to_trip(late, 100.0) == 4
+    assert losses_to_trip(on_time, 181.0) == 0
+    assert losses_to_trip(on_time[:3], 100.0) == 3  # the segment cannot trip at all
+
+
 def on_time(row) -> bool:
     """No node went without a tick for more than LATE during the segment."""
     return max(row["controller_gap_max_ms"], row["plant_gap_max_ms"]) < LATE
@@ -233,11 +259,15 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
     speed = CIRCLE["trajectory"]["speed"]
     bound_mm = 1e3 * (speed * (INPUT_TIMEOUT + COMMAND_TIMEOUT + T) + 0.02)
     assert all(r["max_mm"] < bound_mm for r in checked), checked
-    # the watchdogs trip when the odometry in use is older than input_timeout: its age is the
-    # link's delay, k periods for k samples lost in a row, and how late the nodes ran. On a
-    # node-time budget B = input_timeout - delay - (the gaps beyond their periods), a trip
-    # takes floor(B / T) losses in a row: the fraction p^floor(B/T) of the samples at a drop
-    # rate p (0.1 % at 50 % on time, B = 10 T). Rows where that is under 0.5 % are checked
+    # the watchdogs trip when the odometry in use is older than input_timeout. A sample at
+    # t uses the last odometry taken, s; the next one the plant sent, s', had not been
+    # taken: t < s' + (its age when taken, at most the segment's measured maximum A). With
+    # the k messages between them lost, s' - s <= W_k, the longest span of k + 1 consecutive
+    # plant intervals (measured), so the age t - s < W_k + A: a trip takes at least the
+    # fewest losses in a row k for which W_k + A exceeds input_timeout. A and W hold every
+    # way the machine ran late (the plant's ticks, the link's release, the controller's
+    # callback), measured, not modelled (a model of the nodes' gaps missed the link's
+    # lateness: 4 trips at 100 ms delay, no loss). Rows where p^k is under 0.5 % are checked
     # against the count that independent losses exceed once in a million segments
     # (zero_samples_bound: a fixed 2 % failed when 11 odometry messages in a row were lost);
     # the others (a loaded machine, 80 % drop, jitter) are reported above.
@@ -246,8 +276,7 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
         link = settings_of[r["label"]]
         if link.get("jitter") or link.get("reorder_rate"):
             continue  # an age of no fixed bound
-        late_s = 1e-3 * (r["controller_gap_max_ms"] + r["plant_gap_max_ms"]) - 2 * T
-        losses = math.floor((INPUT_TIMEOUT - link.get("delay", 0.0) - late_s) / T + 1e-9)
+        losses = losses_to_trip(r["plant_stamps_ns"], r["odometry_arrival_age_max_ms"])
         if losses >= 1 and link.get("drop_rate", 0.0) ** losses <= 0.005:
             zeros = round(r["zero_torque_samples"] * r["samples"])
             most = zero_samples_bound(r["samples"], link.get("drop_rate", 0.0), losses)

@@ -146,6 +146,8 @@ class TrackingController:
         self.answered_ns: int | None = None  # the odometry stamp last answered (odom trigger)
         self.metrics = TrackingMetrics()
         self.odometry_age_max_ns = 0  # of the odometry each controlled sample used
+        # of each accepted odometry when it was taken: the transport, and how late it ran
+        self.odometry_arrival_age_max_ns = 0
         self.samples = 0
         self.zero_samples = 0
         self._told_infeasible = False
@@ -195,6 +197,7 @@ class TrackingController:
                 "odometry_backwards", "odometry refused: stamp older than the previous one"
             )
         self.odometry = odom
+        self.odometry_arrival_age_max_ns = max(self.odometry_arrival_age_max_ns, now_ns - stamp_ns)
         return None
 
     def accept_reference(self, reference: Reference) -> None:
