@@ -70,6 +70,10 @@ def test_tick_stats_a_late_tick_then_one_on_time_skips_nothing():
     for t_ms in (0.0, 20.0, 52.0, 60.0, 80.0):  # 40 ms answered 12 ms late, 60 on time
         stats.add(round(t_ms * 1e6), 0.001)
     assert stats.summary()["missed_ticks"] == 0
+    stats = TickStats(0.02)
+    for t_ms in (12.0, 40.0, 60.0, 80.0, 100.0):  # 0 answered 12 ms late, 20 skipped
+        stats.add(round(t_ms * 1e6), 0.001)
+    assert stats.summary()["missed_ticks"] == 1
 
 
 def odometry_sources(messages):

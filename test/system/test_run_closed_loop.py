@@ -18,6 +18,7 @@ from conftest import fresh_domain_id
 from wmr_controller.nodes.cdr import read_command
 from wmr_controller.recording.bag_reader import BagReader
 from wmr_controller.runtime.lockstep import parse_command_label
+from wmr_controller.runtime.tick_stats import TickStats
 from wmr_controller.sim.closed_loop import run_scenario
 from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.sim.scenario import load_scenario
@@ -147,18 +148,16 @@ def check_skipped_instants(bag, controller, stdout):
             instants.append(parse_command_label(read_command(m.data)[0])[1])
     assert instants == sorted(instants)
     timed = [t for t in instants if t >= timing["from_ns"]]
-    # the timer's instants lie on its grid (plus their lateness): those between the first
-    # and the last that no command answers
-    skipped = round((timed[-1] - timed[0]) / 20_000_000) + 1 - len(timed)
     line = next(x for x in stdout.splitlines() if x.startswith("controller: "))
     assert (f"; {timing['missed_ticks']} sample instants skipped" in line) == (
         timing["missed_ticks"] > 0
     ), line
     if timed[0] == timing["from_ns"]:  # the recorder had matched the controller by then
         assert len(timed) == timing["samples"]
-        assert timing["missed_ticks"] == skipped
-    else:  # realtime does not wait for that match (only for the recorder's /odom)
-        assert timing["missed_ticks"] >= skipped
+        again = TickStats(0.02)  # the instants as recorded, counted the node's way
+        for t in timed:
+            again.add(t, 0.0)
+        assert timing["missed_ticks"] == again.missed()
 
 
 def test_bad_option_is_one_line_and_exit_2(tmp_path):

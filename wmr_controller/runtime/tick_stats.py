@@ -15,7 +15,8 @@ class TickStats:
         self.keep = keep
         self.intervals: list[float] = []
         self.compute: list[float] = []
-        self.samples = 0  # over the whole run, beyond ``keep``
+        self.samples = 0
+        self._instants: list[int] = []  # on the node's clock [ns], the first ``keep``
         self._first_ns = self._last_ns = None
 
     def add(self, sample_ns: int, compute_seconds: float) -> None:
@@ -26,6 +27,8 @@ class TickStats:
             self.intervals.append((sample_ns - self._last_ns) / 1e9)
         self._last_ns = sample_ns
         self.samples += 1
+        if len(self._instants) < self.keep:
+            self._instants.append(sample_ns)
         if len(self.compute) < self.keep:
             self.compute.append(compute_seconds)
 
@@ -55,10 +58,16 @@ class TickStats:
 
     def missed(self) -> int:
         """Sample instants skipped: an rcl timer keeps its ticks on the grid of its period and
-        skips those it is too late for, so the instants between the first sample and the last
-        that none answered. Counted over the whole span, not interval by interval: a tick late
-        by over half a period followed by one on time is no skip."""
-        if self._first_ns is None:
+        skips those it is too late for, so the grid's instants between the first sample and
+        the last that none answered. The grid's phase is the median of the samples' (most run
+        on time) and a tick is never early (a quarter period of jitter allowed), so a late
+        first or last sample, or a late tick followed by one on time, is counted right."""
+        if not self._instants:
             return 0
-        span = round((self._last_ns - self._first_ns) / 1e9 / self.period)
-        return max(0, span + 1 - self.samples)
+        period_ns = self.period * 1e9
+        t = np.asarray(self._instants, dtype=np.int64) - self._first_ns  # the first ``keep``
+        phase = float(np.median((t + period_ns / 2) % period_ns - period_ns / 2))
+        first, last = np.floor(
+            (np.array([0, self._last_ns - self._first_ns]) - phase) / period_ns + 0.25
+        )
+        return max(0, int(last - first) + 1 - self.samples)
