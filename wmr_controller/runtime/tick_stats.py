@@ -16,8 +16,7 @@ class TickStats:
         self.intervals: list[float] = []
         self.compute: list[float] = []
         self.samples = 0
-        self._instants: list[int] = []  # on the node's clock [ns], the first ``keep``
-        self._first_ns = self._last_ns = None
+        self._first_ns = self._last_ns = None  # on the node's clock [ns]
 
     def add(self, sample_ns: int, compute_seconds: float) -> None:
         """A sample at ``sample_ns`` on the node's clock that computed for ``compute_seconds``."""
@@ -27,8 +26,6 @@ class TickStats:
             self.intervals.append((sample_ns - self._last_ns) / 1e9)
         self._last_ns = sample_ns
         self.samples += 1
-        if len(self._instants) < self.keep:
-            self._instants.append(sample_ns)
         if len(self.compute) < self.keep:
             self.compute.append(compute_seconds)
 
@@ -62,10 +59,10 @@ class TickStats:
         the last that none answered. The grid's phase is the median of the samples' (most run
         on time) and a tick is never early (a quarter period of jitter allowed), so a late
         first or last sample, or a late tick followed by one on time, is counted right."""
-        if not self._instants:
+        if self._first_ns is None:
             return 0
         period_ns = self.period * 1e9
-        t = np.asarray(self._instants, dtype=np.int64) - self._first_ns  # the first ``keep``
+        t = np.cumsum([0.0, *self.intervals]) * 1e9  # the kept instants, from the first
         phase = float(np.median((t + period_ns / 2) % period_ns - period_ns / 2))
         first, last = np.floor(
             (np.array([0, self._last_ns - self._first_ns]) - phase) / period_ns + 0.25
