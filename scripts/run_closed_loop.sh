@@ -120,14 +120,26 @@ stop_all() {  # continue stopped ones, SIGTERM; 5 s later (checked every 20 ms) 
   sleep 0.3
   for i in "${stuck[@]}"; do kill -KILL "${pids[$i]}" 2>/dev/null; done
 }
+stopped=()
+note_stopped() {  # the nodes stopped (SIGSTOP, a debugger) as the run ends, before stop_all
+  # continues them: a stopped process can hold the others up, and the verdict names it
+  stopped=()
+  for i in "${!pids[@]}"; do
+    local state; state=$(sed 's/^.*) //' "/proc/${pids[$i]}/stat" 2>/dev/null | cut -c1)
+    [[ $state == [Tt] ]] && stopped+=("$i")
+  done
+}
 codes=(); ended=""; ended_name=""; ended_code=0
-collect() {  # exit codes of every node, by name (after stop_all); the first to end, first
+collect() {  # exit codes of every node, by name (after stop_all); the first to end, first;
+  # NAME=CODE:stopped for one note_stopped found stopped
   codes=()
   # (wait -n -p unsets its variable when a signal interrupts it)
   [[ -n "${ended:-}" ]] && codes+=("$ended_name=$ended_code")
   for i in "${!pids[@]}"; do
     [[ ${pids[$i]} == "${ended:-}" ]] && continue
-    wait "${pids[$i]}" 2>/dev/null; local code=$?; codes+=("${names[$i]}=$code")
+    wait "${pids[$i]}" 2>/dev/null; local code=$?; local item="${names[$i]}=$code"
+    [[ " ${stopped[*]} " == *" $i "* ]] && item+=":stopped"
+    codes+=("$item")
     if [[ $code -eq 137 && " ${stuck[*]} " == *" $i "* ]]; then  # its reason, for the report
       echo "had not stopped 5 s after SIGTERM: killed (its threads' stacks are above)" \
         >>"$output/logs/${names[$i]}.log"
@@ -147,7 +159,7 @@ report() {  # the verdict, the metrics of what ran, the bag (repaired if need be
 interrupted() {
   trap - INT TERM
   echo "run_closed_loop: interrupted; stopping the nodes" >&2
-  stop_all; collect; report interrupted; exit 130
+  note_stopped; stop_all; collect; report interrupted; exit 130
 }
 trap interrupted INT TERM
 
@@ -164,5 +176,5 @@ wait -n -p ended "${pids[@]}" 2>/dev/null; ended_code=$?
 for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$i]}; done
 status=completed
 [[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"
-stop_all; collect
+note_stopped; stop_all; collect
 report "$status"

@@ -92,6 +92,9 @@ def test_a_dead_or_stalled_participant_ends_the_run_named(tmp_path, victim, how)
     assert len(verdict) == 1, stderr
     # one line naming who is missing (the stalled or dead one) and the robot time
     assert victim in verdict[0] and re.search(r"t = \d+\.\d{3} s", verdict[0]), verdict[0]
+    if how == "SIGSTOP":  # a stopped process can hold up another's answer (a stopped recorder
+        # once did path_publisher's): the script names the stopped one whoever the plant missed
+        assert f"{victim} was stopped" in verdict[0], verdict[0]
     # the bag is closed (or repaired): a reader of its own opens it with a summary
     with open(next((output / "bag").glob("*.mcap")), "rb") as stream:
         summary = make_reader(stream).get_summary()

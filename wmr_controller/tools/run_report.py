@@ -73,19 +73,32 @@ def tail(log: Path, n: int = LOG_TAIL) -> list[str]:
         return []
 
 
-def verdict(run: Path, status: str, codes: dict[str, int]) -> tuple[int, list[str]]:
-    """(exit code, lines for the terminal)."""
+def stopped_note(stopped: list[str]) -> str:
+    """What the verdict adds for nodes found stopped as the run ended (a stopped process can
+    hold up the others: the one the plant waited for is then not always the stopped one)."""
+    if not stopped:
+        return ""
+    verb = "was" if len(stopped) == 1 else "were"
+    return f" ({', '.join(stopped)} {verb} stopped: SIGSTOP or a debugger)"
+
+
+def verdict(
+    run: Path, status: str, codes: dict[str, int], stopped: list[str] = ()
+) -> tuple[int, list[str]]:
+    """(exit code, lines for the terminal); ``stopped``: the nodes found stopped at the end."""
     logs = run / "logs"
     out = []
     if status == "interrupted":
         return 130, ["run_closed_loop: interrupted: the metrics below cover what ran"]
     first = next(iter(codes), None)
+    note = stopped_note([n for n in stopped if n != first])
     if status == "failed" and first is not None:
         reason = last_error(logs / f"{first}.log") or "no reason in its log"
         if not re.search(r"t = \d", reason):
             reason += robot_time(run)
-        out.append(f"run_closed_loop: {first} {describe_exit(codes[first])}: {reason}")
+        out.append(f"run_closed_loop: {first} {describe_exit(codes[first])}: {reason}{note}")
         named = [n for n in codes if n != first and n in reason]
+        named += [n for n in stopped if n != first and n not in named]
         for name in named or [n for n in codes if n != first and codes[n] > 128]:
             out.append(f"  {name} {describe_exit(codes[name])}; the end of its log:")
             out += [f"    {line}" for line in tail(logs / f"{name}.log")]
@@ -94,7 +107,8 @@ def verdict(run: Path, status: str, codes: dict[str, int]) -> tuple[int, list[st
     if bad:
         for name, code in bad.items():
             reason = last_error(logs / f"{name}.log") or "no reason in its log"
-            out.append(f"run_closed_loop: {name} {describe_exit(code)}: {reason}")
+            out.append(f"run_closed_loop: {name} {describe_exit(code)}: {reason}{note}")
+            note = ""
         return 1, out
     return 0, out
 
@@ -200,6 +214,19 @@ def wait_for_run(path: Path, poll: float = 0.02) -> list[str] | None:
     return path.read_text().split()
 
 
+def parse_codes(items: list[str]) -> tuple[dict[str, int], list[str]]:
+    """``NODE=CODE`` items (``NODE=CODE:stopped``: found stopped as the run ended), in order:
+    ({node: code}, [stopped nodes]); a code that is not a number counts as 1."""
+    codes, stopped = {}, []
+    for item in items:
+        name, _, code = item.partition("=")
+        code, _, state = code.partition(":")
+        codes[name] = int(code) if code.lstrip("-").isdigit() else 1
+        if state == "stopped":
+            stopped.append(name)
+    return codes, stopped
+
+
 def build_parser() -> Parser:
     parser = Parser(
         "run_report",
@@ -219,7 +246,9 @@ def build_parser() -> Parser:
            help="import the report's modules now, then wait for FILE (the status and the "
            "NODE=EXIT_CODE items, one a line; written when the run ended) and report; gives up "
            "when the process that started it is gone")  # fmt: skip
-    parser.add_argument("codes", nargs="*", help="NODE=EXIT_CODE, the first node to end first")
+    parser.add_argument("codes", nargs="*",
+                        help="NODE=EXIT_CODE, the first node to end first; NODE=EXIT_CODE:stopped "
+                        "for one found stopped (SIGSTOP) as the run ended")  # fmt: skip
     return parser
 
 
@@ -239,12 +268,9 @@ def main(argv=None) -> int:
         args.status, args.codes = lines[0], lines[1:]
         if args.run.is_symlink():  # run_closed_loop's link to the run's folder: name the folder
             args.run = args.run.parent / os.readlink(args.run)  # (a relative target: from there)
-    codes = {}
-    for item in args.codes:
-        name, _, code = item.partition("=")
-        codes[name] = int(code) if code.lstrip("-").isdigit() else 1
+    codes, stopped = parse_codes(args.codes)
     bag_rc, bag_lines = finish_bag(args.run, codes)  # first: the verdict reads the bag's time
-    rc, lines = verdict(args.run, args.status, codes)
+    rc, lines = verdict(args.run, args.status, codes, stopped)
     if lines:
         print("\n".join(lines), file=sys.stderr if rc else sys.stdout)
     print("\n".join(controller_metrics(args.run)))

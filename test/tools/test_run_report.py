@@ -1,0 +1,49 @@
+"""run_report's verdict: the node that ended the run, its reason and the robot time, and the
+nodes the script found stopped (SIGSTOP) as the run ended, from the exit-code items."""
+
+from wmr_controller.tools.run_report import parse_codes, verdict
+
+PLANT_ERROR = (
+    "[ERROR] [1.0] [plant_sim]: lockstep: no answer from path_publisher for 3.0 s at t = 2.200 s"
+)
+
+
+def run_folder(tmp_path, logs: dict[str, str]):
+    (tmp_path / "logs").mkdir()
+    for name, text in logs.items():
+        (tmp_path / "logs" / f"{name}.log").write_text(text + "\n")
+    return tmp_path
+
+
+def test_exit_code_items_keep_their_order_and_say_who_was_stopped():
+    codes, stopped = parse_codes(
+        ["plant_sim=3", "recorder=143:stopped", "ct_controller=0", "path_publisher=x"]
+    )
+    assert list(codes.items()) == [
+        ("plant_sim", 3),
+        ("recorder", 143),
+        ("ct_controller", 0),
+        ("path_publisher", 1),
+    ]
+    assert stopped == ["recorder"]
+
+
+def test_the_verdict_names_a_stopped_node_beside_the_one_the_plant_waited_for(tmp_path):
+    run = run_folder(tmp_path, {"plant_sim": PLANT_ERROR, "recorder": "[INFO] recording"})
+    codes, stopped = parse_codes(["plant_sim=3", "recorder=143:stopped", "path_publisher=0"])
+    rc, lines = verdict(run, "failed", codes, stopped)
+    assert rc == 1
+    assert lines[0] == (
+        "run_closed_loop: plant_sim exited with 3: lockstep: no answer from path_publisher "
+        "for 3.0 s at t = 2.200 s (recorder was stopped: SIGSTOP or a debugger)"
+    )
+    # the tails of the one named by the plant and of the stopped one follow
+    tails = [line.split()[0] for line in lines[1:] if not line.startswith("    ")]
+    assert tails == ["path_publisher", "recorder"]
+
+
+def test_no_stopped_node_no_note(tmp_path):
+    run = run_folder(tmp_path, {"plant_sim": PLANT_ERROR})
+    codes, stopped = parse_codes(["plant_sim=3", "recorder=143", "path_publisher=0"])
+    rc, lines = verdict(run, "failed", codes, stopped)
+    assert rc == 1 and lines[0].endswith("at t = 2.200 s") and "stopped" not in lines[0]
