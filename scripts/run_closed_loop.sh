@@ -104,11 +104,17 @@ start() {  # start NAME ARGS...: a node in the background, its log in logs/NAME.
     >"$output/logs/$name.log" 2>&1 &
   names+=("$name"); pids+=($!)
 }
-stuck=()
+stuck=(); stopped=()
 stop_all() {  # continue stopped ones, SIGTERM; 5 s later (checked every 20 ms) the ones still
   # running write their threads' stacks into their log (SIGUSR1, common/stop.py), then SIGKILL.
   # Not SIGINT: bash starts its background jobs with SIGINT ignored, and a node still starting
-  # Python, before its launcher catches the stop signals, would lose it and run on
+  # Python, before its launcher catches the stop signals, would lose it and run on.
+  # The ones found stopped (SIGSTOP, a debugger) are noted first: a stopped process can hold
+  # the others up, and the verdict names it
+  for i in "${!pids[@]}"; do
+    local state; state=$(sed 's/^.*) //' "/proc/${pids[$i]}/stat" 2>/dev/null | cut -c1)
+    [[ $state == [Tt] ]] && stopped+=("$i")
+  done
   for pid in "${pids[@]}"; do kill -CONT "$pid" 2>/dev/null; kill -TERM "$pid" 2>/dev/null; done
   for _ in $(seq 250); do
     alive=0; for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
@@ -120,18 +126,9 @@ stop_all() {  # continue stopped ones, SIGTERM; 5 s later (checked every 20 ms) 
   sleep 0.3
   for i in "${stuck[@]}"; do kill -KILL "${pids[$i]}" 2>/dev/null; done
 }
-stopped=()
-note_stopped() {  # the nodes stopped (SIGSTOP, a debugger) as the run ends, before stop_all
-  # continues them: a stopped process can hold the others up, and the verdict names it
-  stopped=()
-  for i in "${!pids[@]}"; do
-    local state; state=$(sed 's/^.*) //' "/proc/${pids[$i]}/stat" 2>/dev/null | cut -c1)
-    [[ $state == [Tt] ]] && stopped+=("$i")
-  done
-}
 codes=(); ended=""; ended_name=""; ended_code=0
 collect() {  # exit codes of every node, by name (after stop_all); the first to end, first;
-  # NAME=CODE:stopped for one note_stopped found stopped
+  # NAME=CODE:stopped for one stop_all found stopped
   codes=()
   # (wait -n -p unsets its variable when a signal interrupts it)
   [[ -n "${ended:-}" ]] && codes+=("$ended_name=$ended_code")
@@ -159,7 +156,7 @@ report() {  # the verdict, the metrics of what ran, the bag (repaired if need be
 interrupted() {
   trap - INT TERM
   echo "run_closed_loop: interrupted; stopping the nodes" >&2
-  note_stopped; stop_all; collect; report interrupted; exit 130
+  stop_all; collect; report interrupted; exit 130
 }
 trap interrupted INT TERM
 
@@ -176,5 +173,5 @@ wait -n -p ended "${pids[@]}" 2>/dev/null; ended_code=$?
 for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$i]}; done
 status=completed
 [[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"
-note_stopped; stop_all; collect
+stop_all; collect
 report "$status"

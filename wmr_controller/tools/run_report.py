@@ -24,6 +24,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from wmr_controller.common.constants import NS
@@ -83,7 +84,7 @@ def stopped_note(stopped: list[str]) -> str:
 
 
 def verdict(
-    run: Path, status: str, codes: dict[str, int], stopped: list[str] = ()
+    run: Path, status: str, codes: dict[str, int], stopped: Sequence[str] = ()
 ) -> tuple[int, list[str]]:
     """(exit code, lines for the terminal); ``stopped``: the nodes found stopped at the end."""
     logs = run / "logs"
@@ -91,14 +92,15 @@ def verdict(
     if status == "interrupted":
         return 130, ["run_closed_loop: interrupted: the metrics below cover what ran"]
     first = next(iter(codes), None)
-    note = stopped_note([n for n in stopped if n != first])
+    stopped = [n for n in stopped if n != first]  # (the first to end was not)
+    note = stopped_note(stopped)
     if status == "failed" and first is not None:
         reason = last_error(logs / f"{first}.log") or "no reason in its log"
         if not re.search(r"t = \d", reason):
             reason += robot_time(run)
         out.append(f"run_closed_loop: {first} {describe_exit(codes[first])}: {reason}{note}")
         named = [n for n in codes if n != first and n in reason]
-        named += [n for n in stopped if n != first and n not in named]
+        named += [n for n in stopped if n not in named]
         for name in named or [n for n in codes if n != first and codes[n] > 128]:
             out.append(f"  {name} {describe_exit(codes[name])}; the end of its log:")
             out += [f"    {line}" for line in tail(logs / f"{name}.log")]
