@@ -7,8 +7,9 @@ Sections (``--only``): ``ceiling`` a bare rclpy ping-pong (Float64MultiArray rou
 one process and two); ``lockstep`` the three nodes in lockstep (T = 20 ms, 1 ms RK4 steps,
 figure-eight) in one process (real-time factor, wall and CPU us per sample: the CPU figure
 is what a sample costs whatever else loads the machine) and as processes with the recorder
-(factor, CPU of the four processes per sample, each and summed, the odometry-to-command
-latency from the DDS source timestamps of /odom t_k and of the command answering it);
+(factor and CPU of the four processes per sample, each and summed, with nothing else on the
+loop's topics; then observed: the odometry-to-command latency from the DDS source timestamps
+of /odom t_k and of the command answering it, taken by a fifth process, which slows the loop);
 ``jitter`` the controller's tick jitter in realtime, idle and under a CPU hog on every core,
 with and without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
 process start to its first message, and ``scripts/run.sh`` (after set-up) for the 10 s
@@ -306,22 +307,28 @@ class _Observer:
         }
 
 
-def _start_nodes(tree_root: Path, params: dict, names, tmp: Path, env_extra=None):
+def _start_nodes(tree_root: Path, params: dict, names, tmp: Path, env_extra=None, logs=False):
+    """The nodes as processes on ``params``; ``logs``: each one's output in ``tmp/<name>.log``."""
     from wmr_controller.tools.scenario_params import params_file_text  # noqa: PLC0415
 
     pfile = tmp / "params.yaml"
     pfile.write_text(params_file_text(params))
     exe = tree_root / "install" / "wmr_controller" / "lib" / "wmr_controller"
     env = dict(os.environ, **(env_extra or {}))
-    return [
-        subprocess.Popen(
-            [str(exe / name), "--ros-args", "--params-file", str(pfile)],
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+    procs = []
+    for name in names:
+        out = open(tmp / f"{name}.log", "w") if logs else subprocess.DEVNULL  # noqa: SIM115
+        procs.append(
+            subprocess.Popen(
+                [str(exe / name), "--ros-args", "--params-file", str(pfile)],
+                env=env,
+                stdout=out,
+                stderr=subprocess.STDOUT if logs else subprocess.DEVNULL,
+            )
         )
-        for name in names
-    ]
+        if logs:
+            out.close()  # the child has its own copy
+    return procs
 
 
 def _steal_ms() -> float:
@@ -353,16 +360,25 @@ def _stop(procs):
             p.kill()
 
 
-def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = str(REPO)) -> dict:
-    """path_publisher, ct_controller, plant_sim and the recorder as processes; observed
-    (``priority``: SCHED_FIFO for the loop's critical path, the plant and the controller)."""
+ROBOT_TIME_LOG = re.compile(r"\[(\d+\.\d+)\] \[plant_sim\]: (robot time starts|finished at)")
+
+
+def measure_lockstep_processes(
+    duration: float, priority: int = 0, tree: str = str(REPO), observed: bool = True
+) -> dict:
+    """path_publisher, ct_controller, plant_sim and the recorder as processes (``priority``:
+    SCHED_FIFO for the loop's critical path, the plant and the controller). ``observed``: a
+    node of this process takes /odom and the commands for the odometry-to-command latency;
+    that is a fifth process on the same two cores and two deliveries more a sample, which
+    slows the loop it measures, so unobserved the real-time factor and the CPU per sample come
+    from plant_sim's log (the wall-clock stamps rcutils gives its "robot time starts" and
+    "finished at" lines) and /proc, and nothing else takes a message of the loop."""
+    if not observed:
+        return _lockstep_processes_unobserved(duration, tree)
     import rclpy  # noqa: PLC0415
     from nodes_harness import executor_with  # noqa: PLC0415
 
-    from wmr_controller.sim.scenario import parse_scenario  # noqa: PLC0415
-    from wmr_controller.tools.scenario_params import node_parameters  # noqa: PLC0415
-
-    params = node_parameters(parse_scenario(SCENARIO), "lockstep", duration, recording=True)
+    params = _lockstep_params(duration)
     params["plant_sim"]["min_odom_subscribers"] += 1  # the observer sees every sample
     if priority:
         for name in ("ct_controller", "plant_sim"):
@@ -374,8 +390,9 @@ def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = s
         rclpy.init(context=ctx, domain_id=domain)
         observer = _Observer(ctx)
         ex = executor_with(ctx, [observer.node], "single")
-        names = ("recorder", "path_publisher", "ct_controller", "plant_sim")
-        procs = _start_nodes(Path(tree), params, names, Path(tmp), {"ROS_DOMAIN_ID": str(domain)})
+        procs = _start_nodes(
+            Path(tree), params, LOOP_PROCESSES, Path(tmp), {"ROS_DOMAIN_ID": str(domain)}
+        )
         first = last = None  # (samples seen, CPU s of the four processes) while the plant runs
         deadline = time.monotonic() + duration * 5 + 60
         try:
@@ -399,15 +416,69 @@ def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = s
             _stop(procs)
         out = observer.lockstep_figures()
         if first and last and last[0] > first[0]:
-            n = last[0] - first[0]
-            per = [(b - a) / n * 1e6 for a, b in zip(first[1], last[1], strict=True)]
-            out["cpu_us_per_sample"] = round(sum(per))
-            out["cpu_us_per_sample_by_process"] = {
-                name: round(us) for name, us in zip(names, per, strict=True)
-            }
+            out.update(_cpu_figures(first[1], last[1], last[0] - first[0]))
         out["plant_exit"] = procs[-1].returncode
         ex.shutdown()
         rclpy.shutdown(context=ctx)
+    return out
+
+
+LOOP_PROCESSES = ("recorder", "path_publisher", "ct_controller", "plant_sim")
+
+
+def _lockstep_params(duration: float) -> dict:
+    from wmr_controller.sim.scenario import parse_scenario  # noqa: PLC0415
+    from wmr_controller.tools.scenario_params import node_parameters  # noqa: PLC0415
+
+    return node_parameters(parse_scenario(SCENARIO), "lockstep", duration, recording=True)
+
+
+def _cpu_figures(cpu_before, cpu_after, samples: float) -> dict:
+    per = [(b - a) / samples * 1e6 for a, b in zip(cpu_before, cpu_after, strict=True)]
+    return {
+        "cpu_us_per_sample": round(sum(per)),
+        "cpu_us_per_sample_by_process": {
+            name: round(us) for name, us in zip(LOOP_PROCESSES, per, strict=True)
+        },
+    }
+
+
+def _lockstep_processes_unobserved(duration: float, tree: str) -> dict:
+    """The four processes alone: the CPU of each read from /proc when the plant's log says
+    robot time started and last before it says it finished, over the samples of that wall
+    time at the run's mean rate."""
+    params = _lockstep_params(duration)
+    period = params["plant_sim"]["publish_period"]
+    with tempfile.TemporaryDirectory() as tmp:
+        params["recorder"]["output"] = str(Path(tmp) / "bag")
+        env = {"ROS_DOMAIN_ID": str(next_domain())}
+        procs = _start_nodes(Path(tree), params, LOOP_PROCESSES, Path(tmp), env, logs=True)
+        plant_log = Path(tmp) / "plant_sim.log"
+        first = last = None  # (monotonic s, CPU s of the four processes) while robot time runs
+        deadline = time.monotonic() + duration * 5 + 60
+        try:
+            while procs[-1].poll() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+                said = {m[2] for m in ROBOT_TIME_LOG.finditer(plant_log.read_text())}
+                cpu = _cpu_seconds(procs)
+                if cpu is None or "robot time starts" not in said or "finished at" in said:
+                    continue
+                first = first or (time.monotonic(), cpu)
+                last = (time.monotonic(), cpu)
+        finally:
+            _stop(procs)
+        stamps = {m[2]: float(m[1]) for m in ROBOT_TIME_LOG.finditer(plant_log.read_text())}
+    if len(stamps) < 2 or not (first and last and last[0] > first[0]):
+        code = procs[-1].returncode
+        return {"error": f"plant_sim's log has no robot time start and end (exit {code})"}
+    wall = stamps["finished at"] - stamps["robot time starts"]
+    out = {
+        "samples": round(duration / period) + 1,
+        "real_time_factor": round(duration / wall, 1),
+        "wall_us_per_sample": round(wall / (duration / period) * 1e6),
+    }
+    out.update(_cpu_figures(first[1], last[1], (last[0] - first[0]) / wall * duration / period))
+    out["plant_exit"] = procs[-1].returncode
     return out
 
 
@@ -660,7 +731,11 @@ def main(argv=None):
             result["lockstep_one_process"] = compare(
                 trees, "lockstep_in_process", repeat, duration=duration
             )
+            # unobserved: the speed and the CPU; observed (a fifth process): the latency
             result["lockstep_processes_recorded"] = compare(
+                trees, "lockstep_processes", repeat, duration=duration, observed=False
+            )
+            result["lockstep_processes_recorded_observed"] = compare(
                 trees, "lockstep_processes", repeat, duration=duration
             )
             # the same with the plant and the controller on SCHED_FIFO (thread_priority 80)

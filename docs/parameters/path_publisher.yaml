@@ -184,6 +184,19 @@ path_publisher:
         bounds<>:
         - 0.1
         - 3600.0
+    lag:
+      type: double
+      default_value: 0.0
+      description: 'Lockstep, while no plan has come: robot time may run this far
+        ahead of the last /odom handled, as far as the windows cover (0: it waits
+        for this node at every sample). At most 998 samples (the /odom history then
+        keeps 1000); 0 when a planner takes part in the handshake (a plan ends the
+        lag, with a warning) [s]'
+      read_only: true
+      validation:
+        bounds<>:
+        - 0.0
+        - 3600.0
   plan:
     max_speed:
       type: double

@@ -108,6 +108,7 @@ def nav_run(
     start = start_pose(plan, D) if start is None else start
     params = node_parameters(_scenario(law, start, max_time), "lockstep", max_time)
     params["plant_sim"]["lockstep.participants"].append("nav_client")
+    params["path_publisher"]["lockstep.lag"] = 0.0  # a planner: each sample waits for its checks
     params["plant_sim"]["min_odom_subscribers"] = 4  # controller, path publisher, client, us
     params["path_publisher"].update(path_params or {})
     nodes = make_nodes(context, params)

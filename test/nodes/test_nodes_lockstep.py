@@ -5,7 +5,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from nav_msgs.msg import Odometry  # noqa: E402
+from nav_msgs.msg import Odometry, Path  # noqa: E402
 from nodes_harness import NODE_CLASSES, executor_with, make_nodes, overrides, spin_until  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
@@ -265,22 +265,28 @@ def test_a_lockstep_sample_without_its_reference_waits_and_says_why(ros_context)
 
 
 @pytest.mark.timeout(60)
-def test_the_path_publisher_allows_robot_time_only_through_the_odometry_it_handled(ros_context):
+@pytest.mark.parametrize("lag_s", [0.0, 0.1])
+def test_the_path_publisher_allows_robot_time_only_through_the_odometry_it_handled(
+    ros_context, lag_s
+):
     """Its windows cover 2 s ahead, but robot time may pass a sample only once the path
-    publisher has handled that sample's /odom: it says "ready" allowing nothing (-1), and
-    before its first /odom no acknowledgement allows t >= 0 (the window it publishes at
-    start-up used to allow its whole 2 s: a starved path publisher then missed the first
-    samples, and its windows came at other robot times than offline)."""
+    publisher has handled that sample's /odom, plus ``lockstep.lag`` while no plan has come
+    (its checks change nothing then): it says "ready" allowing nothing (-1), and before its
+    first /odom no acknowledgement allows t >= 0 (the window it publishes at start-up used to
+    allow its whole 2 s: a starved path publisher then missed the first samples, and its
+    windows came at other robot times than offline). A plan ends the lag, said once."""
     from rosgraph_msgs.msg import Clock  # noqa: PLC0415
     from sensor_msgs.msg import TimeReference  # noqa: PLC0415
     from trajectory_msgs.msg import JointTrajectory  # noqa: PLC0415
 
     from wmr_controller.common import topics  # noqa: PLC0415
+    from wmr_controller.nodes.plan_msgs import path_from_poses  # noqa: PLC0415
     from wmr_controller.nodes.qos import contract_qos, matched_both_ways  # noqa: PLC0415
     from wmr_controller.runtime.lockstep import ALLOW, READY  # noqa: PLC0415
 
     scenario = parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 2.0})
     params = node_parameters(scenario, "lockstep", 2.0)
+    params["path_publisher"]["lockstep.lag"] = lag_s
     path = NODE_CLASSES["path_publisher"](
         context=ros_context, parameter_overrides=overrides(params["path_publisher"])
     )
@@ -289,6 +295,7 @@ def test_the_path_publisher_allows_robot_time_only_through_the_odometry_it_handl
     plant = Node("plant_sim", context=ros_context)  # stands in for it: /clock, /odom, the acks
     plant.create_publisher(Clock, topics.CLOCK, 10)
     odom_pub = plant.create_publisher(Odometry, topics.ODOM, contract_qos(topics.ODOM))
+    plan_pub = plant.create_publisher(Path, topics.PLAN, contract_qos(topics.PLAN))
     windows, acks = [], []
     qos = contract_qos(topics.DESIRED_TRAJECTORY)
     plant.create_subscription(JointTrajectory, topics.DESIRED_TRAJECTORY, windows.append, qos)
@@ -305,12 +312,27 @@ def test_the_path_publisher_allows_robot_time_only_through_the_odometry_it_handl
     assert spin_until(executor, lambda: matched_both_ways(odom_pub, readers), 10.0)
     spin_until(executor, lambda: False, 0.3)  # whatever else it would say before a sample
     assert all(t < 0 for _, t in acks), acks
+    window = windows[-1]  # its last point but one: the last sample it covers
+    covered_ns = stamp_to_ns(window.header.stamp) + stamp_to_ns(window.points[-2].time_from_start)
+    lag_ns = round(lag_s * 1e9)
     msg = Odometry()
     msg.pose.pose.orientation.w = 1.0
     for k in (0, 1, 2):
         msg.header.stamp.nanosec = k * 20_000_000
         odom_pub.publish(msg)
-        assert spin_until(executor, lambda k=k: (ALLOW, k * 20_000_000) in acks, 10.0), acks
+        expected = min(covered_ns, k * 20_000_000 + lag_ns)
+        assert spin_until(executor, lambda e=expected: (ALLOW, e) in acks, 10.0), acks
+    assert max(t for _, t in acks) == min(covered_ns, 40_000_000 + lag_ns), acks
+    assert path.lockstep.allowed_ns == min(covered_ns, 40_000_000 + lag_ns)
+    # a plan (a straight line ahead of the robot); from then on: only the /odom handled
+    plan_readers = [sub for sub in path.subscriptions if sub.topic_name == topics.PLAN]
+    assert spin_until(executor, lambda: matched_both_ways(plan_pub, plan_readers), 10.0)
+    plan_pub.publish(path_from_poses([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], 0))
+    assert spin_until(executor, lambda: bool(path.plan_events), 10.0)
+    msg.header.stamp.nanosec = 60_000_000
+    odom_pub.publish(msg)
+    assert spin_until(executor, lambda: path.odom_ns == 60_000_000, 10.0)
+    spin_until(executor, lambda: path.lockstep.allowed_ns in [t for _, t in acks[-1:]], 2.0)
     executor.shutdown()
-    assert max(t for _, t in acks) == 40_000_000, acks  # never past the last /odom handled
-    assert path.lockstep.allowed_ns == 40_000_000
+    assert path.lockstep.allowed_ns == 60_000_000  # min(its windows' cover, the /odom handled)
+    assert acks[-1] == (ALLOW, 60_000_000), acks

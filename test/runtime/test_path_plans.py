@@ -124,3 +124,26 @@ def test_a_robot_far_from_its_reference_is_joined_again_from_where_it_is():
 def test_odometry_is_refused_unless_usable(orientation, ok):
     assert (robot_from_odometry(1.0, 2.0, orientation, 0.3, 0.1) is not None) == ok
     assert robot_from_odometry(math.nan, 2.0, (0.0, 0.0, 0.0, 1.0), 0.3, 0.1) is None
+
+
+def test_without_a_plan_no_robot_state_changes_the_reference():
+    """What path_publisher's lockstep.lag rests on: until a plan comes, its check at each
+    /odom does nothing, wherever the robot is (far off, turned, fast), at every instant
+    (the retry period's checks included), and the windows stay those of the trajectory."""
+    plans, q0 = interface(**{"plan.rejoin_distance": 0.05, "plan.retry_period": 0.1})
+    pub = plans.publisher
+    rng = np.random.default_rng(11)
+    before = [pub.window(t) for t in (0, 3 * NS)]
+    for k in range(400):
+        t_ns = k * SPACING + int(rng.integers(0, SPACING))
+        x, y = q0[0] + rng.normal(0.0, 5.0), q0[1] + rng.normal(0.0, 5.0)
+        robot = RobotState(x, y, rng.uniform(-math.pi, math.pi), rng.normal(0, 2), rng.normal(0, 2))
+        assert plans.check(t_ns, robot) is None
+    after = [pub.window(t) for t in (0, 3 * NS)]
+    for a, b in zip(before, after, strict=True):
+        for u, w in zip(a, b, strict=True):
+            assert np.array_equal(u, w)
+    # the same robot far off, with a plan: the check is not idle (the test can fail)
+    plans.plan(PLAN, 0, RobotState(*q0))
+    far = RobotState(q0[0] + 3.0, q0[1] - 3.0, q0[2], 0.0, 0.0)
+    assert plans.check(8 * SPACING, far) is not None

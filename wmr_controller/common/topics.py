@@ -32,7 +32,8 @@ LOCKSTEP_ACK = "/lockstep/ack"
 
 # History depth of each of the recorder's subscriptions (keep last): deep enough to ride out a
 # chunk compression stall at >10k msg/s, and bound of how far a lockstep run may run ahead of
-# the recorder (plant_sim's lockstep.recorder_lag)
+# the recorder (plant_sim's lockstep.recorder_lag) and of path_publisher (its lockstep.lag: its
+# /odom subscription has this depth then)
 RECORDER_DEPTH = 1000
 
 CONTRACT: dict[str, Topic] = {

@@ -77,10 +77,14 @@ class PathPublisherNode(Node):
         )
         self.robot = None  # the robot's state from the last usable /odom
         self.odom_ns = None  # its stamp
+        # lockstep: robot time may run this far ahead of the /odom handled while no plan has
+        # come (its checks change nothing then: only the windows' cover matters)
+        self._lag_ns = int(round(v["lockstep.lag"] * NS)) if v["lockstep.participate"] else 0
+        odom_qos = contract_qos(topics.ODOM)
+        if self._lag_ns:  # every /odom of the lag kept: a window is due at one of them
+            odom_qos.depth = topics.RECORDER_DEPTH
         # taken raw: only the fields robot_from_odometry needs are read (nodes/cdr.py)
-        self.create_subscription(
-            Odometry, topics.ODOM, self._on_odom, contract_qos(topics.ODOM), raw=True
-        )
+        self.create_subscription(Odometry, topics.ODOM, self._on_odom, odom_qos, raw=True)
         self.create_subscription(Path, topics.PLAN, self._on_plan, contract_qos(topics.PLAN))
         # on sim time the robot's time starts at 0 with this reference already; on the wall
         # clock the reference waits for the robot
@@ -156,11 +160,12 @@ class PathPublisherNode(Node):
         self._allow()
 
     def _allow(self):
-        """Lockstep: finished through the last /odom handled, as far as the windows cover.
-        Nothing before the first /odom is handled: a window alone (the one at start-up) let
-        robot time run on to its end while a starved node took none of those samples."""
+        """Lockstep: finished through the last /odom handled (plus lockstep.lag while no plan
+        has come), as far as the windows cover. Nothing before the first /odom is handled: a
+        window alone (the one at start-up) let robot time run on to its end while a starved
+        node took none of those samples."""
         if self.lockstep is not None and self._covered_ns is not None and self.odom_ns is not None:
-            self.lockstep.allow(min(self._covered_ns, self.odom_ns))
+            self.lockstep.allow(min(self._covered_ns, self.odom_ns + self._lag_ns))
 
     def _on_odom(self, data: bytes):
         """A nav_msgs/Odometry, as CDR (taken raw: only the stamp, pose and twist are read)."""
@@ -204,6 +209,13 @@ class PathPublisherNode(Node):
         direction: driven forwards, only a non-zero last yaw is a goal yaw. Answered on
         /plan_status; joined from the robot's state (/odom) when it is far from its
         reference."""
+        if self._lag_ns:  # from now on its checks can change the reference at any sample
+            self._lag_ns = 0
+            self.get_logger().warning(
+                "lockstep: a plan came with lockstep.lag > 0: robot time may have run ahead "
+                "of its first checks (this run may not be reproducible); each sample waits "
+                "for this node from now on. Set lockstep.lag 0 when a planner takes part"
+            )
         stamp = stamp_to_ns(msg.header.stamp)
         now = self._now_ns()
         try:

@@ -298,6 +298,12 @@ def _window_problem(values: dict) -> str | None:
     return None
 
 
+# Samples robot time may run ahead of path_publisher while no plan has come (its lockstep.lag,
+# as scenario_params sets it): like the recorder's lag, at most its /odom history (topics.
+# RECORDER_DEPTH = 1000) - 2, so it handles every /odom (a window is due at one of them)
+PATH_LAG_SAMPLES = 100
+
+
 def path_spec() -> NodeSpec:
     params = [
         choice("trajectory.type", "figure_eight", TRAJECTORY_TYPES, "Analytic reference", True),
@@ -338,6 +344,18 @@ def path_spec() -> NodeSpec:
             read_only=True,
         ),
         *participant_specs(),
+        double(
+            "lockstep.lag",
+            0.0,
+            "Lockstep, while no plan has come: robot time may run this far ahead of the last "
+            "/odom handled, as far as the windows cover (0: it waits for this node at every "
+            "sample). At most 998 samples (the /odom history then keeps 1000); 0 when a planner "
+            "takes part in the handshake (a plan ends the lag, with a warning)",
+            "s",
+            0.0,
+            3600.0,
+            read_only=True,
+        ),
         *plan_specs(),
         *robot_param_specs(),
     ]

@@ -23,7 +23,11 @@ from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.laws.parameters import flatten, parameters_of_law
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.live_bridge_params import bridge_spec
-from wmr_controller.runtime.path_params import parameters_of_trajectory, path_spec
+from wmr_controller.runtime.path_params import (
+    PATH_LAG_SAMPLES,
+    parameters_of_trajectory,
+    path_spec,
+)
 from wmr_controller.runtime.recording_params import recorder_spec
 from wmr_controller.sim.scenario import Scenario, load_scenario
 from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option, parse
@@ -81,6 +85,8 @@ def node_parameters(
         **_robot(scenario.controller_robot),  # the model plans are timed with (torque check)
         "robot.cg_offset": scenario.plant.cg_offset,
         "lockstep.participate": lockstep,
+        # no planner in this loop: no plan can come, so robot time need not wait for its checks
+        "lockstep.lag": PATH_LAG_SAMPLES * period if lockstep else 0.0,
         **parameters_of_trajectory(scenario.trajectory_spec),
     }
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
