@@ -197,6 +197,18 @@ path_publisher:
         bounds<>:
         - 0.0
         - 3600.0
+  nice:
+    type: int
+    default_value: 0
+    description: 'Raise the nice value of all the node''s threads by this at start
+      (any user may): a lockstep participant robot time does not wait for at every
+      sample then yields the CPU to the plant and the controller (faster on an idle
+      machine, slower beside other jobs: docs/performance.md, Round 9); 0: unchanged'
+    read_only: true
+    validation:
+      bounds<>:
+      - 0
+      - 19
   plan:
     max_speed:
       type: double

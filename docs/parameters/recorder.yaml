@@ -71,3 +71,15 @@ recorder:
         bounds<>:
         - 0.0
         - 1.0
+  nice:
+    type: int
+    default_value: 0
+    description: 'Raise the nice value of all the node''s threads by this at start
+      (any user may): a lockstep participant robot time does not wait for at every
+      sample then yields the CPU to the plant and the controller (faster on an idle
+      machine, slower beside other jobs: docs/performance.md, Round 9); 0: unchanged'
+    read_only: true
+    validation:
+      bounds<>:
+      - 0
+      - 19

@@ -1,6 +1,6 @@
 """thread_priority / lock_memory (ct_controller, plant_sim): SCHED_FIFO for every thread of the
 node's process when the machine grants it; one warning, and a normally scheduled node, when
-it does not."""
+it does not. nice (recorder, path_publisher): every thread niced."""
 
 import os
 import shutil
@@ -59,3 +59,18 @@ def test_refused_priority_is_one_warning_and_the_node_runs_on(processes):
     threads = os.listdir(f"/proc/{proc.pid}/task")
     assert all(os.sched_getscheduler(int(t)) == os.SCHED_OTHER for t in threads)
     shutil.rmtree(home, ignore_errors=True)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("node", ["recorder", "path_publisher"])
+def test_nice_reaches_every_thread_without_privileges(processes, node):
+    """A node off the critical path (``nice``: the recorder, the path publisher with its
+    lockstep lag): every thread's nice value raised by that much from the one it started
+    with, which any user may do."""
+    start = os.getpriority(os.PRIO_PROCESS, 0)  # the node inherits this process's
+    proc = processes.start(node, "-p", "nice:=7")
+    log = wait_for_log(processes.logs[node], "nice +7 for all threads")
+    assert "not applied" not in log
+    threads = os.listdir(f"/proc/{proc.pid}/task")
+    assert len(threads) > 1  # rclpy and the DDS threads
+    assert all(os.getpriority(os.PRIO_PROCESS, int(t)) == min(19, start + 7) for t in threads)

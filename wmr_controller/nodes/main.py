@@ -77,12 +77,23 @@ def init_or_report(prog: str, args=None) -> bool:
 
 def apply_realtime_scheduling(node) -> None:
     """A node's ``thread_priority`` and ``lock_memory`` (if it has them): SCHED_FIFO for every
-    thread of the process (the DDS threads too, created with the node), mlockall. A refusal
-    is one warning; the node runs on, normally scheduled."""
+    thread of the process (the DDS threads too, created with the node), mlockall; its
+    ``nice``: that much more for every thread. A refusal is one warning; the node runs on,
+    normally scheduled."""
     params = getattr(node, "params", None)
     values = params.values if params is not None else {}
     priority, lock = values.get("thread_priority", 0), values.get("lock_memory", False)
     log = node.get_logger()
+    nice = values.get("nice", 0)
+    if nice > 0:  # Linux keeps a nice value per thread: the DDS threads too
+        try:
+            for tid in os.listdir("/proc/self/task"):
+                tid = int(tid)
+                value = min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice)
+                os.setpriority(os.PRIO_PROCESS, tid, value)
+            log.info(f"nice +{nice} for all threads")
+        except OSError as exc:
+            log.warning(f"nice {nice} not applied: {exc}")
     if priority > 0:
         try:
             for tid in os.listdir("/proc/self/task"):

@@ -118,6 +118,24 @@ def participant_specs():
     )
 
 
+def background_specs():
+    """The scheduling parameter of a node off the loop's critical path."""
+    return (
+        integer_param(
+            "nice",
+            0,
+            "Raise the nice value of all the node's threads by this at start (any user may): a "
+            "lockstep participant robot time does not wait for at every sample then yields the "
+            "CPU to the plant and the controller (faster on an idle machine, slower beside other "
+            "jobs: docs/performance.md, Round 9); 0: unchanged",
+            "",
+            0,
+            19,
+            read_only=True,
+        ),
+    )
+
+
 def realtime_specs():
     """The scheduling parameters of a node on the control path (as ros2_control's
     controller_manager has them): SCHED_FIFO priority for all its threads, memory locked."""

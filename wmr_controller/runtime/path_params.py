@@ -19,7 +19,7 @@ from wmr_controller.common.params import (
 from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
-from wmr_controller.runtime.lockstep import participant_specs
+from wmr_controller.runtime.lockstep import background_specs, participant_specs
 from wmr_controller.runtime.path import MAX_WINDOW_POINTS
 from wmr_sim.robot_file import robot_param_specs
 
@@ -344,6 +344,7 @@ def path_spec() -> NodeSpec:
             read_only=True,
         ),
         *participant_specs(),
+        *background_specs(),
         double(
             "lockstep.lag",
             0.0,

@@ -14,7 +14,7 @@ from wmr_controller.common.params import (
 from wmr_controller.common.topics import RECORDED_TOPICS
 from wmr_controller.recording.mcap_scan import MAX_CHUNK_BYTES
 from wmr_controller.recording.options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE
-from wmr_controller.runtime.lockstep import participant_specs
+from wmr_controller.runtime.lockstep import background_specs, participant_specs
 
 
 def recorder_spec() -> NodeSpec:
@@ -48,6 +48,7 @@ def recorder_spec() -> NodeSpec:
             ),
             boolean("use_sim_time", False, "Log times from /clock (fast and lockstep runs)"),
             *participant_specs(),
+            *background_specs(),
             double(
                 "lockstep.ack_period",
                 0.01,
