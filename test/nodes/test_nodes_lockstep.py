@@ -336,3 +336,46 @@ def test_the_path_publisher_allows_robot_time_only_through_the_odometry_it_handl
     executor.shutdown()
     assert path.lockstep.allowed_ns == 60_000_000  # min(its windows' cover, the /odom handled)
     assert acks[-1] == (ALLOW, 60_000_000), acks
+
+
+def _path_publisher_log(ros_context, capfd, params: dict) -> str:
+    """What a path publisher on ``params`` logs over three /odom 20 ms apart."""
+    from wmr_controller.common import topics  # noqa: PLC0415
+    from wmr_controller.nodes.qos import contract_qos, matched_both_ways  # noqa: PLC0415
+
+    path = NODE_CLASSES["path_publisher"](
+        context=ros_context, parameter_overrides=overrides(params)
+    )
+    plant = Node("plant_sim", context=ros_context)
+    odom_pub = plant.create_publisher(Odometry, topics.ODOM, contract_qos(topics.ODOM))
+    executor = executor_with(ros_context, [path, plant])
+    readers = [sub for sub in path.subscriptions if sub.topic_name == topics.ODOM]
+    assert spin_until(executor, lambda: matched_both_ways(odom_pub, readers), 10.0)
+    msg = Odometry()
+    msg.pose.pose.orientation.w = 1.0
+    for k in (0, 1, 2):
+        msg.header.stamp.nanosec = k * 20_000_000
+        odom_pub.publish(msg)
+        assert spin_until(executor, lambda k=k: path.odom_ns == k * 20_000_000, 10.0)
+    executor.shutdown()
+    path.destroy_node()
+    plant.destroy_node()
+    return capfd.readouterr().err
+
+
+def test_a_lag_longer_than_the_odometry_history_is_said(ros_context, capfd):
+    """lockstep.lag beyond what the path publisher's /odom history keeps (in samples: the
+    period is read from the first two /odom) could drop an /odom a window is due at: one
+    warning; a lag within it says nothing."""
+    scenario = parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 2.0})
+    params = node_parameters(scenario, "lockstep", 2.0)["path_publisher"]
+    # 50 and 1500 samples of 20 ms, with windows of 40 s
+    within = _path_publisher_log(
+        ros_context, capfd, {**params, "lockstep.lag": 1.0, "horizon": 40.0}
+    )
+    beyond = _path_publisher_log(
+        ros_context, capfd, {**params, "lockstep.lag": 30.0, "horizon": 40.0}
+    )
+    assert "a window may come late" not in within, within
+    assert beyond.count("a window may come late") == 1, beyond
+    assert "1500 samples of 0.02 s" in beyond, beyond

@@ -80,6 +80,7 @@ class PathPublisherNode(Node):
         # lockstep: robot time may run this far ahead of the /odom handled while no plan has
         # come (its checks change nothing then: only the windows' cover matters)
         self._lag_ns = int(round(v["lockstep.lag"] * NS)) if v["lockstep.participate"] else 0
+        self._lag_unchecked = bool(self._lag_ns)  # against the sample period, at the 2nd /odom
         odom_qos = contract_qos(topics.ODOM)
         if self._lag_ns:  # every /odom of the lag kept: a window is due at one of them
             odom_qos.depth = topics.RECORDER_DEPTH
@@ -167,6 +168,18 @@ class PathPublisherNode(Node):
         if self.lockstep is not None and self._covered_ns is not None and self.odom_ns is not None:
             self.lockstep.allow(min(self._covered_ns, self.odom_ns + self._lag_ns))
 
+    def _check_lag(self, period_ns: int):
+        """The lag in samples (lockstep samples are period_ns apart) against the /odom history:
+        a longer one could drop an /odom a window is due at (its windows would then come at
+        other robot times than in another run)."""
+        self._lag_unchecked = False
+        samples = min(self._lag_ns, int(round(self.params.values["horizon"] * NS))) / period_ns
+        if samples > topics.RECORDER_DEPTH - 2:
+            self.get_logger().warning(
+                f"lockstep.lag is {samples:.0f} samples of {period_ns / NS:g} s, more than its "
+                f"/odom history ({topics.RECORDER_DEPTH}) - 2: a window may come late"
+            )
+
     def _on_odom(self, data: bytes):
         """A nav_msgs/Odometry, as CDR (taken raw: only the stamp, pose and twist are read)."""
         try:
@@ -187,6 +200,8 @@ class PathPublisherNode(Node):
                 self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
             if self._waiting_for_robot:
                 self._start_with_robot(stamp)
+            if self._lag_unchecked and self.odom_ns is not None and stamp > self.odom_ns:
+                self._check_lag(stamp - self.odom_ns)
             self.odom_ns = stamp if self.odom_ns is None else max(stamp, self.odom_ns)
             self._handle(self.plans.check(self._now_ns(), robot))
         if self.lockstep is not None and stamp is not None and stamp >= self._window_due_ns:
