@@ -363,18 +363,12 @@ def _stop(procs):
 ROBOT_TIME_LOG = re.compile(r"\[(\d+\.\d+)\] \[plant_sim\]: (robot time starts|finished at)")
 
 
-def measure_lockstep_processes(
-    duration: float, priority: int = 0, tree: str = str(REPO), observed: bool = True
-) -> dict:
+def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = str(REPO)) -> dict:
     """path_publisher, ct_controller, plant_sim and the recorder as processes (``priority``:
-    SCHED_FIFO for the loop's critical path, the plant and the controller). ``observed``: a
-    node of this process takes /odom and the commands for the odometry-to-command latency;
-    that is a fifth process on the same two cores and two deliveries more a sample, which
-    slows the loop it measures, so unobserved the real-time factor and the CPU per sample come
-    from plant_sim's log (the wall-clock stamps rcutils gives its "robot time starts" and
-    "finished at" lines) and /proc, and nothing else takes a message of the loop."""
-    if not observed:
-        return _lockstep_processes_unobserved(duration, tree)
+    SCHED_FIFO for the loop's critical path, the plant and the controller), observed: a node
+    of this process takes /odom and the commands for the odometry-to-command latency. That is
+    a fifth process on the same two cores and two deliveries more a sample, which slows the
+    loop it measures: its speed and CPU alone are measure_lockstep_alone's."""
     import rclpy  # noqa: PLC0415
     from nodes_harness import executor_with  # noqa: PLC0415
 
@@ -443,10 +437,12 @@ def _cpu_figures(cpu_before, cpu_after, samples: float) -> dict:
     }
 
 
-def _lockstep_processes_unobserved(duration: float, tree: str) -> dict:
-    """The four processes alone: the CPU of each read from /proc when the plant's log says
-    robot time started and last before it says it finished, over the samples of that wall
-    time at the run's mean rate."""
+def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
+    """The four processes with nothing else on the loop's topics: the real-time factor from
+    plant_sim's log (the wall-clock stamps rcutils gives its "robot time starts" and
+    "finished at" lines); the CPU of each from /proc when the log says robot time started
+    and last before it says it finished, over the samples of that wall time at the run's
+    mean rate."""
     params = _lockstep_params(duration)
     period = params["plant_sim"]["publish_period"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -733,7 +729,7 @@ def main(argv=None):
             )
             # unobserved: the speed and the CPU; observed (a fifth process): the latency
             result["lockstep_processes_recorded"] = compare(
-                trees, "lockstep_processes", repeat, duration=duration, observed=False
+                trees, "lockstep_alone", repeat, duration=duration
             )
             result["lockstep_processes_recorded_observed"] = compare(
                 trees, "lockstep_processes", repeat, duration=duration

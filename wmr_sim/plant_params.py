@@ -12,7 +12,7 @@ from wmr_controller.common.params import (
     integer_param,
     string,
 )
-from wmr_controller.common.topics import RECORDER_DEPTH
+from wmr_controller.common.topics import MAX_LAG_SAMPLES
 from wmr_controller.runtime.lockstep import realtime_specs
 from wmr_sim.robot_file import robot_param_specs
 
@@ -22,11 +22,10 @@ CLOCK_MODES = ("realtime", "fast", "lockstep")
 # recorder may be behind, the one just published and one of ordering between its topics, its
 # ack following the /clock it wrote), one message per sample on every loop topic (/odom,
 # /clock, /joint_states, the command, /tracking_error; /desired_trajectory at most one). So
-# lag <= RECORDER_DEPTH - 2 never overwrites the DDS reader history of the recorder's
-# subscriptions (keep last RECORDER_DEPTH = 1000); 100 leaves a margin of ten for bursts (a
-# foreign command publisher's messages, refused but recorded).
+# lag <= MAX_LAG_SAMPLES = RECORDER_DEPTH - 2 never overwrites the DDS reader history of the
+# recorder's subscriptions (keep last RECORDER_DEPTH = 1000); 100 leaves a margin of ten for
+# bursts (a foreign command publisher's messages, refused but recorded).
 RECORDER_LAG = 100
-MAX_RECORDER_LAG = RECORDER_DEPTH - 2
 STATE_UNITS = {"x": "m", "y": "m", "theta": "rad", "v": "m/s", "omega": "rad/s"}
 
 
@@ -108,7 +107,7 @@ def plant_spec() -> NodeSpec:
             "(0: it is waited for at every sample); at most the recorder's history depth - 2",
             "",
             0,
-            MAX_RECORDER_LAG,
+            MAX_LAG_SAMPLES,
             read_only=True,
         ),
         double(

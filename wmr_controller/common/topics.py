@@ -35,6 +35,9 @@ LOCKSTEP_ACK = "/lockstep/ack"
 # the recorder (plant_sim's lockstep.recorder_lag) and of path_publisher (its lockstep.lag: its
 # /odom subscription has this depth then)
 RECORDER_DEPTH = 1000
+# The most samples such a reader may lag and still take every message: the sample just
+# published and one of ordering between topics are in its history too
+MAX_LAG_SAMPLES = RECORDER_DEPTH - 2
 
 CONTRACT: dict[str, Topic] = {
     t.name: t

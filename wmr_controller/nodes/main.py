@@ -75,6 +75,11 @@ def init_or_report(prog: str, args=None) -> bool:
     return False
 
 
+def _thread_ids() -> list[int]:
+    """This process's threads (Linux schedules each on its own: the DDS threads too)."""
+    return [int(tid) for tid in os.listdir("/proc/self/task")]
+
+
 def apply_realtime_scheduling(node) -> None:
     """A node's ``thread_priority`` and ``lock_memory`` (if it has them): SCHED_FIFO for every
     thread of the process (the DDS threads too, created with the node), mlockall; its
@@ -85,10 +90,9 @@ def apply_realtime_scheduling(node) -> None:
     priority, lock = values.get("thread_priority", 0), values.get("lock_memory", False)
     log = node.get_logger()
     nice = values.get("nice", 0)
-    if nice > 0:  # Linux keeps a nice value per thread: the DDS threads too
+    if nice > 0:
         try:
-            for tid in os.listdir("/proc/self/task"):
-                tid = int(tid)
+            for tid in _thread_ids():
                 value = min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice)
                 os.setpriority(os.PRIO_PROCESS, tid, value)
             log.info(f"nice +{nice} for all threads")
@@ -96,8 +100,8 @@ def apply_realtime_scheduling(node) -> None:
             log.warning(f"nice {nice} not applied: {exc}")
     if priority > 0:
         try:
-            for tid in os.listdir("/proc/self/task"):
-                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+            for tid in _thread_ids():
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
             log.info(f"SCHED_FIFO priority {priority} for all threads")
         except (OSError, AttributeError, ValueError) as exc:
             log.warning(f"thread_priority {priority} not applied: {exc} (needs CAP_SYS_NICE)")

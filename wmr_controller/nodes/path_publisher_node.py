@@ -174,7 +174,7 @@ class PathPublisherNode(Node):
         other robot times than in another run)."""
         self._lag_unchecked = False
         samples = min(self._lag_ns, int(round(self.params.values["horizon"] * NS))) / period_ns
-        if samples > topics.RECORDER_DEPTH - 2:
+        if samples > topics.MAX_LAG_SAMPLES:
             self.get_logger().warning(
                 f"lockstep.lag is {samples:.0f} samples of {period_ns / NS:g} s, more than its "
                 f"/odom history ({topics.RECORDER_DEPTH}) - 2: a window may come late"

@@ -299,8 +299,8 @@ def _window_problem(values: dict) -> str | None:
 
 
 # Samples robot time may run ahead of path_publisher while no plan has come (its lockstep.lag,
-# as scenario_params sets it): like the recorder's lag, at most its /odom history (topics.
-# RECORDER_DEPTH = 1000) - 2, so it handles every /odom (a window is due at one of them)
+# as scenario_params sets it): like the recorder's lag, at most topics.MAX_LAG_SAMPLES (its
+# /odom history then keeps 1000), so it handles every /odom (a window is due at one of them)
 PATH_LAG_SAMPLES = 100
 
 
