@@ -8,7 +8,8 @@ one process and two); ``lockstep`` the three nodes in lockstep (T = 20 ms, 1 ms 
 figure-eight) in one process (real-time factor, wall and CPU us per sample: the CPU figure
 is what a sample costs whatever else loads the machine) and as processes with the recorder
 (factor and CPU of the four processes per sample, each and summed, with nothing else on the
-loop's topics; then observed: the odometry-to-command latency from the DDS source timestamps
+loop's topics, and the round trip /odom to command the plant logs; then observed: the
+odometry-to-command latency from the DDS source timestamps
 of /odom t_k and of the command answering it, taken by a fifth process, which slows the loop);
 ``jitter`` the controller's tick jitter in realtime, idle and under a CPU hog on every core,
 with and without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
@@ -361,6 +362,7 @@ def _stop(procs):
 
 
 ROBOT_TIME_LOG = re.compile(r"\[(\d+\.\d+)\] \[plant_sim\]: (robot time starts|finished at)")
+ROUND_TRIP_LOG = re.compile(r"the command answering it p50 (\d+) us, p99 (\d+) us, max (\d+) us")
 
 
 def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = str(REPO)) -> dict:
@@ -442,7 +444,8 @@ def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
     plant_sim's log (the wall-clock stamps rcutils gives its "robot time starts" and
     "finished at" lines); the CPU of each from /proc when the log says robot time started
     and last before it says it finished, over the samples of that wall time at the run's
-    mean rate."""
+    mean rate; the round trip from each /odom's publication to the plant's taking of the
+    command answering it, as the plant logs it (a bound from above on the latency)."""
     params = _lockstep_params(duration)
     period = params["plant_sim"]["publish_period"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -463,7 +466,9 @@ def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
                 last = (time.monotonic(), cpu)
         finally:
             _stop(procs)
-        stamps = {m[2]: float(m[1]) for m in ROBOT_TIME_LOG.finditer(plant_log.read_text())}
+        log = plant_log.read_text()
+        stamps = {m[2]: float(m[1]) for m in ROBOT_TIME_LOG.finditer(log)}
+        round_trip = ROUND_TRIP_LOG.search(log)  # a tree before 2026-12-24 does not log it
     if len(stamps) < 2 or not (first and last and last[0] > first[0]):
         code = procs[-1].returncode
         return {"error": f"plant_sim's log has no robot time start and end (exit {code})"}
@@ -474,6 +479,10 @@ def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
         "wall_us_per_sample": round(wall / (duration / period) * 1e6),
     }
     out.update(_cpu_figures(first[1], last[1], (last[0] - first[0]) / wall * duration / period))
+    if round_trip:  # the plant's /odom publication to its taking of the answer: >= the latency
+        out["odom_to_command_round_trip_us"] = dict(
+            zip(("p50", "p99", "max"), map(float, round_trip.groups()), strict=True)
+        )
     out["plant_exit"] = procs[-1].returncode
     return out
 

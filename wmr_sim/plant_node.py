@@ -38,6 +38,7 @@ from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.lockstep import READY
+from wmr_controller.runtime.tick_stats import LatencyStats
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_sim.integrator import RobotState
 from wmr_sim.model import DiffDriveModel
@@ -85,6 +86,11 @@ class PlantNode(Node):
         self.failure: str | None = None
         self.samples_published = 0
         self._command_sources: dict[str, float] = {}  # realtime: source -> wall time last seen
+        # lockstep: an /odom's publication to the taking of the command answering it, what
+        # robot time waits for on the controller (rclpy's EventsExecutor gives no message info,
+        # so not the command's source time: this round trip bounds that latency from above)
+        self.round_trip = LatencyStats()
+        self._odom_sent_ns = 0
         # published as CDR bytes (nodes/cdr.py): rclpy's conversions are most of a sample's cost
         self._odom = OdometryWriter(v["odom_frame"], v["base_frame"])
         self._joints = JointStateWriter("", [v["left_wheel_joint"], v["right_wheel_joint"]])
@@ -134,6 +140,7 @@ class PlantNode(Node):
             self.warnings.warn("bad_command", f"command refused: {reason}")
 
     def _on_lockstep_command(self, values, label: str):
+        taken_ns = time.monotonic_ns()
         refused_from = self.handshake.command(label)
         if refused_from is not None:
             self.warnings.warn(
@@ -143,6 +150,7 @@ class PlantNode(Node):
                 refused_from,
             )
             return
+        self.round_trip.add(self._odom_sent_ns, taken_ns)
         if self.sim.set_command(values, self.sim.time_ns):
             self.warnings.warn("bad_command", "command refused: malformed (zero torque)")
             self.sim.drop_command()  # the controller answered, badly: this sample gets zero
@@ -306,11 +314,11 @@ class PlantNode(Node):
         if self.mode == "lockstep":  # after the last sample every participant is waited for
             self.handshake.published(t_ns, time.monotonic(), self._duration_reached())
         vx, vy, wz = model.body_twist(v, omega)
-        self.odom_pub.publish(
-            self._odom.encode(
-                t_ns, (x, y, 0.0), yaw_quaternion(theta), (vx, vy, 0.0), (0.0, 0.0, wz)
-            )
+        odom = self._odom.encode(
+            t_ns, (x, y, 0.0), yaw_quaternion(theta), (vx, vy, 0.0), (0.0, 0.0, wz)
         )
+        self._odom_sent_ns = time.monotonic_ns()
+        self.odom_pub.publish(odom)
         # /clock and /joint_states are volatile: with no matched reader (the writer's count,
         # read each time, ~1 us) a publish reaches nobody, so the message is not even built
         if self.clock_pub is not None and self.clock_pub.get_subscription_count():
@@ -333,6 +341,10 @@ class PlantNode(Node):
         if self.timer is not None:
             self.timer.cancel()
         self.get_logger().info(f"finished at t = {(self.sim.time_ns - self.start_ns) / NS:.3f} s")
+        if self.round_trip.values_s:
+            self.get_logger().info(
+                f"lockstep: /odom to the command answering it {self.round_trip.text()}"
+            )
         refused = self.handshake.refused
         if refused:
             self.get_logger().warning(

@@ -1,5 +1,7 @@
 """The three nodes closed-loop in lockstep reproduce the offline simulator, sample for sample."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -77,10 +79,16 @@ def test_lockstep_equals_offline_simulator(ros_context, name):
     )
     executor = executor_with(ros_context, [*nodes.values(), listener])
     plant = nodes["plant_sim"]
+    started = time.monotonic_ns()
     assert spin_until(executor, lambda: plant.finished, 90.0), "lockstep run did not finish"
+    wall_ns = time.monotonic_ns() - started
     spin_until(executor, lambda: len(odom) >= plant.samples_published, 2.0)
 
     samples = round(duration / 0.02)
+    # the plant's round trip figure: one per answered sample, each a command taken after the
+    # odometry it answers was published, and within the run
+    assert len(plant.round_trip.values_s) == plant.samples_published
+    assert 0 < min(plant.round_trip.values_s) and max(plant.round_trip.values_s) * 1e9 < wall_ns
     stamps = [s for s, *_ in odom]
     # every sample once, in order: t_k = k T exactly, no sample missed or doubled
     assert stamps == [k * 20_000_000 for k in range(samples + 1)]

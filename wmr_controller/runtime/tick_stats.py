@@ -1,8 +1,47 @@
-"""Tick jitter and compute-time statistics (pure; the nodes feed them)."""
+"""Tick jitter, compute-time and latency statistics (pure; the nodes feed them)."""
 
 from __future__ import annotations
 
 import numpy as np
+
+
+def percentiles_ms(values_s) -> dict:
+    """p50, p99 and max [ms] of durations [s], and how many; {} for none."""
+    if not len(values_s):
+        return {}
+    a = np.asarray(values_s) * 1e3
+    return {
+        "p50_ms": float(np.percentile(a, 50)),
+        "p99_ms": float(np.percentile(a, 99)),
+        "max_ms": float(a.max()),
+        "n": len(a),
+    }
+
+
+class LatencyStats:
+    """Durations between two events of a sample, on one clock [ns] (the lockstep plant: its
+    /odom's publication to its taking of the command answering it)."""
+
+    def __init__(self, keep: int = 1_000_000):
+        self.keep = keep
+        self.values_s: list[float] = []
+
+    def add(self, start_ns: int, end_ns: int) -> None:
+        if len(self.values_s) < self.keep:
+            self.values_s.append((end_ns - start_ns) / 1e9)
+
+    def summary(self) -> dict:
+        return percentiles_ms(self.values_s)
+
+    def text(self) -> str:
+        """One line for a log, in us; "" for none."""
+        s = self.summary()
+        if not s:
+            return ""
+        return (
+            f"p50 {s['p50_ms'] * 1e3:.0f} us, p99 {s['p99_ms'] * 1e3:.0f} us, "
+            f"max {s['max_ms'] * 1e3:.0f} us over {s['n']} samples"
+        )
 
 
 class TickStats:
@@ -30,17 +69,7 @@ class TickStats:
             self.compute.append(compute_seconds)
 
     def summary(self) -> dict:
-        def pct(values):
-            if not values:
-                return {}
-            a = np.asarray(values) * 1e3
-            return {
-                "p50_ms": float(np.percentile(a, 50)),
-                "p99_ms": float(np.percentile(a, 99)),
-                "max_ms": float(a.max()),
-                "n": len(values),
-            }
-
+        pct = percentiles_ms
         jitter = [abs(i - self.period) for i in self.intervals]
         # an overrun is a sample whose computation took longer than the period
         overruns = sum(c > self.period for c in self.compute)
