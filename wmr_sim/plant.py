@@ -97,11 +97,14 @@ UNNAMED = "_NODE_NAME_UNKNOWN_"  # rmw_fastrtps: the node of an endpoint not yet
 
 
 def rival_publishers(publishers: list[str], owners: set[str]) -> list[str]:
-    """Node names publishing a topic that only ``owners`` may publish, sorted, each once.
-    An endpoint whose node is not yet known by name (UNNAMED: its participant's node list has
-    not arrived) is judged at a later look, once named: under load at t = 0 the loop's own
-    path publisher was once taken for a rival."""
-    return sorted(set(publishers) - owners - {UNNAMED})
+    """Node names publishing a topic that only ``owners`` may publish, once each, sorted; an
+    owner's name on two publishers is "another <owner>" (another run's node of that name:
+    each owner has one). An endpoint whose node is not yet known by name (UNNAMED: its
+    participant's node list has not arrived) is judged at a later look, once named: under load
+    at t = 0 the loop's own path publisher was once taken for a rival."""
+    named = [p for p in publishers if p != UNNAMED]
+    twice = {f"another {p}" for p in owners if named.count(p) > 1}
+    return sorted(set(named) - owners | twice)
 
 
 @dataclass

@@ -159,3 +159,11 @@ def test_a_rival_is_a_named_node_beside_the_owners_and_an_unnamed_endpoint_waits
         "nav",
         "teleop",
     ]
+    # another run's node of an owner's name: each owner publishes the topic once
+    assert rival_publishers(["plant_sim", "path_publisher", "plant_sim"], owners) == [
+        "another plant_sim"
+    ]
+    assert rival_publishers(["nav", "plant_sim", "nav", "plant_sim"], {"plant_sim"}) == [
+        "another plant_sim",
+        "nav",
+    ]

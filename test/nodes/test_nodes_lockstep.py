@@ -180,6 +180,24 @@ def test_a_second_odometry_publisher_ends_a_lockstep_run_naming_it(ros_context):
 
 
 @pytest.mark.timeout(120)
+def test_another_plant_of_the_same_name_ends_a_lockstep_run_naming_it(ros_context):
+    """Another run's plant is most likely a plant_sim too: its /odom publisher, beside this
+    plant's own, is a rival by count, not by name."""
+
+    def twin(_params):
+        node = Node("plant_sim", context=ros_context)
+        node.create_publisher(Odometry, "/odom", 10)
+        return node
+
+    plant = _long_run_beside(ros_context, twin)
+    assert plant.exit_code == 3, plant.failure
+    assert plant.failure == (
+        "lockstep: another plant_sim also publishes /odom: another run on this ROS_DOMAIN_ID "
+        "would corrupt this one"
+    )
+
+
+@pytest.mark.timeout(120)
 def test_two_controllers_on_one_lockstep_loop_is_a_configuration_error(ros_context):
     plant = _long_run_beside(
         ros_context,
