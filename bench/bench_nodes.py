@@ -23,6 +23,7 @@ shared machine. The ping-pong ceiling is the same code for both.
 Targets (2-core machine): lockstep <= 200 us a sample in one process (>= 100x real time),
 >= 50x across three processes with the recorder; latency p99 <= 973 us; tick jitter p99
 <= 0.5 ms under the hog with SCHED_FIFO; each node's first message <= 1 s; run.sh <= 3 s.
+The JSON ends with ``goals``: each target of the sections measured, this tree's figure, met.
 """
 
 from __future__ import annotations
@@ -690,6 +691,55 @@ def compare(trees, section: str, repeat: int, **kwargs) -> dict:
     return {name: summarize(r) for name, r in rows.items()}
 
 
+def goals(result: dict) -> dict:
+    """Each target beside this tree's figure of the run and whether it is met (the sections
+    measured only). The latency: the loop alone has the plant's round trip, a bound from
+    above; the observed figures (a fifth process on the loop, SCHED_FIFO or not) are beside."""
+    out = {}
+
+    def goal(name, figure, met, **beside):
+        if figure is not None:
+            out[name] = {"target": TARGETS[name], "figure": figure, "met": met(figure), **beside}
+
+    def ours(section):
+        return (result.get(section) or {}).get("working_tree") or {}
+
+    def at_most(limit):
+        return lambda v: v <= limit
+
+    one = ours("lockstep_one_process")
+    goal("lockstep_us_per_sample_one_process", one.get("cpu_us_per_sample"), at_most(200))
+    goal(
+        "lockstep_rtf_three_processes_recorded",
+        ours("lockstep_processes_recorded").get("real_time_factor"),
+        lambda v: v >= 50,
+    )
+    bound = ours("lockstep_processes_recorded").get("odom_to_command_round_trip_us") or {}
+    observed = ours("lockstep_processes_recorded_observed").get("odom_to_command_us") or {}
+    fifo = (result.get("lockstep_processes_recorded_fifo") or {}).get("odom_to_command_us") or {}
+    goal(
+        "lockstep_latency_p99_us",
+        bound.get("p99"),
+        at_most(973),
+        observed_p99=observed.get("p99"),
+        observed_fifo_p99=fifo.get("p99"),
+    )
+    jitter = (result.get("realtime_tick_jitter") or {}).get("hog_fifo") or {}
+    goal(
+        "realtime_jitter_p99_ms_hog_fifo",
+        (jitter.get("jitter_ms") or {}).get("p99_ms"),
+        at_most(0.5),
+    )
+    firsts = {
+        node: rows["working_tree"].get("first_message_s")
+        for node, rows in (result.get("first_message_s") or {}).items()
+    }
+    if firsts and None not in firsts.values():
+        goal("first_message_s", max(firsts.values()), at_most(1.0), by_node=firsts)
+    goal("run_sh_s", ours("run_sh").get("seconds"), at_most(3.0))
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
@@ -765,6 +815,7 @@ def main(argv=None):
             result["run_sh"] = compare(trees, "run_sh", repeat)
     result["load_average_at_end"] = [round(v, 2) for v in os.getloadavg()]
     result["targets"] = TARGETS
+    result["goals"] = goals(result)
     print(json.dumps(result, indent=1))
 
 
