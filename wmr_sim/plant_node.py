@@ -35,7 +35,7 @@ from wmr_controller.nodes.cdr import (
     read_time_reference,
 )
 from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.lockstep import READY
 from wmr_controller.runtime.tick_stats import LatencyStats
@@ -99,7 +99,7 @@ class PlantNode(Node):
         self.clock_pub = (
             self.create_publisher(ClockMsg, topics.CLOCK, 10) if self.mode != "realtime" else None
         )
-        self.create_subscription(
+        self.command_sub = self.create_subscription(
             Float64MultiArray, topics.WHEEL_COMMANDS, self._on_command, 10, raw=True
         )
         self.create_subscription(
@@ -195,14 +195,18 @@ class PlantNode(Node):
                 for name in self.handshake.not_ready():
                     if name in present:
                         self.handshake.participant_ready(name)
-            matched = (
-                self.odom_pub.get_subscription_count() >= self.params.values["min_odom_subscribers"]
-                and self.count_publishers(topics.WHEEL_COMMANDS) >= 1
-            )
-            if self.handshake.start_due(now, matched):
+            readers = self.odom_pub.get_subscription_count()
+            need = self.params.values["min_odom_subscribers"]
+            commanders = publishers_on(self, topics.WHEEL_COMMANDS)
+            if self.handshake.start_due(now, readers >= need and commanders >= 1):
                 self._start()
             elif self.handshake.start_overdue(now):
-                waiting = self.handshake.not_ready() or ("matched subscribers on /odom",)
+                waiting = list(self.handshake.not_ready())
+                if readers < need:
+                    topic = self.odom_pub.topic_name
+                    waiting.append(f"{need} matched subscribers on {topic} ({readers} so far)")
+                if commanders < 1:
+                    waiting.append(f"a publisher of {self.command_sub.topic_name}")
                 self._fail(f"lockstep: never got ready: {', '.join(waiting)} (start_timeout)")
             return
         if self.mode == "lockstep":
@@ -213,26 +217,28 @@ class PlantNode(Node):
                 self.warnings.warn("lockstep_stall", stall.text(), ",".join(stall.missing))
 
     def _watch_graph(self):
+        """Who else publishes on the plant's topics, as remapped (each endpoint's own name)."""
+        commands = self.command_sub.topic_name
         others = sorted(
             {
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                for info in self.get_publishers_info_by_topic(topics.WHEEL_COMMANDS)
+                for info in self.get_publishers_info_by_topic(commands)
                 if info.node_name not in (self.controller, UNNAMED)  # UNNAMED: see rival_publishers
             }
         )
         if others:
             self.warnings.warn(
                 "foreign_publishers",
-                f"{topics.WHEEL_COMMANDS} also has publishers {', '.join(others)}"
+                f"{commands} also has publishers {', '.join(others)}"
                 + (" (refused in lockstep)" if self.mode == "lockstep" else ""),
                 ",".join(others),
             )
         own = self.get_name()
-        allowed = {topics.ODOM: {own}, topics.CLOCK: {own}}
+        allowed = {self.odom_pub.topic_name: {own}}
+        if self.clock_pub is not None:
+            allowed[self.clock_pub.topic_name] = {own}
         if self.mode == "lockstep":  # the loop's reference comes from its path publisher only
             allowed[topics.DESIRED_TRAJECTORY] = set(self.handshake.allowing()) | {own}
-        if self.clock_pub is None:
-            del allowed[topics.CLOCK]
         for topic, owners in allowed.items():
             publishers = self.get_publishers_info_by_topic(topic)
             rivals = rival_publishers([i.node_name for i in publishers], owners)
@@ -249,7 +255,7 @@ class PlantNode(Node):
         if self.mode == "lockstep" and self.started and not self.finished:
             controllers = [
                 i
-                for i in self.get_publishers_info_by_topic(topics.WHEEL_COMMANDS)
+                for i in self.get_publishers_info_by_topic(commands)
                 if i.node_name == self.controller
             ]
             if len(controllers) > 1:

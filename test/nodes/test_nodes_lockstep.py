@@ -110,6 +110,48 @@ def test_lockstep_equals_offline_simulator(ros_context, name):
 
 
 @pytest.mark.timeout(120)
+def test_a_loop_remapped_to_other_topics_is_the_same_loop():
+    """/odom and the commands remapped for every node (a robot's own names, as on a multi-robot
+    graph): the nodes' readiness looks at the topics as remapped (rclpy's count_publishers
+    does not remap: the controller waited for a plant on /odom for ever), and the run is the
+    offline simulation, bit for bit, on /r1/odom."""
+    import rclpy  # noqa: PLC0415
+    from conftest import fresh_domain_id  # noqa: PLC0415
+
+    duration = 1.0
+    scenario = parse_scenario(
+        {**SCENARIOS["pid_figure_eight"], "duration": duration, "integration_step": 0.001}
+    )
+    params = node_parameters(scenario, "lockstep", duration)
+    params["plant_sim"]["min_odom_subscribers"] += 1  # the listener below
+    remaps = ["/odom:=/r1/odom", "/wheel_effort_controller/commands:=/r1/commands"]
+    context = rclpy.context.Context()
+    rclpy.init(
+        context=context,
+        domain_id=fresh_domain_id(),
+        args=["--ros-args", *[arg for r in remaps for arg in ("-r", r)]],
+    )
+    try:
+        nodes = make_nodes(context, params)
+        listener = Node("listener", context=context)
+        odom = []
+        listener.create_subscription(Odometry, "/r1/odom", odom.append, 1000)
+        executor = executor_with(context, [*nodes.values(), listener])
+        plant = nodes["plant_sim"]
+        assert plant.odom_pub.topic_name == "/r1/odom"
+        assert spin_until(executor, lambda: plant.finished, 60.0), "the remapped run never ended"
+        spin_until(executor, lambda: len(odom) >= plant.samples_published, 2.0)
+        executor.shutdown()
+        assert plant.failure is None, plant.failure
+        offline = run_scenario(scenario, duration)
+        ros = np.array([[m.pose.pose.position.x, m.twist.twist.linear.x] for m in odom])
+        assert len(odom) == round(duration / 0.02) + 1
+        assert np.array_equal(ros, offline.state[::20][:, [0, 3]])
+    finally:
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.timeout(120)
 def test_a_foreign_command_publisher_is_refused_counted_and_changes_nothing(ros_context):
     """Another node publishing [0, 0] on the wheel command topic all along a lockstep run:
     the plant takes only the controller's labelled answers, counts the others per source, and

@@ -29,7 +29,7 @@ from wmr_controller.laws.parameters import law_parameter_names
 from wmr_controller.nodes.cdr import CdrError, JointStateWriter, command_cdr, read_odometry
 from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns
 from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_cdr import sampled_from_cdr
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.controller import Reference, TrackingController
@@ -200,8 +200,8 @@ class ControllerNode(Node):
     def _matched(self) -> bool:
         """Ready for t = 0: the plant's odometry and clock seen, our commands matched to it."""
         return (
-            self.count_publishers(topics.ODOM) >= 1
-            and self.count_publishers(topics.CLOCK) >= 1
+            publishers_on(self, topics.ODOM) >= 1
+            and publishers_on(self, topics.CLOCK) >= 1
             and self.cmd_pub.get_subscription_count() >= 1
         )
 

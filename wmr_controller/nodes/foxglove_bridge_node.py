@@ -21,6 +21,7 @@ from wmr_controller.common.topics import CONTRACT_TOPICS
 from wmr_controller.nodes.main import one_line, run_node
 from wmr_controller.nodes.messages import message_class
 from wmr_controller.nodes.qos import contract_subscription_qos as contract_qos
+from wmr_controller.nodes.qos import publishers_on
 from wmr_controller.nodes.recorder_node import request_qos, serves
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import schemas
@@ -68,7 +69,7 @@ class FoxgloveBridgeNode(Node):
             client_topics=client_topics,
             plant_clock_mode=v["plant_clock_mode"],
             command_topic=command_topic,
-            clock_probe=lambda: self.count_publishers(CLOCK_TOPIC) > 0,
+            clock_probe=lambda: publishers_on(self, CLOCK_TOPIC) > 0,
         )
         self._client_publishers: dict[str, object] = {}
         self._client_types: dict[str, type] = {}
@@ -121,7 +122,7 @@ class FoxgloveBridgeNode(Node):
 
     def _discover(self) -> None:
         """Subscribe topics that got a publisher, rematch provisional QoS, watch /clock."""
-        if self.policy.clock_seen is None and self.count_publishers(CLOCK_TOPIC) > 0:
+        if self.policy.clock_seen is None and publishers_on(self, CLOCK_TOPIC) > 0:
             self._clock_seen("a /clock publisher on the graph")
         for topic, type_name in list(self._provisional.items()):
             offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]

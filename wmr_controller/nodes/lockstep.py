@@ -17,7 +17,7 @@ from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
 from wmr_controller.nodes.cdr import TimeReferenceWriter
-from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
 
 ROS_TIME = ClockType.ROS_TIME
@@ -52,7 +52,7 @@ class LockstepParticipant:
             node._time_source.detach_node()
         # ready once this holds (default: the plant's /clock is seen); each node adds what it
         # must have matched for t = 0 to lose nothing
-        self._matched = matched or (lambda: node.count_publishers(topics.CLOCK) >= 1)
+        self._matched = matched or (lambda: publishers_on(node, topics.CLOCK) >= 1)
         self.core = Participant(node.get_name(), silence_timeout)
         self._writers: dict[str, TimeReferenceWriter] = {}  # kind -> its acknowledgement
         self._idle, self._on_failure = idle, on_failure

@@ -34,7 +34,7 @@ from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
-from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_cdr import window_cdr
 from wmr_controller.nodes.reference_msgs import path_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
@@ -105,7 +105,7 @@ class PathPublisherNode(Node):
                 v["lockstep.silence_timeout"],
                 allow_at_start=lambda: -1,  # not even t = 0 before its /odom is handled
                 matched=lambda: (
-                    self.count_publishers(topics.CLOCK) >= 1
+                    publishers_on(self, topics.CLOCK) >= 1
                     and self.traj_pub.get_subscription_count() >= 1
                 ),
             )

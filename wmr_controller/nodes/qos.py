@@ -1,4 +1,5 @@
-"""rclpy QoS profiles of the topic contract (wmr_controller.common.topics)."""
+"""rclpy QoS profiles of the topic contract (wmr_controller.common.topics), and the graph
+queries the nodes' readiness rests on."""
 
 from __future__ import annotations
 
@@ -41,3 +42,9 @@ def matched_both_ways(publisher, subscriptions) -> bool:
         and bool(readers)
         and all(s.get_publisher_count() > 0 for s in readers)
     )
+
+
+def publishers_on(node, topic: str) -> int:
+    """Publishers of ``topic`` as ``node``'s remap rules name it: rclpy's count_publishers
+    does not remap, so a loop remapped to ``/robot1/odom`` would never see its plant."""
+    return node.count_publishers(node.resolve_topic_name(topic))
