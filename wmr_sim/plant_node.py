@@ -207,7 +207,7 @@ class PlantNode(Node):
                     waiting.append(f"{need} matched subscribers on {topic} ({readers} so far)")
                 if commanders < 1:
                     waiting.append(f"a publisher of {self.command_sub.topic_name}")
-                self._fail(f"lockstep: never got ready: {', '.join(waiting)} (start_timeout)")
+                self._fail(f"{self.mode}: never got ready: {', '.join(waiting)} (start_timeout)")
             return
         if self.mode == "lockstep":
             stall = self.handshake.stall(now)

@@ -151,6 +151,28 @@ def test_a_loop_remapped_to_other_topics_is_the_same_loop():
         rclpy.shutdown(context=context)
 
 
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_plant_that_never_gets_ready_names_what_it_waited_for(ros_context, mode):
+    """No controller, nobody on /odom: after start_timeout the plant ends (exit code 3) and
+    says what was missing, the participants and the topic conditions, in its clock mode."""
+    duration = 1.0
+    params = node_parameters(
+        parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": duration}), mode, duration
+    )
+    params["plant_sim"].update({"lockstep.start_timeout": 0.5, "lockstep.participants": ["nav"]})
+    plant = make_nodes(ros_context, params, names=("plant_sim",))["plant_sim"]
+    executor = executor_with(ros_context, [plant])
+    assert spin_until(executor, lambda: plant.finished, 30.0)
+    executor.shutdown()
+    need = params["plant_sim"]["min_odom_subscribers"]
+    assert plant.exit_code == 3
+    assert plant.failure == (
+        f"{mode}: never got ready: nav, {need} matched subscribers on /odom (0 so far), "
+        "a publisher of /wheel_effort_controller/commands (start_timeout)"
+    )
+
+
 @pytest.mark.timeout(120)
 def test_a_foreign_command_publisher_is_refused_counted_and_changes_nothing(ros_context):
     """Another node publishing [0, 0] on the wheel command topic all along a lockstep run:
