@@ -363,7 +363,6 @@ def _stop(procs):
 
 
 ROBOT_TIME_LOG = re.compile(r"\[(\d+\.\d+)\] \[plant_sim\]: (robot time starts|finished at)")
-ROUND_TRIP_LOG = re.compile(r"the command answering it p50 (\d+) us, p99 (\d+) us, max (\d+) us")
 
 
 def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = str(REPO)) -> dict:
@@ -447,6 +446,8 @@ def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
     and last before it says it finished, over the samples of that wall time at the run's
     mean rate; the round trip from each /odom's publication to the plant's taking of the
     command answering it, as the plant logs it (a bound from above on the latency)."""
+    from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG  # noqa: PLC0415
+
     params = _lockstep_params(duration)
     period = params["plant_sim"]["publish_period"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -469,7 +470,9 @@ def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
             _stop(procs)
         log = plant_log.read_text()
         stamps = {m[2]: float(m[1]) for m in ROBOT_TIME_LOG.finditer(log)}
-        round_trip = ROUND_TRIP_LOG.search(log)  # a tree before 2026-12-24 does not log it
+        round_trip = re.search(  # a tree before 2026-12-24 does not log it
+            re.escape(ROUND_TRIP_LOG) + r" p50 (\d+) us, p99 (\d+) us, max (\d+) us", log
+        )
     if len(stamps) < 2 or not (first and last and last[0] > first[0]):
         code = procs[-1].returncode
         return {"error": f"plant_sim's log has no robot time start and end (exit {code})"}

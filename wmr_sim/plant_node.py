@@ -38,7 +38,7 @@ from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.lockstep import READY
-from wmr_controller.runtime.tick_stats import LatencyStats
+from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG, LatencyStats
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_sim.integrator import RobotState
 from wmr_sim.model import DiffDriveModel
@@ -348,9 +348,7 @@ class PlantNode(Node):
             self.timer.cancel()
         self.get_logger().info(f"finished at t = {(self.sim.time_ns - self.start_ns) / NS:.3f} s")
         if self.round_trip.values_s:
-            self.get_logger().info(
-                f"lockstep: /odom to the command answering it {self.round_trip.text()}"
-            )
+            self.get_logger().info(f"{ROUND_TRIP_LOG} {self.round_trip.text()}")
         refused = self.handshake.refused
         if refused:
             self.get_logger().warning(

@@ -18,6 +18,10 @@ def percentiles_ms(values_s) -> dict:
     }
 
 
+# what the lockstep plant logs at its end, then LatencyStats.text() (run_report shows the line)
+ROUND_TRIP_LOG = "lockstep: /odom to the command answering it"
+
+
 class LatencyStats:
     """Durations between two events of a sample, on one clock [ns] (the lockstep plant: its
     /odom's publication to its taking of the command answering it)."""
