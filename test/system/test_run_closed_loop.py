@@ -265,7 +265,7 @@ def test_a_node_that_does_not_stop_is_killed_and_named_with_its_stacks(tmp_path)
     proc = run_script(tmp_path / "run", *args, env=env)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     # the plant ends the run naming the node it waited for, shown with the end of its log
-    assert "plant_sim exited with 3: lockstep: never got ready: path_publisher" in proc.stderr
+    assert "plant_sim exited with 3: realtime: never got ready: path_publisher" in proc.stderr
     assert "path_publisher was killed by SIGKILL; the end of its log:" in proc.stderr
     assert "had not stopped 5 s after SIGTERM: killed" in proc.stderr.splitlines()[-1]
     log = (tmp_path / "run" / "logs" / "path_publisher.log").read_text()
