@@ -98,6 +98,12 @@ def main(argv) -> int:
     try:
         listener.wait(timeout_s)
         time.sleep(0.2)  # late duplicates, if any, would show up now
+        # leave after the player: a participant deleted while a peer's leaves can deadlock in
+        # rmw_fastrtps (common/process.py, exit_unless_cancelled); the player exits first
+        deadline = time.monotonic() + 10.0
+        while "player" in listener.node.get_node_names() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)  # its departure handled here before ours
     finally:
         listener.stop()
         rclpy.try_shutdown()

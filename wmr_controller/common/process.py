@@ -31,12 +31,30 @@ def exit_without_teardown(code: int) -> None:
     os._exit(code)
 
 
-def exit_unless_cancelled(seconds: float, code: Callable[[], int], what: str) -> threading.Timer:
-    """A started daemon timer: unless cancelled within ``seconds``, it writes on stderr that
+GIL_HELD_SLACK_S = 1.0  # the C-level backstop fires this long after the Python timer would
+
+
+class TeardownGuard:
+    """exit_unless_cancelled's two timers; ``cancel()`` once the teardown is over."""
+
+    def __init__(self, timer: threading.Timer):
+        self.timer = timer
+
+    def cancel(self) -> None:
+        self.timer.cancel()
+        faulthandler.cancel_dump_traceback_later()
+
+
+def exit_unless_cancelled(seconds: float, code: Callable[[], int], what: str) -> TeardownGuard:
+    """Started daemon timers: unless cancelled within ``seconds``, write on stderr that
     ``what`` did not finish, with the stack of every thread, then ``exit_without_teardown(code())``.
 
     For the last step of a process whose results are written (a node's teardown: DDS deletes
-    its participant), which must not keep the process from ending with its own code.
+    its participant), which must not keep the process from ending with its own code. A
+    teardown stuck while it holds the GIL (rmw_fastrtps's participant deletion spinning in
+    Fast DDS's ``set_listener`` while a discovery callback waits for its lock: one player
+    exit in 49 here) lets no Python timer run: faulthandler's C thread then dumps the stacks
+    and exits with 1, ``GIL_HELD_SLACK_S`` later.
     """
 
     def expire():
@@ -47,4 +65,5 @@ def exit_unless_cancelled(seconds: float, code: Callable[[], int], what: str) ->
     timer = threading.Timer(seconds, expire)
     timer.daemon = True
     timer.start()
-    return timer
+    faulthandler.dump_traceback_later(seconds + GIL_HELD_SLACK_S, exit=True)
+    return TeardownGuard(timer)
