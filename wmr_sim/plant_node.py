@@ -219,10 +219,11 @@ class PlantNode(Node):
     def _watch_graph(self):
         """Who else publishes on the plant's topics, as remapped (each endpoint's own name)."""
         commands = self.command_sub.topic_name
+        commanders = self.get_publishers_info_by_topic(commands)
         others = sorted(
             {
                 f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                for info in self.get_publishers_info_by_topic(commands)
+                for info in commanders
                 if info.node_name not in (self.controller, UNNAMED)  # UNNAMED: see rival_publishers
             }
         )
@@ -253,11 +254,7 @@ class PlantNode(Node):
                     "rival_publishers", f"{', '.join(rivals)} also publishes {topic}", topic
                 )
         if self.mode == "lockstep" and self.started and not self.finished:
-            controllers = [
-                i
-                for i in self.get_publishers_info_by_topic(commands)
-                if i.node_name == self.controller
-            ]
+            controllers = [i for i in commanders if i.node_name == self.controller]
             if len(controllers) > 1:
                 self._fail(
                     f"lockstep: {len(controllers)} nodes named {self.controller} publish "

@@ -226,38 +226,29 @@ def _long_run_beside(ros_context, intruder):
 
 
 @pytest.mark.timeout(120)
-def test_a_second_odometry_publisher_ends_a_lockstep_run_naming_it(ros_context):
+@pytest.mark.parametrize(
+    ("rival_name", "named"),
+    [
+        ("other_plant", "other_plant"),  # a rival by name
+        # another run's plant is most likely a plant_sim too: beside this plant's own /odom
+        # publisher it is a rival by count, not by name
+        ("plant_sim", "another plant_sim"),
+    ],
+)
+def test_a_second_odometry_publisher_ends_a_lockstep_run_naming_it(ros_context, rival_name, named):
     """Another run's plant on the same ROS_DOMAIN_ID would corrupt this one: the plant ends the
     run (exit code 3) naming the rival and the topic, once the graph knows the rival's name."""
 
     def rival(_params):
-        node = Node("other_plant", context=ros_context)
+        node = Node(rival_name, context=ros_context)
         node.create_publisher(Odometry, "/odom", 10)
         return node
 
     plant = _long_run_beside(ros_context, rival)
     assert plant.exit_code == 3, plant.failure
     assert plant.failure == (
-        "lockstep: other_plant also publishes /odom: another run on this ROS_DOMAIN_ID would "
+        f"lockstep: {named} also publishes /odom: another run on this ROS_DOMAIN_ID would "
         "corrupt this one"
-    )
-
-
-@pytest.mark.timeout(120)
-def test_another_plant_of_the_same_name_ends_a_lockstep_run_naming_it(ros_context):
-    """Another run's plant is most likely a plant_sim too: its /odom publisher, beside this
-    plant's own, is a rival by count, not by name."""
-
-    def twin(_params):
-        node = Node("plant_sim", context=ros_context)
-        node.create_publisher(Odometry, "/odom", 10)
-        return node
-
-    plant = _long_run_beside(ros_context, twin)
-    assert plant.exit_code == 3, plant.failure
-    assert plant.failure == (
-        "lockstep: another plant_sim also publishes /odom: another run on this ROS_DOMAIN_ID "
-        "would corrupt this one"
     )
 
 

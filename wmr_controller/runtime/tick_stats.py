@@ -73,15 +73,14 @@ class TickStats:
             self.compute.append(compute_seconds)
 
     def summary(self) -> dict:
-        pct = percentiles_ms
         jitter = [abs(i - self.period) for i in self.intervals]
         # an overrun is a sample whose computation took longer than the period
         overruns = sum(c > self.period for c in self.compute)
         return {
             "from_ns": self._first_ns,  # the first sample timed (int: exact)
             "samples": self.samples,
-            "jitter": pct(jitter),
-            "compute": pct(self.compute),
+            "jitter": percentiles_ms(jitter),
+            "compute": percentiles_ms(self.compute),
             "missed_ticks": self.missed(),
             "overruns": int(overruns),
         }
