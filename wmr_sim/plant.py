@@ -3,7 +3,11 @@ lockstep handshake that decides when robot time may advance.
 
 ``PlantSimulator``: a Plant advanced on an integer-nanosecond clock with the latest valid
 command held; after ``command_timeout`` without one the wheels get zero torque, from the
-instant the timeout expires (the interval is split there).
+instant the timeout expires (the interval is split there). A command stamped by its source
+(ct_controller labels each with its sample instant) is refused when it is older than
+``command_timeout`` on arrival (it would act after the plant had already given up on it), or
+not newer than that source's last one taken (a duplicate, or overtaken on the way), as
+diff_drive_controller refuses a stamped cmd_vel older than its timeout.
 
 ``Lockstep``: the plant is the master of a lockstep run. Before t = 0 it waits until every
 participant said it is ready (each has matched the plant's publishers) and the plant's own
@@ -48,8 +52,10 @@ class PlantSimulator:
         self.command_timeout_ns = int(round(command_timeout * NS))
         self.command = (0.0, 0.0)
         self.command_ns: int | None = None
-        self.refused = 0
+        self.refused = 0  # malformed
         self.accepted = 0
+        self.stamps: dict[str, int] = {}  # source -> stamp of its last command taken [ns]
+        self.stale: dict[str, int] = {}  # source -> stamped commands refused (late, out of order)
 
     def check_command(self, values) -> str | None:
         if len(values) != 2:
@@ -58,12 +64,39 @@ class PlantSimulator:
             return f"non-finite effort {list(values)}"
         return None
 
-    def set_command(self, values, now_ns: int) -> str | None:
-        """Hold ``values`` from now on; the reason it is refused, or None."""
+    def check_stamp(self, source: str, stamp_ns: int, now_ns: int) -> str | None:
+        """Why ``source``'s command stamped ``stamp_ns`` may not act at ``now_ns``, or None."""
+        age_ns = now_ns - stamp_ns
+        if age_ns > self.command_timeout_ns:
+            return (
+                f"{source}'s command of t = {stamp_ns / NS:.3f} s is {age_ns / NS:.3f} s old on "
+                f"arrival (command_timeout {self.command_timeout_ns / NS:g} s): a late link, or "
+                "its clock behind the plant's"
+            )
+        last_ns = self.stamps.get(source)
+        if last_ns is not None and stamp_ns <= last_ns:
+            order = "a duplicate of" if stamp_ns == last_ns else "older than"
+            return (
+                f"{source}'s command of t = {stamp_ns / NS:.3f} s is {order} the one it sent "
+                f"for t = {last_ns / NS:.3f} s"
+            )
+        return None
+
+    def set_command(
+        self, values, now_ns: int, source: str = "", stamp_ns: int | None = None
+    ) -> str | None:
+        """Hold ``values`` from now on; the reason it is refused, or None. ``stamp_ns``: the
+        instant ``source`` sent it for, checked by ``check_stamp`` (None: unstamped, taken)."""
         reason = self.check_command(values)
         if reason:
             self.refused += 1
             return reason
+        if stamp_ns is not None:
+            reason = self.check_stamp(source, stamp_ns, now_ns)
+            if reason:
+                self.stale[source] = self.stale.get(source, 0) + 1
+                return reason
+            self.stamps[source] = stamp_ns
         self.accepted += 1
         self.command = (float(values[0]), float(values[1]))
         self.command_ns = now_ns

@@ -37,8 +37,8 @@ from wmr_controller.nodes.cdr import (
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.ros_params import DeclaredParameters
-from wmr_controller.runtime.lockstep import READY
-from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG, LatencyStats
+from wmr_controller.runtime.lockstep import READY, parse_command_label
+from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_sim.integrator import RobotState
 from wmr_sim.model import DiffDriveModel
@@ -90,6 +90,7 @@ class PlantNode(Node):
         # robot time waits for on the controller (rclpy's EventsExecutor gives no message info,
         # so not the command's source time: this round trip bounds that latency from above)
         self.round_trip = LatencyStats()
+        self.command_age = LatencyStats()  # realtime: each stamped command's, when taken
         self._odom_sent_ns = 0
         # published as CDR bytes (nodes/cdr.py): rclpy's conversions are most of a sample's cost
         self._odom = OdometryWriter(v["odom_frame"], v["base_frame"])
@@ -134,10 +135,17 @@ class PlantNode(Node):
             self.sim.advance_to(now)  # the old command held up to this instant
         elif self.mode == "realtime":
             self.sim.time_ns = now  # robot time has not started: the robot does not move
-        self._note_source(label)
-        reason = self.sim.set_command(values, now)
-        if reason:
+        source, stamp_ns = parse_command_label(label)
+        self._note_source(source)
+        if not self.params.values["command_stamps"]:
+            stamp_ns = None
+        reason = self.sim.set_command(values, now, source, stamp_ns)
+        if reason is None and stamp_ns is not None and self.mode == "realtime":
+            self.command_age.add(stamp_ns, now)
+        elif reason and self.sim.check_command(values):
             self.warnings.warn("bad_command", f"command refused: {reason}")
+        elif reason:  # late or out of order (PlantSimulator.check_stamp)
+            self.warnings.warn("stale_command", f"command refused: {reason}", source)
 
     def _on_lockstep_command(self, values, label: str):
         taken_ns = time.monotonic_ns()
@@ -170,10 +178,10 @@ class PlantNode(Node):
             if self.mode == "lockstep":
                 self._step_when_complete()
 
-    def _note_source(self, label: str):
+    def _note_source(self, source: str):
         """Realtime and fast take any publisher's command, as ros2_control does; two
         publishing at once is worth a warning (the last one wins each time)."""
-        source = label.rpartition("@")[0] or "an unlabelled publisher"
+        source = source or "an unlabelled publisher"
         now = time.monotonic()
         others = [s for s, t in self._command_sources.items() if s != source and now - t < 1.0]
         self._command_sources[source] = now
@@ -344,8 +352,14 @@ class PlantNode(Node):
         if self.timer is not None:
             self.timer.cancel()
         self.get_logger().info(f"finished at t = {(self.sim.time_ns - self.start_ns) / NS:.3f} s")
-        if self.round_trip.values_s:
-            self.get_logger().info(f"{ROUND_TRIP_LOG} {self.round_trip.text()}")
+        for kind, stats in ((ROUND_TRIP_LOG, self.round_trip), (COMMAND_AGE_LOG, self.command_age)):
+            if stats.values_s:
+                self.get_logger().info(f"{kind} {stats.text()}")
+        if self.sim.stale:
+            self.get_logger().warning(
+                "refused stamped commands, late or out of order: "
+                + ", ".join(f"{n} from {who}" for who, n in sorted(self.sim.stale.items()))
+            )
         refused = self.handshake.refused
         if refused:
             self.get_logger().warning(

@@ -14,7 +14,7 @@ from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion  # noqa: E402
 from wmr_controller.nodes.qos import matched_both_ways  # noqa: E402
@@ -220,6 +220,48 @@ def test_plant_refuses_malformed_commands_and_times_out(ros_context):
     spin_until(executor, lambda: False, 0.5)
     late = [e for t, e in efforts if t > sent + 0.2 + 0.05]
     assert late and all(e == (0.0, 0.0) for e in late)
+    executor.shutdown()
+
+
+def labelled(label: str, data) -> Float64MultiArray:
+    msg = Float64MultiArray(data=data)
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(data), stride=len(data))]
+    return msg
+
+
+@pytest.mark.timeout(60)
+def test_realtime_plant_refuses_late_and_repeated_stamped_commands(ros_context):
+    """A command labelled <node>@<t ns> (ct_controller's) older than command_timeout on arrival,
+    or not newer than that node's last, is refused, counted and warned; the command held and
+    its hold are unchanged. With command_stamps false the late one is taken."""
+    params = lockstep_params()["plant_sim"]
+    params.update(clock_mode="realtime", command_timeout=2.0, duration=0.0)
+    params["lockstep.participants"] = []
+    params["min_odom_subscribers"] = 1  # the fake controller only
+    nodes = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))
+    plant = nodes["plant_sim"]
+    ctl = Node("fake_controller", context=ros_context)
+    pub = ctl.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands", 10)
+    ctl.create_subscription(Odometry, "/odom", lambda m: None, 10)  # robot time starts for it
+    executor = executor_with(ros_context, [plant, ctl])
+    assert spin_until(executor, lambda: matched_both_ways(pub, plant.subscriptions), 10.0)
+    assert spin_until(executor, lambda: plant.started, 10.0)
+    sent = plant.get_clock().now().nanoseconds
+    taken = lambda n: lambda: plant.sim.accepted == n  # noqa: E731
+    pub.publish(labelled(f"ct_controller@{sent}", [1.0, 1.0]))
+    assert spin_until(executor, taken(1), 5.0)
+    held_since = plant.sim.command_ns
+    # its age when taken, on the one clock: from its stamp to the plant's clock at its arrival
+    assert plant.command_age.values_s == [(held_since - sent) / 1e9] and held_since >= sent
+    for stamp in (sent - 10 * 10**9, sent):  # 10 s old; the first one's stamp again
+        pub.publish(labelled(f"ct_controller@{stamp}", [5.0, 5.0]))
+    assert spin_until(executor, lambda: plant.sim.stale.get("ct_controller") == 2, 5.0)
+    assert plant.warnings.counts["stale_command"] == 2 and plant.sim.accepted == 1
+    assert plant.sim.command == (1.0, 1.0) and plant.sim.command_ns == held_since
+    plant.set_parameters([Parameter("command_stamps", value=False)])
+    pub.publish(labelled(f"ct_controller@{sent - 10 * 10**9}", [3.0, 3.0]))
+    assert spin_until(executor, taken(2), 5.0)
+    assert plant.sim.command == (3.0, 3.0) and plant.sim.stale == {"ct_controller": 2}
     executor.shutdown()
 
 

@@ -9,6 +9,7 @@ quotes.
 import numpy as np
 import pytest
 
+from wmr_controller.runtime.link import LinkSettings
 from wmr_controller.runtime.virtual_loop import LoopTiming, run_virtual_loop
 from wmr_controller.sim.closed_loop import run_scenario
 from wmr_controller.study.latency_rig import (
@@ -49,6 +50,51 @@ def test_a_run_is_a_function_of_its_arguments_and_seed():
     assert np.array_equal(a.state, b.state) and a.samples == b.samples
     c = run(circle(), 2.0, link, seed=5)
     assert not np.array_equal(a.state, c.state)
+
+
+def command_run(command_link: dict, seed: int = 3):
+    return run_virtual_loop(
+        circle(),
+        2.0,
+        command_link=LinkSettings(**command_link),
+        timing=LoopTiming(0.007, 0.0005, 0.0005),
+        seed=seed,
+        command_timeout=TIMEOUT,
+        input_timeout=TIMEOUT,
+    )
+
+
+def taken_and_refused(r) -> tuple[int, int, int]:
+    """(commands the plant took, refused by their stamps, released by the command link but
+    still in flight at the end: at most the one transport before the end)."""
+    delivered = r.commands_applied + r.commands_stale
+    return r.commands_applied, r.commands_stale, r.command_link.counts.released - delivered
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_duplicated_and_overtaken_commands_are_refused_by_their_stamps(seed):
+    """A duplicate carries its original's stamp: of each pair at most one is taken. A
+    command overtaken on the link arrives older than the one taken before it: refused. So
+    the plant takes each sample's command at most once, in the order sent."""
+    plain = command_run({}, seed)
+    assert taken_and_refused(plain)[1] == 0
+    dup = command_run({"duplicate_rate": 0.3}, seed)
+    taken, refused, in_flight = taken_and_refused(dup)
+    assert dup.command_link.counts.duplicated > 10 and refused == dup.command_link.counts.duplicated
+    assert taken + in_flight == taken_and_refused(plain)[0] + taken_and_refused(plain)[2]
+    swapped = command_run({"reorder_rate": 0.3}, seed)
+    taken, refused, in_flight = taken_and_refused(swapped)
+    # the link holds a message back to release it after the next: each held one is refused
+    assert refused == swapped.command_link.counts.held > 5 and 0 <= in_flight <= 1
+    assert taken + refused + in_flight == swapped.command_link.counts.released
+
+
+def test_commands_later_than_command_timeout_never_act():
+    """Each command arrives 0.25 s after it was sent, past the plant's 0.2 s timeout: all
+    are refused (before stamps were checked, each acted for 0.2 s from its arrival)."""
+    r = command_run({"delay": TIMEOUT + 0.05})
+    taken, refused, in_flight = taken_and_refused(r)
+    assert taken == 0 and refused > 80 and in_flight <= 1
 
 
 def along_track_lead(r, start):

@@ -121,6 +121,8 @@ def test_realtime_and_fast_runs_finish_green_and_their_tables_agree(tmp_path, cl
                 controller["metrics"][axis][key], rel=1e-12, abs=1e-15
             ), (axis, key)
     check_skipped_instants(tmp_path / "bag", controller, proc.stdout)
+    age_line = "plant_sim: realtime: a command's stamp to its taking p50 "
+    assert (age_line in proc.stdout) == (clock == "realtime"), proc.stdout
     if clock == "fast":
         # fast mode's plant does not wait for the controller: on a loaded machine it skips
         # samples (the run says how many it ran), so no bound against offline holds there

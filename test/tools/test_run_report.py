@@ -1,8 +1,8 @@
 """run_report's verdict: the node that ended the run, its reason and the robot time, and the
 nodes the script found stopped (SIGSTOP) as the run ended, from the exit-code items."""
 
-from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG, LatencyStats
-from wmr_controller.tools.run_report import parse_codes, round_trip, verdict
+from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
+from wmr_controller.tools.run_report import parse_codes, plant_latency, verdict
 
 PLANT_ERROR = (
     "[ERROR] [1.0] [plant_sim]: lockstep: no answer from path_publisher for 3.0 s at t = 2.200 s"
@@ -50,16 +50,24 @@ def test_no_stopped_node_no_note(tmp_path):
     assert rc == 1 and lines[0].endswith("at t = 2.200 s") and "stopped" not in lines[0]
 
 
-def test_the_report_shows_the_plants_round_trip_from_its_log(tmp_path):
+def test_the_report_shows_the_plants_latency_lines_from_its_log(tmp_path):
     stats = LatencyStats()
     stats.add(0, 250_000)
     said = f"[INFO] [2.0] [plant_sim]: {ROUND_TRIP_LOG} {stats.text()}"
     run = run_folder(tmp_path, {"plant_sim": "[INFO] [1.0] [plant_sim]: finished\n" + said})
-    assert round_trip(run) == [
+    assert plant_latency(run) == [
         "plant_sim: lockstep: /odom to the command answering it p50 250 us, p99 250 us, "
         "max 250 us over 1 samples"
     ]
-    # a realtime run's plant (or one that died first) logs none: no line
+    # a realtime run's plant logs its commands' age instead
+    age = f"[INFO] [2.0] [plant_sim]: {COMMAND_AGE_LOG} {stats.text()}"
     (tmp_path / "rt").mkdir()
-    assert round_trip(run_folder(tmp_path / "rt", {"plant_sim": "[INFO] finished"})) == []
-    assert round_trip(tmp_path / "nothing") == []
+    realtime = run_folder(tmp_path / "rt", {"plant_sim": "[INFO] finished\n" + age})
+    assert plant_latency(realtime) == [
+        "plant_sim: realtime: a command's stamp to its taking p50 250 us, p99 250 us, "
+        "max 250 us over 1 samples"
+    ]
+    # a plant that died first (or a fast run's) logs none: no line
+    (tmp_path / "none").mkdir()
+    assert plant_latency(run_folder(tmp_path / "none", {"plant_sim": "[INFO] finished"})) == []
+    assert plant_latency(tmp_path / "nothing") == []

@@ -20,6 +20,10 @@ def percentiles_ms(values_s) -> dict:
 
 # what the lockstep plant logs at its end, then LatencyStats.text() (run_report shows the line)
 ROUND_TRIP_LOG = "lockstep: /odom to the command answering it"
+# in realtime: each stamped command's age when the plant takes it (its stamp, the instant the
+# controller's tick read the clock, to the plant's clock: the actuation latency, one clock)
+COMMAND_AGE_LOG = "realtime: a command's stamp to its taking"
+PLANT_LATENCY_LOGS = (ROUND_TRIP_LOG, COMMAND_AGE_LOG)
 
 
 class LatencyStats:

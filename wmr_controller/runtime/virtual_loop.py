@@ -4,7 +4,8 @@ The cores the nodes run, wired as the nodes wire them, on a simulated integer-na
 
 - plant_sim (``PlantSimulator``): ticks every T from t = 0 (realtime mode): advances to the
   tick, publishes the odometry of that instant; a command is held from the instant it arrives
-  (advance to it, then hold), zero torque ``command_timeout`` after the last one;
+  (advance to it, then hold), zero torque ``command_timeout`` after the last one; a command
+  older than that on arrival, or not newer than the last taken, is refused (its stamp);
 - the odometry link and the command link (``LinkCore``, seeded): each message is offered when
   it reaches the link and delivered when released;
 - ct_controller (``TrackingController`` with its ``StatePredictor``, built from ct_controller's
@@ -44,6 +45,7 @@ from wmr_sim.model import DiffDriveModel
 from wmr_sim.plant import PlantSimulator
 
 _DELIVERY, _PLANT, _PATH, _CONTROLLER = range(4)  # order of events at the same instant
+CONTROLLER = "ct_controller"  # the one source of commands, as it labels them
 MAX_VIRTUAL_SAMPLES = 1_000_000
 
 
@@ -81,6 +83,7 @@ class VirtualRun:
     odom_link: LinkCore | None = None
     command_link: LinkCore | None = None
     commands_applied: int = 0
+    commands_stale: int = 0  # refused by their stamps: late, duplicated or overtaken
     speed: float = 0.0  # the reference's CG speed at each tick, mean [m/s]
 
     def window(self, start: float, end: float | None = None) -> np.ndarray:
@@ -228,9 +231,10 @@ def run_virtual_loop(
         clock.at(now + transport, _DELIVERY, lambda: offer("odom", odom, controller_odometry))
         clock.at((k + 1) * period_ns + late(), _PLANT, lambda: plant_tick(k + 1))
 
-    def plant_command(values):
+    def plant_command(command):
+        stamp_ns, values = command  # stamped with its tick's instant, as the node labels it
         plant.advance_to(clock.now)  # the old command held up to this instant
-        if plant.set_command(list(values), clock.now) is None:
+        if plant.set_command(list(values), clock.now, CONTROLLER, stamp_ns) is None:
             applied[0] += 1
 
     # ---- ct_controller -------------------------------------------------------------------------
@@ -244,7 +248,7 @@ def run_virtual_loop(
         used = core.odometry.stamp_ns if core.odometry is not None else None
         fault = result.fault.kind if result.fault is not None else None
         samples.append((now, used, fault, result.tau_wheels))
-        command = tuple(float(v) for v in result.tau_wheels)
+        command = (now, tuple(float(v) for v in result.tau_wheels))
         publish = now + compute + transport
         clock.at(publish, _DELIVERY, lambda: offer("command", command, plant_command))
         next_ns = timing_phase_ns + (k + 1) * period_ns + late()
@@ -275,5 +279,6 @@ def run_virtual_loop(
         links["odom"],
         links["command"],
         applied[0],
+        sum(plant.stale.values()),
         float(np.mean(np.hypot(dq_d[:, 0], dq_d[:, 1]))),
     )

@@ -67,7 +67,9 @@ Message conventions:
 - `/odom`: frame `odom`, child `base_link` at the CG (the paper's q); twist in `base_link`:
   `linear.x = v`, `linear.y = cg_offset * omega` (the CG is ahead of the axle), `angular.z = omega`.
 - `/wheel_effort_controller/commands`: `[left, right]` wheel torques in N m, the ros2_control
-  `JointGroupEffortController` convention.
+  `JointGroupEffortController` convention; `ct_controller` labels each
+  (`layout.dim[0].label = "ct_controller@<t_k ns>"`, its sample instant), which `plant_sim`
+  reads as its stamp (lockstep: the sample it answers; realtime and fast: `command_stamps`).
 - `/tracking_error`: stamped with the instant the error is for: the sample instant, or, with
   `prediction.enabled` (timer trigger), the instant the sample's command acts (t_k +
   `prediction.actuation_latency`); `name = [x, y, theta]`, `position` = e = q_d - q (heading

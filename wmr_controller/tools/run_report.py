@@ -32,7 +32,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.process import exit_without_teardown
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
-from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG
+from wmr_controller.runtime.tick_stats import PLANT_LATENCY_LOGS
 from wmr_controller.tools.cli import Parser, UsageError, option
 from wmr_controller.tools.report import metrics_table
 
@@ -159,16 +159,18 @@ def controller_metrics(run: Path) -> list[str]:
     return lines
 
 
-def round_trip(run: Path) -> list[str]:
-    """The lockstep plant's round trip /odom to command, from its log: one line, or none."""
+def plant_latency(run: Path) -> list[str]:
+    """The plant's latency lines from its log (lockstep: the round trip /odom to command;
+    realtime: the commands' age on arrival): the last of each kind it logged."""
     try:
         log = (run / "logs" / "plant_sim.log").read_text(errors="replace")
     except OSError:
         return []
-    said = [
-        line[line.index(ROUND_TRIP_LOG) :] for line in log.splitlines() if ROUND_TRIP_LOG in line
-    ]
-    return [f"plant_sim: {said[-1]}"] if said else []
+    out = []
+    for kind in PLANT_LATENCY_LOGS:
+        said = [line[line.index(kind) :] for line in log.splitlines() if kind in line]
+        out += [f"plant_sim: {said[-1]}"] if said else []
+    return out
 
 
 def metrics_from(run: Path) -> float:
@@ -288,7 +290,7 @@ def main(argv=None) -> int:
     rc, lines = verdict(args.run, args.status, codes, stopped)
     if lines:
         print("\n".join(lines), file=sys.stderr if rc else sys.stdout)
-    print("\n".join(controller_metrics(args.run) + round_trip(args.run)))
+    print("\n".join(controller_metrics(args.run) + plant_latency(args.run)))
     if bag_lines:
         print("\n".join(bag_lines))
     return rc or bag_rc
