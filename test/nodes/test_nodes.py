@@ -186,17 +186,23 @@ def test_watchdog_zeroes_torque_without_odometry_and_recovers(ros_context):
     executor.shutdown()
 
 
-@pytest.mark.timeout(60)
-def test_plant_refuses_malformed_commands_and_times_out(ros_context):
+def realtime_plant_and_fake_controller(ros_context, command_timeout: float):
+    """A realtime plant alone with a node that publishes commands and takes /odom (robot time
+    starts for it): (plant, that node, its command publisher)."""
     params = lockstep_params()["plant_sim"]
-    params.update(clock_mode="realtime", command_timeout=0.2, duration=0.0)
+    params.update(clock_mode="realtime", command_timeout=command_timeout, duration=0.0)
     params["lockstep.participants"] = []
     params["min_odom_subscribers"] = 1  # the fake controller only
-    nodes = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))
-    plant = nodes["plant_sim"]
+    plant = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))["plant_sim"]
     ctl = Node("fake_controller", context=ros_context)
     pub = ctl.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands", 10)
-    ctl.create_subscription(Odometry, "/odom", lambda m: None, 10)  # robot time starts for it
+    ctl.create_subscription(Odometry, "/odom", lambda m: None, 10)
+    return plant, ctl, pub
+
+
+@pytest.mark.timeout(60)
+def test_plant_refuses_malformed_commands_and_times_out(ros_context):
+    plant, ctl, pub = realtime_plant_and_fake_controller(ros_context, 0.2)
     efforts = []
     ctl.create_subscription(
         JointState,
@@ -234,15 +240,7 @@ def test_realtime_plant_refuses_late_and_repeated_stamped_commands(ros_context):
     """A command labelled <node>@<t ns> (ct_controller's) older than command_timeout on arrival,
     or not newer than that node's last, is refused, counted and warned; the command held and
     its hold are unchanged. With command_stamps false the late one is taken."""
-    params = lockstep_params()["plant_sim"]
-    params.update(clock_mode="realtime", command_timeout=2.0, duration=0.0)
-    params["lockstep.participants"] = []
-    params["min_odom_subscribers"] = 1  # the fake controller only
-    nodes = make_nodes(ros_context, {"plant_sim": params}, names=("plant_sim",))
-    plant = nodes["plant_sim"]
-    ctl = Node("fake_controller", context=ros_context)
-    pub = ctl.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands", 10)
-    ctl.create_subscription(Odometry, "/odom", lambda m: None, 10)  # robot time starts for it
+    plant, ctl, pub = realtime_plant_and_fake_controller(ros_context, 2.0)
     executor = executor_with(ros_context, [plant, ctl])
     assert spin_until(executor, lambda: matched_both_ways(pub, plant.subscriptions), 10.0)
     assert spin_until(executor, lambda: plant.started, 10.0)

@@ -194,6 +194,9 @@ def test_player_process_exits_1_with_one_line_when_nobody_comes(tmp_path):
     lines = result.stderr.strip().splitlines()
     assert lines[-1].startswith("player: not played, subscribers missing (none within 0.5 s)")
     assert f"{unheard}/a has 0/1" in lines[-1] and f"{unheard}/b has 0/1" in lines[-1]
+    assert lines[-1].endswith(
+        f" [{unheard}/a: no subscription on the graph; {unheard}/b: no subscription on the graph]"
+    )
     assert "Traceback" not in result.stderr
 
 
@@ -212,6 +215,8 @@ def test_wait_for_a_number_of_subscribers_and_for_named_nodes(ros_context, tmp_p
     try:
         assert player.run().published == 0  # one listener of the two asked for
         assert f"{a} has 1/2" in player.wait_failure and f"{b} has 1/2" in player.wait_failure
+        # what the graph shows: the one listener, matched (nothing compatible left unmatched)
+        assert f"[{a}: the graph shows /first; {b}: the graph shows /first]" in player.wait_failure
         listeners.append(BagListener(ros_context, bag, node_name="second"))
         player.wait_failure, player.wait_timeout_s = None, WAIT_S
         assert player.run().published == 10
@@ -249,6 +254,12 @@ def test_wait_rules_without_ros():
         "node /a subscribes to none of the topics"
     ]
     assert not player_wait.WaitRequirement(0).waits
+    note = player_wait.graph_note
+    assert note("/x", 0, [], []) == "/x: no subscription on the graph"
+    assert note("/x", 1, ["/a", "/b"], ["/c"]) == (
+        "/x: the graph shows /a, /b, /c (QoS incompatible) (1 compatible, not matched)"
+    )
+    assert note("/x", 0, [], ["/c"]) == "/x: the graph shows /c (QoS incompatible)"
     assert player_wait.fully_qualified("n", "/") == "/n"
     assert player_wait.parse_node_names([" a ", "", "/ns/b"]) == ("a", "/ns/b")
     with pytest.raises(ValueError, match="not a node name"):

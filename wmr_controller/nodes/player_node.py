@@ -151,26 +151,28 @@ class PlayerNode(Node):
             played[_CLOCK] = self._clock_publisher
         return played
 
+    def graph_subscribers(self, topic: str) -> tuple[list[str], list[str]]:
+        """The nodes the graph shows subscribing to a played topic, one entry per
+        subscription: (QoS-compatible with our publisher, incompatible). Reliability and
+        durability decide a match here (deadline, liveliness are never set by the player)."""
+        offered = self._qos_by_topic[topic]
+        compatible, incompatible = [], []
+        name = self._played_publishers()[topic].topic_name
+        for info in self.get_subscriptions_info_by_topic(name):
+            node = player_wait.fully_qualified(info.node_name, info.node_namespace)
+            (compatible if serves(offered, info.qos_profile) else incompatible).append(node)
+        return compatible, incompatible
+
     def topic_matches(self) -> list[player_wait.TopicMatch]:
         """The match state of every played topic, as ``player_wait`` wants it."""
-        matches = []
-        for topic, publisher in self._played_publishers().items():
-            nodes = []
-            if self.wait.nodes:
-                offered = self._qos_by_topic[topic]
-                for info in self.get_subscriptions_info_by_topic(publisher.topic_name):
-                    # reliability and durability decide a match here (deadline, liveliness
-                    # are never set by the player)
-                    if serves(offered, info.qos_profile):
-                        nodes.append(
-                            player_wait.fully_qualified(info.node_name, info.node_namespace)
-                        )
-            matches.append(
-                player_wait.TopicMatch(
-                    publisher.topic_name, publisher.get_subscription_count(), tuple(nodes)
-                )
+        return [
+            player_wait.TopicMatch(
+                publisher.topic_name,
+                publisher.get_subscription_count(),
+                tuple(self.graph_subscribers(topic)[0]) if self.wait.nodes else (),
             )
-        return matches
+            for topic, publisher in self._played_publishers().items()
+        ]
 
     def wait_for_subscribers(self) -> bool:
         """Block until ``self.wait`` is met (True), or until ``wait_timeout`` passed or a stop
@@ -189,9 +191,18 @@ class PlayerNode(Node):
             stopped = self.stop_requested or self._stopping()
             if stopped or time.monotonic() >= deadline:
                 why = "stopped" if stopped else f"none within {self.wait_timeout_s} s"
+                notes = [  # the played topics short of matched subscriptions, as remapped
+                    player_wait.graph_note(m.topic, m.matched, *self.graph_subscribers(topic))
+                    for topic, m in zip(
+                        self._played_publishers(), self.topic_matches(), strict=True
+                    )
+                    if m.matched < max(1, self.wait.min_subscribers)
+                ]
                 self.wait_failure = f"not played, subscribers missing ({why}): " + "; ".join(
                     missing
                 )
+                if notes:
+                    self.wait_failure += f" [{'; '.join(notes)}]"
                 return False
             time.sleep(WAIT_POLL_S)
 

@@ -68,6 +68,19 @@ def unmet(requirement: WaitRequirement, matches: list[TopicMatch]) -> list[str]:
     return missing
 
 
+def graph_note(topic: str, matched: int, compatible: list[str], incompatible: list[str]) -> str:
+    """How the graph sees a played topic short of matched subscriptions (``matched`` by the
+    publisher): the subscriber nodes it shows, QoS-compatible with the player's publisher or
+    not, so a failed wait says whether nobody subscribed, the QoS did not fit, or DDS had not
+    matched a subscription the graph already shows."""
+    if not compatible and not incompatible:
+        return f"{topic}: no subscription on the graph"
+    parts = [*compatible, *(f"{n} (QoS incompatible)" for n in incompatible)]
+    note = f"{topic}: the graph shows {', '.join(parts)}"
+    unmatched = len(compatible) - matched
+    return note + (f" ({unmatched} compatible, not matched)" if unmatched > 0 else "")
+
+
 def parse_node_names(entries) -> tuple[str, ...]:
     """Non-empty node names, stripped; ValueError naming an entry that is not a node name."""
     names = []
