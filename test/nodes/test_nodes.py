@@ -293,6 +293,15 @@ def test_fast_clock_mode_drives_sim_time_and_the_controller_timer(ros_context):
     assert ctrl.get_clock().now().nanoseconds >= 3_900_000_000
     worst = max(m["max_abs"] for m in ctrl.core.metrics.as_dict().values())
     assert worst < 0.05  # on a feasible reference from a consistent start
+    # each instant sampled once: the plant took every stamped command (none a duplicate)
+    assert plant.sim.stale == {} and plant.sim.accepted == ctrl.commands_published
+    # the clock stands still now (no more /clock): a timer firing again samples nothing new
+    published, repeats = ctrl.commands_published, ctrl.timer_repeats
+    ctrl._on_timer()
+    ctrl._on_timer()
+    new = ctrl.commands_published - published
+    assert new <= 1 and new + ctrl.timer_repeats - repeats == 2
+    assert ctrl.core.answered_ns == ctrl.get_clock().now().nanoseconds
     executor.shutdown()
 
 

@@ -121,3 +121,15 @@ def test_scalar_reference_sampling_equals_vectorized_evaluation():
             np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
     with pytest.raises(ValueError, match="before the first point"):
         ref.sample(-0.5)
+
+
+def test_an_instant_is_sampled_once():
+    """A timer on /clock may fire twice on one reading: that instant is sampled already (a
+    second sample would integrate the PID's error twice for one period); an earlier instant
+    is a clock reset, sampled."""
+    c = controller()
+    assert not c.sampled_already(0)
+    c.odometry, c.reference = odom(1.0), window()
+    assert c.sample(int(1.0 * NS), 0.02).fault is None
+    assert c.sampled_already(int(1.0 * NS))
+    assert not c.sampled_already(int(1.02 * NS)) and not c.sampled_already(0)

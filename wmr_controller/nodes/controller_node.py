@@ -60,6 +60,7 @@ class ControllerNode(Node):
         self.warnings = ThrottledWarnings(self.get_logger())
         self.stats = TickStats(self.period)
         self.commands_published = 0
+        self.timer_repeats = 0  # timer callbacks on an instant already sampled: skipped
         self.exit_code = 0
         self.done = Future()  # completes when a lockstep run cannot go on
         self.params.on_change(self._on_params_set)
@@ -167,6 +168,9 @@ class ControllerNode(Node):
     def _on_timer(self):
         now = self._now_ns()
         if self.core.trigger == "timer":
+            if self.core.sampled_already(now):  # fired again on the same /clock reading
+                self.timer_repeats += 1
+                return
             self._sample(now)
             return
         self._watch_inputs(now)  # the odom trigger: the timer only watches the inputs
@@ -227,6 +231,7 @@ class ControllerNode(Node):
             "zero_torque_samples": self.core.zero_samples,
             "odometry_age_max_s": self.core.odometry_age_max_ns / NS,
             "timing": self.stats.summary(),
+            "timer_repeats": self.timer_repeats,
             "warnings": dict(self.warnings.counts),
         }
         try:

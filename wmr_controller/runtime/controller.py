@@ -143,7 +143,7 @@ class TrackingController:
         self.odometry: Odometry | None = None
         self.reference: Reference | None = None
         self.faulted = True  # no sample run yet: the first good one starts from reset state
-        self.answered_ns: int | None = None  # the odometry stamp last answered (odom trigger)
+        self.answered_ns: int | None = None  # the last sample's instant (odom trigger: its stamp)
         self.metrics = TrackingMetrics()
         self.odometry_age_max_ns = 0  # of the odometry each controlled sample used
         # of each accepted odometry when it was taken: the transport, and how late it ran
@@ -212,6 +212,13 @@ class TrackingController:
         if ref is None or not ref.covers(odom.stamp_ns):
             return None
         return odom.stamp_ns
+
+    def sampled_already(self, now_ns: int) -> bool:
+        """Timer trigger: ``now_ns`` is the last sample's instant. A timer on /clock can fire
+        twice on one clock reading; a second sample there would step the law's integrators
+        twice for one period and send a second command for that instant. (An earlier instant
+        is a clock reset, a replay started again: sampled.)"""
+        return now_ns == self.answered_ns
 
     def fault(self, now_ns: int) -> Fault | None:
         """Why a sample at now_ns cannot run the law, or None."""
