@@ -35,7 +35,7 @@ from wmr_controller.nodes.cdr import (
     read_time_reference,
 )
 from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.qos import contract_qos, publishers_on
+from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.lockstep import READY, parse_command_label
 from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
@@ -62,6 +62,9 @@ class PlantNode(Node):
         self.mode = v["clock_mode"]
         self.period_ns = int(round(v["publish_period"] * NS))
         self.controller = v["lockstep.controller"]
+        # a recording participant reads all we publish, matched, before t = 0 (nothing lost)
+        recorder = v["lockstep.recorder"]
+        self.readers = (recorder,) if recorder in v["lockstep.participants"] else ()
         self.sim = PlantSimulator(
             DiffDriveModel(robot_from_parameters(v)),
             state,
@@ -206,10 +209,12 @@ class PlantNode(Node):
             readers = self.odom_pub.get_subscription_count()
             need = self.params.values["min_odom_subscribers"]
             commanders = publishers_on(self, topics.WHEEL_COMMANDS)
-            if self.handshake.start_due(now, readers >= need and commanders >= 1):
+            own = [p for p in (self.odom_pub, self.joint_pub, self.clock_pub) if p is not None]
+            unread = readers_unmatched(self, own, self.readers)
+            if self.handshake.start_due(now, readers >= need and commanders >= 1 and not unread):
                 self._start()
             elif self.handshake.start_overdue(now):
-                waiting = list(self.handshake.not_ready())
+                waiting = list(self.handshake.not_ready()) + unread
                 if readers < need:
                     topic = self.odom_pub.topic_name
                     waiting.append(f"{need} matched subscribers on {topic} ({readers} so far)")

@@ -49,6 +49,14 @@ recorder:
       description: Take part in the lockstep handshake (plant_sim's lockstep.participants
         lists us)
       read_only: true
+    readers:
+      type: string_array
+      default_value: []
+      description: 'Nodes that must be matched readers of what we publish before we
+        say ready (each subscribes to one of our topics, and every compatible subscription
+        there is matched): a writer sends to matched readers only. run_closed_loop
+        names the recorder, so the bag holds everything from t = 0'
+      read_only: true
     silence_timeout:
       type: double
       default_value: 6.0

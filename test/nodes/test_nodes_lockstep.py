@@ -10,7 +10,9 @@ pytest.importorskip("rclpy")
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from nodes_harness import NODE_CLASSES, executor_with, make_nodes, overrides, spin_until  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns  # noqa: E402
 from wmr_controller.sim.closed_loop import run_scenario  # noqa: E402
@@ -319,6 +321,42 @@ def test_participants_take_their_clock_from_the_samples_and_the_bag_loses_nothin
     expected = [k * 20_000_000 for k in range(plant.samples_published)]
     assert [m.log_time_ns for m in clock] == expected
     assert len(odom) == plant.samples_published
+    # and every message of the others: the plant's and the controller's writers had matched
+    # the recorder before t = 0 (their lockstep.readers), one /joint_states a sample, one
+    # command a sample, one /tracking_error a sample that ran the law
+    count = lambda topic: sum(m.topic == topic for m in messages)  # noqa: E731
+    assert count("/joint_states") == plant.samples_published
+    assert count("/wheel_effort_controller/commands") == controller.commands_published
+    assert count("/tracking_error") == controller.core.samples - controller.core.zero_samples
+
+
+@pytest.mark.timeout(60)
+def test_participants_are_ready_only_once_their_readers_read_what_they_publish(ros_context):
+    """With lockstep.readers naming the recorder, the controller and the path publisher say
+    ready only once a node of that name subscribes to their topics and their writers have
+    matched it: a writer sends to matched readers only, so the bag would lose the first
+    samples' commands and errors otherwise. Robot time waits for them meanwhile."""
+    scenario = parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 1.0})
+    params = node_parameters(scenario, "lockstep", 1.0, recording=True)
+    params["plant_sim"]["lockstep.participants"] = ["ct_controller", "path_publisher"]
+    params["plant_sim"]["min_odom_subscribers"] = 2
+    assert params["ct_controller"]["lockstep.readers"] == ["recorder"]
+    nodes = make_nodes(ros_context, params)
+    plant = nodes["plant_sim"]
+    executor = executor_with(ros_context, list(nodes.values()))
+    spin_until(executor, lambda: False, 1.5)  # no recorder: nobody says ready
+    assert plant.handshake.ready == set() and not plant.started
+    recorder = Node("recorder", context=ros_context)
+    for topic, kind in (
+        ("/wheel_effort_controller/commands", Float64MultiArray),
+        ("/tracking_error", JointState),
+        ("/desired_trajectory", JointTrajectory),
+    ):
+        recorder.create_subscription(kind, topic, lambda m: None, 10)
+    executor.add_node(recorder)
+    assert spin_until(executor, lambda: plant.finished, 30.0)
+    assert plant.handshake.ready == {"ct_controller", "path_publisher"} and plant.failure is None
+    executor.shutdown()
 
 
 @pytest.mark.timeout(60)

@@ -1,8 +1,15 @@
 """run_report's verdict: the node that ended the run, its reason and the robot time, and the
 nodes the script found stopped (SIGSTOP) as the run ended, from the exit-code items."""
 
+import json
+
 from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
-from wmr_controller.tools.run_report import parse_codes, plant_latency, verdict
+from wmr_controller.tools.run_report import (
+    bag_holds_every_error,
+    parse_codes,
+    plant_latency,
+    verdict,
+)
 
 PLANT_ERROR = (
     "[ERROR] [1.0] [plant_sim]: lockstep: no answer from path_publisher for 3.0 s at t = 2.200 s"
@@ -71,3 +78,21 @@ def test_the_report_shows_the_plants_latency_lines_from_its_log(tmp_path):
     (tmp_path / "none").mkdir()
     assert plant_latency(run_folder(tmp_path / "none", {"plant_sim": "[INFO] finished"})) == []
     assert plant_latency(tmp_path / "nothing") == []
+
+
+def test_a_bag_short_of_the_controllers_errors_is_said(tmp_path):
+    """Each sample that ran the law publishes one /tracking_error: the bag's table counts the
+    controller's samples less its zero-torque ones, or messages were lost on the way."""
+    (tmp_path / "report").mkdir()
+    controller = {"samples": 201, "zero_torque_samples": 3}
+    (tmp_path / "controller_metrics.json").write_text(json.dumps(controller))
+    for held, said in ((198, False), (105, True)):
+        (tmp_path / "report" / "metrics.json").write_text(json.dumps({"samples": held}))
+        lines = bag_holds_every_error(tmp_path)
+        assert bool(lines) == said
+    assert lines == [
+        "run_closed_loop: the bag holds the tracking errors of 105 of the controller's 198 "
+        "samples that ran the law: /tracking_error messages missing from the bag"
+    ]
+    (tmp_path / "controller_metrics.json").unlink()  # no controller table: nothing to compare
+    assert bag_holds_every_error(tmp_path) == []

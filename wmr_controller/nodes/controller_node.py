@@ -83,6 +83,8 @@ class ControllerNode(Node):
                 self._lockstep_failed,
                 values["lockstep.silence_timeout"],
                 matched=self._matched,
+                publishers=(self.cmd_pub, self.err_pub),
+                readers=values["lockstep.readers"],
             )
         self.timer = self.create_timer(self.period, self._on_timer)
         # lockstep on sample time: the clock moves only with the samples, so the input watch

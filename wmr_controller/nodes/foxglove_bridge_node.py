@@ -21,8 +21,8 @@ from wmr_controller.common.topics import CONTRACT_TOPICS
 from wmr_controller.nodes.main import one_line, run_node
 from wmr_controller.nodes.messages import message_class
 from wmr_controller.nodes.qos import contract_subscription_qos as contract_qos
-from wmr_controller.nodes.qos import publishers_on
-from wmr_controller.nodes.recorder_node import request_qos, serves
+from wmr_controller.nodes.qos import publishers_on, serves
+from wmr_controller.nodes.recorder_node import request_qos
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import schemas
 from wmr_controller.runtime.live_bridge import (

@@ -17,7 +17,7 @@ from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
 from wmr_controller.nodes.cdr import TimeReferenceWriter
-from wmr_controller.nodes.qos import contract_qos, publishers_on
+from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
 from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
 
 ROS_TIME = ClockType.ROS_TIME
@@ -27,7 +27,8 @@ class LockstepParticipant:
     """Makes ``node`` a participant: call ``allow(t_ns)`` when robot time may go to t_ns;
     ``idle()`` says whether the node waits for nothing (its own work is done); ``on_failure``
     gets the one-line reason when the plant went silent; ``allow_at_start()`` what it allows
-    before the first sample (default t = 0); ``matched()`` when it may say it is ready.
+    before the first sample (default t = 0); ``matched()`` when it may say it is ready, once
+    the nodes ``readers`` (its lockstep.readers) are matched readers of ``publishers``.
     On sim time the node's clock follows ``robot_time(t_ns)`` (rclpy's /clock subscription is
     removed): call it with the stamp of each sample before anything reads the clock."""
 
@@ -40,6 +41,8 @@ class LockstepParticipant:
         allow_at_start=None,
         matched=None,
         time_from_samples: bool = True,
+        publishers=(),
+        readers=(),
     ):
         self.node = node
         self._clock = node.get_clock()
@@ -53,6 +56,9 @@ class LockstepParticipant:
         # ready once this holds (default: the plant's /clock is seen); each node adds what it
         # must have matched for t = 0 to lose nothing
         self._matched = matched or (lambda: publishers_on(node, topics.CLOCK) >= 1)
+        # and the nodes of its lockstep.readers (the recorder) read all it publishes
+        self._publishers = tuple(publishers)
+        self._readers = tuple(readers)
         self.core = Participant(node.get_name(), silence_timeout)
         self._writers: dict[str, TimeReferenceWriter] = {}  # kind -> its acknowledgement
         self._idle, self._on_failure = idle, on_failure
@@ -64,6 +70,12 @@ class LockstepParticipant:
         self._timer = node.create_timer(
             0.05, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+
+    def _ready(self) -> bool:
+        """Ready for t = 0: what the node reads matched, and its readers match what it writes."""
+        if not self._matched():
+            return False
+        return not readers_unmatched(self.node, self._publishers, self._readers)
 
     def _send(self, kind: str, t_ns: int) -> None:
         writer = self._writers.get(kind)
@@ -108,7 +120,7 @@ class LockstepParticipant:
         if robot_ns > 0:
             self.core.sample(robot_ns, now)
         # the graph query (count_publishers) only while "ready" may still be due
-        if not self.core.started and self.core.ready_due(now, self._matched()):
+        if not self.core.started and self.core.ready_due(now, self._ready()):
             allowed = self._allow_at_start() if self._allow_at_start else 0
             self._send(READY, 0 if allowed is None else allowed)
         reason = self.core.silence(now, self._idle())

@@ -55,6 +55,8 @@ class NavClientNode(Node):
                 self._lockstep_failed,
                 v["lockstep.silence_timeout"],
                 allow_at_start=lambda: -1,  # t = 0 is a plan's sample: not before it is sent
+                publishers=(self.plan_pub,),
+                readers=v["lockstep.readers"],
             )
         self.get_logger().info(
             f"{v['source']}: {len(self.core.poses)} poses, mode {v['mode']} every {v['period']} s"

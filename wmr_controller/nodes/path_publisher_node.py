@@ -108,6 +108,8 @@ class PathPublisherNode(Node):
                     publishers_on(self, topics.CLOCK) >= 1
                     and self.traj_pub.get_subscription_count() >= 1
                 ),
+                publishers=(self.traj_pub, self.path_pub, self.status_pub),
+                readers=v["lockstep.readers"],
             )
         self._publish_display()
         self._window_due_ns = 0  # lockstep: the robot time of the next window

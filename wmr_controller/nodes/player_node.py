@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from wmr_controller.common.constants import NS
 from wmr_controller.nodes.main import one_line, run_node
 from wmr_controller.nodes.messages import message_class
-from wmr_controller.nodes.recorder_node import serves
+from wmr_controller.nodes.qos import serves
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import playback, player_wait, qos_profiles
 from wmr_controller.recording.bag_reader import BagReader, BagReadError

@@ -6,6 +6,7 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from wmr_controller.common.topics import BEST_EFFORT_TOPICS, CONTRACT
+from wmr_controller.recording.player_wait import TopicMatch, WaitRequirement, fully_qualified, unmet
 
 
 def contract_qos(topic: str) -> QoSProfile:
@@ -42,6 +43,38 @@ def matched_both_ways(publisher, subscriptions) -> bool:
         and bool(readers)
         and all(s.get_publisher_count() > 0 for s in readers)
     )
+
+
+def serves(offered: QoSProfile, requested: QoSProfile) -> bool:
+    """Whether a publisher offering ``offered`` matches a subscription requesting
+    ``requested`` (DDS request-offered rules for reliability and durability)."""
+    if requested.reliability == ReliabilityPolicy.RELIABLE and (
+        offered.reliability == ReliabilityPolicy.BEST_EFFORT
+    ):
+        return False
+    return not (
+        requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        and offered.durability == DurabilityPolicy.VOLATILE
+    )
+
+
+def readers_unmatched(node, publishers, readers) -> list[str]:
+    """What keeps the nodes ``readers`` (``name`` or ``/ns/name``) from being matched readers
+    of ``publishers`` (``node``'s), by the player's rule (recording/player_wait.py): each
+    subscribes to at least one of their topics on the graph, and on each such topic the
+    publisher has matched every QoS-compatible subscription the graph shows. Empty: they are,
+    so nothing published from now on is lost to them (a writer sends to matched readers only)."""
+    if not readers:
+        return []
+    matches = []
+    for publisher in publishers:
+        nodes = tuple(
+            fully_qualified(info.node_name, info.node_namespace)
+            for info in node.get_subscriptions_info_by_topic(publisher.topic_name)
+            if serves(publisher.qos_profile, info.qos_profile)
+        )
+        matches.append(TopicMatch(publisher.topic_name, publisher.get_subscription_count(), nodes))
+    return unmet(WaitRequirement(0, tuple(readers)), matches)
 
 
 def publishers_on(node, topic: str) -> int:

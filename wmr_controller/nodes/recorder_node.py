@@ -27,7 +27,7 @@ from wmr_controller.common.topics import (
 from wmr_controller.nodes.lockstep import LockstepParticipant
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import message_class
-from wmr_controller.nodes.qos import contract_subscription_qos
+from wmr_controller.nodes.qos import contract_subscription_qos, serves
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import schemas
 from wmr_controller.recording.bag_writer import (
@@ -60,19 +60,6 @@ def to_qos_record(qos: QoSProfile) -> QosProfileRecord:
         liveliness=policy_name(qos.liveliness),
         liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
         avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions),
-    )
-
-
-def serves(offered: QoSProfile, requested: QoSProfile) -> bool:
-    """Whether a publisher offering ``offered`` matches a subscription requesting
-    ``requested`` (DDS request-offered rules for reliability and durability)."""
-    if requested.reliability == ReliabilityPolicy.RELIABLE and (
-        offered.reliability == ReliabilityPolicy.BEST_EFFORT
-    ):
-        return False
-    return not (
-        requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
-        and offered.durability == DurabilityPolicy.VOLATILE
     )
 
 
@@ -259,11 +246,13 @@ class RecorderNode(Node):
             self.lockstep.allow(t_ns)
 
     def _loop_topics_seen(self) -> bool:
-        """Ready for t = 0: every loop topic we record has a publisher we have seen (so our
-        subscription matched it), and is subscribed: nothing of t = 0 is lost."""
+        """Ready for t = 0: every loop topic we record is subscribed and our subscription has
+        matched a publisher (a reader drops what comes from a writer it has not matched): the
+        writers' side is theirs to wait for (their lockstep.readers name us)."""
         for topic, name in self.requested_names.items():
             if name in LOOP_TOPICS and (
-                topic not in self.recorded_subscriptions or self.count_publishers(topic) < 1
+                topic not in self.recorded_subscriptions
+                or self.recorded_subscriptions[topic].get_publisher_count() < 1
             ):
                 return False
         return True

@@ -10,7 +10,7 @@ wall seconds, the plant is gone or stalled and the run ends with that said.
 from __future__ import annotations
 
 from wmr_controller.common.constants import NS
-from wmr_controller.common.params import boolean, double, integer_param
+from wmr_controller.common.params import ParamSpec, boolean, double, integer_param
 
 READY_PERIOD = 0.1  # s between "ready" announcements before the first sample
 READY, ALLOW = "ready", "allow"  # the two kinds of acknowledgement (header.frame_id)
@@ -103,6 +103,16 @@ def participant_specs():
             "lockstep.participate",
             False,
             "Take part in the lockstep handshake (plant_sim's lockstep.participants lists us)",
+            read_only=True,
+        ),
+        ParamSpec(
+            "lockstep.readers",
+            "string_array",
+            [],
+            "Nodes that must be matched readers of what we publish before we say ready (each "
+            "subscribes to one of our topics, and every compatible subscription there is "
+            "matched): a writer sends to matched readers only. run_closed_loop names the "
+            "recorder, so the bag holds everything from t = 0",
             read_only=True,
         ),
         double(

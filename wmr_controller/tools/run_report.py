@@ -201,7 +201,28 @@ def finish_bag(run: Path, codes: dict[str, int]) -> tuple[int, list[str]]:
     report_rc, lines = bag_report_here(
         [str(bag), "--output", str(run / "report"), "--metrics-from", str(metrics_from(run))]
     )
-    return rc or (1 if report_rc else 0), out + lines
+    missing = bag_holds_every_error(run) if report_rc == 0 else []
+    return rc or (1 if report_rc or missing else 0), out + lines + missing
+
+
+def bag_holds_every_error(run: Path) -> list[str]:
+    """The bag's table is at the controller's samples that ran the law (each publishes one
+    /tracking_error), so it counts the controller's samples less its zero-torque ones; a
+    shortfall is messages lost on the way to the recorder (a publisher that had not matched
+    it yet): one line, else none."""
+    try:
+        controller = json.loads((run / "controller_metrics.json").read_text())
+        bag = json.loads((run / "report" / "metrics.json").read_text())
+        expected = controller["samples"] - controller["zero_torque_samples"]
+        held = bag["samples"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []  # no table on one side: said by the reports themselves
+    if held == expected:
+        return []
+    return [
+        f"run_closed_loop: the bag holds the tracking errors of {held} of the controller's "
+        f"{expected} samples that ran the law: /tracking_error messages missing from the bag"
+    ]
 
 
 def bag_report_here(argv: list[str]) -> tuple[int, list[str]]:

@@ -89,6 +89,8 @@ def node_parameters(
         "lockstep.lag": PATH_LAG_SAMPLES * period if lockstep else 0.0,
         **parameters_of_trajectory(scenario.trajectory_spec),
     }
+    if recording and lockstep:  # they say ready once the recorder reads all they publish
+        controller["lockstep.readers"] = path["lockstep.readers"] = ["recorder"]
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
     if recording:
         out["recorder"] = {
