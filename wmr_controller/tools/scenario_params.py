@@ -90,7 +90,7 @@ def node_parameters(
         **parameters_of_trajectory(scenario.trajectory_spec),
     }
     if recording and lockstep:  # they say ready once the recorder reads all they publish
-        controller["lockstep.readers"] = path["lockstep.readers"] = ["recorder"]
+        controller["lockstep.readers"], path["lockstep.readers"] = ["recorder"], ["recorder"]
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
     if recording:
         out["recorder"] = {
@@ -147,9 +147,19 @@ def apply_parameter_files(params: dict, files) -> dict:
     return out
 
 
+class _NoAliases(yaml.SafeDumper):
+    """rcl's parameter file parser refuses YAML aliases ("Will not support aliasing"): a list
+    shared by two nodes' parameters is written out twice."""
+
+    def ignore_aliases(self, data) -> bool:  # noqa: ARG002 - PyYAML's signature
+        return True
+
+
 def params_file_text(params: dict) -> str:
-    return yaml.safe_dump(
-        {node: {"ros__parameters": values} for node, values in params.items()}, sort_keys=True
+    return yaml.dump(
+        {node: {"ros__parameters": values} for node, values in params.items()},
+        Dumper=_NoAliases,
+        sort_keys=True,
     )
 
 
