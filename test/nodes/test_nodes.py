@@ -282,7 +282,15 @@ def test_fast_clock_mode_drives_sim_time_and_the_controller_timer(ros_context):
     params = node_parameters(scenario, "fast", 4.0)
     params["plant_sim"]["real_time_factor"] = 10.0
     nodes = make_nodes(ros_context, params)
-    executor = executor_with(ros_context, nodes.values())
+    listener = Node("listener", context=ros_context)
+    labels = []  # the sample instant each command is for (its label)
+    listener.create_subscription(
+        Float64MultiArray,
+        "/wheel_effort_controller/commands",
+        lambda m: labels.append(parse_command_label(m.layout.dim[0].label)[1]),
+        1000,
+    )
+    executor = executor_with(ros_context, [*nodes.values(), listener])
     plant, ctrl = nodes["plant_sim"], nodes["ct_controller"]
     start = time.monotonic()
     assert spin_until(executor, lambda: plant.finished, 30.0)
@@ -293,8 +301,9 @@ def test_fast_clock_mode_drives_sim_time_and_the_controller_timer(ros_context):
     assert ctrl.get_clock().now().nanoseconds >= 3_900_000_000
     worst = max(m["max_abs"] for m in ctrl.core.metrics.as_dict().values())
     assert worst < 0.05  # on a feasible reference from a consistent start
-    # each instant sampled once: the plant took every stamped command (none a duplicate)
-    assert plant.sim.stale == {} and plant.sim.accepted == ctrl.commands_published
+    # each instant sampled once: no two commands for one instant (the plant would refuse the
+    # second), though the timer on /clock may fire twice on one reading
+    assert len(labels) > 100 and labels == sorted(set(labels))
     # the clock stands still now (no more /clock): a timer firing again samples nothing new
     published, repeats = ctrl.commands_published, ctrl.timer_repeats
     ctrl._on_timer()
