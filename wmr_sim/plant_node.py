@@ -8,6 +8,9 @@ in lockstep, /lockstep/ack; publishes /odom (nav_msgs/Odometry of the CG, twist 
 Clock modes: ``realtime`` (wall clock), ``fast`` (own sim clock at real_time_factor), and
 ``lockstep``: publish /odom and /clock at t_k, wait for the controller's answer and every
 participant, hold the command over [t_k, t_k + T), advance, repeat. Lockstep is deterministic.
+In realtime and fast a command labelled ``<node>@<t ns>`` is checked against that stamp
+(``command_stamps``; wmr_sim/plant.py): too old on arrival, or not newer than its sender's last,
+it is refused and counted.
 """
 
 from __future__ import annotations
