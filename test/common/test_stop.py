@@ -127,12 +127,13 @@ def test_a_teardown_that_hangs_ends_the_process_with_its_code_and_its_stacks():
     assert "most recent call first" in proc.stderr
 
 
-def test_a_teardown_stuck_holding_the_gil_still_ends_the_process_with_the_stacks():
+@pytest.mark.parametrize("code", [7, 0])
+def test_a_teardown_stuck_holding_the_gil_still_ends_the_process_with_its_code(code):
     # a C call that never releases the GIL (a regex that backtracks for ever: rmw's deletion
     # of a participant deadlocked with a discovery thread, as seen, holds it the same way)
     work = 're.match(r"(a+)+$", "a" * 64 + "b")'
-    proc = python("import re\n" + STUCK.format(seconds=0.2, code=7, work=work))
-    assert proc.returncode == 1  # faulthandler's exit: the code is lost, not the end
+    proc = python("import re\n" + STUCK.format(seconds=0.2, code=code, work=work))
+    assert proc.returncode == code  # the native timer's exit, after faulthandler's stacks
     assert "finished" not in proc.stdout
     assert "Timeout (0:00:01.200000)!" in proc.stderr and "most recent call first" in proc.stderr
 
@@ -141,3 +142,13 @@ def test_a_teardown_that_finishes_in_time_is_not_touched():
     proc = python(STUCK.format(seconds=30, code=7, work="timer.cancel()"))
     assert proc.returncode == 0
     assert proc.stdout.strip() == "finished" and proc.stderr == ""
+
+
+def test_the_native_exit_timers_event_has_the_kernels_size():
+    """struct sigevent is 64 bytes on Linux: a wrong layout would pass the wrong function or
+    code to the timer's thread."""
+    import ctypes  # noqa: PLC0415
+
+    from wmr_controller.common.process import _SigEvent  # noqa: PLC0415
+
+    assert ctypes.sizeof(_SigEvent) == 64
