@@ -10,7 +10,8 @@ is what a sample costs whatever else loads the machine) and as processes with th
 (factor and CPU of the four processes per sample, each and summed, with nothing else on the
 loop's topics, and the round trip /odom to command the plant logs; then observed: the
 odometry-to-command latency from the DDS source timestamps
-of /odom t_k and of the command answering it, taken by a fifth process, which slows the loop);
+of /odom t_k and of the command answering it, taken by a fifth process, which slows the loop,
+again with that process niced 10, and with the plant and the controller on SCHED_FIFO);
 ``jitter`` the controller's tick jitter in realtime, idle and under a CPU hog on every core,
 with and without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
 process start to its first message, and ``scripts/run.sh`` (after set-up) for the 10 s
@@ -365,12 +366,17 @@ def _stop(procs):
 ROBOT_TIME_LOG = re.compile(r"\[(\d+\.\d+)\] \[plant_sim\]: (robot time starts|finished at)")
 
 
-def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = str(REPO)) -> dict:
+def measure_lockstep_processes(
+    duration: float, priority: int = 0, tree: str = str(REPO), observer_nice: int = 0
+) -> dict:
     """path_publisher, ct_controller, plant_sim and the recorder as processes (``priority``:
     SCHED_FIFO for the loop's critical path, the plant and the controller), observed: a node
     of this process takes /odom and the commands for the odometry-to-command latency. That is
     a fifth process on the same two cores and two deliveries more a sample, which slows the
-    loop it measures: its speed and CPU alone are measure_lockstep_alone's."""
+    loop it measures: its speed and CPU alone are measure_lockstep_alone's. ``observer_nice``:
+    every thread of this process (the observer's DDS threads too) that much nicer once the loop
+    is started, so that it competes less with what it measures (its figures are the DDS source
+    timestamps of the loop's own publications, not when it takes them)."""
     import rclpy  # noqa: PLC0415
     from nodes_harness import executor_with  # noqa: PLC0415
 
@@ -389,6 +395,9 @@ def measure_lockstep_processes(duration: float, priority: int = 0, tree: str = s
         procs = _start_nodes(
             Path(tree), params, LOOP_PROCESSES, Path(tmp), {"ROS_DOMAIN_ID": str(domain)}
         )
+        if observer_nice:  # Linux: each thread has its own nice value
+            for tid in os.listdir("/proc/self/task"):
+                os.setpriority(os.PRIO_PROCESS, int(tid), observer_nice)
         first = last = None  # (samples seen, CPU s of the four processes) while the plant runs
         deadline = time.monotonic() + duration * 5 + 60
         try:
@@ -719,12 +728,14 @@ def goals(result: dict) -> dict:
     )
     bound = ours("lockstep_processes_recorded").get("odom_to_command_round_trip_us") or {}
     observed = ours("lockstep_processes_recorded_observed").get("odom_to_command_us") or {}
+    niced = ours("lockstep_processes_recorded_observed_niced").get("odom_to_command_us") or {}
     fifo = (result.get("lockstep_processes_recorded_fifo") or {}).get("odom_to_command_us") or {}
     goal(
         "lockstep_latency_p99_us",
         bound.get("p99"),
         at_most(973),
         observed_p99=observed.get("p99"),
+        observed_niced_p99=niced.get("p99"),
         observed_fifo_p99=fifo.get("p99"),
     )
     jitter = (result.get("realtime_tick_jitter") or {}).get("hog_fifo") or {}
@@ -795,6 +806,10 @@ def main(argv=None):
             )
             result["lockstep_processes_recorded_observed"] = compare(
                 trees, "lockstep_processes", repeat, duration=duration
+            )
+            # the same with the observer niced 10: what it measures competes less with it
+            result["lockstep_processes_recorded_observed_niced"] = compare(
+                trees, "lockstep_processes", repeat, duration=duration, observer_nice=10
             )
             # the same with the plant and the controller on SCHED_FIFO (thread_priority 80)
             result["lockstep_processes_recorded_fifo"] = compare(
