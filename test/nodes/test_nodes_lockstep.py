@@ -313,6 +313,16 @@ def test_participants_take_their_clock_from_the_samples_and_the_bag_loses_nothin
     assert ticks, "the ROS-time timer never ran"
     assert ticks == sorted(ticks) and ticks[0] >= 100_000_000
     assert ticks[-1] <= last_ns
+    # robot time waits for the recorder's /clock only: the last sample's command, error and
+    # joint states may still be on their way to it (the node drains them before it closes)
+    per_topic = {
+        "/joint_states": plant.samples_published,
+        "/wheel_effort_controller/commands": controller.commands_published,
+        "/tracking_error": controller.core.samples - controller.core.zero_samples,
+    }
+    topics = nodes["recorder"].bag.summary.topics
+    written = lambda t: topics[t].message_count if t in topics else 0  # noqa: E731
+    spin_until(executor, lambda: all(written(t) >= n for t, n in per_topic.items()), 30.0)
     nodes["recorder"].close()
     executor.shutdown()
     messages = list(BagReader(tmp_path / "bag", on_warning=lambda text: None))
@@ -324,10 +334,8 @@ def test_participants_take_their_clock_from_the_samples_and_the_bag_loses_nothin
     # and every message of the others: the plant's and the controller's writers had matched
     # the recorder before t = 0 (their lockstep.readers), one /joint_states a sample, one
     # command a sample, one /tracking_error a sample that ran the law
-    count = lambda topic: sum(m.topic == topic for m in messages)  # noqa: E731
-    assert count("/joint_states") == plant.samples_published
-    assert count("/wheel_effort_controller/commands") == controller.commands_published
-    assert count("/tracking_error") == controller.core.samples - controller.core.zero_samples
+    for topic, n in per_topic.items():
+        assert sum(m.topic == topic for m in messages) == n, topic
 
 
 @pytest.mark.timeout(60)
