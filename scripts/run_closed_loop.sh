@@ -115,10 +115,20 @@ stop_all() {  # continue stopped ones, SIGTERM; 5 s later (checked every 20 ms) 
     local state; state=$(sed 's/^.*) //' "/proc/${pids[$i]}/stat" 2>/dev/null | cut -c1)
     [[ $state == [Tt] ]] && stopped+=("$i")
   done
-  for pid in "${pids[@]}"; do kill -CONT "$pid" 2>/dev/null; kill -TERM "$pid" 2>/dev/null; done
-  for _ in $(seq 250); do
-    alive=0; for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-    [[ $alive -eq 0 ]] && break; sleep 0.02
+  # The recorder and the live view last: they take what the others sent up to their end
+  # (the recorder drains what is still arriving), so the bag holds every sample's messages
+  local producers=() consumers=()
+  for i in "${!pids[@]}"; do
+    case ${names[$i]} in recorder | foxglove_bridge) consumers+=("${pids[$i]}") ;;
+      *) producers+=("${pids[$i]}") ;; esac
+  done
+  for group in producers consumers; do
+    local -n members=$group
+    for pid in "${members[@]}"; do kill -CONT "$pid" 2>/dev/null; kill -TERM "$pid" 2>/dev/null; done
+    for _ in $(seq 250); do
+      alive=0; for pid in "${members[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+      [[ $alive -eq 0 ]] && break; sleep 0.02
+    done
   done
   for i in "${!pids[@]}"; do kill -0 "${pids[$i]}" 2>/dev/null && stuck+=("$i"); done
   [[ ${#stuck[@]} -eq 0 ]] && return
