@@ -455,7 +455,10 @@ def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
     and last before it says it finished, over the samples of that wall time at the run's
     mean rate; the round trip from each /odom's publication to the plant's taking of the
     command answering it, as the plant logs it (a bound from above on the latency)."""
-    from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG  # noqa: PLC0415
+    try:  # the tree measured: one before 2026-12-24 does not log its round trip
+        from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG  # noqa: PLC0415
+    except ImportError:
+        ROUND_TRIP_LOG = None  # noqa: N806 - the constant of the trees that have it
 
     params = _lockstep_params(duration)
     period = params["plant_sim"]["publish_period"]
@@ -479,7 +482,7 @@ def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
             _stop(procs)
         log = plant_log.read_text()
         stamps = {m[2]: float(m[1]) for m in ROBOT_TIME_LOG.finditer(log)}
-        round_trip = re.search(  # a tree before 2026-12-24 does not log it
+        round_trip = ROUND_TRIP_LOG and re.search(
             re.escape(ROUND_TRIP_LOG) + r" p50 (\d+) us, p99 (\d+) us, max (\d+) us", log
         )
     if len(stamps) < 2 or not (first and last and last[0] > first[0]):
