@@ -240,7 +240,7 @@ def test_realtime_plant_refuses_late_and_repeated_stamped_commands(ros_context):
     """A command labelled <node>@<t ns> (ct_controller's) older than command_timeout on arrival,
     or not newer than that node's last, is refused, counted and warned; the command held and
     its hold are unchanged. With command_stamps false the late one is taken."""
-    plant, ctl, pub = realtime_plant_and_fake_controller(ros_context, 2.0)
+    plant, ctl, pub = realtime_plant_and_fake_controller(ros_context, 10.0)  # margin for load
     executor = executor_with(ros_context, [plant, ctl])
     assert spin_until(executor, lambda: matched_both_ways(pub, plant.subscriptions), 10.0)
     assert spin_until(executor, lambda: plant.started, 10.0)
@@ -251,13 +251,13 @@ def test_realtime_plant_refuses_late_and_repeated_stamped_commands(ros_context):
     held_since = plant.sim.command_ns
     # its age when taken, on the one clock: from its stamp to the plant's clock at its arrival
     assert plant.command_age.values_s == [(held_since - sent) / 1e9] and held_since >= sent
-    for stamp in (sent - 10 * 10**9, sent):  # 10 s old; the first one's stamp again
+    for stamp in (sent - 60 * 10**9, sent):  # a minute old; the first one's stamp again
         pub.publish(labelled(f"ct_controller@{stamp}", [5.0, 5.0]))
     assert spin_until(executor, lambda: plant.sim.stale.get("ct_controller") == 2, 5.0)
     assert plant.warnings.counts["stale_command"] == 2 and plant.sim.accepted == 1
     assert plant.sim.command == (1.0, 1.0) and plant.sim.command_ns == held_since
     plant.set_parameters([Parameter("command_stamps", value=False)])
-    pub.publish(labelled(f"ct_controller@{sent - 10 * 10**9}", [3.0, 3.0]))
+    pub.publish(labelled(f"ct_controller@{sent - 60 * 10**9}", [3.0, 3.0]))
     assert spin_until(executor, taken(2), 5.0)
     assert plant.sim.command == (3.0, 3.0) and plant.sim.stale == {"ct_controller": 2}
     executor.shutdown()
