@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from wmr_controller.common.constants import NS
 from wmr_controller.nodes.main import one_line, run_node
 from wmr_controller.nodes.messages import message_class
-from wmr_controller.nodes.qos import serves
+from wmr_controller.nodes.qos import graph_subscribers, topic_match
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import playback, player_wait, qos_profiles
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
@@ -100,13 +100,11 @@ class PlayerNode(Node):
         self.published_by_topic: dict[str, int] = {}  # bag topic -> messages published
         # published topic -> messages published, subscriptions matched at the start, acknowledged
         self.report: dict[str, dict] = {}
-        self._qos_by_topic: dict[str, QoSProfile] = {}
         self._messages_by_topic: dict[str, int] = {}
         self._create_publishers()
         self._clock_publisher = None
         if self.publish_clock:
             self._clock_publisher = self.create_publisher(Clock, "/clock", 10)
-            self._qos_by_topic[_CLOCK] = QoSProfile(depth=10)
 
     def _create_publishers(self) -> None:
         for topic, info in self.reader.topics().items():
@@ -132,7 +130,6 @@ class PlayerNode(Node):
                     self.publishers_by_topic[topic] = self.create_publisher(
                         message_type, target, qos
                     )
-                    self._qos_by_topic[topic] = qos
                     self._messages_by_topic[topic] = info.message_count
                     continue
                 except (InvalidTopicNameException, RuntimeError) as exc:  # a hostile name
@@ -151,27 +148,12 @@ class PlayerNode(Node):
             played[_CLOCK] = self._clock_publisher
         return played
 
-    def graph_subscribers(self, topic: str) -> tuple[list[str], list[str]]:
-        """The nodes the graph shows subscribing to a played topic, one entry per
-        subscription: (QoS-compatible with our publisher, incompatible). Reliability and
-        durability decide a match here (deadline, liveliness are never set by the player)."""
-        offered = self._qos_by_topic[topic]
-        compatible, incompatible = [], []
-        name = self._played_publishers()[topic].topic_name
-        for info in self.get_subscriptions_info_by_topic(name):
-            node = player_wait.fully_qualified(info.node_name, info.node_namespace)
-            (compatible if serves(offered, info.qos_profile) else incompatible).append(node)
-        return compatible, incompatible
-
     def topic_matches(self) -> list[player_wait.TopicMatch]:
-        """The match state of every played topic, as ``player_wait`` wants it."""
+        """The match state of every played topic, as ``player_wait`` wants it (the graph's
+        subscribers only when nodes are waited for)."""
         return [
-            player_wait.TopicMatch(
-                publisher.topic_name,
-                publisher.get_subscription_count(),
-                tuple(self.graph_subscribers(topic)[0]) if self.wait.nodes else (),
-            )
-            for topic, publisher in self._played_publishers().items()
+            topic_match(self, publisher, bool(self.wait.nodes))
+            for publisher in self._played_publishers().values()
         ]
 
     def wait_for_subscribers(self) -> bool:
@@ -182,7 +164,8 @@ class PlayerNode(Node):
         start = time.monotonic()
         deadline = start + self.wait_timeout_s
         while True:
-            missing = player_wait.unmet(self.wait, self.topic_matches())
+            matches = self.topic_matches()
+            missing = player_wait.unmet(self.wait, matches)
             if not missing:
                 self.get_logger().info(
                     f"subscribers matched after {time.monotonic() - start:.2f} s: playing"
@@ -192,9 +175,9 @@ class PlayerNode(Node):
             if stopped or time.monotonic() >= deadline:
                 why = "stopped" if stopped else f"none within {self.wait_timeout_s} s"
                 notes = [  # the played topics short of matched subscriptions, as remapped
-                    player_wait.graph_note(m.topic, m.matched, *self.graph_subscribers(topic))
-                    for topic, m in zip(
-                        self._played_publishers(), self.topic_matches(), strict=True
+                    player_wait.graph_note(m.topic, m.matched, *graph_subscribers(self, publisher))
+                    for publisher, m in zip(
+                        self._played_publishers().values(), matches, strict=True
                     )
                     if m.matched < max(1, self.wait.min_subscribers)
                 ]

@@ -58,6 +58,24 @@ def serves(offered: QoSProfile, requested: QoSProfile) -> bool:
     )
 
 
+def graph_subscribers(node, publisher) -> tuple[list[str], list[str]]:
+    """The nodes ``node``'s graph shows subscribing to ``publisher``'s topic, fully qualified,
+    one entry per subscription: (QoS-compatible with the publisher, incompatible). Reliability
+    and durability decide a match here (deadline and liveliness are never set by our nodes)."""
+    compatible, incompatible = [], []
+    for info in node.get_subscriptions_info_by_topic(publisher.topic_name):
+        side = compatible if serves(publisher.qos_profile, info.qos_profile) else incompatible
+        side.append(fully_qualified(info.node_name, info.node_namespace))
+    return compatible, incompatible
+
+
+def topic_match(node, publisher, with_subscribers: bool = True) -> TopicMatch:
+    """``publisher``'s match state as recording/player_wait.py judges it: the subscriptions it
+    has matched and (``with_subscribers``) the compatible ones the graph shows."""
+    nodes = tuple(graph_subscribers(node, publisher)[0]) if with_subscribers else ()
+    return TopicMatch(publisher.topic_name, publisher.get_subscription_count(), nodes)
+
+
 def readers_unmatched(node, publishers, readers) -> list[str]:
     """What keeps the nodes ``readers`` (``name`` or ``/ns/name``) from being matched readers
     of ``publishers`` (``node``'s), by the player's rule (recording/player_wait.py): each
@@ -66,14 +84,7 @@ def readers_unmatched(node, publishers, readers) -> list[str]:
     so nothing published from now on is lost to them (a writer sends to matched readers only)."""
     if not readers:
         return []
-    matches = []
-    for publisher in publishers:
-        nodes = tuple(
-            fully_qualified(info.node_name, info.node_namespace)
-            for info in node.get_subscriptions_info_by_topic(publisher.topic_name)
-            if serves(publisher.qos_profile, info.qos_profile)
-        )
-        matches.append(TopicMatch(publisher.topic_name, publisher.get_subscription_count(), nodes))
+    matches = [topic_match(node, publisher) for publisher in publishers]
     return unmet(WaitRequirement(0, tuple(readers)), matches)
 
 
