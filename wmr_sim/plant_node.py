@@ -204,10 +204,13 @@ class PlantNode(Node):
             return
         now = time.monotonic()
         if not self.started:
-            if self.mode != "lockstep":  # presence is enough: robot time does not wait later
+            if self.mode != "lockstep":  # robot time does not wait for them later
+                # on the graph is enough unless a recorder takes part: then it is enough for the
+                # recorder only (it reads ours, matched: below), and the others say "ready"
+                # once it reads what they write (nodes/lockstep.py StartAnnouncer)
                 present = set(self.get_node_names())
                 for name in self.handshake.not_ready():
-                    if name in present:
+                    if name in present and (not self.readers or name in self.readers):
                         self.handshake.participant_ready(name)
             readers = self.odom_pub.get_subscription_count()
             need = self.params.values["min_odom_subscribers"]

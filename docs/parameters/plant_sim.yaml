@@ -88,9 +88,10 @@ plant_sim:
       type: string_array
       default_value: []
       description: 'Nodes robot time waits for: before t = 0 until each is ready (realtime,
-        fast: until each is on the graph), and in lockstep at each sample (the controller
-        by its answer, path_publisher and recorder by what they allow; each runs with
-        lockstep.participate)'
+        fast: on the graph; with lockstep.recorder among them, each other says ready
+        once the recorder reads what it writes), and in lockstep at each sample (the
+        controller by its answer, path_publisher and recorder by what they allow;
+        each runs with lockstep.participate)'
       read_only: true
     recorder:
       type: string

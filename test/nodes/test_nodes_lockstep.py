@@ -368,6 +368,44 @@ def test_participants_are_ready_only_once_their_readers_read_what_they_publish(r
 
 
 @pytest.mark.timeout(60)
+@pytest.mark.parametrize("clock_mode", ["realtime", "fast"])
+def test_a_recorded_realtime_or_fast_run_starts_once_the_recorder_reads_every_writer(
+    ros_context, clock_mode
+):
+    """Realtime and fast: with the recorder among the participants, its being on the graph
+    with the plant's writers matched to it is not enough. The controller and the path
+    publisher say ready once it reads what they write, so the bag holds their messages from
+    the first sample (the start used to wait only for each node to be on the graph)."""
+    scenario = parse_scenario({**SCENARIOS["pid_figure_eight"], "duration": 1.0})
+    params = node_parameters(scenario, clock_mode, 1.0, recording=True)
+    assert "recorder" in params["plant_sim"]["lockstep.participants"]
+    nodes = make_nodes(ros_context, params)
+    plant, controller = nodes["plant_sim"], nodes["ct_controller"]
+    recorder = Node("recorder", context=ros_context)  # stands in for it
+    recorder.create_subscription(Odometry, "/odom", lambda m: None, 10)  # the plant's only
+    executor = executor_with(ros_context, [*nodes.values(), recorder])
+    spin_until(executor, lambda: False, 1.5)
+    assert plant.handshake.ready == {"recorder"} and not plant.started
+    errors = []
+    for topic, kind, keep in (
+        ("/wheel_effort_controller/commands", Float64MultiArray, None),
+        ("/tracking_error", JointState, errors),
+        ("/desired_trajectory", JointTrajectory, None),
+    ):
+        callback = (lambda m: None) if keep is None else keep.append
+        recorder.create_subscription(kind, topic, callback, 10)
+    assert spin_until(executor, lambda: plant.finished, 30.0)
+    assert plant.failure is None
+    assert plant.handshake.ready == {"ct_controller", "path_publisher", "recorder"}
+    executor.remove_node(controller)  # it would sample on: what it published stays fixed
+    published = controller.core.samples - controller.core.zero_samples
+    assert published > 0
+    spin_until(executor, lambda: len(errors) >= published, 10.0)
+    executor.shutdown()
+    assert len(errors) == published  # its first error too
+
+
+@pytest.mark.timeout(60)
 def test_a_lockstep_sample_without_its_reference_waits_and_says_why(ros_context):
     """In lockstep the controller's input watch runs as each sample is handled (no timer on
     the sample clock): an odometry sample with no reference window is not answered, and the

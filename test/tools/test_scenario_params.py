@@ -12,12 +12,12 @@ SCENARIO = CONFIG_DIR / "paper" / "pd_digital_case1.yaml"
 
 @pytest.mark.parametrize("mode", ["lockstep", "fast", "realtime"])
 def test_the_params_file_has_no_yaml_alias_and_reads_back(mode):
-    """rcl refuses YAML aliases ("Will not support aliasing"): a recorded lockstep run gives
-    two nodes equal lists (lockstep.readers), written out in full each time."""
+    """rcl refuses YAML aliases ("Will not support aliasing"): a recorded run gives two nodes
+    equal lists (lockstep.readers, in every clock mode), written out in full each time."""
     params = node_parameters(load_scenario(SCENARIO), mode, recording=True)
     text = params_file_text(params)
     assert "&id" not in text and "*id" not in text
     back = yaml.safe_load(text)
     assert back == {node: {"ros__parameters": values} for node, values in params.items()}
     readers = [back[n]["ros__parameters"].get("lockstep.readers") for n in back]
-    assert readers.count(["recorder"]) == (2 if mode == "lockstep" else 0)
+    assert readers.count(["recorder"]) == 2

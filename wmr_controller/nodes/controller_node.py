@@ -27,7 +27,7 @@ from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.parameters import law_parameter_names
 from wmr_controller.nodes.cdr import CdrError, JointStateWriter, command_cdr, read_odometry
-from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns
+from wmr_controller.nodes.lockstep import LockstepParticipant, StartAnnouncer, node_now_ns
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_cdr import sampled_from_cdr
@@ -49,6 +49,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("ct_controller", **kwargs)
         self._name = self.get_name()  # the label of each command
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._error = JointStateWriter("", AXES)  # /tracking_error
         self.params = DeclaredParameters(self, controller_spec())
         values = self.params.values
@@ -83,6 +84,15 @@ class ControllerNode(Node):
                 self._lockstep_failed,
                 values["lockstep.silence_timeout"],
                 matched=self._matched,
+                publishers=(self.cmd_pub, self.err_pub),
+                readers=values["lockstep.readers"],
+            )
+        # realtime, fast: "ready" before t = 0 too (a recorded run's plant waits for it)
+        self.start_gate = None
+        if self.lockstep is None:
+            self.start_gate = StartAnnouncer(
+                self,
+                self._matched,
                 publishers=(self.cmd_pub, self.err_pub),
                 readers=values["lockstep.readers"],
             )
@@ -142,6 +152,8 @@ class ControllerNode(Node):
             return
         if self.lockstep is not None:
             self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
+        elif self.start_gate is not None:
+            self.start_gate.robot_time(stamp)  # robot time has started
         if self.core.trigger == "odom":
             self._answer_pending()
             if self._watch_on_samples and not self._idle():  # it waits: say why
@@ -204,10 +216,11 @@ class ControllerNode(Node):
             self.stats.add(now_ns, time.perf_counter() - start)
 
     def _matched(self) -> bool:
-        """Ready for t = 0: the plant's odometry and clock seen, our commands matched to it."""
+        """Ready for t = 0: the plant's odometry (on sim time, its clock) seen, our commands
+        matched to it."""
         return (
             publishers_on(self, topics.ODOM) >= 1
-            and publishers_on(self, topics.CLOCK) >= 1
+            and (not self._sim_time or publishers_on(self, topics.CLOCK) >= 1)
             and self.cmd_pub.get_subscription_count() >= 1
         )
 

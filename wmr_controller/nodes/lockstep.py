@@ -1,7 +1,8 @@
 """A lockstep participant on the graph: "ready" and "allow" acknowledgements on /lockstep/ack
 (sensor_msgs/TimeReference: ``source`` the node's name, ``time_ref`` and the header stamp the
 robot time allowed, ``header.frame_id`` the kind), and the watch on a silent plant: the node
-runs on sim time, so its own clock is the robot time of the last sample it got.
+runs on sim time, so its own clock is the robot time of the last sample it got. In realtime
+and fast a node says only "ready", before t = 0 (``StartAnnouncer``).
 
 A participant's clock is set from the stamps of the samples it handles (``robot_time``), not by
 rclpy's TimeSource: its own /clock subscription would be one more delivery (and a message
@@ -9,6 +10,7 @@ conversion) per sample for a time every participant has already in the sample it
 
 from __future__ import annotations
 
+import math
 import time
 
 from rclpy.clock import Clock, ClockType
@@ -18,12 +20,65 @@ from sensor_msgs.msg import TimeReference
 from wmr_controller.common import topics
 from wmr_controller.nodes.cdr import TimeReferenceWriter
 from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
-from wmr_controller.runtime.lockstep import ALLOW, READY, Participant
+from wmr_controller.runtime.lockstep import ALLOW, READY, READY_PERIOD, Participant
 
 ROS_TIME = ClockType.ROS_TIME
 
 
-class LockstepParticipant:
+class _Announcer:
+    """What every participant does before t = 0: says "ready" on /lockstep/ack once
+    ``matched()`` holds and the nodes ``readers`` are matched readers of its ``publishers``."""
+
+    def __init__(self, node, matched, publishers=(), readers=()):
+        self.node = node
+        self._matched = matched
+        self._publishers = tuple(publishers)
+        self._readers = tuple(readers)
+        self._writers: dict[str, TimeReferenceWriter] = {}  # kind -> its acknowledgement
+        self._pub = node.create_publisher(
+            TimeReference, topics.LOCKSTEP_ACK, contract_qos(topics.LOCKSTEP_ACK)
+        )
+
+    def _ready(self) -> bool:
+        """Ready for t = 0: what the node reads matched, and its readers match what it writes."""
+        if not self._matched():
+            return False
+        return not readers_unmatched(self.node, self._publishers, self._readers)
+
+    def _send(self, kind: str, t_ns: int) -> None:
+        writer = self._writers.get(kind)
+        if writer is None:
+            writer = self._writers[kind] = TimeReferenceWriter(kind, self.node.get_name())
+        self._pub.publish(writer.encode(t_ns, t_ns))  # CDR bytes
+
+
+class StartAnnouncer(_Announcer):
+    """Realtime and fast: the node says "ready" (every READY_PERIOD) until robot time has
+    started (``robot_time``, at its first /odom). plant_sim starts a recorded run only once
+    every participant but the recorder has said it, so the recorder, one of ``readers``, gets
+    what the node writes from t = 0 (a writer sends to matched readers only)."""
+
+    def __init__(self, node, matched=None, publishers=(), readers=()):
+        super().__init__(
+            node, matched or (lambda: publishers_on(node, topics.ODOM) >= 1), publishers, readers
+        )
+        self.core = Participant(node.get_name(), silence_timeout=math.inf)
+        self._timer = node.create_timer(
+            READY_PERIOD / 2, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def robot_time(self, t_ns: int) -> None:
+        """A sample of robot time t_ns arrived: robot time has started, nothing more to say."""
+        if not self.core.started:
+            self.core.sample(t_ns, time.monotonic())
+            self._timer.cancel()
+
+    def _watch(self):
+        if self.core.ready_due(time.monotonic(), self._ready()):
+            self._send(READY, 0)
+
+
+class LockstepParticipant(_Announcer):
     """Makes ``node`` a participant: call ``allow(t_ns)`` when robot time may go to t_ns;
     ``idle()`` says whether the node waits for nothing (its own work is done); ``on_failure``
     gets the one-line reason when the plant went silent; ``allow_at_start()`` what it allows
@@ -44,7 +99,12 @@ class LockstepParticipant:
         publishers=(),
         readers=(),
     ):
-        self.node = node
+        # ready once matched (default: the plant's /clock is seen); each node adds what it
+        # must have matched for t = 0 to lose nothing, and the nodes of its lockstep.readers
+        # (the recorder) read all it publishes
+        super().__init__(
+            node, matched or (lambda: publishers_on(node, topics.CLOCK) >= 1), publishers, readers
+        )
         self._clock = node.get_clock()
         self._clock_ns = self._clock.now().nanoseconds
         self._allowed_ns = -(2**63)  # the last "allow" sent
@@ -53,35 +113,13 @@ class LockstepParticipant:
             # rclpy has no public way to drop its TimeSource's /clock subscription: detaching
             # the node destroys it and leaves the node's clock on ROS time, set here instead
             node._time_source.detach_node()
-        # ready once this holds (default: the plant's /clock is seen); each node adds what it
-        # must have matched for t = 0 to lose nothing
-        self._matched = matched or (lambda: publishers_on(node, topics.CLOCK) >= 1)
-        # and the nodes of its lockstep.readers (the recorder) read all it publishes
-        self._publishers = tuple(publishers)
-        self._readers = tuple(readers)
         self.core = Participant(node.get_name(), silence_timeout)
-        self._writers: dict[str, TimeReferenceWriter] = {}  # kind -> its acknowledgement
         self._idle, self._on_failure = idle, on_failure
         self._allow_at_start = allow_at_start
-        self._pub = node.create_publisher(
-            TimeReference, topics.LOCKSTEP_ACK, contract_qos(topics.LOCKSTEP_ACK)
-        )
         # on wall time: the node's own clock stands still while the plant does
         self._timer = node.create_timer(
             0.05, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
-
-    def _ready(self) -> bool:
-        """Ready for t = 0: what the node reads matched, and its readers match what it writes."""
-        if not self._matched():
-            return False
-        return not readers_unmatched(self.node, self._publishers, self._readers)
-
-    def _send(self, kind: str, t_ns: int) -> None:
-        writer = self._writers.get(kind)
-        if writer is None:
-            writer = self._writers[kind] = TimeReferenceWriter(kind, self.core.name)
-        self._pub.publish(writer.encode(t_ns, t_ns))  # CDR bytes
 
     def allow(self, t_ns: int) -> None:
         """Finished through t_ns; a repeat of the last one is not sent (it tells the plant

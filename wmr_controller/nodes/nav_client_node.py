@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.lockstep import LockstepParticipant
+from wmr_controller.nodes.lockstep import LockstepParticipant, StartAnnouncer
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import path_from_poses, status_fields
@@ -58,6 +58,11 @@ class NavClientNode(Node):
                 publishers=(self.plan_pub,),
                 readers=v["lockstep.readers"],
             )
+        self.start_gate = None  # realtime, fast: "ready" before t = 0 too
+        if self.lockstep is None:
+            self.start_gate = StartAnnouncer(
+                self, publishers=(self.plan_pub,), readers=v["lockstep.readers"]
+            )
         self.get_logger().info(
             f"{v['source']}: {len(self.core.poses)} poses, mode {v['mode']} every {v['period']} s"
         )
@@ -68,6 +73,8 @@ class NavClientNode(Node):
         stamp = stamp_to_ns(msg.header.stamp)
         if self.lockstep is not None and robot is not None:
             self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
+        elif self.start_gate is not None:
+            self.start_gate.robot_time(stamp)  # robot time has started
         if robot is None:
             self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
             self._allow(stamp)

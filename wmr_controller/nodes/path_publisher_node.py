@@ -30,7 +30,7 @@ from wmr_controller.common import topics
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.cdr import CdrError, read_odometry
-from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns
+from wmr_controller.nodes.lockstep import LockstepParticipant, StartAnnouncer, node_now_ns
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
@@ -104,10 +104,16 @@ class PathPublisherNode(Node):
                 self._lockstep_failed,
                 v["lockstep.silence_timeout"],
                 allow_at_start=lambda: -1,  # not even t = 0 before its /odom is handled
-                matched=lambda: (
-                    publishers_on(self, topics.CLOCK) >= 1
-                    and self.traj_pub.get_subscription_count() >= 1
-                ),
+                matched=self._matched,
+                publishers=(self.traj_pub, self.path_pub, self.status_pub),
+                readers=v["lockstep.readers"],
+            )
+        # realtime, fast: "ready" before t = 0 too (a recorded run's plant waits for it)
+        self.start_gate = None
+        if self.lockstep is None:
+            self.start_gate = StartAnnouncer(
+                self,
+                self._matched,
                 publishers=(self.traj_pub, self.path_pub, self.status_pub),
                 readers=v["lockstep.readers"],
             )
@@ -127,6 +133,10 @@ class PathPublisherNode(Node):
 
     def _now_ns(self) -> int:
         return node_now_ns(self, self.lockstep)
+
+    def _matched(self) -> bool:
+        """Ready for t = 0: the plant's odometry seen, our windows matched to a reader."""
+        return publishers_on(self, topics.ODOM) >= 1 and self.traj_pub.get_subscription_count() >= 1
 
     @property
     def trajectory(self):
@@ -200,6 +210,8 @@ class PathPublisherNode(Node):
             self.robot = robot
             if self.lockstep is not None:
                 self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
+            elif self.start_gate is not None:
+                self.start_gate.robot_time(stamp)  # robot time has started
             if self._waiting_for_robot:
                 self._start_with_robot(stamp)
             if self._lag_unchecked and self.odom_ns is not None and stamp > self.odom_ns:

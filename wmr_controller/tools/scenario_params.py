@@ -71,7 +71,7 @@ def node_parameters(
         **{f"initial_state.{k}": float(getattr(state, k)) for k in STATE_UNITS},
         **_robot(scenario.plant),
     }
-    plant["lockstep.participants"] = participants  # realtime and fast: present before t = 0
+    plant["lockstep.participants"] = participants  # realtime and fast: ready before t = 0
     controller.update(
         use_sim_time=sim_time,
         metrics_from=scenario.metrics_from,
@@ -89,7 +89,7 @@ def node_parameters(
         "lockstep.lag": PATH_LAG_SAMPLES * period if lockstep else 0.0,
         **parameters_of_trajectory(scenario.trajectory_spec),
     }
-    if recording and lockstep:  # they say ready once the recorder reads all they publish
+    if recording:  # they say ready once the recorder reads all they publish (every mode)
         controller["lockstep.readers"], path["lockstep.readers"] = ["recorder"], ["recorder"]
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
     if recording:
