@@ -27,7 +27,7 @@ from pathlib import Path
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.sim.scenario import load_scenario
 from wmr_controller.tuning import sweep as core
-from wmr_controller.tuning.engine import Engine
+from wmr_controller.tuning.engine import Engine, scheduler_address
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -77,9 +77,11 @@ def shell_cluster(env, tmp):
     cmd = [bin_dir / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0"]
     procs = [subprocess.Popen([*cmd, "--no-dashboard", "--scheduler-file", sched_file], **quiet)]
     deadline = time.monotonic() + 60
-    while not sched_file.exists() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    address = json.loads(sched_file.read_text())["address"]
+    while scheduler_address(sched_file) is None and time.monotonic() < deadline:
+        time.sleep(0.1)  # the file exists, empty, before its JSON is written
+    address = scheduler_address(sched_file)
+    if address is None:
+        raise RuntimeError(f"dask scheduler: no address in {sched_file} after 60 s")
     for _ in range(2):
         cmd = [bin_dir / "dask", "worker", address, "--nthreads", "1", "--nworkers", "1"]
         procs.append(subprocess.Popen([*cmd, "--no-dashboard"], **quiet))

@@ -167,3 +167,24 @@ def test_a_rival_is_a_named_node_beside_the_owners_and_an_unnamed_endpoint_waits
         "another plant_sim",
         "nav",
     ]
+
+
+def test_a_participant_not_ready_says_why_once_after_a_while():
+    """Before t = 0 a node that is not ready says what it waits for once, NOT_READY_NOTE_S
+    after it began waiting (with the wait's length and the latest reason), never again, and
+    never once robot time has started."""
+    from wmr_controller.runtime.lockstep import NOT_READY_NOTE_S, Participant  # noqa: PLC0415
+
+    p = Participant("path_publisher", silence_timeout=6.0)
+    assert p.not_ready(100.0, "a") is None
+    assert p.not_ready(100.0 + NOT_READY_NOTE_S - 0.01, "a") is None
+    note = p.not_ready(100.0 + NOT_READY_NOTE_S + 0.5, "node recorder subscribes to none")
+    assert note == (
+        f"not ready for t = 0 after {NOT_READY_NOTE_S + 0.5:.1f} s: "
+        "node recorder subscribes to none"
+    )
+    assert p.not_ready(200.0, "b") is None  # once
+    late = Participant("ct_controller", silence_timeout=6.0)
+    late.not_ready(0.0, "a")
+    late.sample(0, 1.0)  # robot time started: nothing to say
+    assert late.not_ready(100.0, "a") is None

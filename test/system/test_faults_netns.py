@@ -116,6 +116,8 @@ def test_cut_veth_between_plant_and_controller_stops_safely_and_resumes(two_host
         PID_CIRCLE,
         ct_controller={"input_timeout": TIMEOUT},
         plant_sim={"command_timeout": TIMEOUT},
+        # the recorder here takes none of its topics: it has no reader to wait for
+        path_publisher={"lockstep.readers": []},
     )
     env, domain = {}, fresh_domain_id()  # one domain for both hosts
     for ns, own in zip((ns_p, ns_c), ADDRESSES, strict=True):

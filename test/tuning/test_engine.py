@@ -20,7 +20,7 @@ from wmr_controller.sim.scenario import load_scenario
 from wmr_controller.tools import sweep as cli
 from wmr_controller.tools import tune
 from wmr_controller.tuning import sweep as core
-from wmr_controller.tuning.engine import Engine, ProgressBar
+from wmr_controller.tuning.engine import Engine, ProgressBar, scheduler_address
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = """\
@@ -186,8 +186,9 @@ def test_cluster_started_from_the_shell_gives_the_same_report(files, tmp_path):
         )
     ]  # fmt: skip
     try:
-        wait_for(sched_file.exists, 60, "the scheduler file")
-        address = json.loads(sched_file.read_text())["address"]
+        # dask writes the file in place: it exists, empty, before its JSON is in it
+        wait_for(lambda: scheduler_address(sched_file), 60, "the scheduler file's address")
+        address = scheduler_address(sched_file)
         for _ in range(2):
             procs.append(
                 subprocess.Popen(
@@ -261,3 +262,15 @@ def test_tune_on_the_engine_writes_the_file_of_the_single_batch_search(tmp_path)
         assert tune.main([str(path), "--output", str(out), *fast, *engine]) == 0
         files[name] = out.read_bytes()
     assert files["single"] == files["in"] == files["two"]
+
+
+def test_a_scheduler_file_gives_its_address_only_once_written(tmp_path):
+    """dask creates the scheduler file, then writes its JSON: missing, empty or half written,
+    it has no address yet (the shell-cluster test once read it empty)."""
+    path = tmp_path / "scheduler.json"
+    assert scheduler_address(path) is None
+    for partial in ("", '{"address": "tcp://127.0', '{"type": "Scheduler"}'):
+        path.write_text(partial)
+        assert scheduler_address(path) is None, partial
+    path.write_text(json.dumps({"type": "Scheduler", "address": "tcp://127.0.0.1:4242"}))
+    assert scheduler_address(path) == "tcp://127.0.0.1:4242"

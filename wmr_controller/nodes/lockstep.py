@@ -40,10 +40,20 @@ class _Announcer:
         )
 
     def _ready(self) -> bool:
-        """Ready for t = 0: what the node reads matched, and its readers match what it writes."""
+        """Ready for t = 0: what the node reads matched, and its readers match what it writes
+        (what it still waits for is said once, after a while: Participant.not_ready)."""
         if not self._matched():
-            return False
-        return not readers_unmatched(self.node, self._publishers, self._readers)
+            return self._not_ready("the plant's topics are not matched yet")
+        missing = readers_unmatched(self.node, self._publishers, self._readers)
+        if missing:
+            return self._not_ready(f"lockstep.readers {list(self._readers)}: {'; '.join(missing)}")
+        return True
+
+    def _not_ready(self, why: str) -> bool:
+        note = self.core.not_ready(time.monotonic(), why)
+        if note:
+            self.node.get_logger().warning(note)
+        return False
 
     def _send(self, kind: str, t_ns: int) -> None:
         writer = self._writers.get(kind)

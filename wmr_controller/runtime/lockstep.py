@@ -13,6 +13,7 @@ from wmr_controller.common.constants import NS
 from wmr_controller.common.params import ParamSpec, boolean, double, integer_param
 
 READY_PERIOD = 0.1  # s between "ready" announcements before the first sample
+NOT_READY_NOTE_S = 5.0  # s not ready before t = 0 after which a node says why (once)
 READY, ALLOW = "ready", "allow"  # the two kinds of acknowledgement (header.frame_id)
 
 
@@ -37,10 +38,24 @@ class Participant:
         self.last_sample_ns: int | None = None
         self._last_sample_wall: float | None = None
         self._last_ready_wall = -1e300
+        self._unready_since: float | None = None  # wall s, while not ready before t = 0
+        self._noted = False
 
     @property
     def started(self) -> bool:
         return self.last_sample_ns is not None
+
+    def not_ready(self, wall_now: float, why: str) -> str | None:
+        """Not ready for t = 0 because ``why``: the line to log once that has lasted
+        NOT_READY_NOTE_S (a node waiting for a reader that never comes says what it waits
+        for, rather than only the plant naming it when its start_timeout ends), else None."""
+        if self._unready_since is None:
+            self._unready_since = wall_now
+        waited = wall_now - self._unready_since
+        if self._noted or self.started or waited < NOT_READY_NOTE_S:
+            return None
+        self._noted = True
+        return f"not ready for t = 0 after {waited:.1f} s: {why}"
 
     def ready_due(self, wall_now: float, matched: bool) -> bool:
         """Whether to announce "ready" now (before the first sample, once matched)."""

@@ -17,6 +17,7 @@ on another worker (up to Dask's ``distributed.scheduler.allowed-failures`` times
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import sys
@@ -26,6 +27,15 @@ from pathlib import Path
 from wmr_controller.common.errors import ConfigError
 
 CONNECT_TIMEOUT_S = 20.0
+
+
+def scheduler_address(path) -> str | None:
+    """The address in a ``dask scheduler --scheduler-file`` file, or None while the file is
+    missing or half written (the scheduler creates it, then writes its JSON)."""
+    try:
+        return json.loads(Path(path).read_text())["address"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def local_cores() -> int:
