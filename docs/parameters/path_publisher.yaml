@@ -178,9 +178,10 @@ path_publisher:
       type: string_array
       default_value: []
       description: 'Nodes that must be matched readers of what we publish before we
-        say ready (each subscribes to one of our topics, and every compatible subscription
-        there is matched): a writer sends to matched readers only. run_closed_loop
-        names the recorder, so the bag holds everything from t = 0'
+        say ready for t = 0, in every clock mode (each subscribes to one of our topics,
+        and every compatible subscription there is matched): a writer sends to matched
+        readers only. run_closed_loop names the recorder, so the bag holds everything
+        from t = 0'
       read_only: true
     silence_timeout:
       type: double
