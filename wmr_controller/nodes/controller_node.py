@@ -27,7 +27,7 @@ from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.parameters import law_parameter_names
 from wmr_controller.nodes.cdr import CdrError, JointStateWriter, command_cdr, read_odometry
-from wmr_controller.nodes.lockstep import LockstepParticipant, StartAnnouncer, node_now_ns
+from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns, start_gate
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_cdr import sampled_from_cdr
@@ -87,15 +87,13 @@ class ControllerNode(Node):
                 publishers=(self.cmd_pub, self.err_pub),
                 readers=values["lockstep.readers"],
             )
-        # realtime, fast: "ready" before t = 0 too (a recorded run's plant waits for it)
-        self.start_gate = None
-        if self.lockstep is None:
-            self.start_gate = StartAnnouncer(
-                self,
-                self._matched,
-                publishers=(self.cmd_pub, self.err_pub),
-                readers=values["lockstep.readers"],
-            )
+        self.start_gate = start_gate(
+            self,
+            self.lockstep,
+            (self.cmd_pub, self.err_pub),
+            values["lockstep.readers"],
+            self._matched,
+        )
         self.timer = self.create_timer(self.period, self._on_timer)
         # lockstep on sample time: the clock moves only with the samples, so the input watch
         # runs as each one is handled (a timer would fire at every sample for it)

@@ -88,6 +88,14 @@ class StartAnnouncer(_Announcer):
             self._send(READY, 0)
 
 
+def start_gate(node, participant, publishers, readers, matched=None) -> StartAnnouncer | None:
+    """The node's "ready" before t = 0 in realtime and fast (a recorded run's plant waits for
+    it): a StartAnnouncer, or None for a lockstep ``participant`` (it says "ready" itself)."""
+    if participant is not None:
+        return None
+    return StartAnnouncer(node, matched, publishers, readers)
+
+
 class LockstepParticipant(_Announcer):
     """Makes ``node`` a participant: call ``allow(t_ns)`` when robot time may go to t_ns;
     ``idle()`` says whether the node waits for nothing (its own work is done); ``on_failure``

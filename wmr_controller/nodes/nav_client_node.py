@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.lockstep import LockstepParticipant, StartAnnouncer
+from wmr_controller.nodes.lockstep import LockstepParticipant, start_gate
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import path_from_poses, status_fields
@@ -58,11 +58,7 @@ class NavClientNode(Node):
                 publishers=(self.plan_pub,),
                 readers=v["lockstep.readers"],
             )
-        self.start_gate = None  # realtime, fast: "ready" before t = 0 too
-        if self.lockstep is None:
-            self.start_gate = StartAnnouncer(
-                self, publishers=(self.plan_pub,), readers=v["lockstep.readers"]
-            )
+        self.start_gate = start_gate(self, self.lockstep, (self.plan_pub,), v["lockstep.readers"])
         self.get_logger().info(
             f"{v['source']}: {len(self.core.poses)} poses, mode {v['mode']} every {v['period']} s"
         )

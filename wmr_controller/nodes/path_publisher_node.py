@@ -30,7 +30,7 @@ from wmr_controller.common import topics
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.cdr import CdrError, read_odometry
-from wmr_controller.nodes.lockstep import LockstepParticipant, StartAnnouncer, node_now_ns
+from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns, start_gate
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
@@ -108,15 +108,13 @@ class PathPublisherNode(Node):
                 publishers=(self.traj_pub, self.path_pub, self.status_pub),
                 readers=v["lockstep.readers"],
             )
-        # realtime, fast: "ready" before t = 0 too (a recorded run's plant waits for it)
-        self.start_gate = None
-        if self.lockstep is None:
-            self.start_gate = StartAnnouncer(
-                self,
-                self._matched,
-                publishers=(self.traj_pub, self.path_pub, self.status_pub),
-                readers=v["lockstep.readers"],
-            )
+        self.start_gate = start_gate(
+            self,
+            self.lockstep,
+            (self.traj_pub, self.path_pub, self.status_pub),
+            v["lockstep.readers"],
+            self._matched,
+        )
         self._publish_display()
         self._window_due_ns = 0  # lockstep: the robot time of the next window
         self._publish_window()
