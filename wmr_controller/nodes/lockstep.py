@@ -27,10 +27,12 @@ ROS_TIME = ClockType.ROS_TIME
 
 class _Announcer:
     """What every participant does before t = 0: says "ready" on /lockstep/ack once
-    ``matched()`` holds and the nodes ``readers`` are matched readers of its ``publishers``."""
+    ``matched()`` holds and the nodes ``readers`` are matched readers of its ``publishers``
+    (``core``, its Participant, keeps when and whether; ``silence_timeout``: lockstep's watch)."""
 
-    def __init__(self, node, matched, publishers=(), readers=()):
+    def __init__(self, node, matched, publishers=(), readers=(), silence_timeout=math.inf):
         self.node = node
+        self.core = Participant(node.get_name(), silence_timeout)
         self._matched = matched
         self._publishers = tuple(publishers)
         self._readers = tuple(readers)
@@ -72,7 +74,6 @@ class StartAnnouncer(_Announcer):
         super().__init__(
             node, matched or (lambda: publishers_on(node, topics.ODOM) >= 1), publishers, readers
         )
-        self.core = Participant(node.get_name(), silence_timeout=math.inf)
         self._timer = node.create_timer(
             READY_PERIOD / 2, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
@@ -121,7 +122,11 @@ class LockstepParticipant(_Announcer):
         # must have matched for t = 0 to lose nothing, and the nodes of its lockstep.readers
         # (the recorder) read all it publishes
         super().__init__(
-            node, matched or (lambda: publishers_on(node, topics.CLOCK) >= 1), publishers, readers
+            node,
+            matched or (lambda: publishers_on(node, topics.CLOCK) >= 1),
+            publishers,
+            readers,
+            silence_timeout,
         )
         self._clock = node.get_clock()
         self._clock_ns = self._clock.now().nanoseconds
@@ -131,7 +136,6 @@ class LockstepParticipant(_Announcer):
             # rclpy has no public way to drop its TimeSource's /clock subscription: detaching
             # the node destroys it and leaves the node's clock on ROS time, set here instead
             node._time_source.detach_node()
-        self.core = Participant(node.get_name(), silence_timeout)
         self._idle, self._on_failure = idle, on_failure
         self._allow_at_start = allow_at_start
         # on wall time: the node's own clock stands still while the plant does
