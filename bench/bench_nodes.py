@@ -376,7 +376,9 @@ def measure_lockstep_processes(
     loop it measures: its speed and CPU alone are measure_lockstep_alone's. ``observer_nice``:
     every thread of this process (the observer's DDS threads too) that much nicer once the loop
     is started, so that it competes less with what it measures (its figures are the DDS source
-    timestamps of the loop's own publications, not when it takes them)."""
+    timestamps of the loop's own publications, not when it takes them). No CPU figure: the
+    observer takes its messages late, so the samples it has seen between two CPU readings are
+    fewer than those run (up to 3 cores' worth a sample in Round 14's runs)."""
     import rclpy  # noqa: PLC0415
     from nodes_harness import executor_with  # noqa: PLC0415
 
@@ -398,15 +400,10 @@ def measure_lockstep_processes(
         if observer_nice:  # Linux: each thread has its own nice value
             for tid in os.listdir("/proc/self/task"):
                 os.setpriority(os.PRIO_PROCESS, int(tid), observer_nice)
-        first = last = None  # (samples seen, CPU s of the four processes) while the plant runs
         deadline = time.monotonic() + duration * 5 + 60
         try:
             while procs[-1].poll() is None and time.monotonic() < deadline:
                 ex.spin_once(timeout_sec=0.05)
-                cpu = _cpu_seconds(procs)
-                if observer.odom and cpu is not None:
-                    first = first or (len(observer.odom), cpu)
-                    last = (len(observer.odom), cpu)
             # the observer (normally scheduled: behind SCHED_FIFO nodes it lags) takes what is
             # still queued for it: every sample of the run, or until 1 s brings nothing new
             expected = round(duration / params["plant_sim"]["publish_period"]) + 1
@@ -420,8 +417,6 @@ def measure_lockstep_processes(
         finally:
             _stop(procs)
         out = observer.lockstep_figures()
-        if first and last and last[0] > first[0]:
-            out.update(_cpu_figures(first[1], last[1], last[0] - first[0]))
         out["plant_exit"] = procs[-1].returncode
         ex.shutdown()
         rclpy.shutdown(context=ctx)

@@ -102,3 +102,16 @@ def test_the_generate_parameter_library_export_reads_back():
     }
     assert tree["controller_type"]["validation"] == {"one_of<>": [["pd_ct", "pid_ct"]]}
     assert tree["topics"]["read_only"] is True and tree["period"]["validation"] == {"gt<>": [0.0]}
+
+
+def test_an_int_array_takes_integers_each_in_its_range_and_names_the_bad_one():
+    p = ParamSpec("cpu_affinity", "int_array", [], "CPUs", validation={"gt_eq<>": [0]})
+    assert p.check([]) == [] and p.check((3, 0)) == [3, 0]
+    for bad, why in (
+        (1, r"cpu_affinity: expected a list of integers, got 1"),
+        ([0, 1.0], r"cpu_affinity\[1\]: expected an integer, got 1.0"),
+        ([True], r"cpu_affinity\[0\]: expected an integer, got True"),
+        ([2, -1], r"cpu_affinity\[1\]: must be >= 0, got -1"),
+    ):
+        with pytest.raises(ConfigError, match=why):
+            p.check(bad)

@@ -1,6 +1,7 @@
 """thread_priority / lock_memory (ct_controller, plant_sim): SCHED_FIFO for every thread of the
 node's process when the machine grants it; one warning, and a normally scheduled node, when
-it does not. nice (recorder, path_publisher): every thread niced."""
+it does not. nice (recorder, path_publisher): every thread niced. cpu_affinity (every node of
+the loop): every thread on those CPUs."""
 
 import os
 import shutil
@@ -74,3 +75,29 @@ def test_nice_reaches_every_thread_without_privileges(processes, node):
     threads = os.listdir(f"/proc/{proc.pid}/task")
     assert len(threads) > 1  # rclpy and the DDS threads
     assert all(os.getpriority(os.PRIO_PROCESS, int(t)) == min(19, start + 7) for t in threads)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("node", ["plant_sim", "recorder"])
+def test_cpu_affinity_reaches_every_thread(processes, node):
+    """``cpu_affinity`` (every node of the loop): all the process's threads, the DDS ones
+    too, on those CPUs only, which any user may ask for a CPU it has."""
+    cpu = max(os.sched_getaffinity(0))  # one this process may use
+    proc = processes.start(node, "-p", f"cpu_affinity:=[{cpu}]")
+    log = wait_for_log(processes.logs[node], f"cpu_affinity [{cpu}] for all threads")
+    assert "not applied" not in log
+    threads = os.listdir(f"/proc/{proc.pid}/task")
+    assert len(threads) > 1  # rclpy and the DDS threads
+    assert all(os.sched_getaffinity(int(t)) == {cpu} for t in threads)
+
+
+@pytest.mark.timeout(120)
+def test_a_cpu_the_process_may_not_use_is_one_warning_and_the_node_runs_on(processes):
+    available = os.sched_getaffinity(0)
+    absent = max(available) + 1
+    proc = processes.start("ct_controller", "-p", f"cpu_affinity:=[{absent}]")
+    log = wait_for_log(processes.logs["ct_controller"], "zero torque")
+    assert log.count(f"cpu_affinity [{absent}] not applied: CPU {absent} is not available") == 1
+    assert proc.poll() is None  # still running, where it started
+    threads = os.listdir(f"/proc/{proc.pid}/task")
+    assert all(os.sched_getaffinity(int(t)) == available for t in threads)

@@ -21,3 +21,29 @@ def test_the_params_file_has_no_yaml_alias_and_reads_back(mode):
     assert back == {node: {"ros__parameters": values} for node, values in params.items()}
     readers = [back[n]["ros__parameters"].get("lockstep.readers") for n in back]
     assert readers.count(["recorder"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("cpus", "critical", "others"),
+    [((0, 1), [1], [0]), ((3, 1, 2, 0), [3], [0, 1, 2]), ((5, 7), [7], [5])],
+)
+def test_a_lockstep_run_puts_the_plant_and_the_controller_on_one_cpu_the_rest_elsewhere(
+    cpus, critical, others
+):
+    """The two that take the CPU in turn share one; nothing else may run there."""
+    params = node_parameters(load_scenario(SCENARIO), "lockstep", recording=True, cpus=cpus)
+    affinity = {node: values["cpu_affinity"] for node, values in params.items()}
+    assert affinity == {
+        "plant_sim": critical,
+        "ct_controller": critical,
+        "path_publisher": others,
+        "recorder": others,
+    }
+    assert set(critical).isdisjoint(others) and set(critical) | set(others) == set(cpus)
+
+
+@pytest.mark.parametrize(("mode", "cpus"), [("lockstep", (0,)), ("realtime", (0, 1))])
+def test_one_cpu_or_a_clocked_run_leaves_the_affinity_alone(mode, cpus):
+    """On one CPU there is nothing to lay out; realtime and fast runs are not a hand-off."""
+    params = node_parameters(load_scenario(SCENARIO), mode, recording=True, cpus=cpus)
+    assert all("cpu_affinity" not in values for values in params.values())

@@ -25,7 +25,7 @@ import yaml
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import check_range, integer, is_sequence, number, range_text
 
-TYPES = ("double", "int", "bool", "string", "double_array", "string_array")
+TYPES = ("double", "int", "bool", "string", "double_array", "int_array", "string_array")
 VALIDATORS = ("gt<>", "gt_eq<>", "lt<>", "lt_eq<>", "bounds<>", "one_of<>", "fixed_size<>")
 VALIDATORS += ("size_gt<>",)
 
@@ -101,6 +101,12 @@ class ParamSpec:
             value = [number(v, f"{name}[{i}]") for i, v in enumerate(value)]
             for i, v in enumerate(value):
                 check_range(v, f"{name}[{i}]", **self.limits())
+        elif kind == "int_array":
+            if not is_sequence(value):
+                raise ConfigError(f"{name}: expected a list of integers, got {value!r}")
+            limits = self.limits()
+            low, high = limits.get("minimum"), limits.get("maximum")
+            value = [integer(v, f"{name}[{i}]", low, high) for i, v in enumerate(value)]
         elif kind == "string_array":
             if not is_sequence(value) or not all(isinstance(v, str) for v in value):
                 raise ConfigError(f"{name}: expected a list of strings, got {value!r}")

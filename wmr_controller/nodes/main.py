@@ -83,12 +83,15 @@ def _thread_ids() -> list[int]:
 def apply_realtime_scheduling(node) -> None:
     """A node's ``thread_priority`` and ``lock_memory`` (if it has them): SCHED_FIFO for every
     thread of the process (the DDS threads too, created with the node), mlockall; its
-    ``nice``: that much more for every thread. A refusal is one warning; the node runs on,
-    normally scheduled."""
+    ``nice``: that much more for every thread; its ``cpu_affinity``: every thread on those
+    CPUs. A refusal is one warning; the node runs on, normally scheduled."""
     params = getattr(node, "params", None)
     values = params.values if params is not None else {}
     priority, lock = values.get("thread_priority", 0), values.get("lock_memory", False)
     log = node.get_logger()
+    cpus = values.get("cpu_affinity", [])
+    if cpus:
+        _apply_cpu_affinity(set(cpus), log)
     nice = values.get("nice", 0)
     if nice > 0:
         try:
@@ -112,6 +115,28 @@ def apply_realtime_scheduling(node) -> None:
             log.warning(f"lock_memory not applied: {error} (needs CAP_IPC_LOCK)")
         else:
             log.info("memory locked")
+
+
+def _apply_cpu_affinity(cpus: set[int], log) -> None:
+    """Every thread of the process on ``cpus`` (threads started later inherit it), or one
+    warning naming the CPUs this process may not use."""
+    available = os.sched_getaffinity(0)
+    missing = sorted(cpus - available)
+    if missing:
+        log.warning(
+            f"cpu_affinity {sorted(cpus)} not applied: CPU {missing[0]} is not available to "
+            f"this process (available: {sorted(available)})"
+        )
+        return
+    try:
+        for tid in _thread_ids():
+            try:
+                os.sched_setaffinity(tid, cpus)
+            except ProcessLookupError:  # a thread that ended since it was listed
+                continue
+        log.info(f"cpu_affinity {sorted(cpus)} for all threads")
+    except OSError as exc:
+        log.warning(f"cpu_affinity {sorted(cpus)} not applied: {exc}")
 
 
 MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>

@@ -17,6 +17,13 @@ from rclpy.parameter import Parameter
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import NodeSpec, ParamSpec
 
+# the type an empty-list default is declared with (rclpy would guess a byte array)
+EMPTY_ARRAY_TYPES = {
+    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "int_array": Parameter.Type.INTEGER_ARRAY,
+    "string_array": Parameter.Type.STRING_ARRAY,
+}
+
 
 def descriptor(p: ParamSpec) -> ParameterDescriptor:
     """The rclpy descriptor: the description, the range in ``additional_constraints`` (the
@@ -46,11 +53,8 @@ class DeclaredParameters:
                 raw[p.name] = node.get_parameter(p.name).value
                 continue
             default = p.default_value
-            if p.type in ("double_array", "string_array") and not default:
-                # an empty list default would make rclpy guess a byte array: declare the type
-                kind = {"double_array": Parameter.Type.DOUBLE_ARRAY}.get(
-                    p.type, Parameter.Type.STRING_ARRAY
-                )
+            if p.type in EMPTY_ARRAY_TYPES and not default:
+                kind = EMPTY_ARRAY_TYPES[p.type]
                 value = node.declare_parameter(p.name, kind, descriptor(p)).value
             else:
                 value = node.declare_parameter(p.name, default, descriptor(p)).value

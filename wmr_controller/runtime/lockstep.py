@@ -158,6 +158,22 @@ def background_specs():
             19,
             read_only=True,
         ),
+        cpu_affinity_spec(),
+    )
+
+
+def cpu_affinity_spec() -> ParamSpec:
+    """The CPUs a node's threads run on (ros2_control's controller_manager has it too)."""
+    return ParamSpec(
+        "cpu_affinity",
+        "int_array",
+        [],
+        "The CPUs all the node's threads may run on (the DDS threads too), set at start (any "
+        "user may): run_closed_loop puts the plant and the controller of a lockstep run on one "
+        "CPU, which they take in turn, and the other nodes on the rest (docs/performance.md, "
+        "Round 14); []: unchanged. A CPU not available to the process: one warning, unchanged",
+        read_only=True,
+        validation={"gt_eq<>": [0]},
     )
 
 
@@ -182,4 +198,5 @@ def realtime_specs():
             "CAP_IPC_LOCK or a large enough RLIMIT_MEMLOCK (else one warning)",
             read_only=True,
         ),
+        cpu_affinity_spec(),
     )

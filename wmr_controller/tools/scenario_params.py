@@ -11,7 +11,9 @@ the handshake (plant_sim's ``lockstep.participants``).
 
 from __future__ import annotations
 
+import os
 import sys
+from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 
@@ -41,15 +43,32 @@ def _robot(params: RobotParameters) -> dict:
     return {f"robot.{f.name}": float(getattr(params, f.name)) for f in fields(params)}
 
 
+CRITICAL_PATH = ("plant_sim", "ct_controller")  # lockstep: they take the CPU in turn
+
+
+def lockstep_cpu_affinity(cpus: Sequence[int], nodes) -> dict:
+    """{node: cpu_affinity} of a lockstep run on ``cpus`` (those the run may use): the plant
+    and the controller on the last CPU, which they take in turn (one waits while the other
+    computes, and a hand-off within a CPU wakes no other), the other ``nodes`` on the rest, so
+    that what they do at each sample never delays the loop. Fewer than two CPUs: none."""
+    cpus = sorted(cpus)
+    if len(cpus) < 2:
+        return {}
+    return {node: cpus[-1:] if node in CRITICAL_PATH else cpus[:-1] for node in nodes}
+
+
 def node_parameters(
     scenario: Scenario,
     clock_mode: str = "lockstep",
     duration: float | None = None,
     recording: bool = False,
     live: bool = False,
+    cpus: Sequence[int] | None = None,
 ) -> dict:
     """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher (and
-    the recorder when ``recording``, the Foxglove bridge when ``live``)."""
+    the recorder when ``recording``, the Foxglove bridge when ``live``). ``cpus``: those the
+    run may use (default: this process's), over which a lockstep run's nodes are laid out
+    (``lockstep_cpu_affinity``)."""
     for key in ("measurement_noise", "actuation_delay"):  # offline-only loop effects
         if getattr(scenario, key, None) is not None:
             raise ConfigError(f"{key}: the ROS nodes do not simulate it (offline: experiment)")
@@ -98,6 +117,10 @@ def node_parameters(
             "lockstep.participate": lockstep,
             "chunk_size": RUN_CHUNK_SIZE,
         }
+    if lockstep:
+        available = os.sched_getaffinity(0) if cpus is None else cpus
+        for node, affinity in lockstep_cpu_affinity(available, list(out)).items():
+            out[node]["cpu_affinity"] = affinity
     if live:
         out["foxglove_bridge"] = {"use_sim_time": sim_time, "plant_clock_mode": clock_mode}
     return out
