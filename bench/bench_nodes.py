@@ -272,7 +272,7 @@ class _Observer:
     (the odometry's stamp, the command's label): an observer that matched one publisher later
     than the other (discovery) misses some of the first messages, so pairing is by sample."""
 
-    def __init__(self, ctx):
+    def __init__(self, ctx, depth: int = 1000):
         from nav_msgs.msg import Odometry  # noqa: PLC0415
         from rclpy.node import Node  # noqa: PLC0415
         from std_msgs.msg import Float64MultiArray  # noqa: PLC0415
@@ -291,8 +291,8 @@ class _Observer:
             if t_k is not None:
                 self.cmd_at.setdefault(t_k, info["source_timestamp"])
 
-        self.node.create_subscription(Odometry, "/odom", on_odom, 1000, raw=True)
-        self.node.create_subscription(Float64MultiArray, CMD, on_cmd, 1000, raw=True)
+        self.node.create_subscription(Odometry, "/odom", on_odom, depth, raw=True)
+        self.node.create_subscription(Float64MultiArray, CMD, on_cmd, depth, raw=True)
 
     def lockstep_figures(self) -> dict:
         """Latency = source time of the command labelled t_k - of /odom stamped t_k."""
@@ -392,7 +392,10 @@ def measure_lockstep_processes(
         params["recorder"]["output"] = str(Path(tmp) / "bag")
         ctx = rclpy.context.Context()
         rclpy.init(context=ctx, domain_id=domain)
-        observer = _Observer(ctx)
+        # a history as long as the run: a niced observer may fall behind by 1,000 samples
+        # (Round 14: it took 1,802 of 2,001 with 1,000), and the latency would miss those
+        samples = round(duration / params["plant_sim"]["publish_period"]) + 1
+        observer = _Observer(ctx, depth=samples + 10)
         ex = executor_with(ctx, [observer.node], "single")
         procs = _start_nodes(
             Path(tree), params, LOOP_PROCESSES, Path(tmp), {"ROS_DOMAIN_ID": str(domain)}
@@ -406,7 +409,7 @@ def measure_lockstep_processes(
                 ex.spin_once(timeout_sec=0.05)
             # the observer (normally scheduled: behind SCHED_FIFO nodes it lags) takes what is
             # still queued for it: every sample of the run, or until 1 s brings nothing new
-            expected = round(duration / params["plant_sim"]["publish_period"]) + 1
+            expected = samples
             seen, quiet_since = None, time.monotonic()
             while time.monotonic() - quiet_since < 1.0 and (
                 len(observer.odom) < expected or len(observer.cmd) < expected - 1

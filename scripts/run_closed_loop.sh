@@ -24,6 +24,9 @@ Usage: scripts/run_closed_loop.sh [options]
   --no-record          do not record a bag
   --live               also serve the topics to Foxglove (ws://localhost:8765)
   -h, --help           this text
+In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
+run on the rest (their cpu_affinity, docs/performance.md Round 14; config/cpu_affinity_off.yaml
+undoes it).
 Example: scripts/run_closed_loop.sh --scenario controllers/figure_eight_backstepping_ct.yaml --duration 20
 USAGE
 }

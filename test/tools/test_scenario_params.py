@@ -3,9 +3,14 @@
 import pytest
 import yaml
 
+from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.sim.scenario import load_scenario
-from wmr_controller.tools.scenario_params import node_parameters, params_file_text
+from wmr_controller.tools.scenario_params import (
+    apply_parameter_files,
+    node_parameters,
+    params_file_text,
+)
 
 SCENARIO = CONFIG_DIR / "paper" / "pd_digital_case1.yaml"
 
@@ -47,3 +52,23 @@ def test_one_cpu_or_a_clocked_run_leaves_the_affinity_alone(mode, cpus):
     """On one CPU there is nothing to lay out; realtime and fast runs are not a hand-off."""
     params = node_parameters(load_scenario(SCENARIO), mode, recording=True, cpus=cpus)
     assert all("cpu_affinity" not in values for values in params.values())
+
+
+@pytest.mark.parametrize("recording", [True, False])
+def test_the_affinity_off_file_undoes_the_layout_recorded_or_not(recording):
+    """Its recorder section is checked but not used by a run with no recorder."""
+    params = node_parameters(load_scenario(SCENARIO), "lockstep", recording=recording, cpus=(0, 1))
+    out = apply_parameter_files(params, [CONFIG_DIR / "cpu_affinity_off.yaml"])
+    assert set(out) == set(params) and all(v["cpu_affinity"] == [] for v in out.values())
+
+
+def test_a_params_file_naming_an_unknown_node_or_a_bad_value_is_refused(tmp_path):
+    params = node_parameters(load_scenario(SCENARIO), "lockstep", cpus=(0, 1))
+    for text, why in (
+        ("plant_simm: {ros__parameters: {duration: 1.0}}", "plant_simm: not a node of this run"),
+        ("recorder: {ros__parameters: {cpu_affinity: [-2]}}", r"recorder: cpu_affinity\[0\]"),
+    ):
+        path = tmp_path / "bad.yaml"
+        path.write_text(text)
+        with pytest.raises(ConfigError, match=why):
+            apply_parameter_files(params, [path])

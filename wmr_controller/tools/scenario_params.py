@@ -143,7 +143,8 @@ def node_specs() -> dict:
 def apply_parameter_files(params: dict, files) -> dict:
     """``params`` updated with ROS parameter files (``node: ros__parameters: ...``; ``/**``
     for every node), in order; each node's result is checked by its spec, so a bad file is
-    refused here, with the file and the parameter named, before any node starts."""
+    refused here, with the file and the parameter named, before any node starts. A section for
+    a node this run does not start (the recorder of an unrecorded run) is checked, not used."""
     specs = node_specs()
     out = {node: dict(values) for node, values in params.items()}
     for path in files:
@@ -156,6 +157,12 @@ def apply_parameter_files(params: dict, files) -> dict:
                 raise ConfigError(f"--params-file: {path}: {node}: no ros__parameters mapping")
             targets = list(out) if node in ("/**", "**") else [node.lstrip("/")]
             for target in targets:
+                if target in specs and target not in out:  # one this run does not start
+                    try:
+                        specs[target].validate(flatten(values))
+                    except ConfigError as exc:
+                        raise ConfigError(f"--params-file: {path}: {target}: {exc}") from None
+                    continue
                 if target not in out:
                     raise ConfigError(
                         f"--params-file: {path}: {node}: not a node of this run "
