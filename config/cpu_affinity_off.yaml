@@ -16,3 +16,6 @@ path_publisher:
 recorder:
   ros__parameters:
     cpu_affinity: []
+foxglove_bridge:
+  ros__parameters:
+    cpu_affinity: []

@@ -36,13 +36,15 @@ def test_a_lockstep_run_puts_the_plant_and_the_controller_on_one_cpu_the_rest_el
     cpus, critical, others
 ):
     """The two that take the CPU in turn share one; nothing else may run there."""
-    params = node_parameters(load_scenario(SCENARIO), "lockstep", recording=True, cpus=cpus)
+    scenario = load_scenario(SCENARIO)
+    params = node_parameters(scenario, "lockstep", recording=True, live=True, cpus=cpus)
     affinity = {node: values["cpu_affinity"] for node, values in params.items()}
     assert affinity == {
         "plant_sim": critical,
         "ct_controller": critical,
         "path_publisher": others,
         "recorder": others,
+        "foxglove_bridge": others,
     }
     assert set(critical).isdisjoint(others) and set(critical) | set(others) == set(cpus)
 
@@ -57,7 +59,8 @@ def test_one_cpu_or_a_clocked_run_leaves_the_affinity_alone(mode, cpus):
 @pytest.mark.parametrize("recording", [True, False])
 def test_the_affinity_off_file_undoes_the_layout_recorded_or_not(recording):
     """Its recorder section is checked but not used by a run with no recorder."""
-    params = node_parameters(load_scenario(SCENARIO), "lockstep", recording=recording, cpus=(0, 1))
+    scenario = load_scenario(SCENARIO)
+    params = node_parameters(scenario, "lockstep", recording=recording, live=True, cpus=(0, 1))
     out = apply_parameter_files(params, [CONFIG_DIR / "cpu_affinity_off.yaml"])
     assert set(out) == set(params) and all(v["cpu_affinity"] == [] for v in out.values())
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from wmr_controller.common.params import NodeSpec, ParamSpec, boolean, choice, integer_param, string
 from wmr_controller.common.topics import RECORDED_TOPICS, WHEEL_COMMANDS
+from wmr_controller.runtime.lockstep import cpu_affinity_spec
 
 DEFAULT_ADDRESS = "127.0.0.1"
 DEFAULT_PORT = 8765
@@ -81,6 +82,7 @@ def bridge_spec() -> NodeSpec:
                 True,
             ),
             boolean("use_sim_time", False, "Stamp with /clock (fast and lockstep runs)"),
+            cpu_affinity_spec(),
         ),
         example="foxglove_bridge --ros-args -p use_sim_time:=true",
     )

@@ -117,12 +117,12 @@ def node_parameters(
             "lockstep.participate": lockstep,
             "chunk_size": RUN_CHUNK_SIZE,
         }
+    if live:
+        out["foxglove_bridge"] = {"use_sim_time": sim_time, "plant_clock_mode": clock_mode}
     if lockstep:
         available = os.sched_getaffinity(0) if cpus is None else cpus
         for node, affinity in lockstep_cpu_affinity(available, list(out)).items():
             out[node]["cpu_affinity"] = affinity
-    if live:
-        out["foxglove_bridge"] = {"use_sim_time": sim_time, "plant_clock_mode": clock_mode}
     return out
 
 
