@@ -200,6 +200,7 @@ def test_recorder_and_player_parameters_are_read_only(ros_context, tmp_path, whi
         ParameterType.PARAMETER_BOOL: ["yes", 1],
         ParameterType.PARAMETER_STRING: [1.0, ["a"], "bogus"],
         ParameterType.PARAMETER_STRING_ARRAY: ["x", [1.0], ["a"]],
+        ParameterType.PARAMETER_INTEGER_ARRAY: ["x", [1.5], [0]],
     }
     for name, descriptor in zip(names, node.describe_parameters(names), strict=True):
         assert descriptor.read_only, name
