@@ -104,3 +104,15 @@ nav_client:
         bounds<>:
         - 0.1
         - 3600.0
+  cpu_affinity:
+    type: int_array
+    default_value: []
+    description: 'The CPUs all the node''s threads may run on (the DDS threads too),
+      set at start (any user may): run_closed_loop puts the plant and the controller
+      of a lockstep run on one CPU, which they take in turn, and the other nodes on
+      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
+      to the process: one warning, unchanged'
+    read_only: true
+    validation:
+      gt_eq<>:
+      - 0

@@ -43,7 +43,7 @@ from wmr_controller.reference.plan_examples import (
     grid_planner,
 )
 from wmr_controller.reference.plan_geometry import plan_poses
-from wmr_controller.runtime.lockstep import participant_specs
+from wmr_controller.runtime.lockstep import cpu_affinity_spec, participant_specs
 from wmr_sim.robot_file import robot_from_parameter_file
 
 SOURCES = CASE_NAMES + ("file",)
@@ -119,6 +119,7 @@ def nav_client_spec() -> NodeSpec:
                 read_only=True,
             ),
             *participant_specs(),
+            cpu_affinity_spec(),
         ),
         rules=(_file_problem,),
         example="nav_client --ros-args -p source:=grid_5cm -p mode:=replan -p period:=1.0",
