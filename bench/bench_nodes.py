@@ -15,7 +15,10 @@ again with that process niced 10, and with the plant and the controller on SCHED
 ``jitter`` the controller's tick jitter in realtime, idle and under a CPU hog on every core,
 with and without ``thread_priority`` (SCHED_FIFO) and ``lock_memory``; ``startup`` each node from
 process start to its first message, and ``scripts/run.sh`` (after set-up) for the 10 s
-default scenario (``run_sh`` alone: only that, with where its seconds go).
+default scenario (``run_sh`` alone: only that, with where its seconds go); ``layouts`` (not
+run by default) the four recorded processes alone with the CPU layout of a lockstep run, with
+none, and with the plant and the controller on different CPUs, idle and beside a busy loop on
+every core (this tree only).
 
 ``--baseline REV[,REV...]`` (e.g. ``main``, commits) exports each revision beside this one
 (git archive, the same .venv, its own colcon install) and measures it alternately with the
@@ -30,6 +33,7 @@ The JSON ends with ``goals``: each target of the sections measured, this tree's 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -446,21 +450,46 @@ def _cpu_figures(cpu_before, cpu_after, samples: float) -> dict:
     }
 
 
-def measure_lockstep_alone(duration: float, tree: str = str(REPO)) -> dict:
+def _layout(name: str) -> dict:
+    """cpu_affinity by node of the layout ``name`` on this machine's last two CPUs: the run's
+    own (scenario_params: the plant and the controller on one CPU, the others on the rest),
+    none, or the plant and the controller on different CPUs."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return {}
+    a, b = cpus[-2:]
+    return {
+        "none": dict.fromkeys(LOOP_PROCESSES, []),
+        "pair_split": {
+            "plant_sim": [a],
+            "path_publisher": [a],
+            "ct_controller": [b],
+            "recorder": [b],
+        },
+    }.get(name, {})
+
+
+def measure_lockstep_alone(
+    duration: float, tree: str = str(REPO), layout: str = "run", hog: bool = False
+) -> dict:
     """The four processes with nothing else on the loop's topics: the real-time factor from
     plant_sim's log (the wall-clock stamps rcutils gives its "robot time starts" and
     "finished at" lines); the CPU of each from /proc when the log says robot time started
     and last before it says it finished, over the samples of that wall time at the run's
     mean rate; the round trip from each /odom's publication to the plant's taking of the
-    command answering it, as the plant logs it (a bound from above on the latency)."""
+    command answering it, as the plant logs it (a bound from above on the latency).
+    ``layout``: the processes' CPUs (``_layout``; "run": as scenario_params lays them out);
+    ``hog``: with a busy loop on every core."""
     try:  # the tree measured: one before 2026-12-24 does not log its round trip
         from wmr_controller.runtime.tick_stats import ROUND_TRIP_LOG  # noqa: PLC0415
     except ImportError:
         ROUND_TRIP_LOG = None  # noqa: N806 - the constant of the trees that have it
 
     params = _lockstep_params(duration)
+    for node, cpus in _layout(layout).items():
+        params[node]["cpu_affinity"] = cpus
     period = params["plant_sim"]["publish_period"]
-    with tempfile.TemporaryDirectory() as tmp:
+    with _hogs(hog), tempfile.TemporaryDirectory() as tmp:
         params["recorder"]["output"] = str(Path(tmp) / "bag")
         env = {"ROS_DOMAIN_ID": str(next_domain())}
         procs = _start_nodes(Path(tree), params, LOOP_PROCESSES, Path(tmp), env, logs=True)
@@ -510,36 +539,41 @@ def measure_jitter(duration: float, priority: int, hog: bool, tree: str = str(RE
     for name in ("ct_controller", "plant_sim"):
         if priority:
             params[name].update(thread_priority=priority, lock_memory=True)
-    hogs = []
-    if hog:
-        hogs = [
-            subprocess.Popen([sys.executable, "-c", "while True: pass"])
-            for _ in range(os.cpu_count() or 1)
-        ]
     steal = _steal_ms()
+    with _hogs(hog), tempfile.TemporaryDirectory() as tmp:
+        metrics = Path(tmp) / "metrics.json"
+        params["ct_controller"]["metrics_file"] = str(metrics)
+        env = {"ROS_DOMAIN_ID": str(next_domain())}
+        names = ("path_publisher", "ct_controller", "plant_sim")
+        procs = _start_nodes(Path(tree), params, names, Path(tmp), env)
+        try:
+            procs[-1].wait(timeout=duration * 5 + 60)
+        finally:
+            _stop(procs)
+        if not metrics.exists():
+            return {"error": "no controller metrics"}
+        data = json.loads(metrics.read_text())
+        return {
+            "jitter_ms": data["timing"]["jitter"],
+            "samples": data["samples"],
+            # time the hypervisor ran something else on our vCPUs: no priority helps there
+            "steal_ms_during_run": _steal_ms() - steal,
+        }
+
+
+@contextlib.contextmanager
+def _hogs(on: bool):
+    """A busy loop on every core while the block runs (``on``)."""
+    hogs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        for _ in range((os.cpu_count() or 1) if on else 0)
+    ]
     try:
-        with tempfile.TemporaryDirectory() as tmp:
-            metrics = Path(tmp) / "metrics.json"
-            params["ct_controller"]["metrics_file"] = str(metrics)
-            env = {"ROS_DOMAIN_ID": str(next_domain())}
-            names = ("path_publisher", "ct_controller", "plant_sim")
-            procs = _start_nodes(Path(tree), params, names, Path(tmp), env)
-            try:
-                procs[-1].wait(timeout=duration * 5 + 60)
-            finally:
-                _stop(procs)
-            if not metrics.exists():
-                return {"error": "no controller metrics"}
-            data = json.loads(metrics.read_text())
-            return {
-                "jitter_ms": data["timing"]["jitter"],
-                "samples": data["samples"],
-                # time the hypervisor ran something else on our vCPUs: no priority helps there
-                "steal_ms_during_run": _steal_ms() - steal,
-            }
+        yield
     finally:
         for h in hogs:
             h.kill()
+            h.wait()
 
 
 def measure_startup(node: str, tree: str = str(REPO)) -> dict:
@@ -695,13 +729,22 @@ def summarize(rows: list[dict]) -> dict:
     return out
 
 
+def alternate(cases: dict, section: str, repeat: int) -> dict:
+    """``section`` in each case ({name: (tree, arguments)}), alternately, ``repeat`` times:
+    {name: medians}."""
+    rows = {name: [] for name in cases}
+    for _ in range(repeat):
+        for name, (tree, kwargs) in cases.items():
+            rows[name].append(run_child(tree, section, **kwargs))
+    return {name: summarize(r) for name, r in rows.items()}
+
+
 def compare(trees, section: str, repeat: int, **kwargs) -> dict:
     """``section`` on each tree, alternately, ``repeat`` times: {tree name: medians}."""
-    rows = {t.name: [] for t in trees}
-    for _ in range(repeat):
-        for t in trees:
-            rows[t.name].append(run_child(t, section, **kwargs))
-    return {name: summarize(r) for name, r in rows.items()}
+    return alternate({t.name: (t, kwargs) for t in trees}, section, repeat)
+
+
+LAYOUTS = ("run", "none", "pair_split")  # measure_lockstep_alone's layouts (_layout)
 
 
 def goals(result: dict) -> dict:
@@ -816,6 +859,18 @@ def main(argv=None):
             result["lockstep_processes_recorded_fifo"] = compare(
                 trees[:1], "lockstep_processes", repeat, duration=duration, priority=80
             )["working_tree"]
+        if "layouts" in sections:  # this tree only: a tree before 2026-12-24 has no layout
+            result["lockstep_layouts"] = {
+                "hog" if hog else "idle": alternate(
+                    {
+                        name: (trees[0], {"duration": duration, "hog": hog, "layout": name})
+                        for name in LAYOUTS
+                    },
+                    "lockstep_alone",
+                    repeat,
+                )
+                for hog in (False, True)
+            }
         if "jitter" in sections:
             rt = 5.0 if args.quick else 10.0
             result["realtime_tick_jitter"] = {
