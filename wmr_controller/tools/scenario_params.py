@@ -6,7 +6,8 @@
 The nodes only know flat ROS parameters; this is what lets ``run_closed_loop.sh`` run the very
 scenario ``experiment`` runs offline. Every law is sampled at the scenario's sample period
 (``controller.sample_period``, default 0.02 s). In lockstep every node of the loop takes part in
-the handshake (plant_sim's ``lockstep.participants``).
+the handshake (plant_sim's ``lockstep.participants``) and, on two CPUs or more, is laid out on
+them (``cpu_affinity``: the plant and the controller on one CPU, the others on the rest).
 """
 
 from __future__ import annotations
