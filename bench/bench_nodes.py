@@ -459,6 +459,7 @@ def _layout(name: str) -> dict:
         return {}
     a, b = cpus[-2:]
     return {
+        "run": {},
         "none": dict.fromkeys(LOOP_PROCESSES, []),
         "pair_split": {
             "plant_sim": [a],
@@ -466,7 +467,7 @@ def _layout(name: str) -> dict:
             "ct_controller": [b],
             "recorder": [b],
         },
-    }.get(name, {})
+    }[name]
 
 
 def measure_lockstep_alone(
