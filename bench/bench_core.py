@@ -29,11 +29,11 @@ from rk4_reference import BatchPlant, rk4_step  # noqa: E402
 
 from wmr_controller.laws.base import Gains  # noqa: E402
 from wmr_controller.laws.paper import PdComputedTorque, PidComputedTorque  # noqa: E402
+from wmr_controller.model.dynamics import DiffDriveModel, batch_model  # noqa: E402
+from wmr_controller.model.integrator import RobotState, rk4_step_scalar  # noqa: E402
+from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.reference.flat import FigureEight  # noqa: E402
 from wmr_controller.sim.closed_loop import simulate  # noqa: E402
-from wmr_sim.integrator import RobotState, rk4_step_scalar  # noqa: E402
-from wmr_sim.model import DiffDriveModel, batch_model  # noqa: E402
-from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 PARAMS = robot_from_parameter_file()
 MODEL = DiffDriveModel(PARAMS)

@@ -1,7 +1,7 @@
 """Tracking error against link delay and loss, with and without the controller's prediction,
 printed as JSON: the realtime rig through the nodes (test/link_rig.py: plant, controller and
 path publisher in-process, a ``lossy_link`` node each way, the true error from the plant's own
-state) and the seeded virtual-time loop (runtime/virtual_loop.py) on the same settings, in the
+state) and the seeded virtual-time loop (wmr_sim/virtual_loop.py) on the same settings, in the
 same run; the prediction's compute time per sample beside the law's.
 
     python bench/bench_latency.py [--runs 3] [--seeds 5] [--quick]
@@ -32,9 +32,9 @@ from link_rig import NEUTRAL, closed_loop, measure, set_link, set_params  # noqa
 from link_rig import spin_for as spin  # noqa: E402
 
 from wmr_controller.runtime.link import LinkSettings  # noqa: E402
-from wmr_controller.runtime.virtual_loop import LoopTiming, run_virtual_loop  # noqa: E402
 from wmr_controller.study import latency_rig as rig  # noqa: E402
 from wmr_controller.study.latency_rig import COMPUTE, TRANSPORT, circle, figure_eight  # noqa: E402
+from wmr_sim.virtual_loop import LoopTiming, run_virtual_loop  # noqa: E402
 
 MIXED = {"delay": 0.02, "jitter": 0.02, "jitter_distribution": "gaussian", "drop_rate": 0.1}
 MIXED |= {"duplicate_rate": 0.1, "reorder_rate": 0.1}

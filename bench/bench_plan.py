@@ -22,11 +22,11 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from wmr_controller.common.errors import ConfigError  # noqa: E402
+from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
+from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.reference.paper import Hold  # noqa: E402
 from wmr_controller.reference.planned import PlanReference  # noqa: E402
 from wmr_controller.reference.waypoint_trajectory import WaypointTrajectory  # noqa: E402
-from wmr_sim.model import DiffDriveModel  # noqa: E402
-from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 

@@ -22,11 +22,11 @@ import numpy as np
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.laws.registry import make_law
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.sim.closed_loop import simulate
 from wmr_controller.sim.scenario import parse_scenario
 from wmr_controller.tools import tune
 from wmr_controller.tuning.cost import CostSpec
-from wmr_sim.model import DiffDriveModel
 
 TARGET_EVALUATIONS, TARGET_S = 10_000, 60.0
 

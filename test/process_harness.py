@@ -20,9 +20,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
+from wmr_controller.common.topics import parse_command_label  # noqa: E402
 from wmr_controller.nodes.messages import stamp_to_ns  # noqa: E402
 from wmr_controller.nodes.reference_msgs import sampled_from_msg  # noqa: E402
-from wmr_controller.runtime.lockstep import parse_command_label  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters, params_file_text  # noqa: E402
 

@@ -1,13 +1,11 @@
-"""Package-wide rules: the layers import one way, and everything below the node shells runs
-without ROS.
-
-Layers, lowest first (a module may import its own layer and those below it):
-common -> the robot model -> references -> laws -> offline simulation -> tuning, recording ->
-the node cores (runtime, the plant) -> the node shells -> tools -> the paper study.
+"""Package-wide rules: the floors of the README's layout table import one way, every module
+has a floor, nothing the controller needs on a robot imports the simulator, and everything
+below the node shells runs without ROS.
 """
 
 import ast
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,18 +13,17 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-LAYERS = [  # (rank, module prefixes)
-    (0, ["wmr_controller.common"]),
-    (1, ["wmr_sim.model", "wmr_sim.integrator", "wmr_sim.robot_file"]),
-    (2, ["wmr_controller.reference"]),
-    (3, ["wmr_controller.laws"]),
-    (4, ["wmr_controller.sim"]),
-    (5, ["wmr_controller.tuning", "wmr_controller.recording"]),
-    (6, ["wmr_controller.runtime", "wmr_sim.plant", "wmr_sim.plant_params"]),
-    (7, ["wmr_controller.nodes", "wmr_sim.plant_node"]),
-    (8, ["wmr_controller.tools"]),
-    (9, ["wmr_controller.study"]),
-]
+
+
+def readme_floors() -> list[tuple[int, str]]:
+    """(floor, module prefix) of each row of the README's layout table."""
+    rows = re.findall(r"^\| (\d+) \| `([\w/]+)/` \|", (REPO / "README.md").read_text(), re.M)
+    assert rows, "README.md: no layout table (| floor | folder | ...)"
+    return [(int(floor), folder.replace("/", ".")) for floor, folder in rows]
+
+
+LAYERS = [(floor, [prefix]) for floor, prefix in readme_floors()]
+NODES_FLOOR = dict((p, f) for f, p in readme_floors())["wmr_controller.nodes"]
 # Modules that speak ROS: the node shells, and tools that decode messages or run a node.
 ROS_MODULES = ("wmr_controller.nodes.", "wmr_sim.plant_node")
 ROS_TOOLS = {
@@ -71,6 +68,18 @@ def imports_of(module: str) -> set[str]:
     return {m for m in found if m.split(".")[0] in ("wmr_controller", "wmr_sim")}
 
 
+def test_the_controller_does_not_import_the_simulator():
+    """Only the tools and the study (above wmr_sim) may use the simulator."""
+    users = sorted(
+        m
+        for m in modules()
+        if m.startswith("wmr_controller")
+        and not m.startswith(("wmr_controller.tools", "wmr_controller.study"))
+        and any(i.split(".")[0] == "wmr_sim" for i in imports_of(m))
+    )
+    assert users == []
+
+
 def test_every_module_has_a_layer():
     assert [
         m for m in modules() if rank(m) is None and m not in ("wmr_controller", "wmr_sim")
@@ -92,6 +101,8 @@ def test_everything_below_the_node_shells_imports_without_ros():
         for m in modules()
         if not m.startswith(ROS_MODULES) and m != "wmr_sim.plant_node" and m not in ROS_TOOLS
     ]
+    below_nodes = [m for m in modules() if (rank(m) or 0) < NODES_FLOOR]
+    assert set(below_nodes) <= set(pure)  # the README's promise: all of them, at least
     script = f"""
 import importlib, importlib.abc, sys
 BLOCKED = {ROS_PACKAGES!r}

@@ -30,9 +30,9 @@ import math
 from dataclasses import dataclass, field
 
 from wmr_controller.common.constants import NS
-from wmr_controller.runtime.lockstep import parse_command_label
-from wmr_sim.integrator import Plant, RobotState
-from wmr_sim.model import DiffDriveModel
+from wmr_controller.common.topics import parse_command_label
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import Plant, RobotState
 
 
 class PlantSimulator:

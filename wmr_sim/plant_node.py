@@ -29,7 +29,17 @@ from std_msgs.msg import Float64MultiArray
 from wmr_controller.common import topics
 from wmr_controller.common.angles import yaw_quaternion
 from wmr_controller.common.constants import NS
-from wmr_controller.nodes.cdr import (
+from wmr_controller.common.topics import parse_command_label
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameters
+from wmr_controller.nodes.main import run_node
+from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
+from wmr_controller.nodes.ros_params import DeclaredParameters
+from wmr_controller.runtime.lockstep import READY
+from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
+from wmr_controller.runtime.warnings import ThrottledWarnings
+from wmr_controller.wire.cdr import (
     CdrError,
     JointStateWriter,
     OdometryWriter,
@@ -37,17 +47,8 @@ from wmr_controller.nodes.cdr import (
     read_command,
     read_time_reference,
 )
-from wmr_controller.nodes.main import run_node
-from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
-from wmr_controller.nodes.ros_params import DeclaredParameters
-from wmr_controller.runtime.lockstep import READY, parse_command_label
-from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
-from wmr_controller.runtime.warnings import ThrottledWarnings
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
 from wmr_sim.plant import UNNAMED, Lockstep, PlantSimulator, rival_publishers
 from wmr_sim.plant_params import STATE_UNITS, plant_spec
-from wmr_sim.robot_file import robot_from_parameters
 
 WATCH_PERIOD = 0.05  # s of wall time between checks of the start, the stalls, the graph
 GRAPH_PERIOD = 1.0  # s of wall time between looks at who publishes commands
@@ -98,7 +99,7 @@ class PlantNode(Node):
         self.round_trip = LatencyStats()
         self.command_age = LatencyStats()  # realtime: each stamped command's, when taken
         self._odom_sent_ns = 0
-        # published as CDR bytes (nodes/cdr.py): rclpy's conversions are most of a sample's cost
+        # published as CDR bytes (wire/cdr.py): rclpy's conversions are most of a sample's cost
         self._odom = OdometryWriter(v["odom_frame"], v["base_frame"])
         self._joints = JointStateWriter("", [v["left_wheel_joint"], v["right_wheel_joint"]])
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, 10)
@@ -328,7 +329,7 @@ class PlantNode(Node):
 
     def _publish(self):
         """/odom first (the controller answers it), then /clock and /joint_states (only when
-        someone subscribes), each as CDR bytes written here (nodes/cdr.py): this is the
+        someone subscribes), each as CDR bytes written here (wire/cdr.py): this is the
         lockstep critical path."""
         t_ns = self.sim.time_ns
         x, y, theta, v, omega, phi_left, phi_right = self.sim.plant.values

@@ -13,8 +13,8 @@ from wmr_controller.common.params import (
     string,
 )
 from wmr_controller.common.topics import MAX_LAG_SAMPLES
+from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.runtime.lockstep import realtime_specs
-from wmr_sim.robot_file import robot_param_specs
 
 CLOCK_MODES = ("realtime", "fast", "lockstep")
 # Samples robot time may run ahead of the recorder's acknowledgement (lockstep.recorder_lag).

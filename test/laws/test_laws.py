@@ -17,12 +17,12 @@ from wmr_controller.common.angles import wrap_angle
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.base import Gains
 from wmr_controller.laws.paper import PdComputedTorque, PdDigitalComputedTorque, PidComputedTorque
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.flat import Circle, FigureEight, StraightLine
 from wmr_controller.reference.paper import Hold
 from wmr_controller.sim.closed_loop import simulate
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 ON_AXLE = dataclasses.replace(BEARCAT, cg_offset=0.0)

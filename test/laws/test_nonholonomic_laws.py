@@ -22,6 +22,9 @@ from wmr_controller.laws.nonholonomic import (
 )
 from wmr_controller.laws.paper import PdComputedTorque, PdDigitalComputedTorque, PidComputedTorque
 from wmr_controller.laws.registry import LAW_TYPES, make_law
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.feasibility import (
     NearestFeasibleReference,
     is_feasible,
@@ -32,9 +35,6 @@ from wmr_controller.reference.flat import Circle, FigureEight
 from wmr_controller.reference.paper import Hold, Quadratic, Sinusoid
 from wmr_controller.sim.closed_loop import simulate
 from wmr_controller.sim.scenario import load_scenario
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 PLANT = DiffDriveModel(BEARCAT)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from wmr_controller.common.errors import ConfigError
-from wmr_sim.model import DiffDriveModel
+from wmr_controller.model.dynamics import DiffDriveModel
 
 
 def _derivative(model: DiffDriveModel, s, tau_l, tau_r, g1, g2, sin, cos):

@@ -8,9 +8,9 @@ from rk4_reference import BatchPlant, rk4_step
 from scipy.optimize import fsolve
 
 from wmr_controller.common.errors import ConfigError
-from wmr_sim.integrator import Plant, RobotState
-from wmr_sim.model import DiffDriveModel, RobotParameters, batch_model
-from wmr_sim.robot_file import robot_from_parameter_file
+from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters, batch_model
+from wmr_controller.model.integrator import Plant, RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 
@@ -224,7 +224,7 @@ def test_non_finite_state_is_refused():
 
 
 def test_unrolled_scalar_rk4_equals_the_generic_one():
-    from wmr_sim.integrator import rk4_step_scalar  # noqa: PLC0415
+    from wmr_controller.model.integrator import rk4_step_scalar  # noqa: PLC0415
 
     model = DiffDriveModel(BEARCAT)
     rng = np.random.default_rng(5)
@@ -243,7 +243,7 @@ def test_unrolled_scalar_rk4_equals_the_generic_one():
 def test_fused_rk4_steps_equal_single_steps_bit_for_bit():
     """Plant.advance runs n steps in one loop (rk4_steps_scalar): the same floats as n calls
     of the single step, and as the disturbed path with a zero disturbance (g_d = 0)."""
-    from wmr_sim.integrator import rk4_step_scalar, rk4_steps_scalar  # noqa: PLC0415
+    from wmr_controller.model.integrator import rk4_step_scalar, rk4_steps_scalar  # noqa: PLC0415
 
     model = DiffDriveModel(BEARCAT)
     rng = np.random.default_rng(11)

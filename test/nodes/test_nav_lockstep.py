@@ -34,6 +34,8 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from wmr_controller.common.constants import NS  # noqa: E402
 from wmr_controller.laws.registry import make_law  # noqa: E402
+from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
+from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns  # noqa: E402
 from wmr_controller.nodes.nav_client_node import NavClientNode  # noqa: E402
 from wmr_controller.reference.plan_examples import CASE_NAMES, example_case  # noqa: E402
@@ -47,8 +49,6 @@ from wmr_controller.sim.plan_closed_loop import (  # noqa: E402
 )
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
-from wmr_sim.model import DiffDriveModel  # noqa: E402
-from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 ROBOT = robot_from_parameter_file()
 MODEL = DiffDriveModel(ROBOT)

@@ -16,9 +16,9 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
+from wmr_controller.common.topics import parse_command_label  # noqa: E402
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion  # noqa: E402
 from wmr_controller.nodes.qos import matched_both_ways  # noqa: E402
-from wmr_controller.runtime.lockstep import parse_command_label  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
 

@@ -11,11 +11,11 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from wmr_controller.common.errors import ConfigError  # noqa: E402
 from wmr_controller.laws.registry import LAW_TYPES, make_law  # noqa: E402
+from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
+from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.nodes.controller_node import ControllerNode  # noqa: E402
 from wmr_controller.nodes.link_node import LinkNode  # noqa: E402
 from wmr_controller.nodes.path_publisher_node import PathPublisherNode  # noqa: E402
-from wmr_sim.model import DiffDriveModel  # noqa: E402
-from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 

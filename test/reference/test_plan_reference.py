@@ -11,6 +11,9 @@ import numpy as np
 import pytest
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference import plan_examples as ex
 from wmr_controller.reference.paper import Hold
 from wmr_controller.reference.plan_geometry import (
@@ -29,9 +32,6 @@ from wmr_controller.reference.planned import (
     PlanSettings,
     wheel_torque_peak,
 )
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 D = MODEL.d

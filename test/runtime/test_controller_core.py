@@ -7,6 +7,8 @@ import pytest
 
 from wmr_controller.laws.base import Gains
 from wmr_controller.laws.paper import PidComputedTorque
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.flat import StraightLine
 from wmr_controller.reference.sampled import SampledTrajectory
 from wmr_controller.runtime.controller import (
@@ -17,8 +19,6 @@ from wmr_controller.runtime.controller import (
     odometry_from_body_twist,
 )
 from wmr_controller.sim.metrics import tracking_metrics
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.model.integrator import RobotState
 from wmr_controller.reference.plan_examples import example_case
 from wmr_controller.runtime.nav_client import NavClientCore, load_path_file, nav_client_spec
-from wmr_sim.integrator import RobotState
 
 NS = 1_000_000_000
 EXE = Path(__file__).resolve().parents[2] / "install/wmr_controller/lib/wmr_controller/nav_client"

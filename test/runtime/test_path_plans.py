@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 
 from wmr_controller.common.constants import NS
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.paper import Hold
 from wmr_controller.reference.plan_examples import example_case
 from wmr_controller.reference.plan_geometry import polyline_distance
@@ -16,9 +19,6 @@ from wmr_controller.runtime.path import ReferencePublisher
 from wmr_controller.runtime.path_params import path_spec
 from wmr_controller.runtime.path_plans import PlanInterface, robot_from_odometry
 from wmr_controller.sim.plan_closed_loop import start_pose
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 D = MODEL.d

@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 
 from wmr_controller.laws.registry import make_law
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.flat import Circle
 from wmr_controller.reference.sampled import SampledTrajectory
 from wmr_controller.runtime.controller import NS, Reference, TrackingController
 from wmr_controller.runtime.controller_params import build_predictor, controller_spec
 from wmr_controller.runtime.predictor import StatePredictor
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
 from wmr_sim.plant import PlantSimulator
-from wmr_sim.robot_file import robot_from_parameter_file
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 TAU = MODEL.reduced_mass / MODEL.f_wheel  # s: time constant of v under viscous friction
@@ -37,7 +37,7 @@ def test_a_zero_horizon_returns_the_odometry_itself():
 
 def test_coasting_straight_decays_as_viscous_friction_says():
     """No torque, omega = 0: v = v0 exp(-t / tau), x = x0 + v0 tau (1 - exp(-t / tau)) along
-    the heading, tau = m_v / f (wmr_sim/model.py)."""
+    the heading, tau = m_v / f (wmr_controller/model/dynamics.py)."""
     p = StatePredictor(MODEL)  # no command sent: zero torque
     theta, v0 = 0.7, 0.5
     q, dq = p.predict(0, (1.0, -1.0, theta), cg_velocity(theta, v0, 0.0), int(0.137 * NS))

@@ -17,14 +17,14 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.base import Gains
 from wmr_controller.laws.paper import PdComputedTorque, PdDigitalComputedTorque, PidComputedTorque
 from wmr_controller.laws.paper_batch import batch_from_laws, gain_columns, make_batch_law
+from wmr_controller.model.dynamics import DiffDriveModel, batch_model
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.flat import FigureEight
 from wmr_controller.reference.paper import Sinusoid
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.closed_loop import simulate
 from wmr_controller.sim.metrics import tracking_metrics
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel, batch_model
-from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 PERIOD, STEP = 0.02, 0.005  # 4 RK4 steps per sample

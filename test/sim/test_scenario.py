@@ -5,10 +5,10 @@ from pathlib import Path
 import pytest
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.sim.closed_loop import simulate
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_controller.tools.experiment import main as experiment
-from wmr_sim.model import DiffDriveModel
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 GOOD = {

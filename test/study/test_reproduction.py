@@ -16,6 +16,9 @@ import pytest
 
 from wmr_controller.laws.base import Gains
 from wmr_controller.laws.paper import PdDigitalComputedTorque
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.paper import Quadratic, Sinusoid
 from wmr_controller.sim.closed_loop import run_scenario, simulate
 from wmr_controller.sim.scenario import load_scenario
@@ -29,9 +32,6 @@ from wmr_controller.study.lateral_error import (
 from wmr_controller.study.reproduction import DOC, FIGURES, build_document
 from wmr_controller.study.reproduction_format import g3
 from wmr_controller.study.reproduction_runs import GROUPS, PAPER_DIR
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 STEMS = [stem for _, stems in GROUPS for stem in stems]

@@ -14,10 +14,10 @@ import pytest
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.base import Gains
 from wmr_controller.laws.paper import PdDigitalComputedTorque
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.study import sampled_stability as ss
 from wmr_controller.study.stability_sweeps import OneSampleDelay, boundary, measured_growth
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 RNG = np.random.default_rng(7)

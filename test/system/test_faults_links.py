@@ -283,7 +283,7 @@ def test_tracking_degrades_gracefully_with_drop_rate_and_delay(ros_context, pred
             assert zeros <= most, (r, losses, most)
     # How the error grows with delay and loss (the robot leads the reference by v times the
     # odometry's age at use), and what the prediction removes of it, are asserted on the
-    # seeded virtual-time loop (test/runtime/test_virtual_loop.py), where the ages are exact:
+    # seeded virtual-time loop (test/plant/test_virtual_loop.py), where the ages are exact:
     # here they include how late each node runs on the machine, which no margin bounds on a
     # loaded one.
     # reordered/duplicated odometry is older than what the controller has: refused, counted

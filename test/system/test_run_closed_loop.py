@@ -15,13 +15,13 @@ from pathlib import Path
 import pytest
 from conftest import fresh_domain_id
 
-from wmr_controller.nodes.cdr import read_command
+from wmr_controller.common.topics import parse_command_label
 from wmr_controller.recording.bag_reader import BagReader
-from wmr_controller.runtime.lockstep import parse_command_label
 from wmr_controller.runtime.tick_stats import TickStats
 from wmr_controller.sim.closed_loop import run_scenario
 from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.sim.scenario import load_scenario
+from wmr_controller.wire.cdr import read_command
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "run_closed_loop.sh"

@@ -16,6 +16,9 @@ from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.laws.base import Gains
 from wmr_controller.laws.paper import PdDigitalComputedTorque, PidComputedTorque
 from wmr_controller.laws.paper_batch import batch_from_laws, make_batch_law
+from wmr_controller.model.dynamics import DiffDriveModel, batch_model
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.flat import FigureEight
 from wmr_controller.reference.paper import Hold
 from wmr_controller.sim.batch import simulate_batch
@@ -25,9 +28,6 @@ from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_controller.tools import experiment
 from wmr_controller.tools import sweep as cli
 from wmr_controller.tuning import sweep as core
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel, batch_model
-from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 PERIOD, STEP = 0.02, 0.005  # 4 RK4 steps per sample

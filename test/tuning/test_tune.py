@@ -13,14 +13,14 @@ from wmr_controller.common.constants import AXES
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.laws.paper_batch import make_batch_law
 from wmr_controller.laws.registry import make_law
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.paper import Hold
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.scenario import load_scenario
 from wmr_controller.tools import tune
 from wmr_controller.tuning.cost import CostSpec, cost_terms, total_cost
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameter_file
 
 BEARCAT = robot_from_parameter_file()
 PAPER_CASE = CONFIG_DIR / "paper" / "pd_digital_case1.yaml"

@@ -39,6 +39,29 @@ RECORDER_DEPTH = 1000
 # published and one of ordering between topics are in its history too
 MAX_LAG_SAMPLES = RECORDER_DEPTH - 2
 
+# /desired_trajectory and /tracking_error: the joints are the paper's coordinates q of the CG
+JOINT_NAMES = ["x", "y", "theta"]
+# Most points a /desired_trajectory window may hold: 2 s every 20 ms is 102; more only costs time
+MAX_WINDOW_POINTS = 10_000
+# Largest |value| accepted in an input (m, rad, m/s, rad/s, m/s^2): no robot's state, yet
+# small enough that no product in a law (gains <= 1e6, squared speeds) comes near overflow.
+MAX_INPUT_MAGNITUDE = 1e9
+
+
+def command_label(controller: str, t_ns: int) -> str:
+    """The label a controller puts on its answer to sample t_ns (layout.dim[0].label of
+    /wheel_effort_controller/commands): ``<node name>@<t ns>`` (docs/nodes.md, lockstep)."""
+    return f"{controller}@{t_ns}"
+
+
+def parse_command_label(label: str) -> tuple[str, int | None]:
+    """(source, sample ns) of a command label; ('', None) for an unlabelled command."""
+    source, _, stamp = label.rpartition("@")
+    if not source or not stamp.lstrip("-").isdigit():
+        return "", None
+    return source, int(stamp)
+
+
 CONTRACT: dict[str, Topic] = {
     t.name: t
     for t in (

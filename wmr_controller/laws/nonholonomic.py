@@ -10,7 +10,7 @@ Both evaluate the model's reduced dynamics backwards (ID), with the *controller'
     tau_l + tau_r = r (m_v dv - m d omega^2 + f v)                                  # (ID1)
     tau_r - tau_l = (r / b) (I_w domega + m d omega v + f b^2 omega)                 # (ID2)
 
-(f = 2 c / r^2, m_v, I_w as in wmr_sim/model.py). When a wheel would exceed
+(f = 2 c / r^2, m_v, I_w as in wmr_controller/model/dynamics.py). When a wheel would exceed
 ``max_wheel_torque`` both torques are scaled by the same factor (SAT), which keeps their ratio
 and so the commanded curvature, instead of clipping each. A reference that violates the
 constraint (|A(q_d) dq_d| > feasibility_tol) is replaced by its nearest feasible one
@@ -27,8 +27,8 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import positive, require_finite
 from wmr_controller.common.params import ParamSpec, double
 from wmr_controller.laws.base import ControlOutput, Gains, LawSpec, check_setting
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.reference.feasibility import NearestFeasibleReference, is_feasible
-from wmr_sim.model import DiffDriveModel
 
 RESYNC_HEADING = 1e-4  # rad: projected and given heading this close: use the reference again
 

@@ -23,7 +23,7 @@ from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import positive, require_finite
 from wmr_controller.laws.base import ControlOutput, Gains, LawSpec
-from wmr_sim.model import DiffDriveModel
+from wmr_controller.model.dynamics import DiffDriveModel
 
 
 class PdComputedTorque(LawSpec):

@@ -3,7 +3,7 @@
 The same equations as ``wmr_controller.laws``, written for arrays of shape (N,): candidate i
 has its own gains ``kp[i], kv[i], ki[i]`` (arrays (N, 3), columns x, y, theta) and possibly its
 own controller model (a ``DiffDriveModel`` whose parameters are (N,) arrays, see
-``wmr_sim.model.batch_model``; a scalar model is shared by all). ``test/test_batch.py``
+``model.dynamics.batch_model``; a scalar model is shared by all). ``test/sim/test_batch.py``
 checks this second formulation against the scalar laws in closed loop.
 
     tau3 = M(q) (d2q_d + u_fb) + N(q, dq)                                           # eq. 4
@@ -24,7 +24,7 @@ import numpy as np
 from wmr_controller.common.angles import wrap_angles
 from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
-from wmr_sim.model import batch_model
+from wmr_controller.model.dynamics import batch_model
 
 TWO_PI = 2.0 * math.pi
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws import nonholonomic, paper
-from wmr_sim.model import DiffDriveModel
+from wmr_controller.model.dynamics import DiffDriveModel
 
 LAW_TYPES = {
     "pd_ct": paper.PdComputedTorque,

@@ -25,12 +25,11 @@ from trajectory_msgs.msg import JointTrajectory
 from wmr_controller.common import topics
 from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.topics import command_label
 from wmr_controller.laws.parameters import law_parameter_names
-from wmr_controller.nodes.cdr import CdrError, JointStateWriter, command_cdr, read_odometry
 from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns, start_gate
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
-from wmr_controller.nodes.reference_cdr import sampled_from_cdr
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.controller import Reference, TrackingController
 from wmr_controller.runtime.controller_params import (
@@ -38,9 +37,10 @@ from wmr_controller.runtime.controller_params import (
     build_predictor,
     controller_spec,
 )
-from wmr_controller.runtime.lockstep import command_label
 from wmr_controller.runtime.tick_stats import TickStats
 from wmr_controller.runtime.warnings import ThrottledWarnings
+from wmr_controller.wire.cdr import CdrError, JointStateWriter, command_cdr, read_odometry
+from wmr_controller.wire.reference_cdr import sampled_from_cdr
 
 
 class ControllerNode(Node):
@@ -67,7 +67,7 @@ class ControllerNode(Node):
         self.params.on_change(self._on_params_set)
         self.cmd_pub = self.create_publisher(Float64MultiArray, topics.WHEEL_COMMANDS, 10)
         self.err_pub = self.create_publisher(JointState, topics.TRACKING_ERROR, 10)
-        # taken raw and published as CDR bytes (nodes/cdr.py): the per-sample path
+        # taken raw and published as CDR bytes (wire/cdr.py): the per-sample path
         self.create_subscription(Odometry, topics.ODOM, self._on_odom, 10, raw=True)
         self.create_subscription(
             JointTrajectory,
@@ -158,7 +158,7 @@ class ControllerNode(Node):
                 self._watch_inputs(self._now_ns())
 
     def _on_reference(self, data: bytes):
-        """A trajectory_msgs/JointTrajectory window, as CDR (nodes/reference_cdr.py)."""
+        """A trajectory_msgs/JointTrajectory window, as CDR (wire/reference_cdr.py)."""
         try:
             stamp, traj = sampled_from_cdr(data)
         except (ConfigError, ValueError) as exc:

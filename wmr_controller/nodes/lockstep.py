@@ -18,9 +18,9 @@ from rclpy.time import Time
 from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.cdr import TimeReferenceWriter
 from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
 from wmr_controller.runtime.lockstep import ALLOW, READY, READY_PERIOD, Participant
+from wmr_controller.wire.cdr import TimeReferenceWriter
 
 ROS_TIME = ClockType.ROS_TIME
 

@@ -29,13 +29,13 @@ from trajectory_msgs.msg import JointTrajectory
 from wmr_controller.common import topics
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.nodes.cdr import CdrError, read_odometry
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.robot_file import robot_from_parameters
 from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns, start_gate
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos, publishers_on
-from wmr_controller.nodes.reference_cdr import window_cdr
 from wmr_controller.nodes.reference_msgs import path_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.reference.registry import make_trajectory
@@ -43,8 +43,8 @@ from wmr_controller.runtime.path import ReferencePublisher
 from wmr_controller.runtime.path_params import path_spec, trajectory_mapping
 from wmr_controller.runtime.path_plans import PlanInterface, robot_from_odometry
 from wmr_controller.runtime.warnings import ThrottledWarnings
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameters
+from wmr_controller.wire.cdr import CdrError, read_odometry
+from wmr_controller.wire.reference_cdr import window_cdr
 
 MAX_PATH_POSES = 2_000  # /desired_path is for display: a longer reference gets sparser poses
 
@@ -84,7 +84,7 @@ class PathPublisherNode(Node):
         odom_qos = contract_qos(topics.ODOM)
         if self._lag_ns:  # every /odom of the lag kept: a window is due at one of them
             odom_qos.depth = topics.RECORDER_DEPTH
-        # taken raw: only the fields robot_from_odometry needs are read (nodes/cdr.py)
+        # taken raw: only the fields robot_from_odometry needs are read (wire/cdr.py)
         self.create_subscription(Odometry, topics.ODOM, self._on_odom, odom_qos, raw=True)
         self.create_subscription(Path, topics.PLAN, self._on_plan, contract_qos(topics.PLAN))
         # on sim time the robot's time starts at 0 with this reference already; on the wall
@@ -163,7 +163,7 @@ class PathPublisherNode(Node):
         now_ns = self._now_ns() if now_ns is None else now_ns
         self._window_due_ns = now_ns + int(round(self.params.values["publish_period"] * NS))
         grid, q, dq, d2q = self.reference.window(now_ns)
-        # as CDR bytes (nodes/reference_cdr.py): rclpy's conversion of a window costs ~0.6 ms
+        # as CDR bytes (wire/reference_cdr.py): rclpy's conversion of a window costs ~0.6 ms
         self.traj_pub.publish(window_cdr(grid, q, dq, d2q, self.params.values["frame_id"]))
         self.windows_published += 1
         # finished through the last sample the window covers with one point to spare

@@ -18,12 +18,10 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.topics import JOINT_NAMES, MAX_INPUT_MAGNITUDE, MAX_WINDOW_POINTS
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion
 from wmr_controller.reference.sampled import SampledTrajectory
-from wmr_controller.runtime.controller import MAX_INPUT_MAGNITUDE
-from wmr_controller.runtime.path import MAX_WINDOW_POINTS
 
-JOINT_NAMES = ["x", "y", "theta"]
 MAX_PLAN_POSES = 10_000  # a 500 m Nav2 plan at 5 cm resolution; a WaypointTrajectory through
 # them takes about 1 s to build
 

@@ -1,7 +1,7 @@
 """Feasibility of a reference q_d = [x_c, y_c, theta] of the CG, and the nearest feasible one.
 
 A reference is feasible for a robot whose CG lies d = cg_offset ahead of the axle when the
-axle midpoint it implies does not slide sideways (the constraint of wmr_sim/model.py):
+axle midpoint it implies does not slide sideways (the constraint of model/dynamics.py):
 
     A(q_d) dq_d = -sin(th_d) dx_d + cos(th_d) dy_d - d dth_d = 0                    # (FR1)
 

@@ -39,6 +39,7 @@ import numpy as np
 
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import positive
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.plan_direction import (
     orientations_informative,
@@ -66,7 +67,6 @@ from wmr_controller.reference.plan_timing import (
     turn_time_law,
     window_extreme,
 )
-from wmr_sim.model import DiffDriveModel
 
 MIN_LEG = 5.0  # corridors: shorter legs between simplified vertices are merged if they can be
 REST_SPEED = 1e-6  # m/s, rad/s: below this the reference is at rest

@@ -27,13 +27,10 @@ from dataclasses import dataclass
 from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.topics import MAX_INPUT_MAGNITUDE
 from wmr_controller.laws.base import ControlOutput
+from wmr_controller.model.dynamics import velocity_from_body_twist
 from wmr_controller.reference.sampled import SampledTrajectory
-from wmr_sim.model import velocity_from_body_twist
-
-# Largest |value| accepted in an input (m, rad, m/s, rad/s, m/s^2): no robot's state, yet
-# small enough that no product in a law (gains <= 1e6, squared speeds) comes near overflow.
-MAX_INPUT_MAGNITUDE = 1e9
 
 
 @dataclass

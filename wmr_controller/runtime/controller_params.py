@@ -10,10 +10,10 @@ from wmr_controller.common.params import NodeSpec, boolean, choice, double, stri
 from wmr_controller.laws.base import GAIN_LIMIT, GAIN_TERMS, SAMPLE_PERIOD
 from wmr_controller.laws.parameters import GAIN_DEFAULTS, law_mapping
 from wmr_controller.laws.registry import LAW_TYPES, make_law
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.robot_file import robot_from_parameters, robot_param_specs
 from wmr_controller.runtime.lockstep import participant_specs, realtime_specs
 from wmr_controller.runtime.predictor import StatePredictor
-from wmr_sim.model import DiffDriveModel
-from wmr_sim.robot_file import robot_from_parameters, robot_param_specs
 
 TRIGGERS = ("timer", "odom")
 

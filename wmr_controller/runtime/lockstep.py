@@ -17,19 +17,6 @@ NOT_READY_NOTE_S = 5.0  # s not ready before t = 0 after which a node says why (
 READY, ALLOW = "ready", "allow"  # the two kinds of acknowledgement (header.frame_id)
 
 
-def command_label(controller: str, t_ns: int) -> str:
-    """The label a controller puts on its answer to sample t_ns (layout.dim[0].label)."""
-    return f"{controller}@{t_ns}"
-
-
-def parse_command_label(label: str) -> tuple[str, int | None]:
-    """(source, sample ns) of a command label; ('', None) for an unlabelled command."""
-    source, _, stamp = label.rpartition("@")
-    if not source or not stamp.lstrip("-").isdigit():
-        return "", None
-    return source, int(stamp)
-
-
 class Participant:
     def __init__(self, name: str, silence_timeout: float, plant: str = "plant_sim"):
         self.name = name

@@ -36,6 +36,7 @@ from wmr_controller.common.params import (
     integer_param,
     string,
 )
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.plan_examples import (
     CASE_NAMES,
     RouteReplanner,
@@ -44,7 +45,6 @@ from wmr_controller.reference.plan_examples import (
 )
 from wmr_controller.reference.plan_geometry import plan_poses
 from wmr_controller.runtime.lockstep import cpu_affinity_spec, participant_specs
-from wmr_sim.robot_file import robot_from_parameter_file
 
 SOURCES = CASE_NAMES + ("file",)
 MODES = ("once", "resend", "replan")

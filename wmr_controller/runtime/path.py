@@ -14,8 +14,6 @@ import numpy as np
 
 from wmr_controller.common.constants import NS
 
-MAX_WINDOW_POINTS = 10_000  # a window of 2 s every 20 ms has 102; more only costs time
-
 
 def window_grid_ns(origin_ns: int, now_ns: int, spacing_ns: int, horizon_ns: int) -> np.ndarray:
     """Grid instants from the last one at or before now_ns to now_ns + horizon_ns."""

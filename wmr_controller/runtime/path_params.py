@@ -16,12 +16,12 @@ from wmr_controller.common.params import (
     integer_param,
     string,
 )
+from wmr_controller.common.topics import MAX_WINDOW_POINTS
+from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
 from wmr_controller.runtime.lockstep import background_specs, participant_specs
-from wmr_controller.runtime.path import MAX_WINDOW_POINTS
-from wmr_sim.robot_file import robot_param_specs
 
 KINDS = {"number": "double", "xy": "double_array", "pose": "double_array", "points": "double_array"}
 SIZES = {"xy": 2, "pose": 3}

@@ -17,10 +17,10 @@ import numpy as np
 
 from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import NS
+from wmr_controller.model.integrator import RobotState
 from wmr_controller.reference.planned import PlanReference
 from wmr_controller.runtime.path import ReferencePublisher
 from wmr_controller.runtime.path_params import plan_settings
-from wmr_sim.integrator import RobotState
 
 
 @dataclass

@@ -5,8 +5,8 @@ t_a = t_k + L (L: the actuation latency: transport to the drives, the drive's ow
 then the robot has moved on for t_a - t_o (the odometry's age at t_k, measured from its stamp
 at every sample, plus L). A law that nulls q_d(t_k) - q(t_o) leaves the robot ahead of the
 reference by about v (t_k - t_o) in steady state (docs/reliability.md). ``StatePredictor``
-integrates the controller's own model (the reduced (v, omega) dynamics of wmr_sim/model.py,
-RK4 of wmr_sim/integrator.py) from the odometry at t_o to t_a under the commands the
+integrates the controller's own model (the reduced (v, omega) dynamics of model/dynamics.py,
+RK4 of model/integrator.py) from the odometry at t_o to t_a under the commands the
 controller has itself sent, each taken to act from its sample instant + L, so that the law can
 null q_d(t_a) - q(t_a) instead: a Smith predictor for the delay it can see.
 
@@ -26,8 +26,8 @@ import math
 from collections import deque
 
 from wmr_controller.common.constants import NS
-from wmr_sim.integrator import rk4_step_scalar
-from wmr_sim.model import DiffDriveModel
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import rk4_step_scalar
 
 PREDICTION_STEP = 0.002  # s: longest RK4 step of a prediction (the plant's is 1 ms)
 

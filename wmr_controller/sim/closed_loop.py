@@ -13,12 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState, rk4_step_scalar
 from wmr_controller.sim.loop_effects import wrap_law
 from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.sim.sampling import step_times, steps_per_sample
 from wmr_controller.sim.scenario import Scenario
-from wmr_sim.integrator import RobotState, rk4_step_scalar
-from wmr_sim.model import DiffDriveModel
 
 
 @dataclass

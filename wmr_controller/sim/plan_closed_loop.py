@@ -14,13 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.paper import Hold
 from wmr_controller.reference.plan_geometry import polyline_distance
 from wmr_controller.reference.planned import PlanReference, PlanSettings
 from wmr_controller.sim.closed_loop import simulate
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
 
 MODES = ("once", "resend", "replan")
 GOAL_POSITION_TOLERANCE = 0.02  # m

@@ -16,12 +16,12 @@ from wmr_controller.common.numbers import per_axis
 from wmr_controller.common.paths import CONFIG_DIR, SCENARIO_FOLDERS, find_file
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.laws.registry import make_law
+from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.sim import loop_effects
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel, RobotParameters
-from wmr_sim.robot_file import robot_from_parameter_file
 
 SCENARIO_KEYS = {
     "name",

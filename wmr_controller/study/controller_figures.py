@@ -18,13 +18,13 @@ from wmr_controller.common.paths import DOCS_DIR
 from wmr_controller.laws.base import Gains  # noqa: E402
 from wmr_controller.laws.nonholonomic import BacksteppingComputedTorque, PointComputedTorque  # noqa: E402
 from wmr_controller.laws.paper import PdComputedTorque, PdDigitalComputedTorque, PidComputedTorque  # noqa: E402
+from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
+from wmr_controller.model.integrator import RobotState  # noqa: E402
+from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.reference.feasibility import project_samples  # noqa: E402
 from wmr_controller.reference.flat import FigureEight  # noqa: E402
 from wmr_controller.reference.paper import Sinusoid  # noqa: E402
 from wmr_controller.sim.closed_loop import simulate  # noqa: E402
-from wmr_sim.integrator import RobotState  # noqa: E402
-from wmr_sim.model import DiffDriveModel  # noqa: E402
-from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 OUT = DOCS_DIR / "figures" / "controllers"
 T, H, DURATION, T_FROM = 0.02, 0.001, 36.0, 3.0

@@ -2,7 +2,7 @@
 
     python -m wmr_controller.study.latency_figures      # prints the points, writes the PNG
 
-The seeded virtual-time loop (runtime/virtual_loop.py) on the link rig of
+The seeded virtual-time loop (wmr_sim/virtual_loop.py) on the link rig of
 test/system/test_faults_links.py: the same delay on both links, DDS 0.5 ms per hop, compute
 0.5 ms, ticks up to 1 ms late, input_timeout and command_timeout 0.2 s; 5 seeds per point
 (the controller's phase drawn in [0, T)), the true position error RMS after settling, min and

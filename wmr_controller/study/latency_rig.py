@@ -1,8 +1,8 @@
 """The latency rig in virtual time (docs/reliability.md, docs/controllers.md): the circle
 (radius 1 m, 0.3 m/s, ``pd_digital`` kp 9 kv 6, T = 20 ms) and the figure-eight, with the
-controller's model optionally 20 % off, run through runtime/virtual_loop.py with the realtime
+controller's model optionally 20 % off, run through wmr_sim/virtual_loop.py with the realtime
 rig's timeouts and a seeded controller phase. Used by study/latency_figures.py,
-bench/bench_latency.py and test/runtime/test_virtual_loop.py."""
+bench/bench_latency.py and test/plant/test_virtual_loop.py."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import numpy as np
 
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.runtime.link import LinkSettings
-from wmr_controller.runtime.virtual_loop import LoopTiming, run_virtual_loop
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
+from wmr_sim.virtual_loop import LoopTiming, run_virtual_loop
 
 T = 0.02  # sample period [s]
 TRANSPORT, COMPUTE, JITTER = 0.0005, 0.0005, 0.001  # s: DDS hop, controller compute, tick lateness

@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.reference.base import Trajectory
-from wmr_sim.model import DiffDriveModel
 
 
 def lateral_gain(model: DiffDriveModel) -> float:

@@ -23,12 +23,12 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from wmr_controller.common.paths import DOCS_DIR  # noqa: E402
 from wmr_controller.laws.registry import make_law  # noqa: E402
+from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
+from wmr_controller.model.integrator import RobotState  # noqa: E402
+from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.reference.plan_examples import CASE_NAMES, example_case  # noqa: E402
 from wmr_controller.reference.planned import PlanReference  # noqa: E402
 from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan, start_pose  # noqa: E402
-from wmr_sim.integrator import RobotState  # noqa: E402
-from wmr_sim.model import DiffDriveModel  # noqa: E402
-from wmr_sim.robot_file import robot_from_parameter_file  # noqa: E402
 
 OUT = DOCS_DIR / "figures" / "navigation"
 DOC = DOCS_DIR / "navigation.md"

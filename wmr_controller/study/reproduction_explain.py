@@ -4,6 +4,7 @@ sampled loop is in ``reproduction_stability``."""
 
 from __future__ import annotations
 
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.study.lateral_error import (
     FeasibleSinusoid,
     demanded_drift,
@@ -14,7 +15,6 @@ from wmr_controller.study.lateral_error import (
 from wmr_controller.study.reproduction_figures import lateral_figure
 from wmr_controller.study.reproduction_format import g3, max_abs, table
 from wmr_controller.study.reproduction_stability import stability_section  # noqa: F401 - re-export
-from wmr_sim.model import DiffDriveModel
 
 OFFSETS = (0.0, 0.1, 0.3, 0.5)  # m, CG ahead of the axle (the Bearcat file says 0.1)
 LATERAL_CASES = (  # (label, scenario stem, changes to it)

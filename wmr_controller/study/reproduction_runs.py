@@ -10,10 +10,10 @@ from __future__ import annotations
 import dataclasses
 
 from wmr_controller.common.paths import CONFIG_DIR
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
 from wmr_controller.sim.closed_loop import run_scenario, simulate
 from wmr_controller.sim.scenario import Scenario, load_scenario, parse_scenario
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
 
 PAPER_DIR = CONFIG_DIR / "paper"
 GROUPS = (  # (title, scenario file stems), in the paper's order

@@ -23,10 +23,10 @@ import numpy as np
 
 from wmr_controller.laws.base import ControlOutput, Gains
 from wmr_controller.laws.paper import PdDigitalComputedTorque
+from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters
+from wmr_controller.model.integrator import RobotState
 from wmr_controller.reference.paper import Hold
 from wmr_controller.sim.closed_loop import simulate
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel, RobotParameters
 
 SUBSTEPS = 5  # integration steps per sample period (the held torque makes RK4 near exact)
 INITIAL_ERROR = 0.001  # m and rad

@@ -19,12 +19,12 @@ import numpy as np
 
 from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import NS
-from wmr_controller.nodes.cdr import CdrError, read_command, read_joint_state, read_odometry
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.tools.cli import Parser, option, parse
 from wmr_controller.tools.plots import write_plots
 from wmr_controller.tools.report import metrics_table, write_metrics_json
+from wmr_controller.wire.cdr import CdrError, read_command, read_joint_state, read_odometry
 
 ODOM, ERROR, COMMANDS = "/odom", "/tracking_error", "/wheel_effort_controller/commands"
 PLOT_PROCESSES = min(2, os.cpu_count() or 1)  # the plots rendered side by side (plots.py)

@@ -37,13 +37,13 @@ from std_msgs.msg import Float64MultiArray
 from wmr_controller.common import topics
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import number
+from wmr_controller.common.topics import parse_command_label
 from wmr_controller.common.yaml_io import load_yaml, safe_load
 from wmr_controller.nodes.main import make_executor
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns
 from wmr_controller.nodes.qos import contract_qos, matched_both_ways
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.runtime.controller_params import controller_spec
-from wmr_controller.runtime.lockstep import parse_command_label
 from wmr_controller.tools.cli import Parser, option, parse
 
 COMMANDS, ODOM = topics.WHEEL_COMMANDS, topics.ODOM

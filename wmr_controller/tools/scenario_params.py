@@ -24,6 +24,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import positive
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.laws.parameters import flatten, parameters_of_law
+from wmr_controller.model.dynamics import RobotParameters
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.live_bridge_params import bridge_spec
 from wmr_controller.runtime.path_params import (
@@ -34,7 +35,6 @@ from wmr_controller.runtime.path_params import (
 from wmr_controller.runtime.recording_params import recorder_spec
 from wmr_controller.sim.scenario import Scenario, load_scenario
 from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option, parse
-from wmr_sim.model import RobotParameters
 from wmr_sim.plant_params import STATE_UNITS, plant_spec
 
 RUN_CHUNK_SIZE = 64 * 1024  # B: a closed-loop run's bag loses at most ~1 s if killed

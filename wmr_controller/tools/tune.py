@@ -24,6 +24,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.laws.paper_batch import batch_form
 from wmr_controller.laws.registry import LAW_TYPES, make_law
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.sim.closed_loop import check_size, simulate
 from wmr_controller.sim.scenario import load_scenario
 from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option
@@ -40,7 +41,6 @@ from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests
     draw_variations,
     tuned_parameters,
 )
-from wmr_sim.model import DiffDriveModel
 
 
 def progress_bar(gen, total, evaluations, best):

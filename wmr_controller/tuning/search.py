@@ -12,10 +12,10 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import per_axis
 from wmr_controller.laws.paper_batch import batch_form, make_batch_law
 from wmr_controller.laws.registry import LAW_TYPES
+from wmr_controller.model.dynamics import DiffDriveModel, batch_model
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.tuning.cost import CostSpec, cost_terms, total_cost
-from wmr_sim.model import DiffDriveModel, batch_model
-from wmr_sim.robot_file import robot_from_parameter_file
 
 DEFAULT_SAMPLE_PERIOD = 0.02  # s, ct_controller's default sample_period
 MAX_TUNE_STEPS = 100_000  # per batched run at --integration-step: 100 x a paper scenario's

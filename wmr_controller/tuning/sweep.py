@@ -24,12 +24,12 @@ from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.laws.paper_batch import batch_form, make_batch_law
 from wmr_controller.laws.parameters import flatten, law_mapping
 from wmr_controller.laws.registry import LAW_TYPES, make_law
+from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters, batch_model
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.loop_effects import delay_steps, noise_sequence
 from wmr_controller.sim.sampling import step_times, steps_per_sample
 from wmr_controller.sim.scenario import Scenario
-from wmr_sim.model import DiffDriveModel, RobotParameters, batch_model
-from wmr_sim.robot_file import robot_from_parameter_file
 
 # name: (how u enters, unit, what must hold). relative: nominal x (1 + u); offset: nominal + u;
 # value: the quantity is u itself.

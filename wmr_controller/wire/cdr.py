@@ -6,7 +6,7 @@ publish pre-serialized bytes and subscribe raw, reading only the fields the loop
 bytes are exactly the ROS 2 wire format (XCDR1 as rmw_fastrtps writes it: a 4-byte
 encapsulation header, then each primitive aligned to its size counted from the end of that
 header; strings as uint32 length with the NUL, sequences as uint32 count then the elements);
-writers zero the padding, readers take either byte order. test/nodes/test_cdr.py checks both
+writers zero the padding, readers take either byte order. test/wire/test_cdr.py checks both
 directions against rclpy's own (de)serialization.
 """
 

@@ -3,7 +3,8 @@ who holds robot time back at each sample, the recorder's bounded lag, the last s
 
 import pytest
 
-from wmr_controller.runtime.lockstep import AckThrottle, command_label
+from wmr_controller.common.topics import command_label
+from wmr_controller.runtime.lockstep import AckThrottle
 from wmr_sim.plant import UNNAMED, Lockstep, rival_publishers
 
 T = 20_000_000  # ns, the sample period

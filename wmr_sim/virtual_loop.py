@@ -36,12 +36,12 @@ from wmr_controller.common.angles import yaw_quaternion
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.laws.parameters import parameters_of_law
+from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.reference.sampled import SampledTrajectory
 from wmr_controller.runtime.controller import Reference, TrackingController
 from wmr_controller.runtime.controller_params import build_law, build_predictor, controller_spec
 from wmr_controller.runtime.link import LinkCore, LinkSettings
 from wmr_controller.runtime.path import ReferencePublisher
-from wmr_sim.model import DiffDriveModel
 from wmr_sim.plant import PlantSimulator
 
 _DELIVERY, _PLANT, _PATH, _CONTROLLER = range(4)  # order of events at the same instant

@@ -1,4 +1,4 @@
-"""Reference windows as CDR bytes (nodes/cdr.py): what ``window_msg`` and ``sampled_from_msg``
+"""Reference windows as CDR bytes (wire/cdr.py): what ``window_msg`` and ``sampled_from_msg``
 (nodes/reference_msgs.py) do with message objects, without rclpy's conversions (some 1.5 ms a
 100-point window on each side). Same wire format, same checks, same error texts."""
 
@@ -8,11 +8,9 @@ import numpy as np
 
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.nodes.cdr import CdrError, read_trajectory, trajectory_cdr
-from wmr_controller.nodes.reference_msgs import JOINT_NAMES
+from wmr_controller.common.topics import JOINT_NAMES, MAX_INPUT_MAGNITUDE, MAX_WINDOW_POINTS
 from wmr_controller.reference.sampled import SampledTrajectory
-from wmr_controller.runtime.controller import MAX_INPUT_MAGNITUDE
-from wmr_controller.runtime.path import MAX_WINDOW_POINTS
+from wmr_controller.wire.cdr import CdrError, read_trajectory, trajectory_cdr
 
 FIELDS = ("positions", "velocities", "accelerations")
 

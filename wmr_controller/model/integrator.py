@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from wmr_controller.common.errors import ConfigError
-from wmr_sim.model import DiffDriveModel
+from wmr_controller.model.dynamics import DiffDriveModel
 
 
 @dataclass

@@ -2,7 +2,7 @@
 reproducible, the latency model (the robot leads the reference by v times the odometry's age),
 and the predictor's targets on the rig of test/system/test_faults_links.py.
 
-``python -m pytest test/runtime/test_virtual_loop.py -s`` prints the tables docs/controllers.md
+``python -m pytest test/plant/test_virtual_loop.py -s`` prints the tables docs/controllers.md
 quotes.
 """
 
@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from wmr_controller.runtime.link import LinkSettings
-from wmr_controller.runtime.virtual_loop import LoopTiming, run_virtual_loop
 from wmr_controller.sim.closed_loop import run_scenario
 from wmr_controller.study.latency_rig import (
     SPEED,
@@ -21,6 +20,7 @@ from wmr_controller.study.latency_rig import (
     figure_eight,
     run,
 )
+from wmr_sim.virtual_loop import LoopTiming, run_virtual_loop
 
 TIMEOUTS = {"input_timeout": TIMEOUT, "command_timeout": TIMEOUT}  # as the realtime rig
 

@@ -1,4 +1,4 @@
-"""Reference windows as CDR (nodes/reference_cdr.py) against the message-object formulation
+"""Reference windows as CDR (wire/reference_cdr.py) against the message-object formulation
 (nodes/reference_msgs.py) through rclpy's serialization: the same window, the same reference,
 the same refusals."""
 
@@ -11,10 +11,11 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from wmr_controller.common.errors import ConfigError  # noqa: E402
-from wmr_controller.nodes.reference_cdr import sampled_from_cdr, window_cdr  # noqa: E402
+from wmr_controller.common.topics import MAX_WINDOW_POINTS
 from wmr_controller.nodes.reference_msgs import sampled_from_msg, window_msg  # noqa: E402
 from wmr_controller.reference.registry import make_trajectory  # noqa: E402
-from wmr_controller.runtime.path import MAX_WINDOW_POINTS, ReferencePublisher  # noqa: E402
+from wmr_controller.runtime.path import ReferencePublisher  # noqa: E402
+from wmr_controller.wire.reference_cdr import sampled_from_cdr, window_cdr  # noqa: E402
 
 
 def a_window(start_ns=1_234_560_000_000, points=102):

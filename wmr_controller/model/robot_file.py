@@ -6,7 +6,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import ParamSpec, double
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.common.yaml_io import load_yaml
-from wmr_sim.model import ROBOT_PARAMETERS, RobotParameters
+from wmr_controller.model.dynamics import ROBOT_PARAMETERS, RobotParameters
 
 DEFAULT_ROBOT_FILE = CONFIG_DIR / "bearcat_iii.yaml"
 

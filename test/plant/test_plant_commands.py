@@ -7,10 +7,10 @@ import math
 import pytest
 
 from wmr_controller.common.constants import NS
-from wmr_sim.integrator import RobotState
-from wmr_sim.model import DiffDriveModel
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import RobotState
+from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_sim.plant import PlantSimulator
-from wmr_sim.robot_file import robot_from_parameter_file
 
 TIMEOUT_NS = NS // 2  # command_timeout 0.5 s
 MS = 1_000_000

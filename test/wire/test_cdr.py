@@ -1,4 +1,4 @@
-"""The hand-written CDR of nodes/cdr.py against rclpy's own serialization, both directions:
+"""The hand-written CDR of wire/cdr.py against rclpy's own serialization, both directions:
 what we write rclpy reads back field for field, and what rclpy writes we read the same."""
 
 import math
@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState, TimeReference  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
-from wmr_controller.nodes import cdr  # noqa: E402
+from wmr_controller.wire import cdr  # noqa: E402
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns  # noqa: E402
 
 NS = 10**9
