@@ -19,8 +19,8 @@ from sensor_msgs.msg import JointState, TimeReference  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
-from wmr_controller.wire import cdr  # noqa: E402
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns  # noqa: E402
+from wmr_controller.wire import cdr  # noqa: E402
 
 NS = 10**9
 floats = st.floats(allow_nan=False, width=64)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import yaml
 
-from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.errors import ConfigError, WmrError
 
 MAX_YAML_BYTES = 1 << 20  # a scenario, robot or bag metadata file is a few kB
 
@@ -34,7 +34,7 @@ def safe_load(text: str):
     return yaml.load(text, Loader=Loader)  # noqa: S506 - Loader is a SafeLoader
 
 
-class YamlTooLargeError(yaml.YAMLError):
+class YamlTooLargeError(WmrError, yaml.YAMLError):
     """A YAML text refused before it is built: too long, too deep or too many nodes."""
 
 

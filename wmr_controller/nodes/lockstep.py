@@ -15,6 +15,7 @@ import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.time import Time
+from rclpy.time_source import TimeSource
 from sensor_msgs.msg import TimeReference
 
 from wmr_controller.common import topics
@@ -133,9 +134,7 @@ class LockstepParticipant(_Announcer):
         self._allowed_ns = -(2**63)  # the last "allow" sent
         self._sample_clock = time_from_samples and bool(node.get_parameter("use_sim_time").value)
         if self._sample_clock:
-            # rclpy has no public way to drop its TimeSource's /clock subscription: detaching
-            # the node destroys it and leaves the node's clock on ROS time, set here instead
-            node._time_source.detach_node()
+            drop_clock_subscription(node)
         self._idle, self._on_failure = idle, on_failure
         self._allow_at_start = allow_at_start
         # on wall time: the node's own clock stands still while the plant does
@@ -187,6 +186,15 @@ class LockstepParticipant(_Announcer):
         if reason:
             self._timer.cancel()
             self._on_failure(reason)
+
+
+def drop_clock_subscription(node) -> None:
+    """Destroy the /clock subscription rclpy's TimeSource made for a node on sim time (public
+    API only: the node's subscriptions, destroy_subscription). The node's clock stays on ROS
+    time, active, and is set from the samples instead (``set_ros_time_override``)."""
+    for subscription in list(node.subscriptions):  # not the node's own (the recorder's)
+        if isinstance(getattr(subscription.callback, "__self__", None), TimeSource):
+            node.destroy_subscription(subscription)
 
 
 def node_now_ns(node, participant: LockstepParticipant | None) -> int:

@@ -16,6 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from wmr_controller.common.errors import WmrError
 from wmr_controller.common.process import exit_unless_cancelled
 from wmr_controller.common.stop import catch_stop_signals
 
@@ -197,7 +198,9 @@ def run_node(
         return 2
     try:
         node = node_class()
-    except (ValueError, OSError, RuntimeError, ParameterException) as exc:  # bad parameter/file
+    # our own refusals (WmrError: a bad parameter, a bad file), the file system's, rclpy's and
+    # rcl's (an RCLError is a RuntimeError: a bad topic name, a refused QoS)
+    except (WmrError, OSError, ParameterException, RuntimeError) as exc:
         print(f"{name}: {one_line(exc)}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 from . import mcap_scan
 from .bag_metadata import METADATA_FILE_NAME, read_metadata_file
+from .errors import BagReadError
 from .mcap_scan import ChannelInfo, DamagedRecordError, ScanState
 
 # First bytes of a zstd frame and of an LZ4 frame: a whole file compressed by rosbag2.
@@ -32,10 +33,6 @@ INFLATE_BLOCK_BYTES = 1 << 20
 DISK_RESERVE_BYTES = 256 << 20  # never leave less than this free while inflating
 
 _logger = logging.getLogger(__name__)
-
-
-class BagReadError(RuntimeError):
-    """There is no readable bag at the given path."""
 
 
 class BagMessage(NamedTuple):

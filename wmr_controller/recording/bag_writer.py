@@ -16,13 +16,10 @@ from mcap import writer as mcap_writer
 
 from . import qos_profiles, schemas
 from .bag_metadata import BagSummary, TopicRecord, write_metadata_file
+from .errors import BagWriteError
 from .options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE
 
 COMPRESSIONS = {name: mcap_writer.CompressionType[name.upper()] for name in COMPRESSION_NAMES}
-
-
-class BagWriteError(RuntimeError):
-    """The bag cannot be created or written; the message names the path."""
 
 
 def _library_string() -> str:

@@ -12,6 +12,8 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 
+from .errors import DamagedRecordError
+
 MAGIC = b"\x89MCAP0\r\n"
 OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
 OP_STATISTICS, OP_DATA_END = 0x0B, 0x0F
@@ -21,10 +23,6 @@ _CHUNK_PREFIX = struct.Struct("<QQQI")
 MAX_CHUNK_BYTES = 1 << 30  # never inflate a chunk beyond 1 GiB...
 MAX_CHUNK_RATIO = 4096  # ...nor beyond this many times its compressed size (+ 16 MiB)
 MAX_RECORD_BYTES = MAX_CHUNK_BYTES + (1 << 20)  # no record is read whole beyond this
-
-
-class DamagedRecordError(ValueError):
-    """A record whose content contradicts its own declared lengths."""
 
 
 @dataclass(frozen=True)

@@ -32,16 +32,13 @@ from . import mcap_scan, qos_profiles
 from .bag_metadata import BagSummary, TopicRecord, read_metadata_file, write_metadata_file
 from .bag_reader import BagReadError, compression_of, file_compression, find_mcap_files
 from .bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
+from .errors import ReindexError
 
 OP_HEADER, OP_ATTACHMENT, OP_METADATA = 0x01, 0x09, 0x0C
 TEMPORARY_SUFFIX = ".reindex.tmp"
 ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record in which rosbag2 keeps its BagMetadata
 _MESSAGE = struct.Struct("<HIQQ")
 _DISTRO_KEYS = ("custom_data", "ros_distro")
-
-
-class ReindexError(RuntimeError):
-    """The bag cannot be reindexed; the message says why. The input is unchanged."""
 
 
 @dataclass

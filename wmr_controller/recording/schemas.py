@@ -19,6 +19,8 @@ from pathlib import Path
 
 from wmr_controller.common.constants import NS
 
+from .errors import UnknownMessageTypeError
+
 SEPARATOR = "=" * 80
 
 PRIMITIVE_TYPES = frozenset(
@@ -53,10 +55,6 @@ _MAX_DEPTH = 50
 # "pkg/srv/Name_Event": the message type of a service's introspection (event) topic.
 _SERVICE_EVENT = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/srv/([A-Za-z][A-Za-z0-9_]*)_Event$")
 SERVICE_SEPARATOR = "---"
-
-
-class UnknownMessageTypeError(LookupError):
-    """A message type whose definition cannot be found or understood."""
 
 
 def service_event_parts(type_name: str) -> tuple[str, str] | None:

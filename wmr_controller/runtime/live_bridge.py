@@ -27,6 +27,7 @@ from typing import Protocol
 import foxglove
 from foxglove.websocket import Capability, ServerListener
 
+from wmr_controller.common.errors import WmrError
 from wmr_controller.common.topics import CLOCK, CONTRACT_TOPICS
 from wmr_controller.recording import schemas
 from wmr_controller.runtime.live_bridge_params import (  # noqa: F401 - bridge_spec: its home
@@ -48,7 +49,7 @@ SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk's server accepts in the han
 MAX_PENDING_REQUESTS = 10_000
 
 
-class LiveBridgeError(OSError):
+class LiveBridgeError(WmrError, OSError):
     """The live view cannot start (port in use, bad address...); the text is one line."""
 
 

@@ -17,13 +17,14 @@ import struct
 import numpy as np
 
 from wmr_controller.common.constants import NS
+from wmr_controller.common.errors import WmrError
 
 LITTLE = b"\x00\x01\x00\x00"  # CDR_LE encapsulation
 _I, _II, _D = struct.Struct("<I"), struct.Struct("<iI"), struct.Struct("<d")
 _ZERO_COVARIANCE = bytes(36 * 8)
 
 
-class CdrError(ValueError):
+class CdrError(WmrError, ValueError):
     """Bytes that are not a message of the expected type (truncated, inconsistent)."""
 
 
