@@ -398,7 +398,7 @@ def measure_lockstep_processes(
         rclpy.init(context=ctx, domain_id=domain)
         # a history as long as the run: a niced observer may fall behind by 1,000 samples
         # (Round 14: it took 1,802 of 2,001 with 1,000), and the latency would miss those
-        samples = round(duration / params["plant_sim"]["publish_period"]) + 1
+        samples = round(duration / params["plant_sim"]["sample_period"]) + 1
         observer = _Observer(ctx, depth=samples + 10)
         ex = executor_with(ctx, [observer.node], "single")
         procs = _start_nodes(
@@ -489,7 +489,7 @@ def measure_lockstep_alone(
     params = _lockstep_params(duration)
     for node, cpus in _layout(layout).items():
         params[node]["cpu_affinity"] = cpus
-    period = params["plant_sim"]["publish_period"]
+    period = params["plant_sim"]["sample_period"]
     with _hogs(hog), tempfile.TemporaryDirectory() as tmp:
         params["recorder"]["output"] = str(Path(tmp) / "bag")
         env = {"ROS_DOMAIN_ID": str(next_domain())}

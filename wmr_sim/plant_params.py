@@ -41,9 +41,11 @@ def plant_spec() -> NodeSpec:
         ),
         double("integration_step", 0.001, "RK4 step", "s", 1e-6, 0.1, read_only=True),
         double(
-            "publish_period",
+            "sample_period",
             DEFAULT_SAMPLE_PERIOD,
-            "Odometry period; in lockstep the sample period T",
+            "Sample period T: odometry every T (lockstep: robot time advances by T per "
+            "sample); in realtime and fast a command labelled with another sample period, or "
+            "off the plant's sample instants, is refused",
             "s",
             1e-4,
             10.0,

@@ -118,10 +118,11 @@ path_publisher:
       validation:
         fixed_size<>:
         - 3
-  point_spacing:
+  sample_period:
     type: double
     default_value: 0.02
-    description: Time between reference points; the controller's T [s]
+    description: 'Sample period T: the time between reference points (the controller''s
+      T) [s]'
     read_only: true
     validation:
       bounds<>:

@@ -19,10 +19,12 @@ plant_sim:
       bounds<>:
       - 1.0e-06
       - 0.1
-  publish_period:
+  sample_period:
     type: double
     default_value: 0.02
-    description: Odometry period; in lockstep the sample period T [s]
+    description: 'Sample period T: odometry every T (lockstep: robot time advances
+      by T per sample); in realtime and fast a command labelled with another sample
+      period, or off the plant''s sample instants, is refused [s]'
     read_only: true
     validation:
       bounds<>:

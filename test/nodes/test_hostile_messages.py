@@ -413,7 +413,7 @@ def test_plant_refuses_bad_commands_and_applies_bounded_torque(ros_context):
             applied = plant.sim.applied_command(state["now"])
             assert all(abs(v) <= limit for v in applied), applied
         set_clock(plant, state["now"])
-        plant._realtime_tick()
+        plant._tick()
         joints = plant.joint_pub.messages[-1]
         assert all(abs(v) <= limit for v in joints.effort), list(joints.effort)
         s = plant.sim.plant.state

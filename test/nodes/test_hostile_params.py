@@ -135,7 +135,7 @@ def test_a_setting_is_accepted_exactly_when_valid(ros_context, node_name):
         if p.name in ("horizon", "publish_period") and node_name == "path_publisher":
             # at most 10000 points per reference window, republished before it runs out
             get = lambda name: value if name == p.name else node.get_parameter(name).value  # noqa: E731
-            horizon, spacing = get("horizon"), get("point_spacing")
+            horizon, spacing = get("horizon"), get("sample_period")
             valid = valid and round(horizon * 1e9) // round(spacing * 1e9) + 2 <= 10_000
             valid = valid and get("publish_period") < horizon - spacing
         before = node.get_parameter(p.name).value
@@ -261,7 +261,7 @@ CASES = [
     (
         "path-window",
         "wmr_controller.nodes.path_publisher_node",
-        params("path_publisher", horizon=3600.0, point_spacing=0.0001),
+        params("path_publisher", horizon=3600.0, sample_period=0.0001),
         [],
         ["horizon"],
     ),

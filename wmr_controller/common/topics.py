@@ -48,18 +48,29 @@ MAX_WINDOW_POINTS = 10_000
 MAX_INPUT_MAGNITUDE = 1e9
 
 
-def command_label(controller: str, t_ns: int) -> str:
+def command_label(controller: str, t_ns: int, period_ns: int | None = None) -> str:
     """The label a controller puts on its answer to sample t_ns (layout.dim[0].label of
-    /wheel_effort_controller/commands): ``<node name>@<t ns>`` (docs/nodes.md, lockstep)."""
-    return f"{controller}@{t_ns}"
+    /wheel_effort_controller/commands): ``<node name>@<t ns>``, and ``/<T ns>`` when it says
+    its sample period T (docs/nodes.md: the plant refuses a command off its sample grid)."""
+    if period_ns is None:
+        return f"{controller}@{t_ns}"
+    return f"{controller}@{t_ns}/{period_ns}"
+
+
+def read_command_label(label: str) -> tuple[str, int | None, int | None]:
+    """(source, sample ns, sample period ns or None) of a command label; ('', None, None)
+    for an unlabelled command."""
+    source, _, stamp = label.rpartition("@")
+    stamp, slash, period = stamp.partition("/")
+    if not source or not stamp.lstrip("-").isdigit() or (slash and not period.isdigit()):
+        return "", None, None
+    return source, int(stamp), int(period) if slash else None
 
 
 def parse_command_label(label: str) -> tuple[str, int | None]:
     """(source, sample ns) of a command label; ('', None) for an unlabelled command."""
-    source, _, stamp = label.rpartition("@")
-    if not source or not stamp.lstrip("-").isdigit():
-        return "", None
-    return source, int(stamp)
+    source, t_ns, _ = read_command_label(label)
+    return source, t_ns
 
 
 CONTRACT: dict[str, Topic] = {

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from pathlib import Path
 
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -25,9 +24,10 @@ from trajectory_msgs.msg import JointTrajectory
 from wmr_controller.common import topics
 from wmr_controller.common.constants import AXES, NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.files import write_text_atomically
 from wmr_controller.common.topics import command_label
 from wmr_controller.laws.parameters import law_parameter_names
-from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns, start_gate
+from wmr_controller.nodes.lockstep import RunPart
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.ros_params import DeclaredParameters
@@ -54,6 +54,7 @@ class ControllerNode(Node):
         self.params = DeclaredParameters(self, controller_spec())
         values = self.params.values
         self.period = values["sample_period"]
+        self.period_ns = int(round(self.period * NS))  # in each command's label
         self.core = TrackingController(
             build_law(values), values["input_timeout"], values["trigger"], values["metrics_from"]
         )
@@ -76,24 +77,8 @@ class ControllerNode(Node):
             contract_qos(topics.DESIRED_TRAJECTORY),
             raw=True,
         )
-        self.lockstep = None
-        if values["lockstep.participate"]:
-            self.lockstep = LockstepParticipant(
-                self,
-                self._idle,
-                self._lockstep_failed,
-                values["lockstep.silence_timeout"],
-                matched=self._matched,
-                publishers=(self.cmd_pub, self.err_pub),
-                readers=values["lockstep.readers"],
-            )
-        self.start_gate = start_gate(
-            self,
-            self.lockstep,
-            (self.cmd_pub, self.err_pub),
-            values["lockstep.readers"],
-            self._matched,
-        )
+        self.run = RunPart(self, values, self._idle, (self.cmd_pub, self.err_pub), self._matched)
+        self.lockstep = self.run.lockstep
         self.timer = self.create_timer(self.period, self._on_timer)
         # lockstep on sample time: the clock moves only with the samples, so the input watch
         # runs as each one is handled (a timer would fire at every sample for it)
@@ -148,10 +133,7 @@ class ControllerNode(Node):
         if refused:
             self.warnings.warn(refused.kind, str(refused))
             return
-        if self.lockstep is not None:
-            self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
-        elif self.start_gate is not None:
-            self.start_gate.robot_time(stamp)  # robot time has started
+        self.run.robot_time(stamp)
         if self.core.trigger == "odom":
             self._answer_pending()
             if self._watch_on_samples and not self._idle():  # it waits: say why
@@ -175,7 +157,7 @@ class ControllerNode(Node):
             self._sample(stamp)
 
     def _now_ns(self) -> int:
-        return node_now_ns(self, self.lockstep)
+        return self.run.now_ns()
 
     def _on_timer(self):
         now = self._now_ns()
@@ -201,7 +183,7 @@ class ControllerNode(Node):
             self.get_logger().warning(result.notice)
         # the label ties a command to its sample: lockstep refuses any other (plant.Lockstep)
         tau = (float(result.tau_wheels[0]), float(result.tau_wheels[1]))
-        self.cmd_pub.publish(command_cdr(command_label(self._name, now_ns), tau))
+        self.cmd_pub.publish(command_cdr(command_label(self._name, now_ns, self.period_ns), tau))
         self.commands_published += 1
         # after the command: off the loop's critical path; volatile, so with no matched reader
         # (the writer's count, ~1 us) it would reach nobody: not even built then
@@ -227,11 +209,6 @@ class ControllerNode(Node):
         odom = self.core.odometry
         return odom is None or odom.stamp_ns == self.core.answered_ns
 
-    def _lockstep_failed(self, reason: str):
-        self.get_logger().error(reason)
-        self.exit_code = 3
-        self.done.set_result(None)
-
     def write_metrics(self):
         path = self.params.values["metrics_file"]
         if not path:
@@ -247,9 +224,8 @@ class ControllerNode(Node):
             "timer_repeats": self.timer_repeats,
             "warnings": dict(self.warnings.counts),
         }
-        try:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            Path(path).write_text(json.dumps(payload, indent=2) + "\n")
+        try:  # never a partial or empty file (a full disk): the old one or none
+            write_text_atomically(path, json.dumps(payload, indent=2) + "\n")
         except OSError as exc:
             self.get_logger().error(f"metrics_file: cannot write {path}: {exc.strerror or exc}")
             self.exit_code = 1

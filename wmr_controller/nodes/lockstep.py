@@ -90,12 +90,55 @@ class StartAnnouncer(_Announcer):
             self._send(READY, 0)
 
 
-def start_gate(node, participant, publishers, readers, matched=None) -> StartAnnouncer | None:
-    """The node's "ready" before t = 0 in realtime and fast (a recorded run's plant waits for
-    it): a StartAnnouncer, or None for a lockstep ``participant`` (it says "ready" itself)."""
-    if participant is not None:
-        return None
-    return StartAnnouncer(node, matched, publishers, readers)
+def lockstep_failed(node, reason: str) -> None:
+    """A lockstep run cannot go on (the plant is silent): the reason logged, exit code 3, the
+    node's ``done`` completed (run_node ends it)."""
+    node.get_logger().error(reason)
+    node.exit_code = 3
+    if not node.done.done():
+        node.done.set_result(None)
+
+
+class RunPart:
+    """A loop node's part in a run, from its ``lockstep.*`` parameters (``values``): with
+    lockstep.participate its LockstepParticipant (``lockstep``), else its StartAnnouncer
+    (``start_gate``). ``idle``, ``allow_at_start`` and ``matched``: as LockstepParticipant
+    takes them; ``publishers``: what the nodes of lockstep.readers must read matched. On
+    failure the node ends with code 3 (``lockstep_failed``)."""
+
+    def __init__(self, node, values, idle, publishers, matched=None, allow_at_start=None):
+        self._node = node
+        readers = values["lockstep.readers"]
+        self.lockstep = None
+        if values["lockstep.participate"]:
+            self.lockstep = LockstepParticipant(
+                node,
+                idle,
+                lambda reason: lockstep_failed(node, reason),
+                values["lockstep.silence_timeout"],
+                allow_at_start=allow_at_start,
+                matched=matched,
+                publishers=publishers,
+                readers=readers,
+            )
+        # realtime and fast: "ready" before t = 0 (a recorded run's plant waits for it)
+        self.start_gate = None
+        if self.lockstep is None:
+            self.start_gate = StartAnnouncer(node, matched, publishers, readers)
+
+    def robot_time(self, t_ns: int) -> None:
+        """A sample of robot time t_ns is being handled: in lockstep the node's clock goes
+        there; otherwise robot time has started (no more "ready")."""
+        if self.lockstep is not None:
+            self.lockstep.robot_time(t_ns)
+        else:
+            self.start_gate.robot_time(t_ns)
+
+    def now_ns(self) -> int:
+        """The node's clock (ns): in lockstep its participant's (no Time built)."""
+        if self.lockstep is not None:
+            return self.lockstep.now_ns()
+        return self._node.get_clock().now().nanoseconds
 
 
 class LockstepParticipant(_Announcer):
@@ -195,10 +238,3 @@ def drop_clock_subscription(node) -> None:
     for subscription in list(node.subscriptions):  # not the node's own (the recorder's)
         if isinstance(getattr(subscription.callback, "__self__", None), TimeSource):
             node.destroy_subscription(subscription)
-
-
-def node_now_ns(node, participant: LockstepParticipant | None) -> int:
-    """A node's clock (ns): in lockstep its participant's (no Time built), else the node's."""
-    if participant is not None:
-        return participant.now_ns()
-    return node.get_clock().now().nanoseconds

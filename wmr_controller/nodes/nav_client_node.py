@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.lockstep import LockstepParticipant, start_gate
+from wmr_controller.nodes.lockstep import RunPart
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import path_from_poses, status_fields
@@ -47,18 +47,14 @@ class NavClientNode(Node):
         self.exit_code = 0
         self.done = Future()
         self._awaiting = None  # lockstep: the stamp of a plan not answered yet
-        self.lockstep = None
-        if v["lockstep.participate"]:
-            self.lockstep = LockstepParticipant(
-                self,
-                lambda: self._awaiting is None,
-                self._lockstep_failed,
-                v["lockstep.silence_timeout"],
-                allow_at_start=lambda: -1,  # t = 0 is a plan's sample: not before it is sent
-                publishers=(self.plan_pub,),
-                readers=v["lockstep.readers"],
-            )
-        self.start_gate = start_gate(self, self.lockstep, (self.plan_pub,), v["lockstep.readers"])
+        self.run = RunPart(
+            self,
+            v,
+            lambda: self._awaiting is None,
+            (self.plan_pub,),
+            allow_at_start=lambda: -1,  # t = 0 is a plan's sample: not before it is sent
+        )
+        self.lockstep = self.run.lockstep
         self.get_logger().info(
             f"{v['source']}: {len(self.core.poses)} poses, mode {v['mode']} every {v['period']} s"
         )
@@ -67,10 +63,8 @@ class NavClientNode(Node):
         p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
         robot = robot_from_odometry(p.x, p.y, (o.x, o.y, o.z, o.w), tw.linear.x, tw.angular.z)
         stamp = stamp_to_ns(msg.header.stamp)
-        if self.lockstep is not None and robot is not None:
-            self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
-        elif self.start_gate is not None:
-            self.start_gate.robot_time(stamp)  # robot time has started
+        if robot is not None or self.lockstep is None:  # lockstep: a usable sample only
+            self.run.robot_time(stamp)
         if robot is None:
             self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
             self._allow(stamp)
@@ -101,11 +95,6 @@ class NavClientNode(Node):
         if self._awaiting is not None and fields["stamp"] == self._awaiting:
             stamp, self._awaiting = self._awaiting, None
             self._allow(stamp)
-
-    def _lockstep_failed(self, reason: str):
-        self.get_logger().error(reason)
-        self.exit_code = 3
-        self.done.set_result(None)
 
 
 def main(args=None):

@@ -278,22 +278,22 @@ def _plan_problem(values: dict) -> str | None:
 
 
 def window_points(values: dict) -> int:
-    return int(round(values["horizon"] * NS)) // int(round(values["point_spacing"] * NS)) + 2
+    return int(round(values["horizon"] * NS)) // int(round(values["sample_period"] * NS)) + 2
 
 
 def _window_problem(values: dict) -> str | None:
-    """Why horizon / point_spacing / publish_period cannot work, or None."""
-    horizon, spacing = values["horizon"], values["point_spacing"]
+    """Why horizon / sample_period / publish_period cannot work, or None."""
+    horizon, spacing = values["horizon"], values["sample_period"]
     points = window_points(values)
     if points > MAX_WINDOW_POINTS:
         return (
-            f"horizon: {horizon} s every point_spacing {spacing} s is {points} points per "
+            f"horizon: {horizon} s every sample_period {spacing} s is {points} points per "
             f"window, more than {MAX_WINDOW_POINTS}"
         )
     if values["publish_period"] >= horizon - spacing:
         return (
             f"publish_period: {values['publish_period']} s must be shorter than horizon - "
-            f"point_spacing ({horizon - spacing:g} s), or the reference lapses between windows"
+            f"sample_period ({horizon - spacing:g} s), or the reference lapses between windows"
         )
     return None
 
@@ -308,9 +308,9 @@ def path_spec() -> NodeSpec:
     params = [
         choice("trajectory.type", "figure_eight", TRAJECTORY_TYPES, "Analytic reference", True),
         double(
-            "point_spacing",
+            "sample_period",
             DEFAULT_SAMPLE_PERIOD,
-            "Time between reference points; the controller's T",
+            "Sample period T: the time between reference points (the controller's T)",
             "s",
             1e-4,
             10.0,

@@ -51,7 +51,7 @@ contract; a test fails when this file and the code disagree. All topics are rema
 Message conventions:
 
 - `/desired_trajectory`: `joint_names = [x, y, theta]` (the CG pose q_d of the paper); each point
-  has 3 positions, velocities and accelerations; points lie every `point_spacing` on a grid
+  has 3 positions, velocities and accelerations; points lie every `sample_period` on a grid
   counted from the reference's time origin; `header.stamp` is the first point's instant and
   `time_from_start` counts from it (exact integer nanoseconds). A window is a planned
   trajectory: the controller uses it up to its last point.

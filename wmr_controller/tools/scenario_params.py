@@ -83,7 +83,7 @@ def node_parameters(
     plant = {
         "clock_mode": clock_mode,
         "integration_step": scenario.integration_step,
-        "publish_period": period,
+        "sample_period": period,
         "duration": float(duration if duration is not None else scenario.duration),
         # robot time starts once all listen: ct_controller, path_publisher (its joins and
         # checks; lockstep: its acks), the recorder, the live view
@@ -101,7 +101,7 @@ def node_parameters(
     )
     path = {
         "use_sim_time": sim_time,
-        "point_spacing": period,
+        "sample_period": period,
         **_robot(scenario.controller_robot),  # the model plans are timed with (torque check)
         "robot.cg_offset": scenario.plant.cg_offset,
         "lockstep.participate": lockstep,
