@@ -1,18 +1,19 @@
 """The realtime loop of the nodes in virtual time: deterministic, seeded, exact.
 
-The cores the nodes run, wired as the nodes wire them, on a simulated integer-nanosecond clock:
+The cores the nodes call, on a simulated integer-nanosecond clock (this module only schedules
+their events and carries their messages):
 
-- plant_sim (``PlantSimulator``): ticks every T from t = 0 (realtime mode): advances to the
-  tick, publishes the odometry of that instant; a command is held from the instant it arrives
-  (advance to it, then hold), zero torque ``command_timeout`` after the last one; a command
-  older than that on arrival, or not newer than the last taken, is refused (its stamp);
+- plant_sim (``PlantLoop`` in realtime mode, from plant_sim's own parameter values): ticks
+  every T from t = 0, each advancing the robot to the tick and publishing the odometry of that
+  instant; a command is taken as the node takes it (held from its arrival, refused when late,
+  out of order or off the sample grid; zero torque ``command_timeout`` after the last one);
 - the odometry link and the command link (``LinkCore``, seeded): each message is offered when
   it reaches the link and delivered when released;
 - ct_controller (``TrackingController`` with its ``StatePredictor``, built from ct_controller's
   own parameter values): accepts each odometry when it arrives; its timer fires at
   ``controller_phase`` + k T (+ a seeded lateness), samples at that instant and publishes the
-  command ``compute`` later;
-- path_publisher (``ReferencePublisher``): a window every ``path_period``, from t = 0;
+  command, labelled as the node labels it, ``compute`` later;
+- path_publisher (``PathPublisherCore``): a window every ``path_period``, from t = 0;
 - DDS: every message takes ``transport`` from publisher to subscriber (so an ideal link costs
   2 transports each way, as the link relay in test/system/test_faults_links.py does).
 
@@ -32,17 +33,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wmr_controller.common.angles import yaw_quaternion
 from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.topics import command_label
 from wmr_controller.laws.parameters import parameters_of_law
-from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.reference.sampled import SampledTrajectory
 from wmr_controller.runtime.controller import Reference, TrackingController
 from wmr_controller.runtime.controller_params import build_law, build_predictor, controller_spec
 from wmr_controller.runtime.link import LinkCore, LinkSettings
 from wmr_controller.runtime.path import ReferencePublisher
-from wmr_sim.plant import PlantSimulator
+from wmr_controller.runtime.path_publisher import PathPublisherCore
+from wmr_sim.plant_loop import PlantLoop
+from wmr_sim.plant_params import STATE_UNITS, plant_spec
 
 _DELIVERY, _PLANT, _PATH, _CONTROLLER = range(4)  # order of events at the same instant
 CONTROLLER = "ct_controller"  # the one source of commands, as it labels them
@@ -116,17 +118,36 @@ class VirtualRun:
         return sum(f is not None for f in faults) / max(1, len(faults))
 
 
+def _robot(robot) -> dict:
+    return {f"robot.{k}": float(getattr(robot, k)) for k in robot.__dataclass_fields__}
+
+
 def controller_values(scenario, **overrides) -> dict:
     """ct_controller's parameter values for the scenario's law and the controller's model
     (as tools/scenario_params writes them), ``overrides`` by parameter name, validated by
     ct_controller's own spec."""
     values = controller_spec().defaults()
     values.update(parameters_of_law(scenario.controller))
-    robot = scenario.controller_robot
-    values.update({f"robot.{k}": float(getattr(robot, k)) for k in robot.__dataclass_fields__})
+    values.update(_robot(scenario.controller_robot))
     values["trigger"] = "timer"
     values.update(overrides)
     return controller_spec().validate(values)
+
+
+def plant_values(scenario, sample_period: float, command_timeout: float) -> dict:
+    """plant_sim's parameter values in realtime for the scenario's robot and start (as
+    tools/scenario_params writes them), validated by plant_sim's own spec."""
+    state = scenario.start_state(scenario.trajectory())
+    values = plant_spec().defaults()
+    values.update(_robot(scenario.plant))
+    values.update({f"initial_state.{n}": float(getattr(state, n)) for n in STATE_UNITS})
+    values.update(
+        clock_mode="realtime",
+        integration_step=scenario.integration_step,
+        sample_period=sample_period,
+        command_timeout=command_timeout,
+    )
+    return plant_spec().validate(values)
 
 
 class _Clock:
@@ -180,23 +201,18 @@ def run_virtual_loop(
     rng = random.Random(seed)  # the ticks' lateness; the links have their own seeds
 
     trajectory = scenario.trajectory()
-    plant = PlantSimulator(
-        DiffDriveModel(scenario.plant),
-        scenario.start_state(trajectory),
-        scenario.integration_step,
-        command_timeout,
-    )
+    clock = _Clock()
+    virtual_ns = lambda: clock.now  # noqa: E731 - the plant's clock and wall clock
+    plant = PlantLoop(plant_values(scenario, period, command_timeout), virtual_ns, virtual_ns)
     core = TrackingController(build_law(values), values["input_timeout"], "timer")
     core.set_predictor(build_predictor(values))
-    path = ReferencePublisher(trajectory, 0, period_ns, int(round(timing.horizon * NS)))
+    reference = ReferencePublisher(trajectory, 0, period_ns, int(round(timing.horizon * NS)))
+    path = PathPublisherCore(reference, int(round(timing.path_period * NS)))
     links = {
         "odom": LinkCore(odom_link or LinkSettings(), seed=2 * seed + 1),
         "command": LinkCore(command_link or LinkSettings(), seed=2 * seed + 2),
     }
-    clock = _Clock()
     ticks, states, samples = [], [], []
-    applied = [0]
-    model = plant.model
 
     def late() -> int:
         return int(round(rng.random() * jitter * NS)) if jitter > 0.0 else 0
@@ -220,27 +236,23 @@ def run_virtual_loop(
             release_at[name] = due
             clock.at(due, _DELIVERY, lambda: release(name, deliver, True))
 
-    # ---- plant_sim -----------------------------------------------------------------------------
+    # ---- plant_sim: its timer (robot time starts at t = 0), its odometry, its commands --------
     def plant_tick(k):
-        now = clock.now
-        plant.advance_to(now)
-        s = plant.plant.state
-        ticks.append(now)
-        states.append((s.x, s.y, s.theta, s.v, s.omega))
-        odom = (now, s.x, s.y, yaw_quaternion(s.theta), s.v, model.d * s.omega, s.omega)
-        clock.at(now + transport, _DELIVERY, lambda: offer("odom", odom, controller_odometry))
+        (sample,) = plant.tick() if k else plant.start()  # no duration: no End
+        ticks.append(sample.t_ns)
+        states.append(sample.state[:5])  # x, y, theta, v, omega
+        clock.at(
+            clock.now + transport, _DELIVERY, lambda: offer("odom", sample, controller_odometry)
+        )
         clock.at((k + 1) * period_ns + late(), _PLANT, lambda: plant_tick(k + 1))
 
     def plant_command(command):
-        stamp_ns, values = command  # stamped with its tick's instant, as the node labels it
-        plant.advance_to(clock.now)  # the old command held up to this instant
-        if plant.set_command(list(values), clock.now, CONTROLLER, stamp_ns) is None:
-            applied[0] += 1
+        plant.command(*command)  # (label, efforts); refusals are counted by the core
 
     # ---- ct_controller -------------------------------------------------------------------------
-    def controller_odometry(odom):
-        stamp, x, y, quaternion, vx, vy, omega = odom
-        core.accept_odometry(stamp, x, y, quaternion, vx, vy, omega, clock.now)
+    def controller_odometry(sample):
+        (x, y, *_), (vx, vy, wz) = sample.state, sample.twist
+        core.accept_odometry(sample.t_ns, x, y, sample.orientation, vx, vy, wz, clock.now)
 
     def controller_tick(k):
         now = clock.now
@@ -248,16 +260,19 @@ def run_virtual_loop(
         used = core.odometry.stamp_ns if core.odometry is not None else None
         fault = result.fault.kind if result.fault is not None else None
         samples.append((now, used, fault, result.tau_wheels))
-        command = (now, tuple(float(v) for v in result.tau_wheels))
+        tau = tuple(float(v) for v in result.tau_wheels)
+        command = (command_label(CONTROLLER, now, period_ns), tau)  # as the node labels it
         publish = now + compute + transport
         clock.at(publish, _DELIVERY, lambda: offer("command", command, plant_command))
         next_ns = timing_phase_ns + (k + 1) * period_ns + late()
         clock.at(next_ns, _CONTROLLER, lambda: controller_tick(k + 1))
 
-    # ---- path_publisher ------------------------------------------------------------------------
+    # ---- path_publisher: its timer ------------------------------------------------------------
     def path_tick(k):
-        grid, q, dq, d2q = path.window(clock.now)
-        reference = Reference(int(grid[0]), SampledTrajectory((grid - grid[0]) / NS, q, dq, d2q))
+        (window,) = path.window(clock.now)
+        grid = window.grid
+        traj = SampledTrajectory((grid - grid[0]) / NS, window.q, window.dq, window.d2q)
+        reference = Reference(int(grid[0]), traj)  # what the controller reads of the window
         clock.at(clock.now + transport, _DELIVERY, lambda: core.accept_reference(reference))
         next_ns = (k + 1) * int(round(timing.path_period * NS))
         clock.at(next_ns, _PATH, lambda: path_tick(k + 1))
@@ -278,7 +293,7 @@ def run_virtual_loop(
         core,
         links["odom"],
         links["command"],
-        applied[0],
-        sum(plant.stale.values()),
+        plant.sim.accepted,
+        sum(plant.sim.stale.values()),
         float(np.mean(np.hypot(dq_d[:, 0], dq_d[:, 1]))),
     )
