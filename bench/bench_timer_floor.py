@@ -8,8 +8,9 @@ beside the 20 ms default measured in the same run.
 each period: ``kept`` is the ticks run over the ticks asked, ``slice_max_s`` the longest a
 50 ms slice took to return (a slice that has not returned after 2 s is ended by completing
 its future from another thread: ``returned`` false). ``ct_controller``: the node as a process
-at each period it accepts, S s, then SIGINT (and again with SIGTERM): ``stop_s`` from the
-signal to its exit, ``samples`` from its metrics file.
+at each period, S s from its start-up line, then SIGINT (again with SIGTERM, SIGHUP):
+``stop_s`` from the signal to its exit, ``kept`` its samples (metrics file) over those asked
+(from the start-up line: an upper bound); a period it refuses: its one line and exit code.
 The floor (laws/base.py MIN_SAMPLE_PERIOD) is the shortest period the executor keeps
 (kept >= 0.5) with every slice returning on time here, rounded down to a power of ten.
 """
@@ -29,7 +30,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 EXECUTOR_PERIODS = (1e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 0.02)
-NODE_PERIODS = (1e-4, 2e-4, 1e-3, 0.02)
+NODE_PERIODS = (1e-6, 1e-5, 5e-5, 1e-4, 2e-4, 1e-3, 0.02)
 
 
 def executor_figures(seconds: float, domain: int) -> dict:
@@ -81,18 +82,30 @@ def executor_figures(seconds: float, domain: int) -> dict:
 
 
 def node_figures(seconds: float, domain: int) -> dict:
+    """ct_controller at each period: from its start-up line, ``seconds`` running, then the
+    signal; a period it refuses is its one-line refusal and exit code."""
     exe = REPO / "install" / "wmr_controller" / "lib" / "wmr_controller" / "ct_controller"
     out = {}
     for period in NODE_PERIODS:
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             with tempfile.TemporaryDirectory() as tmp:
-                metrics = Path(tmp) / "metrics.json"
+                metrics, log = Path(tmp) / "metrics.json", Path(tmp) / "log"
                 args = [str(exe), "--ros-args", "-p", f"sample_period:={period}"]
                 args += ["-p", f"metrics_file:={metrics}"]
-                env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-                proc = subprocess.Popen(
-                    args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+                env = dict(
+                    os.environ, ROS_DOMAIN_ID=str(domain), RCUTILS_LOGGING_BUFFERED_STREAM="0"
                 )
+                with open(log, "wb") as sink:
+                    proc = subprocess.Popen(args, env=env, stdout=sink, stderr=subprocess.STDOUT)
+                deadline = time.monotonic() + 60
+                while proc.poll() is None and b"trigger timer" not in log.read_bytes():
+                    if time.monotonic() > deadline:
+                        break
+                    time.sleep(0.02)
+                if proc.poll() is not None:  # refused
+                    text = log.read_text(errors="replace").strip().splitlines()
+                    out[f"{period:g}"] = {"exit": proc.returncode, "said": text[-1] if text else ""}
+                    break
                 time.sleep(seconds)
                 t0 = time.monotonic()
                 proc.send_signal(sig)
@@ -102,11 +115,11 @@ def node_figures(seconds: float, domain: int) -> dict:
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     code, stop_s = proc.wait(), None  # not stopped in 10 s
-                samples = json.loads(metrics.read_text())["samples"] if metrics.exists() else None
+                done = json.loads(metrics.read_text())["samples"] if metrics.exists() else None
             out[f"{period:g} {signal.Signals(sig).name}"] = {
                 "stop_s": stop_s,
                 "exit": code,
-                "samples": samples,
+                "kept": None if done is None else round(done * period / seconds, 3),
             }
     return out
 

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
+from dataclasses import replace
+
 from wmr_controller.common.params import (
     NodeSpec,
     ParamSpec,
@@ -13,6 +14,7 @@ from wmr_controller.common.params import (
     string,
 )
 from wmr_controller.common.topics import MAX_LAG_SAMPLES
+from wmr_controller.laws.base import SAMPLE_PERIOD
 from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.runtime.lockstep import realtime_specs
 
@@ -40,15 +42,11 @@ def plant_spec() -> NodeSpec:
             read_only=True,
         ),
         double("integration_step", 0.001, "RK4 step", "s", 1e-6, 0.1, read_only=True),
-        double(
-            "sample_period",
-            DEFAULT_SAMPLE_PERIOD,
-            "Sample period T: odometry every T (lockstep: robot time advances by T per "
-            "sample); in realtime and fast a command labelled with another sample period, or "
-            "off the plant's sample instants, is refused",
-            "s",
-            1e-4,
-            10.0,
+        replace(
+            SAMPLE_PERIOD,
+            description="Sample period T: odometry every T (lockstep: robot time advances by "
+            "T per sample); in realtime and fast a command labelled with another sample period, "
+            "or off the plant's sample instants, is refused",
             read_only=True,
         ),
         double("real_time_factor", 10.0, "Sim seconds per wall second in fast mode", "", 1e-3, 1e4),

@@ -16,10 +16,9 @@ ct_controller:
     description: Sample period T of the law [s]
     read_only: true
     validation:
-      lt_eq<>:
+      bounds<>:
+      - 0.0001
       - 10.0
-      gt<>:
-      - 0.0
   input_timeout:
     type: double
     default_value: 0.5

@@ -152,3 +152,49 @@ def test_the_native_exit_timers_event_has_the_kernels_size():
     from wmr_controller.common.process import _SigEvent  # noqa: PLC0415
 
     assert ctypes.sizeof(_SigEvent) == 64
+
+
+FLOOD = """
+import os, signal, threading, time
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+from wmr_controller.common.stop import catch_stop_signals
+stop = catch_stop_signals()
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # as run_node
+node = rclpy.create_node("flood")
+def work():  # longer than the timer's period: the executor is never idle
+    end = time.perf_counter() + 50e-6
+    while time.perf_counter() < end:
+        pass
+node.create_timer(1e-6, work)
+executor = EventsExecutor()
+executor.add_node(node)
+done = Future()
+stop.on_stop(lambda: done.set_result(None))
+stop.on_stop(lambda: print("second action", flush=True))
+threading.Timer(1.0, os.kill, (os.getpid(), signal.{signal})).start()
+start = time.monotonic()
+executor.spin_until_future_complete(done, timeout_sec=0.05)
+print(f"returned {{time.monotonic() - start:.3f}}", stop.signum == signal.{signal}, flush=True)
+stop.on_stop(lambda: print("after the stop: at once", flush=True))
+os._exit(0)
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_on_stop_acts_at_the_signal_while_a_timer_floods_the_executor(sig):
+    """A 1 us timer whose callback takes 50 us never lets the EventsExecutor return from a
+    spin by its timeout; the stop action, in its own thread woken by the signal's C handler,
+    completes the future the spin waits on, so it returns right after the signal."""
+    proc = python(
+        FLOOD.format(signal=sig), env=dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    )
+    assert proc.returncode == 0, proc.stderr
+    second, returned, after = proc.stdout.splitlines()
+    assert second == "second action" and after == "after the stop: at once"
+    word, seconds, right_signal = returned.split()
+    assert word == "returned" and right_signal == "True"
+    # held by the flood well past its 50 ms timeout (the premise), back right after the signal
+    assert 0.5 <= float(seconds) <= 2.0, seconds

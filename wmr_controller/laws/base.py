@@ -24,8 +24,18 @@ GAIN_TERMS = {  # scenario key: (ROS parameter suffix, unit, what it is)
     "kv": ("d", "1/s", "derivative gain Kv"),
     "ki": ("i", "1/s^3", "integral gain Ki"),
 }
+# The shortest sample period accepted anywhere (scenarios, ct_controller, plant_sim,
+# path_publisher): 0.1 ms, where rclpy's EventsExecutor still returns from every spin slice
+# with a sample's work in its timer callback on this 2-core machine, under load too (shorter:
+# its slices stopped returning at 1 us, bench/bench_timer_floor.py, results_timer_floor.json)
+MIN_SAMPLE_PERIOD = 1e-4
 SAMPLE_PERIOD = double(
-    "sample_period", DEFAULT_SAMPLE_PERIOD, "Sample period T of the law", "s", gt=0.0, maximum=10.0
+    "sample_period",
+    DEFAULT_SAMPLE_PERIOD,
+    "Sample period T of the law",
+    "s",
+    MIN_SAMPLE_PERIOD,
+    10.0,
 )
 INTEGRAL_LIMIT = double(
     "integral_limit", 1.0, "Bound on each axis' error integral", "m s | rad s", gt=0.0, maximum=1e6

@@ -27,7 +27,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.files import write_text_atomically
 from wmr_controller.common.topics import command_label
 from wmr_controller.laws.parameters import law_parameter_names
-from wmr_controller.nodes.lockstep import RunPart
+from wmr_controller.nodes.lockstep import RunRole
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.ros_params import DeclaredParameters
@@ -77,8 +77,8 @@ class ControllerNode(Node):
             contract_qos(topics.DESIRED_TRAJECTORY),
             raw=True,
         )
-        self.run = RunPart(self, values, self._idle, (self.cmd_pub, self.err_pub), self._matched)
-        self.lockstep = self.run.lockstep
+        self.role = RunRole(self, values, self._idle, (self.cmd_pub, self.err_pub), self._matched)
+        self.lockstep = self.role.lockstep
         self.timer = self.create_timer(self.period, self._on_timer)
         # lockstep on sample time: the clock moves only with the samples, so the input watch
         # runs as each one is handled (a timer would fire at every sample for it)
@@ -133,7 +133,7 @@ class ControllerNode(Node):
         if refused:
             self.warnings.warn(refused.kind, str(refused))
             return
-        self.run.robot_time(stamp)
+        self.role.robot_time(stamp)
         if self.core.trigger == "odom":
             self._answer_pending()
             if self._watch_on_samples and not self._idle():  # it waits: say why
@@ -157,7 +157,7 @@ class ControllerNode(Node):
             self._sample(stamp)
 
     def _now_ns(self) -> int:
-        return self.run.now_ns()
+        return self.role.now_ns()
 
     def _on_timer(self):
         now = self._now_ns()

@@ -99,8 +99,8 @@ def lockstep_failed(node, reason: str) -> None:
         node.done.set_result(None)
 
 
-class RunPart:
-    """A loop node's part in a run, from its ``lockstep.*`` parameters (``values``): with
+class RunRole:
+    """A loop node's role in a run, from its ``lockstep.*`` parameters (``values``): with
     lockstep.participate its LockstepParticipant (``lockstep``), else its StartAnnouncer
     (``start_gate``). ``idle``, ``allow_at_start`` and ``matched``: as LockstepParticipant
     takes them; ``publishers``: what the nodes of lockstep.readers must read matched. On

@@ -141,8 +141,7 @@ def _apply_cpu_affinity(cpus: set[int], log) -> None:
 
 
 MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
-# the spin's slice: a stop signal is seen at its end (EventsExecutor runs no Python signal
-# handler while it waits), so a node stops at most this long after SIGINT or SIGTERM
+# the spin's slice: the node's end and a stop request are seen at its end at the latest
 STOP_POLL_S = 0.05
 TEARDOWN_S = 2.0  # the executor, the node and rclpy shut down: ~0.02 s (docs/performance.md)
 
@@ -152,10 +151,8 @@ def _drain(executor, node, seconds: float, idle_slices: int = 2) -> None:
     0.1 s waits in a row bring none (``node.last_message_wall`` unchanged): what was received
     but not yet taken on a loaded machine, and what the last samples sent, is still handled.
     One slice is not enough: a timer callback descheduled for 0.1 s looks like a wait. The
-    node's timers are cancelled first (after the stop they have nothing to do): one firing
+    node's timers are cancelled before (after the stop they have nothing to do): one firing
     every 50 ms woke each wait, no slice was ever idle, and every drain lasted ``seconds``."""
-    for timer in list(node.timers):
-        timer.cancel()
     deadline, quiet = time.monotonic() + seconds, 0
     while time.monotonic() < deadline and rclpy.ok() and quiet < idle_slices:
         before, waited = getattr(node, "last_message_wall", 0.0), time.monotonic()
@@ -179,11 +176,14 @@ def help_text(node_class, argv) -> str:
 def run_node(
     node_class, args=None, on_exit=None, executor_kind: str = "events", drain: float = 0.0
 ) -> int:
-    """Run one node until SIGINT/SIGTERM, or until its ``done`` future completes (a node
-    with a natural end, such as a plant with a duration); returns the exit code.
+    """Run one node until SIGINT, SIGTERM or SIGHUP, or until its ``done`` future completes
+    (a node with a natural end, such as a plant with a duration); returns the exit code.
 
     EventsExecutor.spin() neither returns on shutdown nor lets Python signal handlers run
-    while idle, so the executor spins in short slices until a stop is requested.
+    while idle, so the executor spins in short slices until a stop is requested. A stop
+    signal completes ``done`` from a thread of its own (common/stop.py ``on_stop``): the spin
+    returns even when a callback never leaves the executor idle, and the node's timers are
+    then cancelled before anything else.
     """
     name = node_class.spec().node  # errors start with it: "player: no .mcap file in ..."
     argv = list(args if args is not None else sys.argv)
@@ -206,8 +206,9 @@ def run_node(
         return 2
     apply_realtime_scheduling(node)
     # the node's end: its own (``done``, a Future the executor completes) or a stop signal,
-    # which only sets a flag (common/stop.py) read between slices of the spin
+    # whose thread completes it too (no rclpy call in a signal handler: common/stop.py)
     done = getattr(node, "done", None) or Future()
+    stop.on_stop(lambda: done.done() or done.set_result(None))
     # WMR_EXECUTOR=single selects the SingleThreadedExecutor (for comparisons in bench/)
     executor = make_executor(os.environ.get("WMR_EXECUTOR", executor_kind))
     # The objects built so far live as long as the node: keep the cyclic GC off them, so its
@@ -221,6 +222,8 @@ def run_node(
         else:
             while not stop.requested and not done.done() and rclpy.ok():
                 executor.spin_until_future_complete(done, timeout_sec=STOP_POLL_S)
+            for timer in list(node.timers):  # the flood of a timer it cannot keep ends here
+                timer.cancel()
             _drain(executor, node, drain)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.lockstep import RunPart
+from wmr_controller.nodes.lockstep import RunRole
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import path_from_poses, status_fields
@@ -47,14 +47,14 @@ class NavClientNode(Node):
         self.exit_code = 0
         self.done = Future()
         self._awaiting = None  # lockstep: the stamp of a plan not answered yet
-        self.run = RunPart(
+        self.role = RunRole(
             self,
             v,
             lambda: self._awaiting is None,
             (self.plan_pub,),
             allow_at_start=lambda: -1,  # t = 0 is a plan's sample: not before it is sent
         )
-        self.lockstep = self.run.lockstep
+        self.lockstep = self.role.lockstep
         self.get_logger().info(
             f"{v['source']}: {len(self.core.poses)} poses, mode {v['mode']} every {v['period']} s"
         )
@@ -64,7 +64,7 @@ class NavClientNode(Node):
         robot = robot_from_odometry(p.x, p.y, (o.x, o.y, o.z, o.w), tw.linear.x, tw.angular.z)
         stamp = stamp_to_ns(msg.header.stamp)
         if robot is not None or self.lockstep is None:  # lockstep: a usable sample only
-            self.run.robot_time(stamp)
+            self.role.robot_time(stamp)
         if robot is None:
             self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
             self._allow(stamp)

@@ -30,7 +30,7 @@ from wmr_controller.common import topics
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameters
-from wmr_controller.nodes.lockstep import RunPart
+from wmr_controller.nodes.lockstep import RunRole
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
@@ -83,8 +83,8 @@ class PathPublisherNode(Node):
         self.done = Future()  # completes when a lockstep run cannot go on
         publishers = (self.traj_pub, self.path_pub, self.status_pub)
         # lockstep: not even t = 0 is allowed before its /odom is handled
-        self.run = RunPart(self, v, lambda: True, publishers, self._matched, lambda: -1)
-        self.lockstep = self.run.lockstep
+        self.role = RunRole(self, v, lambda: True, publishers, self._matched, lambda: -1)
+        self.lockstep = self.role.lockstep
         self._do([DISPLAY, *self.core.window(self._now_ns())])
         # lockstep: each window is due at a robot time, published as the /odom of that time is
         # handled (a timer on /clock can fire late under load, and the plant would wait for it)
@@ -98,7 +98,7 @@ class PathPublisherNode(Node):
         )
 
     def _now_ns(self) -> int:
-        return self.run.now_ns()
+        return self.role.now_ns()
 
     def _matched(self) -> bool:
         """Ready for t = 0: the plant's odometry seen, our windows matched to a reader."""
@@ -170,7 +170,7 @@ class PathPublisherNode(Node):
                 self.warnings.warn("bad_odometry", text)
         if robot is not None:
             self.robot = robot
-            self.run.robot_time(stamp)  # lockstep: the node's clock is the sample's robot time
+            self.role.robot_time(stamp)  # lockstep: the node's clock is the sample's robot time
             self._do(self.core.odometry(stamp, self._now_ns()))
             self._handle(self.plans.check(self._now_ns(), robot))
         if stamp is not None:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-from dataclasses import fields
+from dataclasses import fields, replace
 
-from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD, NS
+from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import (
     NodeSpec,
@@ -17,6 +17,7 @@ from wmr_controller.common.params import (
     string,
 )
 from wmr_controller.common.topics import MAX_WINDOW_POINTS
+from wmr_controller.laws.base import SAMPLE_PERIOD
 from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
@@ -307,13 +308,9 @@ PATH_LAG_SAMPLES = 100
 def path_spec() -> NodeSpec:
     params = [
         choice("trajectory.type", "figure_eight", TRAJECTORY_TYPES, "Analytic reference", True),
-        double(
-            "sample_period",
-            DEFAULT_SAMPLE_PERIOD,
-            "Sample period T: the time between reference points (the controller's T)",
-            "s",
-            1e-4,
-            10.0,
+        replace(
+            SAMPLE_PERIOD,
+            description="Sample period T: the time between reference points (the controller's T)",
             read_only=True,
         ),
         double("horizon", 2.0, "Look-ahead of each window", "s", 0.01, 3600.0),
