@@ -4,8 +4,10 @@
 # `ros2 run wmr_controller <exe> --ros-args --params-file ...` (or, with no ros2 CLI, the very
 # same executables from the colcon install prefix). The run ends when the plant reaches the
 # duration, when a node fails (one line names it and the robot time, with the tail of its
-# log), or on Ctrl-C; then the bag is closed (and repaired if the recorder did not close it)
-# and the tracking metrics of what ran are printed. Exit 0 only when the run completed.
+# log), or on Ctrl-C, SIGTERM or SIGHUP (the terminal closed); then the bag is closed (and
+# repaired if the recorder did not close it) and the tracking metrics of what ran are printed.
+# A second signal while it stops still stops the nodes in order (the bag closed), then prints
+# one line instead of the report. Exit 0 only when the run completed.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
@@ -73,8 +75,9 @@ trap '[[ -n $report_pid ]] && kill "$report_pid" 2>/dev/null; rm -rf "$staging"'
 # the report's process first: its imports (matplotlib, ~0.7 s of CPU) take the core that
 # scenario_params leaves idle rather than the nodes' start (docs/performance.md, Round 8); it
 # waits for the run's status and learns the run's folder from the link $staging/run
-nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
-  --when-ready "$staging/.run_status" &
+# (SIGHUP ignored: a closed terminal hangs up the whole group, and the report must still run)
+(trap '' HUP; exec nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
+  --when-ready "$staging/.run_status") &
 report_pid=$!
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $record -eq 1 ]] && extra+=(--recording)
@@ -166,12 +169,38 @@ report() {  # the verdict, the metrics of what ran, the bag (repaired if need be
   report_pid=""
   return $rc
 }
-interrupted() {
-  trap - INT TERM
-  echo "run_closed_loop: interrupted; stopping the nodes" >&2
-  stop_all; collect; report interrupted; exit 130
+# ---- the end's signals -----------------------------------------------------------------------
+# The first SIGINT, SIGTERM or SIGHUP stops the run: the nodes in order, the verdict, the
+# report, exit 130. One more while the run ends (stopping, or reporting): the nodes still stop
+# in order (the recorder closes its bag) and the report is cut short for one line saying what
+# ran. SIGPIPE is ignored from then on: with the terminal gone a failed write must not end the
+# script before the bag is closed.
+hurried=0
+hurry() {
+  hurried=1
+  echo "run_closed_loop: already stopping: the nodes stop in order, the bag is closed; no report" >&2
 }
-trap interrupted INT TERM
+finish() {  # finish STATUS: the report, or (hurried) one line; returns the exit code
+  local pid=$report_pid rc=130
+  [[ $hurried -eq 0 ]] && { report "$1"; rc=$?; }
+  [[ $hurried -eq 0 ]] && return $rc
+  [[ -n $pid ]] && kill "$pid" 2>/dev/null
+  report_pid=""
+  local bag="no bag (--no-record)"
+  if [[ -d "$output/bag" ]]; then
+    bag="the bag $output/bag is closed"
+    [[ " ${codes[*]} " != *" recorder=0 "* ]] && bag="the bag $output/bag is not closed (bag_reindex repairs it)"
+  fi
+  echo "run_closed_loop: $1, report skipped (stopped twice): ${codes[*]}; $bag"
+  return 130
+}
+ending() { trap hurry INT TERM HUP; trap '' PIPE; }
+interrupted() {
+  ending
+  echo "run_closed_loop: interrupted; stopping the nodes" >&2
+  stop_all; collect; finish interrupted; exit 130
+}
+trap interrupted INT TERM HUP
 
 sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
 [[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}"
@@ -186,5 +215,6 @@ wait -n -p ended "${pids[@]}" 2>/dev/null; ended_code=$?
 for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$i]}; done
 status=completed
 [[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"
+ending
 stop_all; collect
-report "$status"
+finish "$status"
