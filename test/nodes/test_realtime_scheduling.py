@@ -5,7 +5,6 @@ the loop): every thread on those CPUs."""
 
 import os
 import shutil
-import tempfile
 import time
 
 import pytest
@@ -36,30 +35,48 @@ def test_granted_priority_reaches_every_thread(processes):
     assert "VmLck:" in status and int(status.split("VmLck:")[1].split()[0]) > 0
 
 
+CAP_IPC_LOCK, CAP_SYS_NICE = 14, 23  # <linux/capability.h>
+
+
+def effective_caps(pid="self") -> int:
+    status = open(f"/proc/{pid}/status").read()
+    return int(status.split("CapEff:")[1].split()[0], 16)
+
+
+def without_scheduling_privileges() -> tuple[str, ...]:
+    """A command prefix that runs a node without what SCHED_FIFO and mlockall need: no
+    CAP_SYS_NICE nor CAP_IPC_LOCK (dropped from the bounding and inheritable sets when this
+    process has them, as root does), RLIMIT_RTPRIO and RLIMIT_MEMLOCK 0. The node keeps its
+    user, so it reads any checkout this process can (a clone in a folder of mode 0700: another
+    user could not even open the executable)."""
+    if shutil.which("prlimit") is None:
+        pytest.skip("needs prlimit (util-linux) to run the node with RLIMIT_RTPRIO 0")
+    prefix = ("prlimit", "--rtprio=0", "--memlock=0", "--")
+    if effective_caps() & (1 << CAP_SYS_NICE | 1 << CAP_IPC_LOCK):
+        if shutil.which("setpriv") is None:
+            pytest.skip("this process has CAP_SYS_NICE: needs setpriv to run the node without")
+        drop = "-sys_nice,-ipc_lock"
+        prefix = ("setpriv", f"--bounding-set={drop}", f"--inh-caps={drop}", *prefix)
+    return prefix
+
+
 @pytest.mark.timeout(120)
 def test_refused_priority_is_one_warning_and_the_node_runs_on(processes):
-    if os.geteuid() != 0 or shutil.which("setpriv") is None:
-        pytest.skip("needs root and setpriv to run the node without CAP_SYS_NICE")
-    home = tempfile.mkdtemp(prefix="wmr_nobody_")  # where the unprivileged node may write
-    os.chmod(home, 0o777)
-    env = dict(processes.env, HOME=home, ROS_LOG_DIR=home)
-    prefix = ("setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "--inh-caps=-all")
     proc = processes.start(
         "ct_controller",
         "-p",
         "thread_priority:=10",
         "-p",
         "lock_memory:=true",
-        prefix=prefix,
-        env=env,
+        prefix=without_scheduling_privileges(),
     )
     log = wait_for_log(processes.logs["ct_controller"], "lock_memory not applied")
+    assert not effective_caps(proc.pid) & (1 << CAP_SYS_NICE | 1 << CAP_IPC_LOCK)  # the premise
     assert log.count("thread_priority 10 not applied") == 1
     assert "zero torque" in wait_for_log(processes.logs["ct_controller"], "zero torque")
     assert proc.poll() is None  # still running, normally scheduled
     threads = os.listdir(f"/proc/{proc.pid}/task")
     assert all(os.sched_getscheduler(int(t)) == os.SCHED_OTHER for t in threads)
-    shutil.rmtree(home, ignore_errors=True)
 
 
 @pytest.mark.timeout(120)
