@@ -62,9 +62,10 @@ def plant_spec() -> NodeSpec:
             "command_stamps",
             True,
             "Realtime and fast: a command stamped by its source (ct_controller's label "
-            "<node>@<t ns>) is refused when older than command_timeout on arrival or not newer "
-            "than that source's last one; false when the controller's clock is not the plant's "
-            "(another machine, clocks not synchronized)",
+            "<node>@<t ns>/<T ns>) is refused when older than command_timeout on arrival or not "
+            "newer than that source's last one (fast: or not at one of the plant's sample "
+            "instants); false when the controller's clock is not the plant's (another machine, "
+            "clocks not synchronized)",
         ),
         double("duration", 0.0, "Stop after this much robot time, 0 for never", "s", 0.0, 1e7),
         integer_param(

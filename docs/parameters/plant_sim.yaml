@@ -50,9 +50,10 @@ plant_sim:
     type: bool
     default_value: true
     description: 'Realtime and fast: a command stamped by its source (ct_controller''s
-      label <node>@<t ns>) is refused when older than command_timeout on arrival or
-      not newer than that source''s last one; false when the controller''s clock is
-      not the plant''s (another machine, clocks not synchronized)'
+      label <node>@<t ns>/<T ns>) is refused when older than command_timeout on arrival
+      or not newer than that source''s last one (fast: or not at one of the plant''s
+      sample instants); false when the controller''s clock is not the plant''s (another
+      machine, clocks not synchronized)'
   duration:
     type: double
     default_value: 0.0

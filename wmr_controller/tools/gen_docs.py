@@ -68,8 +68,11 @@ Message conventions:
   `linear.x = v`, `linear.y = cg_offset * omega` (the CG is ahead of the axle), `angular.z = omega`.
 - `/wheel_effort_controller/commands`: `[left, right]` wheel torques in N m, the ros2_control
   `JointGroupEffortController` convention; `ct_controller` labels each
-  (`layout.dim[0].label = "ct_controller@<t_k ns>"`, its sample instant), which `plant_sim`
-  reads as its stamp (lockstep: the sample it answers; realtime and fast: `command_stamps`).
+  (`layout.dim[0].label = "ct_controller@<t_k ns>/<T ns>"`, its sample instant and its sample
+  period; `/<T ns>` may be left out), which `plant_sim` reads as its stamp (lockstep: the
+  sample it answers; realtime and fast: `command_stamps`). In realtime and fast `plant_sim`
+  refuses, with a warning naming both periods, a command labelled with a sample period other
+  than its own `sample_period`, and in fast one whose instant is not one of its samples.
 - `/tracking_error`: stamped with the instant the error is for: the sample instant, or, with
   `prediction.enabled` (timer trigger), the instant the sample's command acts (t_k +
   `prediction.actuation_latency`); `name = [x, y, theta]`, `position` = e = q_d - q (heading
