@@ -75,8 +75,9 @@ trap '[[ -n $report_pid ]] && kill "$report_pid" 2>/dev/null; rm -rf "$staging"'
 # the report's process first: its imports (matplotlib, ~0.7 s of CPU) take the core that
 # scenario_params leaves idle rather than the nodes' start (docs/performance.md, Round 8); it
 # waits for the run's status and learns the run's folder from the link $staging/run
-# (SIGHUP ignored: a closed terminal hangs up the whole group, and the report must still run)
-(trap '' HUP; exec nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
+# (SIGHUP ignored too: a closed terminal hangs up the whole group, and the report must still
+# run; a `trap` in the subshell resets what bash ignores for a background job: named again)
+(trap '' INT QUIT HUP; exec nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
   --when-ready "$staging/.run_status") &
 report_pid=$!
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
