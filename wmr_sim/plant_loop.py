@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from wmr_controller.common import topics
 from wmr_controller.common.angles import yaw_quaternion
@@ -44,8 +45,7 @@ START = "start"  # robot time may start now (watch_start)
 TWO_SOURCES_S = 1.0  # s: commands from two sources within this are "at once"
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):  # a tuple: one is built at every sample
     """The robot at robot time ``t_ns``, as /odom, /clock and /joint_states carry it."""
 
     t_ns: int
@@ -54,8 +54,7 @@ class Sample:
     twist: tuple  # (vx, vy, wz) of the CG in base_link (DiffDriveModel.body_twist)
 
 
-@dataclass(frozen=True)
-class Note:
+class Note(NamedTuple):
     """A warning for the node's ThrottledWarnings: its kind, text and cause."""
 
     kind: str
@@ -63,8 +62,7 @@ class Note:
     cause: str | None = None
 
 
-@dataclass(frozen=True)
-class End:
+class End(NamedTuple):
     """The run is over: ``result`` the robot time it ended at (None: it failed) and the
     report's lines, (level, text) with level ``info``, ``warning`` or ``error``."""
 
