@@ -154,7 +154,7 @@ def test_the_native_exit_timers_event_has_the_kernels_size():
     assert ctypes.sizeof(_SigEvent) == 64
 
 
-FLOOD = """
+FLOOD = r"""
 import os, signal, threading, time
 import rclpy
 from rclpy.experimental import EventsExecutor
@@ -173,12 +173,13 @@ executor = EventsExecutor()
 executor.add_node(node)
 done = Future()
 stop.on_stop(lambda: done.set_result(None))
-stop.on_stop(lambda: print("second action", flush=True))
+stop.on_stop(lambda: os.write(1, b"second action\n"))  # one write: no interleaving
 threading.Timer(1.0, os.kill, (os.getpid(), signal.{signal})).start()
 start = time.monotonic()
 executor.spin_until_future_complete(done, timeout_sec=0.05)
-print(f"returned {{time.monotonic() - start:.3f}}", stop.signum == signal.{signal}, flush=True)
-stop.on_stop(lambda: print("after the stop: at once", flush=True))
+seconds = time.monotonic() - start
+os.write(1, f"returned {{seconds:.3f}} {{stop.signum == signal.{signal}}}\n".encode())
+stop.on_stop(lambda: os.write(1, b"after the stop: at once\n"))
 os._exit(0)
 """
 

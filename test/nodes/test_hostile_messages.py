@@ -454,7 +454,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
     )
     node.traj_pub, node.path_pub = Recorded(JointTrajectory), Recorded(Path)
     node.warnings.logger, node.status_pub = Recorded(), Recorded()
-    node._publish_window()
+    node._on_timer()  # the republish timer
     counts = {"refused": 0, "plans": 0}
     coordinate = st.one_of(
         *[st.floats(-1.0, 1.0)] * 4,
@@ -494,7 +494,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
             if kind == "tick":
                 now += arg
                 set_clock(node, now)
-                node._publish_window()
+                node._on_timer()  # the republish timer
             elif kind == "odom":
                 msg = Odometry()
                 msg.header.stamp = stamp_msg(("offset", 0), now)
