@@ -24,6 +24,8 @@ from mcap.reader import make_reader  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
+from wmr_controller.tools.scenario_params import RUN_CHUNK_SIZE  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "run_closed_loop.sh"
 SCENARIO = REPO / "config" / "controllers" / "figure_eight_backstepping_ct.yaml"
@@ -41,6 +43,18 @@ def node_pid(output: Path, name: str) -> int:
     ).stdout.split()
     assert len(found) == 1, (name, found)
     return int(found[0])
+
+
+def bag_has_a_chunk(folder: Path, timeout: float) -> bool:
+    """Wait until the bag's MCAP file holds at least one finished chunk (more bytes than the
+    recorder's chunk size: the file's header and metadata are far smaller)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        files = list(folder.glob("*.mcap"))
+        if files and files[0].stat().st_size > RUN_CHUNK_SIZE:
+            return True
+        time.sleep(0.1)
+    return False
 
 
 def robot_time_reaches(domain: int, seconds: float, timeout: float) -> bool:
@@ -75,6 +89,10 @@ def test_a_dead_or_stalled_participant_ends_the_run_named(tmp_path, victim, how)
     run = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert robot_time_reaches(domain, 2, 90.0), "the run never got going"
+        # the bag's first chunk is on disk before the kill: the recorder may lag robot time by
+        # lockstep.recorder_lag samples (2 s here), and a chunk it has not finished is what a
+        # SIGKILL loses (under load, at t = 2 s it had once written none)
+        assert bag_has_a_chunk(output / "bag", 60.0), "the recorder wrote no chunk"
         pid = node_pid(output, victim)
         os.kill(pid, getattr(signal, how))
         faulted = time.monotonic()
