@@ -119,6 +119,7 @@ setup(
             "recorder = wmr_controller.nodes.recorder_node:main",
             "player = wmr_controller.nodes.player_node:main",
             "bag_report = wmr_controller.tools.bag_report:main",
+            "identify = wmr_controller.tools.identify:main",
             "lossy_link = wmr_controller.nodes.link_node:main",
             "replay_check = wmr_controller.tools.replay_check:main",
             "foxglove_bridge = wmr_controller.nodes.foxglove_bridge_node:main",

@@ -15,6 +15,7 @@ path_publisher:
           - figure_eight
           - waypoints
           - hold
+          - excitation
     c:
       type: double
       default_value: 0.5
@@ -118,6 +119,16 @@ path_publisher:
       validation:
         fixed_size<>:
         - 3
+    modulation:
+      type: double
+      default_value: 0.6
+      description: 'Trajectory: excitation: speed swing eps, speed x (1 +- eps)'
+      read_only: true
+    modulation_period:
+      type: double
+      default_value: 7.3
+      description: 'Trajectory: excitation: period of the speed swing [s]'
+      read_only: true
   point_spacing:
     type: double
     default_value: 0.02

@@ -5,6 +5,7 @@ from __future__ import annotations
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.numbers import number
 from wmr_controller.reference.base import Trajectory
+from wmr_controller.reference.excitation import Excitation
 from wmr_controller.reference.flat import Circle, FigureEight, StraightLine
 from wmr_controller.reference.paper import Hold, Linear, Quadratic, Sinusoid
 from wmr_controller.reference.waypoint_trajectory import WaypointTrajectory
@@ -26,6 +27,11 @@ _SPECS = {  # type: (class, {key: default}, takes cg_offset)
         True,
     ),
     "hold": (Hold, {"pose": _REQUIRED}, False),
+    "excitation": (
+        Excitation,
+        {"size": _REQUIRED, "peak_speed": _REQUIRED, "modulation": 0.6, "modulation_period": 7.3},
+        True,
+    ),
 }
 
 
@@ -49,6 +55,8 @@ TRAJECTORY_KEYS = {
     "max_speed": ("number", "m/s", "waypoints speed limit", 0.5),
     "max_acceleration": ("number", "m/s^2", "waypoints acceleration limit", 0.5),
     "pose": ("pose", "m, m, rad", "hold: the pose held at rest", [0.0, 0.0, 0.0]),
+    "modulation": ("number", "", "excitation: speed swing eps, speed x (1 +- eps)", 0.6),
+    "modulation_period": ("number", "s", "excitation: period of the speed swing", 7.3),
 }
 
 
