@@ -10,6 +10,7 @@ ct_controller:
         - pd_digital
         - point_ct
         - backstepping_ct
+        - adaptive_ct
   sample_period:
     type: double
     default_value: 0.02
@@ -279,6 +280,175 @@ ct_controller:
         bounds<>:
         - 0.0
         - 1000.0
+    feasibility_tol:
+      type: double
+      default_value: 0.001
+      description: Lateral axle speed |A(q_d) dq_d| above which the reference is projected
+        [m/s]
+      validation:
+        bounds<>:
+        - 1.0e-09
+        - 10.0
+    hold_speed:
+      type: double
+      default_value: 0.001
+      description: 'CG on the axle: below this reference speed the projected heading
+        is held [m/s]'
+      validation:
+        bounds<>:
+        - 0.0
+        - 10.0
+  adaptive_ct:
+    k_x:
+      type: double
+      default_value: 4.0
+      description: Along-track gain of the kinematic law [1/s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    k_y:
+      type: double
+      default_value: 49.0
+      description: Cross-track gain of the kinematic law [1/m^2]
+      validation:
+        bounds<>:
+        - 0.0
+        - 10000.0
+    k_theta:
+      type: double
+      default_value: 14.0
+      description: Heading gain of the kinematic law [1/m]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    k_v:
+      type: double
+      default_value: 15.0
+      description: Forward-speed loop gain [1/s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    k_omega:
+      type: double
+      default_value: 15.0
+      description: Yaw-rate loop gain [1/s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    gamma_reduced_mass:
+      type: double
+      default_value: 0.0
+      description: Gradient adaptation gain of m_v (relative to its model value) [1/s]
+      validation:
+        bounds<>:
+        - 0
+        - 1000000.0
+    gamma_mass_cg_offset:
+      type: double
+      default_value: 0.0
+      description: Gradient adaptation gain of m d (relative to m_v) [1/s]
+      validation:
+        bounds<>:
+        - 0
+        - 1000000.0
+    gamma_wheel_viscous_friction:
+      type: double
+      default_value: 0.0
+      description: Gradient adaptation gain of c (relative to its model value) [1/s]
+      validation:
+        bounds<>:
+        - 0
+        - 1000000.0
+    gamma_reduced_inertia:
+      type: double
+      default_value: 0.0
+      description: Gradient adaptation gain of I_w (relative to its model value) [1/s]
+      validation:
+        bounds<>:
+        - 0
+        - 1000000.0
+    window:
+      type: double
+      default_value: 1.0
+      description: Window of the prediction-error term (AD4) [s]
+      validation:
+        bounds<>:
+        - 0.05
+        - 60.0
+    covariance:
+      type: double
+      default_value: 100.0
+      description: 'Initial standard deviation of AD4''s estimate, relative to each
+        parameter''s scale (large: the model''s theta_0 is a weak prior)'
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000000.0
+    forgetting:
+      type: double
+      default_value: 1.0
+      description: 'Forgetting factor of AD4 per window (1: none)'
+      validation:
+        bounds<>:
+        - 0.5
+        - 1.0
+    robust:
+      type: string
+      default_value: none
+      description: 'Robustness of AD3: none, sigma, dead_zone'
+      validation:
+        one_of<>:
+        - - none
+          - sigma
+          - dead_zone
+    sigma:
+      type: double
+      default_value: 0.01
+      description: sigma-modification leak towards theta_0 [1/s]
+      validation:
+        bounds<>:
+        - 0.0
+        - 1000.0
+    dead_zone:
+      type: double
+      default_value: 0.001
+      description: No AD3 step while hypot(s_v, s_omega) is below
+      validation:
+        bounds<>:
+        - 0
+        - 10
+    min_factor:
+      type: double
+      default_value: 0.25
+      description: m_v, I_w at least this times the model's
+      validation:
+        bounds<>:
+        - 0.001
+        - 1.0
+    max_factor:
+      type: double
+      default_value: 4.0
+      description: m_v, I_w, c at most this times the model's
+      validation:
+        bounds<>:
+        - 1.0
+        - 1000.0
+    max_cg_offset:
+      type: double
+      default_value: 0.5
+      description: '|m d| at most this times the largest m_v [m]'
+      validation:
+        bounds<>:
+        - 0.0
+        - 10.0
+    freeze:
+      type: bool
+      default_value: false
+      description: Hold the estimate (no adaptation)
     feasibility_tol:
       type: double
       default_value: 0.001

@@ -97,7 +97,9 @@ class NonholonomicComputedTorque(LawSpec):
 
     def reference(self, q_d, dq_d, d2q_d, dt):
         """The reference to track: the given one, or its projection once it was infeasible."""
-        feasible = is_feasible(q_d, dq_d, self.model.d, self.feasibility_tol)
+        d = self.axle_offset()
+        self.projector.cg_offset = max(d, 0.0)  # adaptive_ct's d moves with its estimate
+        feasible = is_feasible(q_d, dq_d, d, self.feasibility_tol)
         self.reference_infeasible = not feasible
         if not feasible:
             self.infeasible_reference_seen = self.projecting = True
@@ -121,8 +123,9 @@ class NonholonomicComputedTorque(LawSpec):
         c, s = math.cos(q[2]), math.sin(q[2])
         v, omega = c * dq[0] + s * dq[1], dq[2]
         dv, domega = self.accelerations(q, v, omega, ref, dt)
-        tl, tr = model.inverse_reduced_dynamics(v, omega, dv, domega)  # (ID1), (ID2)
+        tl, tr = self.inverse_dynamics(v, omega, dv, domega)  # (ID1), (ID2)
         tl, tr, saturated = scale_to_limit(tl, tr, model.max_wheel_torque)
+        self.torques_out(tl, tr)
         self.after_output(saturated)
         tau3 = model.input_force_at(c, s, tl, tr)  # B(q) tau: the generalized force applied
         e = (q_d[0] - q[0], q_d[1] - q[1], wrap_angle(q_d[2] - q[2]))
@@ -131,6 +134,17 @@ class NonholonomicComputedTorque(LawSpec):
 
     def accelerations(self, q, v, omega, ref, dt):
         raise NotImplementedError
+
+    def axle_offset(self) -> float:
+        """d: how far the CG (the pose's point) lies ahead of the axle point the law steers."""
+        return self.model.d
+
+    def inverse_dynamics(self, v, omega, dv, domega):
+        """The wheel torques for [dv, domega] (ID1, ID2) with the controller's model."""
+        return self.model.inverse_reduced_dynamics(v, omega, dv, domega)
+
+    def torques_out(self, tau_left: float, tau_right: float) -> None:
+        """Hook: the torques this sample commands (held until the next)."""
 
     def after_output(self, saturated: bool) -> None:
         """Hook for anti-windup."""
@@ -214,8 +228,14 @@ class BacksteppingComputedTorque(NonholonomicComputedTorque):
     )
 
     def accelerations(self, q, v, omega, ref, dt):
+        v_c, w_c, dv_c, dw_c = self.kinematic(q, v, omega, ref)
+        return dv_c + self.k_v * (v_c - v), dw_c + self.k_omega * (w_c - omega)  # (BS7)
+
+    def kinematic(self, q, v, omega, ref):
+        """(v_c, omega_c, dv_c/dt, domega_c/dt): the kinematic law's command (BS4) and its
+        derivative along the motion (BS6)."""
         (xd, yd, thd), (dxd, dyd, wr), (axd, ayd, dwr) = ref
-        d = self.model.d
+        d = self.axle_offset()
         c, s = math.cos(q[2]), math.sin(q[2])
         cd, sd = math.cos(thd), math.sin(thd)
         # (BS1) the reference's axle point A_d = C_d - d h_d, its velocity and acceleration
@@ -236,4 +256,4 @@ class BacksteppingComputedTorque(NonholonomicComputedTorque):
         de3 = wr - omega
         dv_c = dvr * ce - vr * se * de3 + kx * de1  # (BS6)
         dw_c = dwr + dvr * (ky * e2 + svr * kth * se) + vr * ky * de2 + avr * kth * ce * de3
-        return dv_c + self.k_v * (v_c - v), dw_c + self.k_omega * (w_c - omega)  # (BS7)
+        return v_c, w_c, dv_c, dw_c

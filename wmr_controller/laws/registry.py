@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.laws import nonholonomic, paper
+from wmr_controller.laws import adaptive, nonholonomic, paper
 from wmr_controller.model.dynamics import DiffDriveModel
 
 LAW_TYPES = {
@@ -13,6 +13,7 @@ LAW_TYPES = {
     "pd_digital": paper.PdDigitalComputedTorque,
     "point_ct": nonholonomic.PointComputedTorque,
     "backstepping_ct": nonholonomic.BacksteppingComputedTorque,
+    "adaptive_ct": adaptive.AdaptiveComputedTorque,
 }
 
 

@@ -1,0 +1,127 @@
+"""adaptive_ct (laws/adaptive.py) on the altered Bearcat III of issue 34, starting from the
+nominal model: against backstepping_ct given the nominal and the plant's own file."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from wmr_controller.laws.registry import make_law
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.identification import THETA_NAMES, reduced_parameters
+from wmr_controller.sim.closed_loop import simulate
+from wmr_controller.sim.scenario import load_scenario
+
+FIGURE = load_scenario("figure_eight_backstepping_ct")
+PLANT = load_scenario("config/identification/excitation.yaml").plant  # the altered robot
+NOMINAL = FIGURE.plant
+
+
+def run(kind, model, duration, scenario=FIGURE, record=None, **settings):
+    """The scenario's loop on the altered plant; ``record``: {t: theta_hat} at whole 100 s."""
+    controller = dict(scenario.controller, type=kind, **settings)
+    sc = replace(scenario, plant=PLANT, controller_robot=model, controller=controller)
+    law, trajectory = sc.law(), sc.trajectory()
+    if record is not None:
+        inner, step = law.law if hasattr(law, "law") else law, [0]
+
+        def after_output(saturated, original=inner.after_output):
+            original(saturated)
+            step[0] += 1
+            if step[0] % 5000 == 0:  # every 100 s of 20 ms samples
+                record[step[0] * 0.02] = inner.theta.copy()
+
+        inner.after_output = after_output
+    result = simulate(
+        DiffDriveModel(PLANT), law, trajectory, duration, sc.integration_step,
+        sc.start_state(trajectory), disturbance=sc.disturbance,
+    )  # fmt: skip
+    return law, result
+
+
+def rms_from(result, start):
+    samples = result.error[::20][result.t[::20] >= start]
+    return float(np.sqrt(np.mean(samples[:, 0] ** 2 + samples[:, 1] ** 2)))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {
+        "nominal": run("backstepping_ct", NOMINAL, 90.0)[1],
+        "true": run("backstepping_ct", PLANT, 90.0)[1],
+        "adaptive": run("adaptive_ct", NOMINAL, 90.0),
+    }
+
+
+def test_adaptive_beats_the_nominal_model_50_times_from_20_s(runs):
+    assert rms_from(runs["adaptive"][1], 20.0) * 50.0 <= rms_from(runs["nominal"], 20.0)
+
+
+def test_adaptive_within_3_times_the_true_model_from_60_s(runs):
+    assert rms_from(runs["adaptive"][1], 60.0) <= 3.0 * rms_from(runs["true"], 60.0)
+
+
+def test_the_estimate_converges_to_the_plant(runs):
+    law, _ = runs["adaptive"]
+    truth = reduced_parameters(PLANT)
+    assert np.all(np.abs(law.theta / truth - 1.0) < 0.01), law.theta / truth
+    assert law.axle_offset() == pytest.approx(PLANT.cg_offset, abs=1e-3)
+
+
+def test_frozen_it_is_backstepping_ct():
+    """freeze: theta stays the model's; the torques are backstepping_ct's (AD1 is ID1-ID2)."""
+    frozen, a = run("adaptive_ct", NOMINAL, 5.0, freeze=True)
+    _, b = run("backstepping_ct", NOMINAL, 5.0)
+    assert np.array_equal(frozen.theta, frozen.theta_0)
+    assert np.allclose(a.tau_wheels, b.tau_wheels, rtol=0, atol=1e-9)
+
+
+def test_the_projection_keeps_absurd_data_in_the_physical_box():
+    law = make_law({"type": "adaptive_ct", "sample_period": 0.02}, DiffDriveModel(NOMINAL))
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        q, dq = rng.normal(0, 5, 3), rng.normal(0, 50, 3)
+        law.compute(q, dq, rng.normal(0, 5, 3), rng.normal(0, 50, 3), rng.normal(0, 500, 3), 0.02)
+        assert np.all(law.theta >= law.lower) and np.all(law.theta <= law.upper)
+    assert law.theta[0] > 0 and law.theta[3] > 0 and law.theta[2] >= 0
+
+
+def noisy_disturbed():
+    """Noisy odometry (1 mm, 1 mrad, 1 cm/s) and a constant disturbance force of 5 N."""
+    return replace(
+        FIGURE,
+        measurement_noise={"std": [1e-3, 1e-3, 1e-3, 1e-2, 1e-2, 1e-2], "seed": 7},
+        disturbance=(5.0, 0.0, 0.0),
+    )
+
+
+def test_no_drift_over_ten_minutes_with_noise_and_a_disturbance():
+    """The default (prediction-error adaptation, AD4): over 600 s the estimate stays in its
+    box and does not drift (its change over the last 5 minutes is a small part of its change
+    from the model's), and the tracking error does not grow."""
+    estimates = {}
+    law, result = run("adaptive_ct", NOMINAL, 600.0, noisy_disturbed(), record=estimates)
+    assert np.all(law.theta >= law.lower) and np.all(law.theta <= law.upper)
+    relative = {t: theta / law.theta_0 for t, theta in estimates.items()}
+    moved = np.abs(relative[300.0] - 1.0)
+    drift = np.abs(relative[600.0] - relative[300.0])
+    assert np.all(drift <= 0.05 * moved + 0.005), (moved, drift)
+    late, later = rms_between(result, 300, 450), rms_between(result, 450, 600)
+    assert later < 1.5 * late + 1e-4  # no growth
+    assert rms_from(result, 60.0) < 0.02  # within 2 cm of the reference
+
+
+@pytest.mark.parametrize("robust", ["sigma", "dead_zone"])
+def test_the_gradient_term_stays_bounded_with_noise(robust):
+    """With the tracking-error gradient (AD3) on, noise and the disturbance bias it; the
+    projection keeps the estimate in its physical box and the tracking error bounded."""
+    gains = {f"gamma_{n}": 0.1 for n in THETA_NAMES}
+    law, result = run("adaptive_ct", NOMINAL, 300.0, noisy_disturbed(), robust=robust, **gains)
+    assert np.all(law.theta >= law.lower) and np.all(law.theta <= law.upper)
+    assert rms_from(result, 60.0) < 0.05
+
+
+def rms_between(result, start, end):
+    t = result.t[::20]
+    samples = result.error[::20][(t >= start) & (t < end)]
+    return float(np.sqrt(np.mean(samples[:, 0] ** 2 + samples[:, 1] ** 2)))
