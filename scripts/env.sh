@@ -20,6 +20,18 @@ _wmr_site="$_wmr_root/install/wmr_controller/lib/python3.11/site-packages"
 case ":${PYTHONPATH:-}:" in *":$_wmr_site:"*) ;; *)
   export PYTHONPATH="$_wmr_site${PYTHONPATH:+:$PYTHONPATH}" ;;
 esac
+# The nav2_msgs interfaces scripts/setup.sh built from interfaces/nav2_msgs (FollowPath,
+# SpeedLimit): their libraries, Python modules and share/ (what its colcon setup would add).
+_wmr_nav2="$_wmr_root/install/nav2_msgs"
+case ":$AMENT_PREFIX_PATH:" in *":$_wmr_nav2:"*) ;; *)
+  export AMENT_PREFIX_PATH="$_wmr_nav2:$AMENT_PREFIX_PATH" ;;
+esac
+case ":${LD_LIBRARY_PATH:-}:" in *":$_wmr_nav2/lib:"*) ;; *)
+  export LD_LIBRARY_PATH="$_wmr_nav2/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" ;;
+esac
+case ":$PYTHONPATH:" in *":$_wmr_nav2/lib/python3.11/site-packages:"*) ;; *)
+  export PYTHONPATH="$_wmr_nav2/lib/python3.11/site-packages:$PYTHONPATH" ;;
+esac
 # Every participant started from here (nodes, tests, tools) announces itself every 0.25 s, not
 # Fast DDS's 3 s: a new or restarted node is discovered at once (config/fastdds_profile.xml).
 if [[ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]]; then
@@ -28,4 +40,4 @@ fi
 if [[ ! -d "$_wmr_exe" && -z "${WMR_ENV_QUIET:-}" ]]; then
   echo "env.sh: no build at $_wmr_exe yet: run bash \"$_wmr_root/scripts/setup.sh\"" >&2
 fi
-unset _wmr_root _wmr_exe _wmr_site
+unset _wmr_root _wmr_exe _wmr_site _wmr_nav2

@@ -21,8 +21,63 @@ cd "$ROOT"
 PYTHON="${PYTHON:-python3.11}"
 command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
 
+# ---- nav2_msgs: the system's when one is installed, else ours (interfaces/nav2_msgs) ------
+# A nav2_msgs package on AMENT_PREFIX_PATH outside this repository's install/ (a system ROS 2
+# with Nav2): its path, else nothing.
+system_nav2_msgs() {
+  local prefix
+  local IFS=:
+  for prefix in ${AMENT_PREFIX_PATH:-}; do
+    [[ $prefix == "$ROOT/install/"* ]] && continue
+    if [[ -f $prefix/share/nav2_msgs/package.xml ]]; then
+      echo "$prefix"
+      return 0
+    fi
+  done
+  return 1
+}
+# The wheels' CMake export files name the include dirs of the machine that built them
+# (/opt/python/cp311-cp311/...): point them at this venv's Python and numpy. Idempotent.
+repoint_wheel_includes() {
+  local py_inc np_inc
+  py_inc="$(python -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
+  np_inc="$(python -c 'import numpy; print(numpy.get_include())')"
+  if [[ ! -f $py_inc/Python.h ]]; then
+    echo "setup: building nav2_msgs needs the Python 3.11 headers, no Python.h in $py_inc" \
+      "(Debian/Ubuntu: apt-get install python3.11-dev)" >&2
+    exit 1
+  fi
+  { grep -rlZF --include='*.cmake' /opt/python/cp311-cp311/ "$VIRTUAL_ENV/share" || true; } |
+    xargs -0 -r sed -i -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g" \
+      -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g"
+}
+# colcon builds interfaces/nav2_msgs into install/nav2_msgs (~30 s) when one of its files or
+# the pinned requirements changed (stamp: names, sizes, mtimes), else nothing (~10 ms).
+# "system": a system ROS 2 is sourced, and its own nav2_msgs (Nav2) is used when it has one;
+# "venv": the wheels' ROS 2 (Python 3.11), for which only a build against them can do.
+build_nav2_msgs() {
+  local found stamp want
+  if [[ $1 == system ]] && found="$(system_nav2_msgs)"; then
+    echo "setup: nav2_msgs from $found (not building interfaces/nav2_msgs)"
+    return 0
+  fi
+  stamp=install/.nav2_msgs_sources.sha
+  want="$(find interfaces/nav2_msgs -type f -printf '%p %s %T@\n' | sort | cat - requirements.txt |
+    sha256sum)"
+  if [[ -f $stamp && "$(cat "$stamp")" == "$want" && -f install/nav2_msgs/share/nav2_msgs/package.xml ]]; then
+    return 0
+  fi
+  rm -f "$stamp"
+  [[ $1 == venv ]] && repoint_wheel_includes
+  echo "setup: building the nav2_msgs interfaces (interfaces/nav2_msgs, about 30 s)"
+  colcon build --packages-select nav2_msgs --base-paths interfaces >/dev/null 2>build_nav2_msgs.log ||
+    { cat build_nav2_msgs.log >&2; echo "setup: colcon build of nav2_msgs failed (see build_nav2_msgs.log)" >&2; exit 1; }
+  echo "$want" >"$stamp"
+}
+
 if [[ -n "${ROS_DISTRO:-}" && "${WMR_USE_SYSTEM_ROS:-0}" == "1" ]]; then
   # A system ROS 2 Jazzy is sourced: build with its colcon, no venv.
+  build_nav2_msgs system
   colcon build --packages-select wmr_controller
   exit 0
 fi
@@ -41,6 +96,7 @@ fi
 
 # shellcheck source=scripts/env.sh
 WMR_ENV_QUIET=1 source scripts/env.sh
+build_nav2_msgs venv
 # colcon's generated local_setup scripts expand the interpreter's path unquoted: quote it, so
 # that `source install/setup.bash` works in a path with spaces too (colcon-core template bug)
 quote_local_setup() {
