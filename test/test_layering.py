@@ -32,6 +32,7 @@ ROS_TOOLS = {
 }
 ROS_PACKAGES = ("rclpy", "rcl_interfaces", "builtin_interfaces", "rosgraph_msgs", "std_msgs")
 ROS_PACKAGES += ("nav_msgs", "sensor_msgs", "geometry_msgs", "trajectory_msgs")
+ROS_PACKAGES += ("nav2_msgs", "lifecycle_msgs", "action_msgs")
 
 
 def modules() -> list[str]:
@@ -143,7 +144,10 @@ def test_start_up_paths_import_no_more_than_they_use(module):
     script = (
         f"import sys, {module}; print(' '.join(sorted({{m.split('.')[0] for m in sys.modules}})))"
     )
-    env = dict(os.environ, PYTHONPATH=str(REPO))
+    # the source tree first, then what env.sh set (the built nav2_msgs the path publisher uses)
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    )
     proc = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120
     )

@@ -443,6 +443,91 @@ path_publisher:
       validation:
         gt_eq<>:
         - 0.001
+  follow_path:
+    enabled:
+      type: bool
+      default_value: true
+      description: Serve the follow_path action
+      read_only: true
+    controller_ids:
+      type: string_array
+      default_value:
+      - FollowPath
+      description: 'follow_path: the controller ids a goal may name (an empty id:
+        the first), as Nav2''s controller_plugins'
+      read_only: true
+    controller_laws:
+      type: string_array
+      default_value:
+      - ct_controller
+      description: 'follow_path: the law each controller id names (one per id): the
+        law ct_controller runs (''ct_controller'': whichever it is configured with)'
+      read_only: true
+    goal_checker_id:
+      type: string
+      default_value: general_goal_checker
+      description: 'follow_path: the goal checker id a goal may name (an empty id:
+        this one)'
+      read_only: true
+    progress_checker_id:
+      type: string
+      default_value: progress_checker
+      description: 'follow_path: the progress checker id a goal may name (an empty
+        id: this one)'
+      read_only: true
+    xy_goal_tolerance:
+      type: double
+      default_value: 0.25
+      description: 'Goal checker: the goal is reached within this distance of its
+        position [m]'
+      validation:
+        gt<>:
+        - 0.0
+    yaw_goal_tolerance:
+      type: double
+      default_value: 0.25
+      description: 'Goal checker: ... and this far from its yaw [rad]'
+      validation:
+        gt<>:
+        - 0.0
+        lt<>:
+        - 3.141592654589793
+    stateful:
+      type: bool
+      default_value: true
+      description: 'Goal checker: once within xy_goal_tolerance, only the yaw is checked
+        (until the next path)'
+    required_movement_radius:
+      type: double
+      default_value: 0.5
+      description: 'Progress checker: the robot must move this far ... [m]'
+      validation:
+        gt<>:
+        - 0.0
+    movement_time_allowance:
+      type: double
+      default_value: 10.0
+      description: 'Progress checker: ... within this time (robot time), else FAILED_TO_MAKE_PROGRESS
+        [s]'
+      validation:
+        gt<>:
+        - 0.0
+    feedback_period:
+      type: double
+      default_value: 0.1
+      description: 'follow_path: feedback every this much robot time (at the /odom
+        of that time) [s]'
+      validation:
+        gt<>:
+        - 0.0
+    odometry_timeout:
+      type: double
+      default_value: 0.5
+      description: 'follow_path: odometry older than this aborts the goal (TF_ERROR:
+        no robot pose) [s]'
+      validation:
+        gt<>:
+        - 0.0
   robot:
     mass:
       type: double

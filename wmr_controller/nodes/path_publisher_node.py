@@ -31,6 +31,7 @@ from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameters
+from wmr_controller.nodes.follow_path_server import follow_path_server
 from wmr_controller.nodes.lockstep import LockstepParticipant, node_now_ns, start_gate
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
@@ -39,6 +40,7 @@ from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_msgs import path_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.reference.registry import make_trajectory
+from wmr_controller.runtime.follow_path import UNKNOWN
 from wmr_controller.runtime.path import ReferencePublisher
 from wmr_controller.runtime.path_params import path_spec, trajectory_mapping
 from wmr_controller.runtime.path_plans import PlanInterface, robot_from_odometry
@@ -115,6 +117,7 @@ class PathPublisherNode(Node):
             v["lockstep.readers"],
             self._matched,
         )
+        self.follow_path = follow_path_server(self, v)  # the follow_path action, or None
         self._publish_display()
         self._window_due_ns = 0  # lockstep: the robot time of the next window
         self._publish_window()
@@ -216,6 +219,8 @@ class PathPublisherNode(Node):
                 self._check_lag(stamp - self.odom_ns)
             self.odom_ns = stamp if self.odom_ns is None else max(stamp, self.odom_ns)
             self._handle(self.plans.check(self._now_ns(), robot))
+            if self.follow_path is not None:
+                self.follow_path.on_odom(stamp, robot)
         if self.lockstep is not None and stamp is not None and stamp >= self._window_due_ns:
             self._publish_window(stamp)
         self._allow()
@@ -243,6 +248,11 @@ class PathPublisherNode(Node):
                 "of its first checks (this run may not be reproducible); each sample waits "
                 "for this node from now on. Set lockstep.lag 0 when a planner takes part"
             )
+        self.take_plan(msg)
+
+    def take_plan(self, msg: Path, source: str = "/plan"):
+        """A planner's path into the plan core, from /plan or a follow_path goal (``source``):
+        validated, joined, logged and answered on /plan_status; its PlanEvent."""
         stamp = stamp_to_ns(msg.header.stamp)
         now = self._now_ns()
         try:
@@ -254,14 +264,18 @@ class PathPublisherNode(Node):
         self._handle(event)
         if event.status == "accepted":
             self.get_logger().info(
-                f"/plan: {len(poses)} poses, {event.info['duration']:.2f} s ({event.info['join']})"
+                f"{source}: {len(poses)} poses, {event.info['duration']:.2f} s "
+                f"({event.info['join']})"
             )
+        return event
 
     def _handle(self, event):
         """Log, republish and answer a PlanEvent (None: nothing happened)."""
         if event is None:
             return
         self.plan_events.append((self._now_ns(), event))
+        if self.follow_path is not None:
+            self.follow_path.plan_event(event)
         for kind, text in event.warnings:
             self.warnings.warn(kind, text)
         if event.changed:
@@ -281,6 +295,8 @@ class PathPublisherNode(Node):
 
     def _lockstep_failed(self, reason: str):
         self.get_logger().error(reason)
+        if self.follow_path is not None:
+            self.follow_path.fault(UNKNOWN, reason)
         self.exit_code = 3
         self.done.set_result(None)
 

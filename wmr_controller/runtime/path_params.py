@@ -21,6 +21,7 @@ from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
+from wmr_controller.runtime.follow_path import follow_path_problem, follow_path_specs
 from wmr_controller.runtime.lockstep import background_specs, participant_specs
 
 KINDS = {"number": "double", "xy": "double_array", "pose": "double_array", "points": "double_array"}
@@ -358,6 +359,7 @@ def path_spec() -> NodeSpec:
             read_only=True,
         ),
         *plan_specs(),
+        *follow_path_specs(),
         *robot_param_specs(),
     ]
     params += [_trajectory_param(k) for k in TRAJECTORY_KEYS]
@@ -366,6 +368,6 @@ def path_spec() -> NodeSpec:
         "The navigation interface: an analytic reference (trajectory.*), replaced by each "
         "nav_msgs/Path on /plan, published as look-ahead /desired_trajectory windows.",
         tuple(params),
-        rules=(_window_problem, _plan_problem),
+        rules=(_window_problem, _plan_problem, follow_path_problem),
         example="path_publisher --ros-args -p trajectory.type:=circle -p trajectory.radius:=2.0",
     )

@@ -150,6 +150,16 @@ class PlanInterface:
         head = f"/plan refused: {reason}"
         return self._refused(head, reason, self._grid(now_ns), robot, stamp_ns, [], "refused")
 
+    def stop(self, reason: str, now_ns: int, robot=None) -> PlanEvent:
+        """Brake to rest on the current path whatever plan.on_refusal says (a canceled or
+        failed follow_path goal); status 'stopped', ``reason`` in one line."""
+        t_ns = self._grid(now_ns)
+        changed = not self.core.stopped  # a stop already under way is kept
+        if changed:
+            stop = self.core.stop(self._seconds(t_ns), robot)
+            self._install(stop.trajectory, t_ns)
+        return PlanEvent("stopped", reason, changed, [], 0, {"stopping": True})
+
     def _refused(self, head, reason, t_ns, robot, stamp_ns, warnings, status, force_stop=False):
         kind = "rejoin" if force_stop else "bad_plan"
         if self.on_refusal == "stop" or force_stop:

@@ -1,0 +1,175 @@
+"""The follow_path action on path_publisher, in-process: plant_sim, ct_controller and
+path_publisher in lockstep, a client node calling nav2_msgs/action/FollowPath as bt_navigator
+does. The goals' outcomes (result codes, reasons, the robot's pose at the end) are checked
+against the goal checker's tolerances and the plan's limits, not against recorded runs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("nav2_msgs", reason="nav2_msgs not built: run scripts/setup.sh")
+
+from nav2_msgs.action import FollowPath  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+
+from wmr_controller.common.constants import NS  # noqa: E402
+from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
+from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns  # noqa: E402
+from wmr_controller.nodes.plan_msgs import path_from_poses  # noqa: E402
+from wmr_controller.reference.plan_examples import example_case  # noqa: E402
+from wmr_controller.sim.plan_closed_loop import start_pose  # noqa: E402
+from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
+from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
+
+D = robot_from_parameter_file().cg_offset
+PLAN = example_case("zigzag")[0]  # 10 poses, about 16 s
+
+
+class Loop:
+    """The three nodes in lockstep from the zigzag's start, a FollowPath client, /odom."""
+
+    def __init__(self, context, max_time=120.0):
+        start = start_pose(PLAN, D)
+        scenario = parse_scenario(
+            {
+                "controller": {"type": "backstepping_ct", "sample_period": 0.02},
+                "trajectory": {"type": "hold", "pose": list(start)},
+                "initial_state": {"x": start[0], "y": start[1], "theta": start[2]},
+                "duration": max_time,
+                "integration_step": 0.002,
+            }
+        )
+        params = node_parameters(scenario, "lockstep", max_time)
+        params["path_publisher"]["lockstep.lag"] = 0.0
+        params["plant_sim"]["min_odom_subscribers"] = 3  # controller, path publisher, client
+        self.nodes = make_nodes(context, params)
+        self.client_node = Node("bt_navigator", context=context)
+        self.client = ActionClient(self.client_node, FollowPath, "follow_path")
+        self.odom = []
+        self.client_node.create_subscription(Odometry, "/odom", self._on_odom, 1000)
+        self.executor = executor_with(context, [*self.nodes.values(), self.client_node])
+        self.feedback = []
+
+    def _on_odom(self, m):
+        p, tw = m.pose.pose.position, m.twist.twist
+        yaw = quaternion_to_yaw(m.pose.pose.orientation)
+        x, y = p.x - D * math.cos(yaw), p.y - D * math.sin(yaw)  # the axle point
+        self.odom.append((stamp_to_ns(m.header.stamp), x, y, yaw, tw.linear.x, tw.angular.z))
+
+    def send(self, poses, **fields):
+        stamp = self.odom[-1][0] if self.odom else 0
+        goal = FollowPath.Goal(path=path_from_poses(poses, stamp, "odom"), **fields)
+        assert self.client.wait_for_server(timeout_sec=0.0) or spin_until(
+            self.executor, lambda: self.client.server_is_ready(), 10.0
+        )
+        future = self.client.send_goal_async(goal, feedback_callback=self.feedback.append)
+        assert spin_until(self.executor, future.done, 10.0)
+        handle = future.result()
+        assert handle.accepted  # Nav2's controller server accepts every goal
+        return handle
+
+    def result(self, handle, timeout=120.0):
+        future = handle.get_result_async()
+        assert spin_until(self.executor, future.done, timeout), "no result"
+        return future.result()
+
+    def spin_for(self, robot_seconds, timeout=60.0):
+        t0 = self.odom[-1][0] if self.odom else 0
+        end = t0 + robot_seconds * NS
+        assert spin_until(self.executor, lambda: self.odom and self.odom[-1][0] >= end, timeout)
+
+    def close(self):
+        self.executor.shutdown()
+        for node in (*self.nodes.values(), self.client_node):
+            node.destroy_node()
+
+
+@pytest.fixture
+def loop(ros_context):
+    lp = Loop(ros_context)
+    try:
+        yield lp
+    finally:
+        lp.close()
+
+
+@pytest.mark.timeout(120)
+def test_a_goal_succeeds_inside_the_goal_checkers_tolerances(loop):
+    handle = loop.send(PLAN)
+    res = loop.result(handle)
+    assert res.status == 4  # GoalStatus.STATUS_SUCCEEDED
+    assert res.result.error_code == FollowPath.Result.NONE
+    server = loop.nodes["path_publisher"].follow_path
+    assert [e.state for e in server.endings] == ["succeeded"]
+    # the robot at the sample the goal succeeded: inside xy 0.25 m and yaw 0.25 rad
+    _, x, y, yaw, _, _ = loop.odom[-1]
+    assert math.hypot(x - PLAN[-1, 0], y - PLAN[-1, 1]) <= 0.25 + 0.02  # one more sample
+    assert abs(math.remainder(yaw - PLAN[-1, 2], 2 * math.pi)) <= 0.25 + 0.05
+    # feedback: the distance left along the path shrinks to the tolerance; the speed is the
+    # robot's, within the plan's limit
+    distances = np.array([f.feedback.distance_to_goal for f in loop.feedback])
+    speeds = np.array([f.feedback.speed for f in loop.feedback])
+    assert len(distances) > 50
+    total = float(np.hypot(*np.diff(PLAN[:, :2], axis=0).T).sum())
+    assert distances[0] == pytest.approx(total, abs=0.06)
+    assert np.all(np.diff(distances) <= 1e-6) and distances[-1] <= 0.3
+    assert speeds.max() <= 0.5 * 1.05 and speeds.max() > 0.2
+
+
+@pytest.mark.timeout(120)
+def test_invalid_goals_end_with_nav2s_codes_and_reasons(loop):
+    loop.spin_for(0.5)
+    res = loop.result(loop.send(np.zeros((0, 3))))
+    assert res.status == 6  # ABORTED
+    assert res.result.error_code == FollowPath.Result.INVALID_PATH
+    assert res.result.error_msg == "the path is empty"
+    res = loop.result(loop.send(PLAN, controller_id="MPPI"))
+    assert res.result.error_code == FollowPath.Result.INVALID_CONTROLLER
+    assert "'MPPI'" in res.result.error_msg
+    far = PLAN + [50.0, 0.0, 0.0]  # farther than plan.max_join_distance from the robot
+    res = loop.result(loop.send(far))
+    assert res.result.error_code == FollowPath.Result.INVALID_PATH
+    assert "max_join_distance" in res.result.error_msg
+
+
+@pytest.mark.timeout(120)
+def test_a_preempted_goal_is_aborted_and_the_new_one_succeeds(loop):
+    first = loop.send(PLAN)
+    loop.spin_for(2.0)
+    second = loop.send(PLAN, controller_id="FollowPath")
+    old = loop.result(first)
+    assert old.status == 6 and old.result.error_code == FollowPath.Result.NONE
+    new = loop.result(second)
+    assert new.status == 4
+
+
+@pytest.mark.timeout(120)
+def test_cancel_brakes_the_robot_to_rest_on_its_path(loop):
+    handle = loop.send(PLAN)
+    loop.spin_for(4.0)
+    v0 = abs(loop.odom[-1][4])
+    assert v0 > 0.1
+    k_cancel = len(loop.odom) - 1
+    cancel = handle.cancel_goal_async()
+    assert spin_until(loop.executor, cancel.done, 10.0)
+    res = loop.result(handle)
+    assert res.status == 5  # CANCELED
+    _, x, y, _, v, w = loop.odom[-1]
+    assert abs(v) < 0.01 and abs(w) < 0.01
+    # at rest on the plan's corridor, short of the goal, within the braking distance the
+    # plan's limits give (v0 in blend_time, then v0^2 / a_max, plus the smoothing)
+    from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: PLC0415
+
+    assert polyline_distance(np.array([[x, y]]), PLAN[:, :2])[0] <= 0.05
+    xy = np.array([o[1:3] for o in loop.odom[k_cancel:]])
+    travelled = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    a, blend, smoothing = 0.5, 2.0, 0.5  # plan.max_acceleration, blend_time, smoothing_time
+    assert travelled <= v0 * blend + v0 * v0 / a + v0 * smoothing + 0.05
+    assert math.hypot(x - PLAN[-1, 0], y - PLAN[-1, 1]) > 0.25
