@@ -35,7 +35,7 @@ PLAN = example_case("zigzag")[0]  # 10 poses, about 16 s
 class Loop:
     """The three nodes in lockstep from the zigzag's start, a FollowPath client, /odom."""
 
-    def __init__(self, context, max_time=120.0):
+    def __init__(self, context, max_time=120.0, plant=None):
         start = start_pose(PLAN, D)
         scenario = parse_scenario(
             {
@@ -49,6 +49,7 @@ class Loop:
         params = node_parameters(scenario, "lockstep", max_time)
         params["path_publisher"]["lockstep.lag"] = 0.0
         params["plant_sim"]["min_odom_subscribers"] = 3  # controller, path publisher, client
+        params["plant_sim"].update(plant or {})
         self.nodes = make_nodes(context, params)
         self.client_node = Node("bt_navigator", context=context)
         self.client = ActionClient(self.client_node, FollowPath, "follow_path")
@@ -107,7 +108,7 @@ def test_a_goal_succeeds_inside_the_goal_checkers_tolerances(loop):
     assert res.status == 4  # GoalStatus.STATUS_SUCCEEDED
     assert res.result.error_code == FollowPath.Result.NONE
     server = loop.nodes["path_publisher"].follow_path
-    assert [e.state for e in server.endings] == ["succeeded"]
+    assert [e.state for _, e in server.endings] == ["succeeded"]
     # the robot at the sample the goal succeeded: inside xy 0.25 m and yaw 0.25 rad
     _, x, y, yaw, _, _ = loop.odom[-1]
     assert math.hypot(x - PLAN[-1, 0], y - PLAN[-1, 1]) <= 0.25 + 0.02  # one more sample
@@ -168,8 +169,31 @@ def test_cancel_brakes_the_robot_to_rest_on_its_path(loop):
     from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: PLC0415
 
     assert polyline_distance(np.array([[x, y]]), PLAN[:, :2])[0] <= 0.05
-    xy = np.array([o[1:3] for o in loop.odom[k_cancel:]])
-    travelled = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    after = np.array([o[1:5] for o in loop.odom[k_cancel:]])  # from before the server had it
+    travelled = float(np.hypot(*np.diff(after[:, :2], axis=0).T).sum())
+    v0 = np.abs(after[:, 3]).max()
     a, blend, smoothing = 0.5, 2.0, 0.5  # plan.max_acceleration, blend_time, smoothing_time
     assert travelled <= v0 * blend + v0 * v0 / a + v0 * smoothing + 0.05
     assert math.hypot(x - PLAN[-1, 0], y - PLAN[-1, 1]) > 0.25
+
+
+@pytest.mark.timeout(120)
+def test_a_robot_that_cannot_move_fails_to_make_progress(ros_context):
+    """The plant's motors give 1 mN m at most: the progress checker ends the goal after
+    movement_time_allowance (10 s of robot time) without 0.5 m of motion."""
+    lp = Loop(ros_context, plant={"robot.max_wheel_torque": 0.001})
+    try:
+        lp.spin_for(0.1)
+        t_goal = lp.odom[-1][0]
+        res = lp.result(lp.send(PLAN))
+        assert res.status == 6
+        assert res.result.error_code == FollowPath.Result.FAILED_TO_MAKE_PROGRESS
+        assert "movement_time_allowance 10 s" in res.result.error_msg
+        ((t_start, _),) = lp.nodes["path_publisher"].follow_path.starts
+        ((t_end, _),) = lp.nodes["path_publisher"].follow_path.endings
+        # the baseline is the first /odom after the goal; it fails one sample past 10 s
+        assert t_start >= t_goal and 10 * NS < t_end - t_start <= 10 * NS + 2 * 20_000_000
+        moved = np.hypot(*(np.array([o[1:3] for o in lp.odom]) - lp.odom[0][1:3]).T)
+        assert moved.max() < 0.5
+    finally:
+        lp.close()

@@ -46,7 +46,8 @@ class FollowPathServer:
         self._handles: dict = {}  # goal id -> its ServerGoalHandle
         self._taking = False  # a goal's own path is in the plan core now
         self._goal_stamp = None  # the active goal's path stamp (its PlanEvents carry it)
-        self.endings = []  # every goal's Ending, in order (tests, logs)
+        self.starts = []  # (robot time ns, goal id) of every goal, in order
+        self.endings = []  # (robot time ns, Ending) of every goal, in order
         self.server = ActionServer(
             node,
             FollowPath,
@@ -80,6 +81,7 @@ class FollowPathServer:
             "poses": goal_poses(request.path),
         }
         now = self.node._now_ns()
+        self.starts.append((now, goal_id))
         endings, take = self.core.start(goal_id, goal, now)
         for ending in endings:
             self._finish_ending(ending)
@@ -114,7 +116,7 @@ class FollowPathServer:
     def _finish_ending(self, ending) -> None:
         if ending is None:
             return
-        self.endings.append(ending)
+        self.endings.append((self.node._now_ns(), ending))
         future = self._results.get(ending.goal_id)
         if future is not None and not future.done():
             future.set_result(ending)
