@@ -25,6 +25,15 @@ nav_client:
       - - once
         - resend
         - replan
+  interface:
+    type: string
+    default_value: plan
+    description: 'How plans are sent: /plan messages, or follow_path goals as Nav2''s
+      bt_navigator sends them (each re-plan preempts the goal; the results are reported)'
+    validation:
+      one_of<>:
+      - - plan
+        - follow_path
   replanner:
     type: string
     default_value: route

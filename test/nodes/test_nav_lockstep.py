@@ -75,6 +75,7 @@ class NavRun:
     warnings: dict  # path_publisher's warning counts by kind
     time_to_goal: float
     sent: int  # plans nav_client sent
+    results: list  # interface follow_path: (stamp, status, error_code, error_msg) of each goal
 
 
 def _scenario(law, start, duration):
@@ -189,6 +190,7 @@ def nav_run(
         dict(path.warnings.counts),
         time_to_goal(t, axle, o[:, 2], plan[-1], goal_yaw_of(plan)),
         len(nav.sent),
+        list(nav.action.results) if nav.action is not None else [],
     )
 
 
@@ -277,6 +279,27 @@ def test_the_nodes_drive_what_the_offline_plan_loop_drives(ros_context, case):
     # the offline log is per integration step (2 ms): its samples every 20 ms
     assert np.abs(r.axle[:n] - offline.axle[::10][:n]).max() < 1e-6
     assert abs(r.time_to_goal - offline.time_to_goal) <= 0.021
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("mode", ["once", "replan"])
+@pytest.mark.parametrize("case", ["zigzag", "reverse_cusp"])
+def test_follow_path_goals_drive_what_plan_messages_drive(ros_context, case, mode):
+    """The same plans as follow_path goals (each re-plan a preempting goal, as bt_navigator
+    sends them) enter the same plan core at the same samples: the same robot path, bit for
+    bit; the last goal succeeds inside the goal checker's tolerances, the preempted ones end
+    aborted without an error."""
+    via_plan = cached(ros_context, case, "backstepping_ct", mode)
+    r = nav_run(
+        ros_context, case, "backstepping_ct", mode, client_params={"interface": "follow_path"}
+    )
+    n = min(len(via_plan.t), len(r.t))
+    assert np.array_equal(r.axle[:n], via_plan.axle[:n])
+    assert np.array_equal(r.tau[: n - 1], via_plan.tau[: n - 1])
+    *preempted, last = r.results
+    assert last[1:3] == ("succeeded", 0), r.results
+    assert all(p[1:3] == ("aborted", 0) for p in preempted), preempted
+    assert len(r.results) == r.sent and (mode == "once") == (r.sent == 1)
 
 
 # ---- far plans, refusals, the governor --------------------------------------------------------

@@ -17,11 +17,12 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from wmr_controller.common import topics
+from wmr_controller.nodes.follow_path_client import FollowPathClient
 from wmr_controller.nodes.lockstep import LockstepParticipant, start_gate
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import path_from_poses, status_fields
-from wmr_controller.nodes.qos import contract_qos
+from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.nav_client import NavClientCore, nav_client_spec
 from wmr_controller.runtime.path_plans import robot_from_odometry
@@ -47,6 +48,12 @@ class NavClientNode(Node):
         self.exit_code = 0
         self.done = Future()
         self._awaiting = None  # lockstep: the stamp of a plan not answered yet
+        self.action = None  # interface follow_path: the goals' client (nodes/follow_path_client)
+        self._finished = False  # a follow_path goal ended other than preempted: no more plans
+        matched = None
+        if v["interface"] == "follow_path":
+            self.action = FollowPathClient(self, self._on_result)
+            matched = lambda: publishers_on(self, topics.CLOCK) >= 1 and self.action.ready()  # noqa: E731
         self.lockstep = None
         if v["lockstep.participate"]:
             self.lockstep = LockstepParticipant(
@@ -55,10 +62,14 @@ class NavClientNode(Node):
                 self._lockstep_failed,
                 v["lockstep.silence_timeout"],
                 allow_at_start=lambda: -1,  # t = 0 is a plan's sample: not before it is sent
+                matched=matched,
                 publishers=(self.plan_pub,),
                 readers=v["lockstep.readers"],
             )
-        self.start_gate = start_gate(self, self.lockstep, (self.plan_pub,), v["lockstep.readers"])
+        gate_matched = None if self.action is None else self._server_matched
+        self.start_gate = start_gate(
+            self, self.lockstep, (self.plan_pub,), v["lockstep.readers"], gate_matched
+        )
         self.get_logger().info(
             f"{v['source']}: {len(self.core.poses)} poses, mode {v['mode']} every {v['period']} s"
         )
@@ -75,11 +86,15 @@ class NavClientNode(Node):
             self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
             self._allow(stamp)
             return
-        send = self.core.sample(stamp, robot)
+        send = self.core.sample(stamp, robot)  # its goal check runs at every /odom
+        if self._finished:  # a follow_path goal ended: no more plans
+            send = None
         if send is not None:
-            self.plan_pub.publish(
-                path_from_poses(send.poses, stamp, self.params.values["frame_id"])
-            )
+            path = path_from_poses(send.poses, stamp, self.params.values["frame_id"])
+            if self.action is not None:
+                self.action.send(path, stamp)
+            else:
+                self.plan_pub.publish(path)
             self.sent.append((stamp, send.poses))
             if self.lockstep is not None:
                 self._awaiting = stamp
@@ -101,6 +116,27 @@ class NavClientNode(Node):
         if self._awaiting is not None and fields["stamp"] == self._awaiting:
             stamp, self._awaiting = self._awaiting, None
             self._allow(stamp)
+
+    def _server_matched(self) -> bool:
+        return publishers_on(self, topics.ODOM) >= 1 and self.action.ready()
+
+    def _on_result(self, stamp: int, status: str, code: int, message: str):
+        """A follow_path goal ended: reported; a preempted one (aborted, no error) is the
+        re-plan; any other end stops the plans, as bt_navigator's would."""
+        if status == "aborted" and code == 0:
+            pass
+        elif status == "succeeded":
+            self.get_logger().info("follow_path: goal succeeded")
+            self._finished = True
+        else:
+            self.get_logger().warning(f"follow_path: goal {status}, error_code {code}: {message}")
+            self._finished = True
+        if self._awaiting is not None and stamp == self._awaiting:  # a goal the core never had
+            self._awaiting = None
+            self._allow(stamp)
+        if self._finished and self.params.values["exit_at_goal"] and not self.done.done():
+            self.exit_code = 0 if status == "succeeded" else 1
+            self.done.set_result(None)
 
     def _lockstep_failed(self, reason: str):
         self.get_logger().error(reason)

@@ -48,6 +48,7 @@ from wmr_controller.runtime.lockstep import cpu_affinity_spec, participant_specs
 
 SOURCES = CASE_NAMES + ("file",)
 MODES = ("once", "resend", "replan")
+INTERFACES = ("plan", "follow_path")
 REPLANNERS = ("route", "planner")
 REST_SPEED = 1e-3  # m/s: the robot is at rest below this (goal check)
 
@@ -92,6 +93,13 @@ def nav_client_spec() -> NodeSpec:
             string("file", "", "source file: YAML (poses: [[x, y, yaw], ...]) or CSV x, y, yaw"),
             choice(
                 "mode", "replan", MODES, "After the first plan: nothing, the same again, re-plan"
+            ),
+            choice(
+                "interface",
+                "plan",
+                INTERFACES,
+                "How plans are sent: /plan messages, or follow_path goals as Nav2's bt_navigator "
+                "sends them (each re-plan preempts the goal; the results are reported)",
             ),
             choice(
                 "replanner",
