@@ -65,6 +65,7 @@ build_nav2_msgs() {
   want="$(find interfaces/nav2_msgs -type f -printf '%p %s %T@\n' | sort | cat - requirements.txt |
     sha256sum)"
   if [[ -f $stamp && "$(cat "$stamp")" == "$want" && -f install/nav2_msgs/share/nav2_msgs/package.xml ]]; then
+    [[ $1 == venv ]] && venv_finds_nav2_msgs
     return 0
   fi
   rm -f "$stamp"
@@ -72,7 +73,16 @@ build_nav2_msgs() {
   echo "setup: building the nav2_msgs interfaces (interfaces/nav2_msgs, about 30 s)"
   colcon build --packages-select nav2_msgs --base-paths interfaces >/dev/null 2>build_nav2_msgs.log ||
     { cat build_nav2_msgs.log >&2; echo "setup: colcon build of nav2_msgs failed (see build_nav2_msgs.log)" >&2; exit 1; }
+  [[ $1 == venv ]] && venv_finds_nav2_msgs
   echo "$want" >"$stamp"
+}
+# The venv's Python finds the built nav2_msgs module whatever PYTHONPATH says (a .pth file:
+# a test or tool that sets its own PYTHONPATH still imports it). Idempotent.
+venv_finds_nav2_msgs() {
+  local pth site
+  site="$ROOT/install/nav2_msgs/lib/python3.11/site-packages"
+  pth="$VIRTUAL_ENV/lib/python3.11/site-packages/wmr_nav2_msgs.pth"
+  [[ -f $pth && "$(cat "$pth")" == "$site" ]] || echo "$site" >"$pth"
 }
 
 if [[ -n "${ROS_DISTRO:-}" && "${WMR_USE_SYSTEM_ROS:-0}" == "1" ]]; then

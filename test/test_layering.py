@@ -144,10 +144,7 @@ def test_start_up_paths_import_no_more_than_they_use(module):
     script = (
         f"import sys, {module}; print(' '.join(sorted({{m.split('.')[0] for m in sys.modules}})))"
     )
-    # the source tree first, then what env.sh set (the built nav2_msgs the path publisher uses)
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
-    )
+    env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120
     )

@@ -481,17 +481,16 @@ path_publisher:
       description: 'Goal checker: the goal is reached within this distance of its
         position [m]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     yaw_goal_tolerance:
       type: double
       default_value: 0.25
       description: 'Goal checker: ... and this far from its yaw [rad]'
       validation:
-        gt<>:
-        - 0.0
-        lt<>:
-        - 3.141592654589793
+        bounds<>:
+        - 0.001
+        - 3.141592653589793
     stateful:
       type: bool
       default_value: true
@@ -502,32 +501,32 @@ path_publisher:
       default_value: 0.5
       description: 'Progress checker: the robot must move this far ... [m]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     movement_time_allowance:
       type: double
       default_value: 10.0
       description: 'Progress checker: ... within this time (robot time), else FAILED_TO_MAKE_PROGRESS
         [s]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     feedback_period:
       type: double
       default_value: 0.1
       description: 'follow_path: feedback every this much robot time (at the /odom
         of that time) [s]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
     odometry_timeout:
       type: double
       default_value: 0.5
       description: 'follow_path: odometry older than this aborts the goal (TF_ERROR:
         no robot pose) [s]'
       validation:
-        gt<>:
-        - 0.0
+        gt_eq<>:
+        - 0.001
   robot:
     mass:
       type: double
