@@ -1,5 +1,6 @@
 """``metadata.yaml`` of a rosbag2 bag folder (metadata version 9, as ROS 2 Jazzy writes it)."""
 
+import contextlib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +38,8 @@ class BagSummary:
     ending_time_ns: int = 0
     custom_data: dict[str, str] = field(default_factory=dict)
     ros_distro: str = "jazzy"
+    compression_format: str = ""  # rosbag2's whole-file compression: 'zstd' ...
+    compression_mode: str = ""  # ... with 'FILE'; '' for none (MCAP chunk compression)
 
     def count(self, topic: TopicRecord, log_time_ns: int) -> None:
         """Account for one more message on ``topic`` received at ``log_time_ns``."""
@@ -76,9 +79,9 @@ class BagSummary:
                 }
                 for t in self.topics.values()
             ],
-            # Compression is MCAP-internal (per chunk), so rosbag2-level compression is off.
-            "compression_format": "",
-            "compression_mode": "",
+            # chunk compression is MCAP-internal: rosbag2-level compression is only FILE's
+            "compression_format": self.compression_format,
+            "compression_mode": self.compression_mode,
             "relative_file_paths": [self.file_name],
             "files": [
                 {
@@ -101,13 +104,16 @@ class BagSummary:
 
 
 def write_metadata_file(folder: Path, summary: BagSummary) -> None:
-    """Replace ``folder/metadata.yaml`` atomically (write a temporary file, then rename)."""
+    """Replace ``folder/metadata.yaml`` atomically (write a temporary file, then rename); a
+    failed write (a full disk) leaves the old file and no temporary one."""
     path = Path(folder) / METADATA_FILE_NAME
     temporary = path.with_name(METADATA_FILE_NAME + ".tmp")
     try:
         temporary.write_text(summary.to_yaml(), encoding="utf-8")
         os.replace(temporary, path)
     except OSError as exc:
+        with contextlib.suppress(OSError):
+            temporary.unlink(missing_ok=True)
         raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
 
 

@@ -124,9 +124,60 @@ def _declared_size(compression: str, source: Path) -> int | None:
     return size if size >= 0 else None
 
 
+_ZSTD_MAGIC = 0xFD2FB528
+_ZSTD_SKIPPABLE = range(0x184D2A50, 0x184D2A60)
+
+
+def zstd_stream_end(source: Path) -> str | None:
+    """None when ``source`` is whole zstd frames to its last byte, else where it stops being
+    one (a file cut short). Walks the frame and block headers only (RFC 8878): a stream whose
+    header declares no content size (rosbag2 compresses streaming) is checked too."""
+    size = source.stat().st_size
+    with open(source, "rb") as raw:
+
+        def take(n: int) -> bytes:
+            data = raw.read(n)
+            if len(data) < n:
+                raise EOFError
+            return data
+
+        try:
+            while raw.tell() < size:
+                frame_start = raw.tell()
+                magic = int.from_bytes(take(4), "little")
+                if magic in _ZSTD_SKIPPABLE:
+                    raw.seek(int.from_bytes(take(4), "little"), os.SEEK_CUR)
+                    continue
+                if magic != _ZSTD_MAGIC:
+                    return f"no zstd frame at byte {frame_start}"
+                descriptor = take(1)[0]
+                single_segment = descriptor >> 5 & 1
+                fcs = (1 if single_segment else 0, 2, 4, 8)[descriptor >> 6]
+                raw.seek((0 if single_segment else 1) + (0, 1, 2, 4)[descriptor & 3] + fcs, 1)
+                last = False
+                while not last:
+                    header = int.from_bytes(take(3), "little")
+                    last, kind, length = header & 1, header >> 1 & 3, header >> 3
+                    raw.seek(1 if kind == 1 else length, os.SEEK_CUR)
+                if descriptor >> 2 & 1:
+                    raw.seek(4, os.SEEK_CUR)
+                if raw.tell() > size:
+                    raise EOFError
+        except EOFError:
+            return f"the zstd frame at byte {frame_start} is cut short ({size} bytes in the file)"
+    return None
+
+
 def inflate_file(source: Path, compression: str, target: Path) -> str | None:
     """Decompress ``source`` into ``target``; None, or why it stopped early (damaged or cut
     stream, disk nearly full: ``target`` then holds what was inflated so far)."""
+    if compression == "zstd" and (cut := zstd_stream_end(source)) is not None:
+        problem = _inflate(source, compression, target)
+        return problem or f"zstd stream ends early: {cut}; inflated what it holds"
+    return _inflate(source, compression, target)
+
+
+def _inflate(source: Path, compression: str, target: Path) -> str | None:
     declared = _declared_size(compression, source)
     with open(source, "rb") as raw, open(target, "wb") as out:
         free = shutil.disk_usage(target.parent).free - DISK_RESERVE_BYTES
@@ -149,7 +200,8 @@ class BagReader:
     """Iterable over the messages of a bag; see module docstring.
 
     ``on_warning`` receives each warning text (default: this module's logger; it may be
-    replaced at any time); ``warnings`` keeps them all.
+    replaced at any time); ``warnings`` keeps them all, ``incomplete`` those that say a file
+    did not read to its end (cut, damaged, not inflated whole).
     """
 
     def __init__(self, path, on_warning: Callable[[str], None] | None = None):
@@ -163,14 +215,17 @@ class BagReader:
             )
         self.files = find_mcap_files(self.path)
         self.warnings: list[str] = []
+        self.incomplete: list[str] = []
         self.on_warning = on_warning or _logger.warning
         self.message_count = 0
         self._inflated: dict[Path, Path] = {}  # file-compressed file -> its inflated copy
         self._temporary: str | None = None
         self._cleanup = None
 
-    def _warn(self, text: str) -> None:
+    def _warn(self, text: str, lost: bool = True) -> None:
         self.warnings.append(text)
+        if lost:
+            self.incomplete.append(text)
         self.on_warning(text)
 
     def close(self) -> None:
@@ -227,7 +282,7 @@ class BagReader:
             try:
                 for opcode, body in mcap_scan.scan_file(stream, size, state):
                     if opcode == mcap_scan.OP_MESSAGE:
-                        channel_id, log_time, publish_time, data = mcap_scan.parse_message(body)
+                        channel_id, _, log_time, publish_time, data = mcap_scan.parse_message(body)
                         channel = state.channels.get(channel_id)
                         if channel is None:
                             unknown_channels.add(channel_id)
@@ -249,10 +304,14 @@ class BagReader:
             self._warn(f"{file_path}: skipped damaged {text}")
         if unknown_channels:
             self._warn(
-                f"{file_path}: skipped messages of undeclared channels {sorted(unknown_channels)}"
+                f"{file_path}: skipped messages of undeclared channels {sorted(unknown_channels)}",
+                lost=False,
             )
         if state.finished and not state.footer_intact:
-            self._warn(f"{file_path}: summary/footer damaged; recovered {state.messages} messages")
+            self._warn(
+                f"{file_path}: summary/footer damaged; recovered {state.messages} messages",
+                lost=False,
+            )
         if not state.finished:
             where = f" at byte {state.stop_offset} of {size}" if state.stop_offset else ""
             self._warn(

@@ -5,6 +5,11 @@ profile ``ros2``, ``ros2msg`` schemas, ``cdr`` messages and channel metadata
 ``offered_qos_profiles`` / ``topic_type_hash`` as the rosbag2 MCAP storage plugin writes
 them. Every finished chunk goes straight to the OS (no user-space buffer), so after the
 writing process is killed everything up to the last finished chunk can be read back.
+
+While it writes, the folder holds the writer's lock and its verdict is ``recording``
+(``bag_state``); ``close(verdict)`` records the verdict and removes the lock. With
+``file_compression='zstd'`` (rosbag2's ``compression_mode: FILE``) the closed file is
+compressed whole into ``<name>.mcap.zstd``, which replaces it.
 """
 
 import os
@@ -16,9 +21,11 @@ from mcap import writer as mcap_writer
 
 from . import qos_profiles, schemas
 from .bag_metadata import BagSummary, TopicRecord, write_metadata_file
+from .bag_state import COMPLETE, RECORDING, BagLock, Verdict, with_verdict
 from .errors import BagWriteError
-from .options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE
+from .options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE, FILE_COMPRESSION_NAMES
 
+CLOSED = Verdict(COMPLETE)  # what close() records unless told otherwise
 COMPRESSIONS = {name: mcap_writer.CompressionType[name.upper()] for name in COMPRESSION_NAMES}
 
 
@@ -64,7 +71,8 @@ class BagWriter:
     ``compression`` is 'zstd', 'lz4' or 'none' (per MCAP chunk); ``chunk_size`` is the
     uncompressed chunk size in bytes, which bounds what a crash can lose.
     ``metadata_interval_s`` is how often, at most, metadata.yaml is refreshed after a chunk
-    closes (0 = only at open and close).
+    closes (0 = only at open and close). ``file_compression``: '' or 'zstd' (whole file, at
+    close).
     """
 
     def __init__(
@@ -74,22 +82,28 @@ class BagWriter:
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         metadata_interval_s: float = 1.0,
         custom_data: dict[str, str] | None = None,
+        file_compression: str = "",
     ):
         if compression not in COMPRESSIONS:
             raise ValueError(
                 f"compression must be one of {sorted(COMPRESSIONS)}, not {compression!r}"
             )
+        if file_compression not in ("", *FILE_COMPRESSION_NAMES):
+            raise ValueError(f"file_compression must be '' or zstd, not {file_compression!r}")
         if chunk_size <= 0:
             raise ValueError(f"chunk_size must be positive, not {chunk_size}")
         self.folder = Path(folder)
         self.mcap_path = self.folder / f"{self.folder.name}_0.mcap"
-        self._summary = BagSummary(self.mcap_path.name, custom_data=dict(custom_data or {}))
+        self.file_compression = file_compression
+        custom = with_verdict(dict(custom_data or {}), Verdict(RECORDING))
+        self._summary = BagSummary(self.mcap_path.name, custom_data=custom)
         self._channels: dict[str, tuple[int, TopicRecord, list[int]]] = {}
         self._schema_ids: dict[str, int] = {}
         self._metadata_interval_s = metadata_interval_s
         self._last_metadata_time = -float("inf")  # first finished chunk refreshes it
         self._failure: str | None = None
         self._closed = False
+        self._lock = None
         self._fd = self._create_file()
         self._sink = _UnbufferedSink(self._fd)
         self._mcap = mcap_writer.Writer(
@@ -110,6 +124,7 @@ class BagWriter:
             if self.folder.exists() and any(self.folder.iterdir()):
                 raise BagWriteError(f"bag folder {self.folder} already exists and is not empty")
             self.folder.mkdir(parents=True, exist_ok=True)
+            self._lock = BagLock(self.folder)
             return os.open(self.mcap_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except OSError as exc:
             raise BagWriteError(f"cannot create bag {self.mcap_path}: {exc.strerror}") from None
@@ -199,16 +214,21 @@ class BagWriter:
                 self._last_metadata_time = now
                 self._guarded(write_metadata_file, self.folder, self._summary)
 
-    def close(self) -> BagSummary:
-        """Finish the MCAP file (last chunk, summary, footer) and write metadata.yaml."""
+    def close(self, verdict: Verdict = CLOSED) -> BagSummary:
+        """Finish the MCAP file (last chunk, summary, footer), compress it whole if asked,
+        write metadata.yaml with ``verdict`` and release the lock. A failed write leaves the
+        lock behind: the bag then reads as not closed, for ``bag_reindex`` to make whole."""
         if self._closed:
             return self._summary
         self._closed = True
+        self._summary.custom_data = with_verdict(self._summary.custom_data, verdict)
         try:
             if self._failure is None:
                 self._guarded(self._write_rosbag2_metadata_record)
                 self._guarded(self._mcap.finish)
                 self._guarded(os.fsync, self._fd)
+                if self.file_compression:
+                    self._guarded(self._compress_file)
         finally:
             os.close(self._fd)
             try:
@@ -217,7 +237,34 @@ class BagWriter:
                 if self._failure is None:
                     self._failure = str(exc)
                     raise BagWriteError(str(exc)) from None
+        if self._failure is None:
+            if self.file_compression:
+                self._guarded(self.mcap_path.unlink)
+            self._lock.release()
         return self._summary
+
+    def _compress_file(self) -> None:
+        """``<name>.mcap`` -> ``<name>.mcap.zstd`` (written aside, fsynced, renamed), named by
+        the summary as rosbag2 names a FILE-compressed file; the plain file goes once
+        metadata.yaml names the compressed one."""
+        import zstandard
+
+        target = self.mcap_path.with_name(f"{self.mcap_path.name}.{self.file_compression}")
+        temporary = target.with_name(target.name + ".tmp")
+        try:
+            size = self.mcap_path.stat().st_size
+            compressor = zstandard.ZstdCompressor(write_checksum=True, write_content_size=True)
+            with open(self.mcap_path, "rb") as source, open(temporary, "wb") as out:
+                compressor.copy_stream(source, out, size=size)
+                out.flush()
+                os.fsync(out.fileno())
+            os.replace(temporary, target)
+        except OSError:
+            temporary.unlink(missing_ok=True)
+            raise
+        self._summary.file_name = target.name
+        self._summary.compression_format = self.file_compression
+        self._summary.compression_mode = "FILE"
 
     def __enter__(self):
         return self

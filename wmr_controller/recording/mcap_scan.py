@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from .errors import DamagedRecordError
 
 MAGIC = b"\x89MCAP0\r\n"
-OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
-OP_STATISTICS, OP_DATA_END = 0x0B, 0x0F
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+OP_CHUNK, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_DATA_END = 0x06, 0x09, 0x0B, 0x0C, 0x0F
 _RECORD_PREFIX = struct.Struct("<BQ")
 _MESSAGE_PREFIX = struct.Struct("<HIQQ")
 _CHUNK_PREFIX = struct.Struct("<QQQI")
@@ -89,6 +89,26 @@ class _Cursor:
             key = inner.string()
             pairs[key] = inner.string()
         return pairs
+
+
+def parse_header(body: bytes) -> tuple[str, str]:
+    """(profile, library) of a Header record body."""
+    c = _Cursor(body)
+    return c.string(), c.string()
+
+
+def parse_metadata(body: bytes) -> tuple[str, dict[str, str]]:
+    """(name, key -> value) of a Metadata record body."""
+    c = _Cursor(body)
+    return c.string(), c.string_map()
+
+
+def parse_attachment(body: bytes) -> tuple[int, int, str, str, bytes]:
+    """(log_time, create_time, name, media_type, data) of an Attachment record body."""
+    c = _Cursor(body)
+    log_time, create_time = c.u64(), c.u64()
+    name, media_type = c.string(), c.string()
+    return log_time, create_time, name, media_type, bytes(c.take(c.u64()))
 
 
 def parse_schema(body: bytes) -> SchemaInfo:
@@ -208,9 +228,9 @@ def scan_file(stream, file_size: int, state: ScanState):
         offset += _RECORD_PREFIX.size + length
 
 
-def parse_message(body: bytes) -> tuple[int, int, int, bytes]:
-    """(channel_id, log_time, publish_time, data) of a Message record body."""
+def parse_message(body: bytes) -> tuple[int, int, int, int, bytes]:
+    """(channel_id, sequence, log_time, publish_time, data) of a Message record body."""
     if len(body) < _MESSAGE_PREFIX.size:
         raise DamagedRecordError("message record too short")
-    channel_id, _sequence, log_time, publish_time = _MESSAGE_PREFIX.unpack_from(body, 0)
-    return channel_id, log_time, publish_time, body[_MESSAGE_PREFIX.size :]
+    channel_id, sequence, log_time, publish_time = _MESSAGE_PREFIX.unpack_from(body, 0)
+    return channel_id, sequence, log_time, publish_time, body[_MESSAGE_PREFIX.size :]

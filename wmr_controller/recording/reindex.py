@@ -28,17 +28,15 @@ from pathlib import Path
 
 import yaml
 
-from . import mcap_scan, qos_profiles
+from . import bag_state, mcap_scan, qos_profiles
 from .bag_metadata import BagSummary, TopicRecord, read_metadata_file, write_metadata_file
 from .bag_reader import BagReadError, compression_of, file_compression, find_mcap_files
 from .bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
 from .errors import ReindexError
 
-OP_HEADER, OP_ATTACHMENT, OP_METADATA = 0x01, 0x09, 0x0C
 TEMPORARY_SUFFIX = ".reindex.tmp"
 ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record in which rosbag2 keeps its BagMetadata
-_MESSAGE = struct.Struct("<HIQQ")
-_DISTRO_KEYS = ("custom_data", "ros_distro")
+CUT_REASON = "its recorder did not close it: what it had not yet written is lost"
 
 
 @dataclass
@@ -49,6 +47,7 @@ class FileReport:
     action: str  # 'rewritten' or 'kept' (already complete and undamaged)
     messages: int
     problem: str = ""  # where and why the original file stopped being readable
+    cut: bool = False  # the file did not reach its end (its writer did not close it)
 
 
 @dataclass
@@ -98,51 +97,25 @@ class _FileContent:
         self.last_ns = log_time if self.last_ns is None else max(self.last_ns, log_time)
 
 
-def _string(body: bytes, pos: int) -> tuple[str, int]:
-    (length,) = struct.unpack_from("<I", body, pos)
-    if pos + 4 + length > len(body):
-        raise mcap_scan.DamagedRecordError("string overruns its record")
-    return body[pos + 4 : pos + 4 + length].decode("utf-8", "replace"), pos + 4 + length
-
-
-def _parse_header(body: bytes) -> tuple[str, str]:
-    profile, pos = _string(body, 0)
-    library, _ = _string(body, pos)
-    return profile, library
-
-
-def _parse_metadata(body: bytes) -> tuple[str, dict[str, str]]:
-    name, pos = _string(body, 0)
-    (length,) = struct.unpack_from("<I", body, pos)
-    pos, end, pairs = pos + 4, pos + 4 + length, {}
-    if end > len(body):
-        raise mcap_scan.DamagedRecordError("metadata map overruns its record")
-    while pos < end:
-        key, pos = _string(body, pos)
-        pairs[key], pos = _string(body, pos)
-    return name, pairs
-
-
-def _parse_attachment(body: bytes) -> tuple[int, int, str, str, bytes]:
-    log_time, create_time = struct.unpack_from("<QQ", body, 0)
-    name, pos = _string(body, 16)
-    media_type, pos = _string(body, pos)
-    (length,) = struct.unpack_from("<Q", body, pos)
-    if pos + 8 + length > len(body):
-        raise mcap_scan.DamagedRecordError("attachment data overruns its record")
-    return log_time, create_time, name, media_type, bytes(body[pos + 8 : pos + 8 + length])
+def _scan(path: Path, state: mcap_scan.ScanState):
+    """The records of a whole file (``mcap_scan.scan_file``); damage ends it, said in
+    ``state``."""
+    with open(path, "rb") as stream:
+        size = os.fstat(stream.fileno()).st_size
+        try:
+            yield from mcap_scan.scan_file(stream, size, state)
+        except mcap_scan.DamagedRecordError as exc:
+            state.stop_reason = state.stop_reason or str(exc)
 
 
 def scan_state(path: Path) -> mcap_scan.ScanState:
     """Scan a whole file (definitions only kept); tells whether it is complete and intact."""
     state = mcap_scan.ScanState()
-    with open(path, "rb") as stream:
-        size = os.fstat(stream.fileno()).st_size
-        try:
-            for _record in mcap_scan.scan_file(stream, size, state):
-                pass
-        except (mcap_scan.DamagedRecordError, OSError) as exc:
-            state.stop_reason = state.stop_reason or str(exc)
+    try:
+        for _record in _scan(path, state):
+            pass
+    except OSError as exc:
+        state.stop_reason = state.stop_reason or str(exc)
     return state
 
 
@@ -170,17 +143,14 @@ def _is_complete(path: Path) -> tuple[bool, str]:
 def _read_content(path: Path) -> _FileContent:
     """Channels, schemas and message counts of a (complete) file, by a full scan."""
     content = _FileContent()
-    state = mcap_scan.ScanState()
-    with open(path, "rb") as stream:
-        size = os.fstat(stream.fileno()).st_size
-        for opcode, body in mcap_scan.scan_file(stream, size, state):
-            _note(content, opcode, body)
+    for opcode, body in _scan(path, mcap_scan.ScanState()):
+        _note(content, opcode, body)
     return content
 
 
 def _note(content: _FileContent, opcode: int, body: bytes) -> None:
     if opcode == mcap_scan.OP_MESSAGE:
-        channel_id, _sequence, log_time, _publish = _MESSAGE.unpack_from(body, 0)
+        channel_id, _sequence, log_time, _publish, _data = mcap_scan.parse_message(body)
         if channel_id in content.channels:
             content.count(channel_id, log_time)
     elif opcode == mcap_scan.OP_CHANNEL:
@@ -189,8 +159,8 @@ def _note(content: _FileContent, opcode: int, body: bytes) -> None:
     elif opcode == mcap_scan.OP_SCHEMA:
         schema = mcap_scan.parse_schema(body)
         content.schemas.setdefault(schema.id, schema)
-    elif opcode == OP_METADATA:
-        name, pairs = _parse_metadata(body)
+    elif opcode == mcap_scan.OP_METADATA:
+        name, pairs = mcap_scan.parse_metadata(body)
         if name == ROSBAG2_RECORD:
             content.rosbag2_record = pairs.get("serialized_metadata", "")
 
@@ -204,6 +174,7 @@ class _Rewriter:
         self.content = _FileContent()
         self.digest = _Digest()
         self.problem = ""
+        self.cut = False
         self.skipped_messages = 0
 
     def run(self) -> None:
@@ -227,26 +198,28 @@ class _Rewriter:
             started = False
             try:
                 for opcode, body in mcap_scan.scan_file(stream, size, state):
-                    if opcode == OP_HEADER and not started:
-                        header = _parse_header(body)
+                    if opcode == mcap_scan.OP_HEADER and not started:
+                        header = mcap_scan.parse_header(body)
                         continue
                     if not started:
                         library = "; ".join(filter(None, [header[1], "reindexed: bag_reindex"]))
                         writer.start(header[0] or "ros2", library)
                         started = True
                     self._copy(writer, opcode, body, schema_ids, channel_ids)
-            except (mcap_scan.DamagedRecordError, struct.error) as exc:
+            except mcap_scan.DamagedRecordError as exc:
                 state.stop_reason = state.stop_reason or f"damaged record: {exc}"
             if not started:
                 if state.stop_reason and "bad magic" in state.stop_reason:
                     raise ReindexError(f"{self.source}: not an MCAP file (bad magic)")
                 writer.start(header[0] or "ros2", "reindexed: bag_reindex")
             if self.content.rosbag2_record or self.content.messages:
-                writer.add_metadata(ROSBAG2_RECORD, {"serialized_metadata": self._record_text()})
+                text = self._record_text(cut=not state.finished)
+                writer.add_metadata(ROSBAG2_RECORD, {"serialized_metadata": text})
             writer.finish()
             out.flush()
             os.fsync(out.fileno())
         problems = [f"damaged {text}" for text in state.skipped]
+        self.cut = not state.finished
         if not state.finished:
             where = f" at byte {state.stop_offset} of {size}" if state.stop_offset else ""
             problems.append(f"{state.stop_reason or 'incomplete'}{where}")
@@ -258,11 +231,10 @@ class _Rewriter:
 
     def _copy(self, writer, opcode, body, schema_ids, channel_ids) -> None:
         if opcode == mcap_scan.OP_MESSAGE:
-            channel_id, sequence, log_time, publish_time = _MESSAGE.unpack_from(body, 0)
+            channel_id, sequence, log_time, publish_time, data = mcap_scan.parse_message(body)
             if channel_id not in channel_ids:
                 self.skipped_messages += 1
                 return
-            data = body[_MESSAGE.size :]
             writer.add_message(channel_ids[channel_id], log_time, data, publish_time, sequence)
             self.content.count(channel_id, log_time)
             topic = self.content.channels[channel_id].topic
@@ -284,20 +256,21 @@ class _Rewriter:
                     dict(channel.metadata),
                 )
                 self.content.channels[channel.id] = channel
-        elif opcode == OP_ATTACHMENT:
-            log_time, create_time, name, media_type, data = _parse_attachment(body)
+        elif opcode == mcap_scan.OP_ATTACHMENT:
+            log_time, create_time, name, media_type, data = mcap_scan.parse_attachment(body)
             writer.add_attachment(create_time, log_time, name, media_type, data)
-        elif opcode == OP_METADATA:
-            name, pairs = _parse_metadata(body)
+        elif opcode == mcap_scan.OP_METADATA:
+            name, pairs = mcap_scan.parse_metadata(body)
             if name == ROSBAG2_RECORD:  # stale counts: replaced by a fresh one at the end
                 self.content.rosbag2_record = pairs.get("serialized_metadata", "")
             else:
                 writer.add_metadata(name, pairs)
         # message indexes and any other data-section record: rebuilt or not needed
 
-    def _record_text(self) -> str:
+    def _record_text(self, cut: bool) -> str:
         summary = _summary_of([(self.target.name.removesuffix(TEMPORARY_SUFFIX), self.content)])
         _carry_over(summary, self.content.rosbag2_record)
+        _judge(summary, cut)
         return yaml.safe_dump(summary.to_node(), sort_keys=False)
 
 
@@ -409,6 +382,23 @@ def _carry_over(summary: BagSummary, *sources) -> None:
         return
 
 
+def _judge(summary: BagSummary, cut: bool) -> None:
+    """The verdict of a reindexed bag: ``cut`` when a file had to be completed or its writer
+    never closed it (verdict ``recording``), the old one otherwise."""
+    old = bag_state.verdict_of(summary.custom_data)
+    if cut or (old is not None and old.verdict == bag_state.RECORDING):
+        verdict = bag_state.Verdict(bag_state.CUT, CUT_REASON)
+        if old is not None and old.verdict != bag_state.RECORDING:
+            verdict = bag_state.worst(verdict, old)
+        summary.custom_data = bag_state.with_verdict(summary.custom_data, verdict)
+
+
+def _refuse_in_use(bag: Path) -> None:
+    locked = bag_state.lock_state(bag if bag.is_dir() else bag.parent)
+    if locked is not None and locked[0] == bag_state.IN_USE:
+        raise ReindexError(f"{bag} is {locked[1]}: stop the recorder first")
+
+
 def _old_metadata(folder: Path):
     try:
         return read_metadata_file(folder)
@@ -433,6 +423,7 @@ def reindex(
     if not 0 < chunk_size <= mcap_scan.MAX_CHUNK_BYTES:
         raise ReindexError(f"chunk size must be in [1, {mcap_scan.MAX_CHUNK_BYTES}]")
     bag = Path(bag)
+    _refuse_in_use(bag)
     mode, _format = compression_of(bag)
     try:
         files = find_mcap_files(bag)
@@ -472,8 +463,11 @@ def reindex(
             _old_metadata(bag) if in_folder else None,
             *(content.rosbag2_record for _, content in contents),
         )
+        _judge(summary, any(r.cut for r in reports))
         try:
             write_metadata_file(folder, summary)
+            if output is None:  # whole again: a lock its dead writer left goes
+                (folder / bag_state.LOCK_FILE_NAME).unlink(missing_ok=True)
         except OSError as exc:
             raise ReindexError(str(exc)) from None
     return reports
@@ -493,15 +487,43 @@ def _reindex_file(
     temporary = final.with_name(final.name + TEMPORARY_SUFFIX)
     temporary.unlink(missing_ok=True)  # left by an earlier, interrupted run
     rewriter = _Rewriter(source, temporary, compression, chunk_size)
+    before = _identity(source)
     try:
         rewriter.run()
         validate(temporary, rewriter.digest)
+        if final == source:
+            _check_unchanged(source, before, rewriter.content.messages)
         os.replace(temporary, final)
         _fsync_folder(final.parent)
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
     report = FileReport(
-        source.name, "rewritten", rewriter.content.messages, rewriter.problem or why
+        source.name,
+        "rewritten",
+        rewriter.content.messages,
+        rewriter.problem or why,
+        rewriter.cut,
     )
     return report, rewriter.content
+
+
+def _identity(path: Path) -> tuple[int, int, int]:
+    st = path.stat()
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _check_unchanged(source: Path, before: tuple[int, int, int], rewritten: int) -> None:
+    """Before a rewrite replaces ``source``: it is the file that was read (same inode, size
+    and time: nothing wrote to it meanwhile) and the rewrite holds at least every message a
+    scan of it finds now. ReindexError otherwise; the source is then left as it is."""
+    if _identity(source) != before:
+        raise ReindexError(
+            f"{source} changed while it was reindexed (is it still being recorded?): left as it was"
+        )
+    records = _scan(source, mcap_scan.ScanState())
+    held = sum(1 for opcode, _ in records if opcode == mcap_scan.OP_MESSAGE)
+    if held > rewritten:
+        raise ReindexError(
+            f"{source}: the rewrite holds {rewritten} messages, the file {held}: left as it was"
+        )
