@@ -35,15 +35,10 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from wmr_controller.common.topics import CONTRACT_TOPICS  # noqa: E402
 from wmr_controller.nodes.foxglove_bridge_node import FoxgloveBridgeNode  # noqa: E402
 from wmr_controller.recording.schemas import build_schema_text  # noqa: E402
-from wmr_controller.runtime.live_bridge import (  # noqa: E402
-    COMMAND_TOPIC,
-    LiveBridgeError,
-    LiveServer,
-    PublishPolicy,
-    bridge_spec,
-    channel_spec,
-    channel_table,
-)
+from wmr_controller.runtime.live_bridge_params import COMMAND_TOPIC, bridge_spec  # noqa: E402
+from wmr_controller.runtime.live_channels import channel_spec, channel_table  # noqa: E402
+from wmr_controller.runtime.live_policy import PublishPolicy  # noqa: E402
+from wmr_controller.runtime.live_server import LiveBridgeError, LiveServer  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
 

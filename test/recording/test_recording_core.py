@@ -25,6 +25,7 @@ from wmr_controller.recording import bag_writer as bag_writer_module  # noqa: E4
 from wmr_controller.recording import mcap_scan, playback, qos_profiles, schemas  # noqa: E402
 from wmr_controller.recording.bag_reader import BagReader  # noqa: E402
 from wmr_controller.recording.bag_writer import BagWriteError, BagWriter  # noqa: E402
+from wmr_controller.wire.cdr import CdrError, read_stamp  # noqa: E402
 
 with warnings.catch_warnings():  # mcap_ros2.reader imports a deprecated mcap_ros1 module
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -134,8 +135,9 @@ def test_schema_handles_constants_bounds_arrays_and_references(fake_interfaces):
 
 
 def test_header_stamp_read_from_raw_cdr():
-    assert schemas.header_stamp_ns(odometry_cdr(1500)) == 101 * 10**9 + 500 * 10**6
-    assert schemas.header_stamp_ns(b"\x00\x01") is None
+    assert read_stamp(odometry_cdr(1500)) == 101 * 10**9 + 500 * 10**6
+    with pytest.raises(CdrError):
+        read_stamp(b"\x00\x01")
     assert schemas.starts_with_header(ODOM) and not schemas.starts_with_header(ARRAY)
 
 

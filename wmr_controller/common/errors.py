@@ -1,7 +1,7 @@
 """The root of every error this project raises on purpose, and the configuration error.
 
 Each subpackage has its own subclass (``recording.errors.RecordingError``,
-``wire.cdr.CdrError``, ``runtime.live_bridge.LiveBridgeError``, ...), each also the builtin it
+``wire.cdr.CdrError``, ``runtime.live_server.LiveBridgeError``, ...), each also the builtin it
 has always been (a ``ConfigError`` is a ``ValueError``), so that code catching the builtin still
 works and a caller may catch ``WmrError`` for all of them.
 """

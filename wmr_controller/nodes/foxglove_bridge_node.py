@@ -1,7 +1,8 @@
 """``foxglove_bridge``: the robot's topics, live, over the Foxglove WebSocket protocol.
 
 Run: ``foxglove_bridge`` then connect Foxglove to ws://localhost:8765. Every topic of the
-contract is subscribed raw (QoS matched to its publishers, as the recorder does) and its CDR
+contract is subscribed raw (QoS matched to its publishers, as the recorder does:
+nodes/topic_discovery.py) and its CDR
 bytes are forwarded unchanged, stamped with the receive time, on a channel whose ``ros2msg``
 schema is the one the recorder writes into MCAP. Listens on 127.0.0.1 unless ``address`` is
 given. Read-only unless ``client_publish`` is true; even then the wheel command topic is
@@ -17,26 +18,20 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 
-from wmr_controller.common.topics import CONTRACT_TOPICS
+from wmr_controller.common.topics import RECORDER_DEPTH
+from wmr_controller.nodes import topic_discovery
 from wmr_controller.nodes.main import one_line, run_node
 from wmr_controller.nodes.messages import message_class
 from wmr_controller.nodes.qos import contract_subscription_qos as contract_qos
-from wmr_controller.nodes.qos import publishers_on, serves
-from wmr_controller.nodes.recorder_node import request_qos
+from wmr_controller.nodes.qos import publishers_on
 from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import schemas
-from wmr_controller.runtime.live_bridge import (
-    CLOCK_TOPIC,
-    LiveBridgeError,
-    LiveServer,
-    PublishPolicy,
-    bridge_spec,
-    channel_spec,
-    is_loopback,
-)
+from wmr_controller.runtime.live_bridge_params import bridge_spec
+from wmr_controller.runtime.live_channels import channel_spec
+from wmr_controller.runtime.live_policy import CLOCK_TOPIC, PublishPolicy
+from wmr_controller.runtime.live_server import LiveBridgeError, LiveServer, is_loopback
 
-DISCOVERY_PERIOD_S = 0.25
-SUBSCRIPTION_DEPTH = 1000  # as the recorder: rides out a stall at high rates
+SUBSCRIPTION_DEPTH = RECORDER_DEPTH  # as the recorder: rides out a stall at high rates
 CLIENT_PUBLISHER_DEPTH = 10
 # Client requests are carried out on the executor thread, polled at this period [s].
 CLIENT_POLL_PERIOD_S = 0.01
@@ -89,9 +84,6 @@ class FoxgloveBridgeNode(Node):
         sim_time = self.get_parameter("use_sim_time").value
         clock = self.get_clock()
         self._now_ns = (lambda: clock.now().nanoseconds) if sim_time else time.time_ns
-        self.subscriptions_by_topic: dict[str, object] = {}
-        self.pending_topics = list(self.requested_names)
-        self._provisional: dict[str, str] = {}
         log = self.get_logger()
         mode = "read-only" if not self.policy.enabled else f"clients may publish {client_topics}"
         log.info(f"serving {self.server.url} ({mode}); connect Foxglove to it")
@@ -100,8 +92,12 @@ class FoxgloveBridgeNode(Node):
                 f"listening on {v['address']}: every host that reaches this machine can "
                 "see the robot's topics"
             )
-        self._subscribe_contract_topics()
-        self._discovery_timer = self.create_timer(DISCOVERY_PERIOD_S, self._discover)
+        self.discovery = topic_discovery.TopicDiscovery(
+            self, self.requested_names, self._subscribe, SUBSCRIPTION_DEPTH
+        )
+        self.subscriptions_by_topic = self.discovery.subscriptions
+        self._discovery_timer = self.create_timer(topic_discovery.PERIOD_S, self._discover)
+        self.discovery.start()
         if self.policy.enabled:  # the EventsExecutor has no guard conditions: poll the queue
             self._client_timer = self.create_timer(
                 CLIENT_POLL_PERIOD_S, self.server.process_client_requests
@@ -109,52 +105,24 @@ class FoxgloveBridgeNode(Node):
         self._discover()
 
     # ---- ROS -> clients
-    def _subscribe_contract_topics(self) -> None:
-        """Contract topics at once with the contract QoS, so a lockstep run's first messages
-        are not missed; rematched to the publishers' QoS once they are seen."""
-        for topic in list(self.pending_topics):
-            name = self.requested_names.get(topic, topic)
-            if name not in CONTRACT_TOPICS:
-                continue
-            self.pending_topics.remove(topic)
-            if self._subscribe(topic, CONTRACT_TOPICS[name], contract_qos(name)):
-                self._provisional[topic] = CONTRACT_TOPICS[name]
-
     def _discover(self) -> None:
         """Subscribe topics that got a publisher, rematch provisional QoS, watch /clock."""
         if self.policy.clock_seen is None and publishers_on(self, CLOCK_TOPIC) > 0:
             self._clock_seen("a /clock publisher on the graph")
-        for topic, type_name in list(self._provisional.items()):
-            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
-            if not offered:
-                continue
-            sub = self.subscriptions_by_topic[topic]
-            if not all(serves(q, sub.qos_profile) for q in offered):
-                self.destroy_subscription(sub)
-                self._subscribe(topic, type_name, request_qos(offered))
-                self.get_logger().info(f"{topic}: QoS matched to its publishers")
-            del self._provisional[topic]
-        if not self.pending_topics:
-            return
-        graph = dict(self.get_topic_names_and_types())
-        for topic in list(self.pending_topics):
-            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
-            if topic not in graph or not offered:
-                continue
-            self.pending_topics.remove(topic)
-            self._subscribe(topic, graph[topic][0], request_qos(offered))
+        self.discovery.poll()
 
-    def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> bool:
+    def _subscribe(self, topic: str, type_name: str, qos: QoSProfile):
+        """The raw subscription forwarding ``topic`` to its channel, or None (one warning)."""
         message_type = message_class(type_name)
         if message_type is None:
             self.get_logger().warning(f"not serving {topic}: type {type_name} is not installed")
-            return False
+            return None
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
         try:
             forward = self.server.add_channel(channel_spec(topic, type_name, latched))
         except schemas.UnknownMessageTypeError as exc:
             self.get_logger().warning(f"not serving {topic}: {exc}")
-            return False
+            return None
         now_ns = self._now_ns
         if topic == CLOCK_TOPIC:
 
@@ -168,12 +136,9 @@ class FoxgloveBridgeNode(Node):
             def on_message(data: bytes) -> None:
                 forward(data, now_ns())
 
-        self.subscriptions_by_topic[topic] = self.create_subscription(
-            message_type, topic, on_message, qos, raw=True
-        )
-        if topic not in self._provisional:
+        if topic not in self.subscriptions_by_topic:  # (not a rematch)
             self.get_logger().info(f"serving {topic} [{forward.spec.type_name}]")
-        return True
+        return self.create_subscription(message_type, topic, on_message, qos, raw=True)
 
     def _clock_seen(self, how: str) -> None:
         if self.policy.note_clock(how):

@@ -9,7 +9,9 @@ from geometry_msgs.msg import Quaternion
 
 from wmr_controller.common.angles import quaternion_yaw, yaw_quaternion
 from wmr_controller.common.constants import NS
+from wmr_controller.recording import schemas
 from wmr_controller.recording.schemas import python_class_path
+from wmr_controller.wire.cdr import CdrError, read_stamp
 
 
 def stamp_to_ns(stamp) -> int:
@@ -39,4 +41,28 @@ def message_class(type_name: str):
     try:
         return getattr(importlib.import_module(module), class_name)
     except (ImportError, AttributeError):
+        return None
+
+
+ENVIRONMENT = "source scripts/env.sh, or the setup.bash of the ROS 2 Jazzy that installs it"
+
+
+def type_problem(type_name: str) -> str | None:
+    """Why messages of ``type_name`` cannot be recorded here (its Python class or its .msg
+    files are not found), naming the environment to source; None when they can."""
+    if message_class(type_name) is None:
+        package = type_name.split("/")[0]
+        return f"the Python package {package!r} of {type_name} is not importable ({ENVIRONMENT})"
+    try:
+        schemas.build_schema_text(type_name)
+    except schemas.UnknownMessageTypeError as exc:
+        return f"{exc} ({ENVIRONMENT})"
+    return None
+
+
+def stamp_or_none(data: bytes) -> int | None:
+    """The header stamp of raw CDR bytes (wire.cdr.read_stamp), or None for bytes too short."""
+    try:
+        return read_stamp(data)
+    except CdrError:
         return None

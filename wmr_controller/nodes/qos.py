@@ -3,32 +3,68 @@ queries the nodes' readiness rests on."""
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from wmr_controller.common.topics import BEST_EFFORT_TOPICS, CONTRACT
 from wmr_controller.recording.player_wait import TopicMatch, WaitRequirement, fully_qualified, unmet
+from wmr_controller.recording.qos_profiles import QosProfileRecord
+
+
+def profile(reliable: bool, latched: bool, depth: int) -> QoSProfile:
+    """KEEP_LAST ``depth``, reliable or best effort, transient local or volatile."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 def contract_qos(topic: str) -> QoSProfile:
     """The QoS the contract gives ``topic`` (its default name)."""
     t = CONTRACT[topic]
-    return QoSProfile(
-        depth=t.depth,
-        reliability=ReliabilityPolicy.RELIABLE if t.reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if t.latched else DurabilityPolicy.VOLATILE,
-    )
+    return profile(t.reliable, t.latched, t.depth)
 
 
 def contract_subscription_qos(topic: str, depth: int = 10) -> QoSProfile:
     """What a recorder-like subscriber asks of a contract topic before it has seen its
     publishers: reliable (best effort for /clock, which a simulator may offer so), transient
     local for the latched topics, ``depth``; rematched to the publishers once seen."""
-    t = CONTRACT[topic]
-    best_effort = topic in BEST_EFFORT_TOPICS
-    return QoSProfile(
+    return profile(topic not in BEST_EFFORT_TOPICS, CONTRACT[topic].latched, depth)
+
+
+def request_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
+    """What a subscriber asks of publishers offering ``offered`` (as rosbag2 does): reliable
+    and transient local only when every one of them offers it; KEEP_LAST ``depth``."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered
+    )
+    return profile(reliable, latched, depth)
+
+
+def offered_record(qos: QoSProfile, contract_topic: str | None = None) -> QosProfileRecord:
+    """A publisher's QoS as the graph reports it, as rosbag2 records it. Discovery does not
+    carry the history: for a topic of the contract (``contract_topic``, its default name),
+    whose publishers offer the contract's depth, that depth is recorded instead of
+    rmw's 'unknown, 0'."""
+
+    def name(policy) -> str:
+        return str(getattr(policy, "name", policy)).lower()
+
+    history, depth = name(qos.history), int(qos.depth)
+    if qos.history == HistoryPolicy.UNKNOWN and contract_topic in CONTRACT:
+        history, depth = "keep_last", CONTRACT[contract_topic].depth
+    return QosProfileRecord(
+        history=history,
         depth=depth,
-        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if t.latched else DurabilityPolicy.VOLATILE,
+        reliability=name(qos.reliability),
+        durability=name(qos.durability),
+        deadline_ns=qos.deadline.nanoseconds,
+        lifespan_ns=qos.lifespan.nanoseconds,
+        liveliness=name(qos.liveliness),
+        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions),
     )
 
 

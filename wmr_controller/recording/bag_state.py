@@ -73,6 +73,48 @@ def worst(first: Verdict, second: Verdict) -> Verdict:
     return Verdict(a.verdict, "; ".join(r for r in reasons if r))
 
 
+# ---- the recorder's verdict ------------------------------------------------------------------
+RUN_STATUSES = {"completed": COMPLETE, "failed": INTERRUPTED, "interrupted": INTERRUPTED}
+
+
+def read_run_status(path: str) -> str | None:
+    """The first word of the run's status file (run_closed_loop writes ``completed``,
+    ``failed`` or ``interrupted`` there before it stops the recorder), or None."""
+    if not path:
+        return None
+    try:
+        words = Path(path).read_text(errors="replace").split()
+    except OSError:
+        return None
+    return words[0] if words and words[0] in RUN_STATUSES else None
+
+
+def foreign_publishers(publishers_seen: dict[str, set[str]]) -> str:
+    """'' or, for each topic that more than one node published, 'TOPIC by A, B' (a topic of
+    the run has one publisher: a second one wrote into it)."""
+    return "; ".join(
+        f"{topic} published by {', '.join(sorted(nodes))}"
+        for topic, nodes in sorted(publishers_seen.items())
+        if len(nodes) > 1
+    )
+
+
+def recorder_verdict(
+    failure: str | None, run_status: str | None, publishers_seen: dict[str, set[str]]
+) -> Verdict:
+    """The verdict a recorder closes its bag with: interrupted by its own failure or by its
+    run's (``run_status``), else complete; contaminated above either when a topic had a
+    second publisher."""
+    if failure:
+        verdict = Verdict(INTERRUPTED, failure)
+    elif run_status is not None and RUN_STATUSES[run_status] != COMPLETE:
+        verdict = Verdict(INTERRUPTED, f"the run {run_status}")
+    else:
+        verdict = Verdict(COMPLETE)
+    foreign = foreign_publishers(publishers_seen)
+    return worst(Verdict(CONTAMINATED, foreign), verdict) if foreign else verdict
+
+
 # ---- the writer's lock ------------------------------------------------------------------------
 class BagLock:
     """The lock a writer holds on its bag folder; ``release()`` at a clean close."""

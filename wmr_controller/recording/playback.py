@@ -102,6 +102,26 @@ def wait_until(target_ns: int, now_ns=time.perf_counter_ns, should_stop=lambda: 
     return True
 
 
+class ClockTick:
+    """A /clock message to publish before the bag message of the same log time."""
+
+    __slots__ = ("log_time_ns",)
+
+    def __init__(self, log_time_ns: int):
+        self.log_time_ns = log_time_ns
+
+
+def with_clock_ticks(messages: Iterable, period_ns: int):
+    """``messages`` with a ClockTick before the first and then before each message at least
+    ``period_ns`` of log time after the last tick (publish_clock)."""
+    next_tick_ns = None
+    for message in messages:
+        if next_tick_ns is None or message.log_time_ns >= next_tick_ns:
+            next_tick_ns = message.log_time_ns + period_ns
+            yield ClockTick(message.log_time_ns)
+        yield message
+
+
 def play(
     messages: Iterable,
     publish: Callable[[object], None],

@@ -17,8 +17,6 @@ import json
 import re
 from pathlib import Path
 
-from wmr_controller.common.constants import NS
-
 from .errors import UnknownMessageTypeError
 
 SEPARATOR = "=" * 80
@@ -94,7 +92,7 @@ def _share_directory(package: str) -> Path:
         return Path(get_package_share_directory(package))
     except PackageNotFoundError:
         raise UnknownMessageTypeError(
-            f"interface package {package!r} not found (is AMENT_PREFIX_PATH set?)"
+            f"interface package {package!r} not found on AMENT_PREFIX_PATH"
         ) from None
     except (ValueError, LookupError) as exc:  # AMENT_PREFIX_PATH unset
         raise UnknownMessageTypeError(f"cannot look up package {package!r}: {exc}") from None
@@ -199,7 +197,7 @@ def build_schema_text(type_name: str) -> str:
 def starts_with_header(type_name: str) -> bool:
     """True when the first field of the type is ``std_msgs/Header header``.
 
-    For such types the CDR payload begins with the header stamp (see ``header_stamp_ns``).
+    For such types the CDR payload begins with the header stamp (``wire.cdr.read_stamp``).
     A service event starts with ``service_msgs/ServiceEventInfo``, so it is False for those.
     """
     if service_event_parts(type_name) is not None:
@@ -234,20 +232,6 @@ def type_description_hash(type_name: str) -> str:
         if isinstance(entry, dict) and entry.get("type_name") == wanted:
             return str(entry.get("hash_string", ""))
     return ""
-
-
-def header_stamp_ns(cdr: bytes) -> int | None:
-    """Header stamp (ns) of a CDR message whose first field is ``std_msgs/Header``.
-
-    The payload is a 4-byte encapsulation header (byte 1: 0 big, 1 little endian) followed by
-    ``builtin_interfaces/Time``: int32 sec, uint32 nanosec. None for a too-short payload.
-    """
-    if len(cdr) < 12:
-        return None
-    order = "little" if cdr[1] & 1 else "big"
-    sec = int.from_bytes(cdr[4:8], order, signed=True)
-    nanosec = int.from_bytes(cdr[8:12], order, signed=False)
-    return sec * NS + nanosec
 
 
 def clear_caches() -> None:

@@ -13,7 +13,12 @@ from wmr_controller.common.params import (
 )
 from wmr_controller.common.topics import RECORDED_TOPICS
 from wmr_controller.recording.mcap_scan import MAX_CHUNK_BYTES
-from wmr_controller.recording.options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE
+from wmr_controller.recording.options import (
+    COMPRESSION_NAMES,
+    DEFAULT_CHUNK_SIZE,
+    FILE_COMPRESSION_NAMES,
+)
+from wmr_controller.recording.player_wait import AUTO
 from wmr_controller.runtime.lockstep import background_specs, participant_specs
 
 
@@ -37,6 +42,21 @@ def recorder_spec() -> NodeSpec:
                 read_only=True,
             ),
             choice("compression", "zstd", COMPRESSION_NAMES, "MCAP chunk compression", True),
+            choice(
+                "compression_mode",
+                "none",
+                ("none", "file"),
+                "rosbag2's compression_mode: file compresses the closed MCAP file whole "
+                "(<name>.mcap.zstd, metadata.yaml compression_mode FILE), besides its chunks",
+                True,
+            ),
+            choice(
+                "compression_format",
+                "zstd",
+                FILE_COMPRESSION_NAMES,
+                "rosbag2's compression_format of compression_mode file",
+                True,
+            ),
             integer_param(
                 "chunk_size",
                 DEFAULT_CHUNK_SIZE,
@@ -47,6 +67,14 @@ def recorder_spec() -> NodeSpec:
                 read_only=True,
             ),
             boolean("use_sim_time", False, "Log times from /clock (fast and lockstep runs)"),
+            string(
+                "run_status_file",
+                "",
+                "A file whose first word (completed, failed, interrupted) says how the run went "
+                "when the recorder stops: its bag's verdict (run_closed_loop writes it); "
+                "empty or absent: complete",
+                read_only=True,
+            ),
             *participant_specs(),
             *background_specs(),
             double(
@@ -89,10 +117,12 @@ def player_spec() -> NodeSpec:
             ParamSpec("remap", "string_array", [], "Renames 'from:=to'", "", True),
             integer_param(
                 "wait_for_subscribers",
-                1,
-                "Play once every played topic has matched this many subscriptions; 0 = no wait",
+                AUTO,
+                "-1: wait until somebody subscribes to a played topic and every played topic "
+                "has matched the subscriptions the graph shows on it (a topic nobody subscribes "
+                "to plays at once); N >= 1: until every played topic has matched N; 0: no wait",
                 "",
-                0,
+                AUTO,
                 1000,
                 read_only=True,
             ),
@@ -143,5 +173,5 @@ def player_spec() -> NodeSpec:
             ),
         ),
         rules=(_rate_problem,),
-        example="player --ros-args -p bag:=bag_run1 -p rate:=2.0",
+        example="player bag_run1 --rate 2.0   (= player --ros-args -p bag:=bag_run1 -p rate:=2.0)",
     )

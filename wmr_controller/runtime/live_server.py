@@ -1,15 +1,8 @@
-"""Live view core: the robot's topics as Foxglove WebSocket channels (no rclpy here).
-
-- ``channel_table``: topic + ROS 2 type -> a channel that carries the raw CDR bytes
-  (message encoding ``cdr``) with the ``ros2msg`` schema text the recorder writes into MCAP.
-- ``PublishPolicy``: what a Foxglove client may publish into ROS. Nothing unless client
-  publishing is enabled; then only listed topics, in CDR, of the topic's type; the wheel
-  command topic only while the plant is known to run on the wall clock and no ``/clock``
-  has been seen (a lockstep or fast plant, or a player, publishes ``/clock``).
-- ``LiveServer``: the Foxglove WebSocket server of the ``foxglove-sdk`` library (protocol
-  ``foxglove.sdk.v1``) with those channels and that policy. Client requests arrive on the
-  library's thread; they are checked there and queued, and the bridge node carries them out
-  on its executor thread (``process_client_requests``), where the policy is checked again.
+"""The live view's server: the Foxglove WebSocket server of the ``foxglove-sdk`` library
+(protocol ``foxglove.sdk.v1``) with the channels of ``live_channels`` and the policy of
+``live_policy``. Client requests arrive on the library's thread; they are checked there and
+queued, and the bridge node carries them out on its executor thread
+(``process_client_requests``), where the policy is checked again.
 
 Parameters and services are never offered to clients (the server does not advertise those
 capabilities, so the library refuses such requests with an error status).
@@ -20,7 +13,7 @@ from __future__ import annotations
 import collections
 import ipaddress
 import threading
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -28,22 +21,19 @@ import foxglove
 from foxglove.websocket import Capability, ServerListener
 
 from wmr_controller.common.errors import WmrError
-from wmr_controller.common.topics import CLOCK, CONTRACT_TOPICS
-from wmr_controller.recording import schemas
-from wmr_controller.runtime.live_bridge_params import (  # noqa: F401 - bridge_spec: its home
-    COMMAND_TOPIC,
+from wmr_controller.runtime.live_bridge_params import (
     DEFAULT_ADDRESS,
-    DEFAULT_CLIENT_TOPICS,
     DEFAULT_MESSAGE_BACKLOG,
     DEFAULT_PORT,
-    PLANT_CLOCK_MODES,
-    bridge_spec,
 )
+from wmr_controller.runtime.live_channels import (
+    MESSAGE_ENCODING,
+    SCHEMA_ENCODING,
+    ChannelSpec,
+    normalize_type,
+)
+from wmr_controller.runtime.live_policy import PublishPolicy
 
-COMMAND_TYPE = "std_msgs/msg/Float64MultiArray"
-CLOCK_TOPIC = CLOCK
-MESSAGE_ENCODING = "cdr"
-SCHEMA_ENCODING = "ros2msg"
 SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk's server accepts in the handshake
 # Client requests waiting for the node's executor; beyond this a client flood is dropped.
 MAX_PENDING_REQUESTS = 10_000
@@ -63,138 +53,6 @@ def is_loopback(address: str) -> bool:
         return False  # a host name: it may resolve to any interface
 
 
-def normalize_type(type_name: str) -> str:
-    """``'nav_msgs/Odometry'`` or ``'nav_msgs/msg/Odometry'`` -> ``'nav_msgs/msg/Odometry'``."""
-    package, base = schemas.split_type_name(type_name)
-    return f"{package}/msg/{base}"
-
-
-# ---- channels ---------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ChannelSpec:
-    """One served topic: raw CDR messages of ``type_name`` described by ``schema_text``."""
-
-    topic: str
-    type_name: str
-    schema_text: str
-    latched: bool = False  # transient local: re-sent to each client that subscribes
-
-    @property
-    def schema_name(self) -> str:
-        return self.type_name
-
-
-def channel_spec(topic: str, type_name: str, latched: bool = False) -> ChannelSpec:
-    """The channel of one topic; raises schemas.UnknownMessageTypeError for a type whose
-    definition is not installed."""
-    name = normalize_type(type_name)
-    return ChannelSpec(topic, name, schemas.build_schema_text(name), latched)
-
-
-def channel_table(
-    topic_types: dict[str, str], latched: Iterable[str] = ()
-) -> tuple[list[ChannelSpec], dict[str, str]]:
-    """Channels for every topic whose type definition is installed, and for the others the
-    reason each is not served."""
-    latched = frozenset(latched)
-    specs, refused = [], {}
-    for topic, type_name in topic_types.items():
-        try:
-            specs.append(channel_spec(topic, type_name, topic in latched))
-        except schemas.UnknownMessageTypeError as exc:
-            refused[topic] = str(exc)
-    return specs, refused
-
-
-# ---- what clients may publish -----------------------------------------------------------------
-class PublishPolicy:
-    """What a Foxglove client may publish into ROS; every method returns the reason for a
-    refusal, or None.
-
-    - ``enabled`` false (the default): nothing (client advertise and every message refused).
-    - Otherwise only topics of ``client_topics``, in CDR, of the topic's known type
-      (the contract type, or the command type for ``command_topic``).
-    - ``command_topic`` only when ``plant_clock_mode`` is ``'realtime'`` and no /clock was
-      ever seen (``note_clock``, or ``clock_probe()`` true at a check): in lockstep a command
-      advances the plant, so a client's command would drive the simulation. Once /clock is
-      seen the command topic stays closed for the bridge's life.
-    """
-
-    def __init__(
-        self,
-        enabled: bool = False,
-        client_topics: Iterable[str] = DEFAULT_CLIENT_TOPICS,
-        plant_clock_mode: str = "unknown",
-        command_topic: str = COMMAND_TOPIC,
-        clock_probe: Callable[[], bool] | None = None,
-    ):
-        if plant_clock_mode not in PLANT_CLOCK_MODES:
-            raise ValueError(
-                f"plant_clock_mode: unknown {plant_clock_mode!r} "
-                f"(expected one of: {', '.join(PLANT_CLOCK_MODES)})"
-            )
-        self.enabled = bool(enabled)
-        self.client_topics = frozenset(client_topics)
-        self.plant_clock_mode = plant_clock_mode
-        self.command_topic = command_topic
-        self.clock_probe = clock_probe
-        self.clock_seen: str | None = None  # how /clock was first seen
-        self.known_types = {**CONTRACT_TOPICS, command_topic: COMMAND_TYPE}
-
-    def note_clock(self, how: str) -> bool:
-        """/clock was seen (``how``: a publisher on the graph, a message). True the first time."""
-        if self.clock_seen is not None:
-            return False
-        self.clock_seen = how
-        return True
-
-    def command_refusal(self, probe: bool = False) -> str | None:
-        """Why the command topic is closed to clients now, or None. With ``probe`` the
-        ``clock_probe`` is asked first (only on the thread that may query the graph)."""
-        if self.plant_clock_mode != "realtime":
-            return (
-                f"{self.command_topic} is closed to clients: plant_clock_mode is "
-                f"{self.plant_clock_mode!r} (only 'realtime' opens it)"
-            )
-        if probe and self.clock_seen is None and self.clock_probe is not None:
-            if self.clock_probe():
-                self.note_clock("a /clock publisher on the graph")
-        if self.clock_seen is not None:
-            return (
-                f"{self.command_topic} is closed to clients: {self.clock_seen} (simulated time: "
-                "a lockstep or fast plant, or a player)"
-            )
-        return None
-
-    def advertise_refusal(self, topic: str, encoding: str, schema_name: str) -> str | None:
-        """Why a client may not advertise ``topic``, or None."""
-        if not self.enabled:
-            return f"{topic}: the bridge is read-only (client_publish is false)"
-        if topic not in self.client_topics:
-            return f"{topic}: not open to clients (client_topics: {sorted(self.client_topics)})"
-        if encoding != MESSAGE_ENCODING:
-            return f"{topic}: message encoding {encoding!r} refused (only {MESSAGE_ENCODING!r})"
-        try:
-            type_name = normalize_type(schema_name or "")
-        except schemas.UnknownMessageTypeError:
-            return f"{topic}: schema name {schema_name!r} is not a ROS 2 message type"
-        expected = self.known_types.get(topic)
-        if expected is not None and type_name != expected:
-            return f"{topic}: carries {expected}, not {type_name}"
-        if topic == self.command_topic:
-            return self.command_refusal()
-        return None
-
-    def publish_refusal(self, topic: str, probe: bool = False) -> str | None:
-        """Why a client message on an advertised ``topic`` may not be published now, or None."""
-        if not self.enabled:
-            return f"{topic}: the bridge is read-only (client_publish is false)"
-        if topic == self.command_topic:
-            return self.command_refusal(probe)
-        return None
-
-
-# ---- the server -------------------------------------------------------------------------------
 class ClientPublishSink(Protocol):
     """Where allowed client messages go (the bridge node: ROS publishers). Called only from
     ``LiveServer.process_client_requests``; each returns a refusal reason or None."""
