@@ -18,8 +18,8 @@ Usage: scripts/run_closed_loop.sh [options]
   --params-file FILE   ROS parameter file applied after the scenario's (repeatable), e.g. the
                        output of tune
   --output DIR         folder of this run (params, logs, metrics, bag, report); it must not
-                       exist or be empty (default: a new runs/closed_loop/<date-time>, linked
-                       from runs/closed_loop/latest)
+                       exist or be empty (default: a new runs/closed_loop/<date-time>; the last
+                       one that recorded a bag is linked from runs/closed_loop/latest)
   --force              reuse a non-empty --output DIR (its content is replaced)
   --no-record          do not record a bag
   --live               also serve the topics to Foxglove (ws://localhost:8765)
@@ -96,7 +96,6 @@ mkdir -p "$output/logs" || fail "cannot create $output"
 output="$(cd "$output" && pwd)"
 mv "$staging/params.yaml" "$output/params.yaml"
 params="$output/params.yaml"
-[[ -n "${latest:-}" ]] && ln -sfn "$output" "$latest"
 ln -s "$output" "$staging/run"
 
 # ---- the nodes -------------------------------------------------------------------------------
@@ -156,7 +155,13 @@ collect() {  # exit codes of every node, by name (after stop_all); the first to 
     fi
   done
 }
+note_status() {  # how the run went, for the recorder's verdict (its run_status_file): before
+  # the recorder is stopped, so that it closes the bag with it
+  echo "$1" >"$output/run_status" 2>/dev/null
+}
 report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report
+  # runs/closed_loop/latest: the last run with a bag, what `replay_check .../latest/bag` needs
+  [[ -n "${latest:-}" && -d "$output/bag" ]] && ln -sfn "$output" "$latest"
   if [[ -z "$report_pid" ]]; then
     python -m wmr_controller.tools.run_report "$output" --status "$1" "${codes[@]}"; return
   fi
@@ -169,12 +174,15 @@ report() {  # the verdict, the metrics of what ran, the bag (repaired if need be
 interrupted() {
   trap - INT TERM
   echo "run_closed_loop: interrupted; stopping the nodes" >&2
+  note_status interrupted
   stop_all; collect; report interrupted; exit 130
 }
 trap interrupted INT TERM
 
 sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
-[[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}"
+# the recorder's bag says how its run went (the status, its scenario in custom_data)
+[[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}" \
+  -p run_status_file:="$output/run_status" -p "custom_data:=['scenario=${scenario//\'/\'\'}']"
 [[ $live -eq 1 ]] && start foxglove_bridge "${sim_time[@]}"
 start path_publisher
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
@@ -186,5 +194,6 @@ wait -n -p ended "${pids[@]}" 2>/dev/null; ended_code=$?
 for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$i]}; done
 status=completed
 [[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"
+note_status "$status"
 stop_all; collect
 report "$status"

@@ -579,8 +579,9 @@ def test_path_publisher_refuses_a_plan_with_too_many_poses(ros_context):
 
 # ---- recorder: raw bytes in, the same bytes in the bag ----------------------------------------
 def header_stamp(data: bytes):
-    """An independent reading of the CDR header stamp (4-byte encapsulation, int32, uint32)."""
-    if len(data) < 12:
+    """An independent reading of the CDR header stamp (4-byte encapsulation, int32, uint32);
+    bytes that do not start as CDR does (0, then the kind) have none."""
+    if len(data) < 12 or data[0] != 0:
         return None
     sec, nanosec = struct.unpack("<iI" if data[1] & 1 else ">iI", data[4:12])
     return sec * NS + nanosec

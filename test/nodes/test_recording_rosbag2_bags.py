@@ -182,6 +182,8 @@ def _small_bag(folder, topics=("/odom",), count=5, compression="zstd"):
 
 
 def test_player_process_exits_1_with_one_line_when_nobody_comes(tmp_path):
+    """By default the player waits for somebody to subscribe; nobody within wait_timeout is
+    one line that says what the graph shows and names the parameter to change."""
     unheard = f"/unheard_{os.getpid()}"  # no other test (or suite on this domain) uses it
     bag = _small_bag(tmp_path / "bag", topics=(f"{unheard}/a", f"{unheard}/b"))
     command = [sys.executable, "-m", "wmr_controller.nodes.player_node", "--ros-args"]
@@ -192,10 +194,13 @@ def test_player_process_exits_1_with_one_line_when_nobody_comes(tmp_path):
     )  # fmt: skip
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
-    assert lines[-1].startswith("player: not played, subscribers missing (none within 0.5 s)")
-    assert f"{unheard}/a has 0/1" in lines[-1] and f"{unheard}/b has 0/1" in lines[-1]
+    assert lines[-1].startswith(
+        "player: not played, subscribers missing (none within 0.5 s): "
+        "nobody subscribes to any played topic"
+    )
     assert lines[-1].endswith(
         f" [{unheard}/a: no subscription on the graph; {unheard}/b: no subscription on the graph]"
+        "; wait_for_subscribers:=0 plays without them, or a longer wait_timeout"
     )
     assert "Traceback" not in result.stderr
 

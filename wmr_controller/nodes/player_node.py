@@ -158,9 +158,7 @@ class PlayerNode(Node):
             if m.matched < max(1, self.wait.min_subscribers, len(m.subscriber_nodes))
         ]
         text = f"not played, subscribers missing ({why}): " + "; ".join(missing)
-        if notes:
-            text += f" [{'; '.join(notes)}]"
-        return text if stopped else f"{text}; {player_wait.timeout_hint(self.wait)}"
+        return text + (f" [{'; '.join(notes)}]" if notes else "")
 
     def _playable(self):
         played = (m for m in self.reader if m.topic in self.publishers_by_topic)
@@ -191,7 +189,8 @@ class PlayerNode(Node):
         playback.reduce_timer_slack()
         stop = self._stopping = lambda: self.stop_requested or should_stop()  # noqa: E731
         if not self.wait_for_subscribers():
-            print(f"player: {self.wait_failure}", file=sys.stderr)
+            hint = "" if self._stopping() else f"; {player_wait.timeout_hint(self.wait)}"
+            print(f"player: {self.wait_failure}{hint}", file=sys.stderr)
             self.exit_code = player_plan.EXIT_NOT_PLAYED
             return self.stats
         if self.start_delay_s > 0:

@@ -35,7 +35,7 @@ from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import bag_state, schemas
 from wmr_controller.recording.bag_writer import BagWriteError, BagWriter
 from wmr_controller.runtime.lockstep import AckThrottle
-from wmr_controller.runtime.recording_params import recorder_spec
+from wmr_controller.runtime.recording_params import custom_data, recorder_spec
 
 DRAIN_S = 1.0  # at the end, at most this wall time to take the messages still on their way
 LOOP_TOPICS = (ODOM, JOINT_STATES, WHEEL_COMMANDS, TRACKING_ERROR, CLOCK, DESIRED_TRAJECTORY)
@@ -68,6 +68,7 @@ class RecorderNode(Node):
             output,
             compression=v["compression"],
             chunk_size=v["chunk_size"],
+            custom_data=custom_data(v["custom_data"]),
             file_compression=v["compression_format"] if v["compression_mode"] == "file" else "",
         )
         self.run_status_file = v["run_status_file"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import (
     NodeSpec,
     ParamSpec,
@@ -66,6 +67,14 @@ def recorder_spec() -> NodeSpec:
                 MAX_CHUNK_BYTES,
                 read_only=True,
             ),
+            ParamSpec(
+                "custom_data",
+                "string_array",
+                [],
+                "KEY=VALUE entries for metadata.yaml custom_data, as ros2 bag record "
+                "--custom-data (run_closed_loop: scenario=...)",
+                read_only=True,
+            ),
             boolean("use_sim_time", False, "Log times from /clock (fast and lockstep runs)"),
             string(
                 "run_status_file",
@@ -90,8 +99,28 @@ def recorder_spec() -> NodeSpec:
                 read_only=True,
             ),
         ),
+        rules=(_custom_data_problem,),
         example="recorder --ros-args -p output:=bag_run1 -p topics:=\"['/odom', '/clock']\"",
     )
+
+
+def custom_data(entries) -> dict[str, str]:
+    """``['key=value', ...]`` -> ``{'key': 'value'}``; ConfigError naming a bad entry."""
+    pairs = {}
+    for entry in entries:
+        key, separator, value = str(entry).partition("=")
+        if not separator or not key.strip():
+            raise ConfigError(f"custom_data: {entry!r} is not KEY=VALUE")
+        pairs[key.strip()] = value
+    return pairs
+
+
+def _custom_data_problem(values: dict) -> str | None:
+    try:
+        custom_data(values["custom_data"])
+    except ConfigError as exc:
+        return str(exc)
+    return None
 
 
 def _rate_problem(values: dict) -> str | None:

@@ -7,6 +7,10 @@ and /odom (the actual q): each sample is paired with the odometry it was compute
 last /odom at or before its stamp), so the desired q_d = q + e. The metrics are those of
 ``experiment`` and of the controller: at the controller's samples, from ``--metrics-from`` s
 after the first (sim.metrics.tracking_metrics).
+
+It prints the bag's verdict (recording/bag_state.py) and refuses, exit 2 with one line, a bag
+that is truncated, cut, contaminated or still being recorded, unless ``--allow-partial``.
+The plots are titled with the run's scenario and folder (the bag's custom_data).
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import numpy as np
 
 from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import NS
+from wmr_controller.recording import bag_state
+from wmr_controller.recording.bag_metadata import read_metadata_file
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.sim.metrics import tracking_metrics
 from wmr_controller.tools.cli import Parser, option, parse
@@ -33,10 +39,11 @@ PLOT_PROCESSES = min(2, os.cpu_count() or 1)  # the plots rendered side by side 
 class RunData:
     """Per-sample arrays of a recorded closed-loop run."""
 
-    def __init__(self, t, q, error, tau3, commands, warnings):
+    def __init__(self, t, q, error, tau3, commands, warnings, incomplete=()):
         self.t, self.q, self.error, self.tau3 = t, q, error, tau3
         self.commands = commands
         self.warnings = warnings
+        self.incomplete = list(incomplete)  # the reader's warnings about files cut short
         self.lockstep = True  # each sample's q is the odometry it answered (exact q_d)
 
     @property
@@ -76,6 +83,9 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
     kept = [(e, o) for e, o in zip(errors, used, strict=True) if o is not None]
     if not kept:
         why = f" ({warnings[0]})" if warnings else ""
+        absent = [name for name, held in ((odom_topic, poses), (error_topic, errors)) if not held]
+        if absent:
+            raise BagReadError(f"{bag_path}: the bag holds no {' and no '.join(absent)}{why}")
         raise BagReadError(
             f"{bag_path}: no {error_topic} sample has an {odom_topic} at or before it{why}"
         )
@@ -83,7 +93,7 @@ def read_run(bag_path, odom_topic=ODOM, error_topic=ERROR) -> RunData:
     q = np.array([poses[o] for _, o in kept])
     error = np.array([e[1] for e, _ in kept])
     tau3 = np.array([e[2] for e, _ in kept])
-    run = RunData(t, q, error, tau3, commands, warnings)
+    run = RunData(t, q, error, tau3, commands, warnings, reader.incomplete)
     run.lockstep = all(o == e[0] for e, o in kept)  # each sample answered its own odometry
     return run
 
@@ -106,7 +116,32 @@ def build_parser() -> Parser:
            unit="s", help="metrics from this long after the first sample "
                 "(the scenario's metrics_from)")  # fmt: skip
     option(parser, "--no-plots", action="store_true", help="write no PNG plots")
+    option(parser, "--allow-partial", action="store_true",
+           help="report a bag that is truncated, cut, contaminated or being recorded "
+           "(its verdict is printed) instead of refusing it")  # fmt: skip
     return parser
+
+
+def run_title(bag) -> str:
+    """The plots' title: the run's scenario (the recorder's custom_data) and its folder (the
+    one holding the bag folder run_closed_loop writes as ``bag``)."""
+    bag = Path(bag).resolve()
+    folder = bag if bag.is_dir() else bag.parent
+    run = folder.parent.name if folder.name == "bag" else folder.name
+    try:
+        custom = read_metadata_file(folder).get("custom_data") or {}
+    except (ValueError, OSError):
+        custom = {}
+    scenario = str(custom.get("scenario", "")) if isinstance(custom, dict) else ""
+    scenario = Path(scenario).name.removesuffix(".yaml")  # as run_closed_loop was given it
+    return f"{scenario} (run {run})" if scenario else f"(run {run})"
+
+
+def refusal(condition: bag_state.Condition, bag, allow_partial: bool) -> str | None:
+    """The one line that refuses a bag not to be computed from, or None."""
+    if condition.usable or allow_partial:
+        return None
+    return f"{bag}: {condition.line()}: {bag_state.ALLOW_PARTIAL_HINT}"
 
 
 def pair_with_odometry(sample_stamps, odom_stamps) -> list:
@@ -124,6 +159,10 @@ def main(argv=None) -> int:
     output = args.output or Path(args.bag) / "report"
     try:
         run = read_run(args.bag)
+        condition = bag_state.condition(args.bag, run.incomplete)
+        refused = refusal(condition, args.bag, args.allow_partial)
+        if refused:
+            raise BagReadError(refused)
         if not 0.0 <= args.metrics_from < float("inf"):
             raise ValueError(f"--metrics-from: must be >= 0 and finite, got {args.metrics_from}")
         metrics = tracking_metrics(run.t, run.error, args.metrics_from)
@@ -136,6 +175,8 @@ def main(argv=None) -> int:
                 "duration": float(run.t[-1]),
                 "metrics": metrics,
                 "lockstep": run.lockstep,
+                "verdict": condition.state,
+                "verdict_reason": condition.reason,
                 "reader_warnings": run.warnings,
             },
         )
@@ -143,7 +184,7 @@ def main(argv=None) -> int:
             []
             if args.no_plots
             else write_plots(
-                run.t, run.q, run.q_d, run.error, output, Path(args.bag).name, PLOT_PROCESSES
+                run.t, run.q, run.q_d, run.error, output, run_title(args.bag), PLOT_PROCESSES
             )
         )
     except (BagReadError, OSError, ValueError) as exc:
@@ -151,7 +192,7 @@ def main(argv=None) -> int:
         return 2
     for w in run.warnings:
         print(f"bag_report: warning: {w}", file=sys.stderr)
-    print(f"bag {args.bag}: {len(run.t)} samples over {run.t[-1]:.2f} s")
+    print(f"bag {args.bag}: {len(run.t)} samples over {run.t[-1]:.2f} s; {condition.line()}")
     title = (
         "tracking error from the bag, at the controller's samples (/tracking_error), from "
         f"{args.metrics_from:g} s after the first:"

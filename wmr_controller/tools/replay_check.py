@@ -12,7 +12,9 @@ answer (the command labelled ``ct_controller@<t_k ns>``) is compared with the re
 command of the same sample. The speed of the replay therefore cannot change the verdict.
 Exit 0: equal within ``--tolerance``; 1: they differ (where and by how much is printed);
 2: bad input, including a bag that is not a lockstep recording (a realtime run's commands
-answer the controller's timer, whose phase the bag does not hold).
+answer the controller's timer, whose phase the bag does not hold) and, unless
+``--allow-partial``, a bag that is truncated, cut, contaminated or still being recorded (its
+verdict, recording/bag_state.py).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from wmr_controller.common.yaml_io import load_yaml, safe_load
 from wmr_controller.nodes.main import make_executor
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns
 from wmr_controller.nodes.qos import contract_qos, matched_both_ways
+from wmr_controller.recording import bag_state
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.tools.cli import Parser, option, parse
@@ -65,6 +68,7 @@ class Recording:
     references: list = field(default_factory=list)  # (log time ns, raw CDR)
     commands: dict = field(default_factory=dict)  # sample ns -> (left, right) [N m]
     unlabelled: int = 0  # commands without a sample label
+    incomplete: list = field(default_factory=list)  # the reader's warnings: files cut short
 
     @property
     def samples(self) -> list[int]:
@@ -78,7 +82,9 @@ def read_recording(bag: Path) -> Recording:
     from nav_msgs.msg import Odometry  # noqa: PLC0415
 
     rec = Recording()
-    for m in BagReader(bag, on_warning=lambda _w: None):
+    reader = BagReader(bag, on_warning=lambda _w: None)
+    rec.incomplete = reader.incomplete
+    for m in reader:
         try:
             if m.topic == ODOM:
                 stamp = stamp_to_ns(deserialize_message(m.data, Odometry).header.stamp)
@@ -110,6 +116,16 @@ def read_recording(bag: Path) -> Recording:
             "(the default)"
         )
     return rec
+
+
+def run_clock_mode(params_file: Path | None, bag: Path) -> str:
+    """The plant's clock mode in the run's params file ('lockstep' when it says none)."""
+    path = params_file or bag.parent / "params.yaml"
+    try:
+        plant = load_yaml(path, "--params-file").get("plant_sim", {})["ros__parameters"]
+        return str(plant.get("clock_mode", "lockstep"))
+    except (ConfigError, AttributeError, KeyError, TypeError):
+        return "lockstep"
 
 
 def controller_parameters(params_file: Path | None, bag: Path, overrides: list[str]) -> dict:
@@ -315,6 +331,9 @@ def build_parser() -> Parser:
            help="largest accepted |tau_replay - tau_recorded| per wheel")  # fmt: skip
     option(parser, "--timeout", type=float, default=10.0, unit="s", range="> 0",
            help="wall time to wait for the controller's answer to one sample")  # fmt: skip
+    option(parser, "--allow-partial", action="store_true",
+           help="replay a bag that is truncated, cut, contaminated or being recorded (its "
+           "verdict is printed) instead of refusing it")  # fmt: skip
     option(parser, "--domain-id", type=int, metavar="ID", range="in [0, 232]",
            default_text="a random one in [150, 230)",
            help="private DDS domain of the replay (never the live system's)")  # fmt: skip
@@ -331,7 +350,13 @@ def main(argv=None) -> int:
         if args.domain_id is not None and not 0 <= args.domain_id <= 232:
             raise ConfigError(f"--domain-id: must be in [0, 232], got {args.domain_id}")
         params = controller_parameters(args.params_file, args.bag, args.set)
+        if args.bag.is_symlink() or args.bag.parent.is_symlink():  # runs/closed_loop/latest
+            print(f"replaying {args.bag.resolve()}")
         rec = read_recording(args.bag)
+        condition = bag_state.condition(args.bag, rec.incomplete)
+        print(condition.line())
+        if not condition.usable and not args.allow_partial:
+            raise ConfigError(f"{args.bag}: {condition.line()}: {bag_state.ALLOW_PARTIAL_HINT}")
         domain = args.domain_id if args.domain_id is not None else random.randrange(150, 230)
         replayed, stopped = replay(rec, params, domain, args.timeout)
     except (ConfigError, BagReadError, OSError) as exc:
@@ -341,8 +366,9 @@ def main(argv=None) -> int:
     both = [s for s in samples if s in replayed]
     diff = np.array([np.abs(np.subtract(replayed[s], rec.commands[s])) for s in both])
     worst = float(diff.max()) if len(both) else math.inf
+    mode = run_clock_mode(args.params_file, args.bag)
     print(
-        f"lockstep recording: {len(samples)} samples answered; replayed {len(both)}; "
+        f"{mode} recording: {len(samples)} samples answered; replayed {len(both)}; "
         f"max |tau_replay - tau_recorded| = {worst:.3g} N m (tolerance {args.tolerance:g})"
     )
     if stopped:

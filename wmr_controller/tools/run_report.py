@@ -31,6 +31,7 @@ from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.process import exit_without_teardown
 from wmr_controller.common.yaml_io import load_yaml
+from wmr_controller.recording import bag_state
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
 from wmr_controller.runtime.tick_stats import PLANT_LATENCY_LOGS
 from wmr_controller.tools.cli import Parser, UsageError, option
@@ -134,6 +135,24 @@ def robot_time(run: Path) -> str:
     return "" if last is None else f" (robot time t = {last:.3f} s)"
 
 
+ZERO_TORQUE_CAUSE = re.compile(r"\]: (?:zero torque|waiting): (.*?)(?: \[\w+: \d+ so far\])?$")
+
+
+def zero_torque_causes(log: Path) -> list[str]:
+    """The distinct reasons the controller logged for its zero-torque samples (each cause is
+    logged at least once, repeats are throttled), in the order it first gave them."""
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return []
+    causes = []
+    for line in lines:
+        match = ZERO_TORQUE_CAUSE.search(line)
+        if match and match.group(1) not in causes:
+            causes.append(match.group(1))
+    return causes
+
+
 def controller_metrics(run: Path) -> list[str]:
     path = run / "controller_metrics.json"
     try:
@@ -143,6 +162,9 @@ def controller_metrics(run: Path) -> list[str]:
     lines = [
         f"controller: {data['samples']} samples, {data['zero_torque_samples']} with zero torque"
     ]
+    causes = zero_torque_causes(run / "logs" / "ct_controller.log")
+    if data["zero_torque_samples"] and causes:
+        lines[0] += f" (why, from its log: {'; '.join(causes)})"
     skipped = (data.get("timing") or {}).get("missed_ticks", 0)
     if skipped:
         lines[0] += (
@@ -199,10 +221,24 @@ def finish_bag(run: Path, codes: dict[str, int]) -> tuple[int, list[str]]:
             out.append(f"run_closed_loop: bag not repaired: {repair.stderr.strip()}")
             rc = 1
     report_rc, lines = bag_report_here(
-        [str(bag), "--output", str(run / "report"), "--metrics-from", str(metrics_from(run))]
-    )
-    missing = bag_holds_every_error(run) if report_rc == 0 else []
+        [str(bag), "--output", str(run / "report"), "--metrics-from", str(metrics_from(run)),
+         "--allow-partial"]
+    )  # fmt: skip
+    missing = bag_holds_every_error(run) + bag_not_sound(run) if report_rc == 0 else []
     return rc or (1 if report_rc or missing else 0), out + lines + missing
+
+
+def bag_not_sound(run: Path) -> list[str]:
+    """One line when bag_report found the bag cut, contaminated or truncated (its verdict,
+    recording/bag_state.py): the run's numbers are then not the whole story."""
+    try:
+        report = json.loads((run / "report" / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return []
+    verdict, reason = report.get("verdict"), report.get("verdict_reason", "")
+    if verdict is None or verdict in bag_state.USABLE:
+        return []
+    return [f"run_closed_loop: the bag is {verdict}" + (f": {reason}" if reason else "")]
 
 
 def bag_holds_every_error(run: Path) -> list[str]:

@@ -375,15 +375,16 @@ def read_clock(data: bytes) -> int:
     return Reader(data).time_ns()
 
 
-_STAMP = {1: struct.Struct("<iI"), 0: struct.Struct(">iI")}  # by the encapsulation's byte 1
+_STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))  # by bit 0 of the encapsulation kind
 
 
 def read_stamp(data: bytes) -> int:
     """The header stamp (ns) of a message that starts with a std_msgs/Header (a Clock: its
-    time): int32 sec, uint32 nanosec right after the encapsulation header."""
-    if len(data) < 12 or data[0] != 0 or data[1] > 1:
-        raise CdrError("not a CDR payload with a stamp (too short, or its encapsulation)")
-    sec, nanosec = _STAMP[data[1]].unpack_from(data, 4)
+    time): int32 sec, uint32 nanosec right after the encapsulation header, whose kind (XCDR1
+    or XCDR2, plain or with parameter lists) gives the byte order in its lowest bit."""
+    if len(data) < 12 or data[0] != 0:
+        raise CdrError("not a CDR payload with a stamp (too short, or no encapsulation header)")
+    sec, nanosec = _STAMP[data[1] & 1].unpack_from(data, 4)
     return sec * NS + nanosec
 
 
