@@ -44,13 +44,14 @@ player:
     read_only: true
   wait_for_subscribers:
     type: int
-    default_value: 1
-    description: Play once every played topic has matched this many subscriptions;
-      0 = no wait
+    default_value: -1
+    description: '-1: wait until somebody subscribes to a played topic and every played
+      topic has matched the subscriptions the graph shows on it (a topic nobody subscribes
+      to plays at once); N >= 1: until every played topic has matched N; 0: no wait'
     read_only: true
     validation:
       bounds<>:
-      - 0
+      - -1
       - 1000
   wait_for_nodes:
     type: string_array

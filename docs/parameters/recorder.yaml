@@ -29,6 +29,24 @@ recorder:
       - - zstd
         - lz4
         - none
+  compression_mode:
+    type: string
+    default_value: none
+    description: 'rosbag2''s compression_mode: file compresses the closed MCAP file
+      whole (<name>.mcap.zstd, metadata.yaml compression_mode FILE), besides its chunks'
+    read_only: true
+    validation:
+      one_of<>:
+      - - none
+        - file
+  compression_format:
+    type: string
+    default_value: zstd
+    description: rosbag2's compression_format of compression_mode file
+    read_only: true
+    validation:
+      one_of<>:
+      - - zstd
   chunk_size:
     type: int
     default_value: 1048576
@@ -38,10 +56,23 @@ recorder:
       bounds<>:
       - 1
       - 1073741824
+  custom_data:
+    type: string_array
+    default_value: []
+    description: 'KEY=VALUE entries for metadata.yaml custom_data, as ros2 bag record
+      --custom-data (run_closed_loop: scenario=...)'
+    read_only: true
   use_sim_time:
     type: bool
     default_value: false
     description: Log times from /clock (fast and lockstep runs)
+  run_status_file:
+    type: string
+    default_value: ''
+    description: 'A file whose first word (completed, failed, interrupted) says how
+      the run went when the recorder stops: its bag''s verdict (run_closed_loop writes
+      it); empty or absent: complete'
+    read_only: true
   lockstep:
     participate:
       type: bool
