@@ -2,8 +2,9 @@
 
 In-process: ``BagListener(context, bag)`` subscribes at once and spins in a thread;
 ``received`` maps topic -> list of raw CDR payloads in arrival order. As a process:
-``python test/bag_listener.py BAG OUT.json [TIMEOUT_S]`` subscribes, stops when every
-message of the bag has arrived (or at the timeout) and writes {topic: [hex payload, ...]}.
+``python test/bag_listener.py BAG OUT.json [TIMEOUT_S [TOPIC...]]`` subscribes (to the
+TOPICs only, when given), stops when every message of the bag on them has arrived (or at the
+timeout) and writes {topic: [hex payload, ...]}.
 Messages from other publishers (the player's own /rosout, /parameter_events) arrive too;
 tests tell them apart by content. Payloads are compared 4-byte aligned (``aligned``): DDS
 pads a raw CDR payload with up to 3 zero bytes on the way.
@@ -45,8 +46,10 @@ def bag_messages(bag) -> dict[str, list[bytes]]:
 
 
 class BagListener:
-    def __init__(self, context, bag, node_name="bag_listener"):
+    def __init__(self, context, bag, node_name="bag_listener", topics=()):
         self.expected = bag_messages(bag)
+        if topics:
+            self.expected = {t: v for t, v in self.expected.items() if t in topics}
         self.node = rclpy.create_node(node_name, context=context, enable_rosout=False)
         self.received: dict[str, list[bytes]] = {topic: [] for topic in self.expected}
         with BagReader(bag, on_warning=lambda text: None) as reader:
@@ -94,7 +97,7 @@ def main(argv) -> int:
     bag, out = argv[1], Path(argv[2])
     timeout_s = float(argv[3]) if len(argv) > 3 else 60.0
     rclpy.init()
-    listener = BagListener(rclpy.get_default_context(), bag)
+    listener = BagListener(rclpy.get_default_context(), bag, topics=argv[4:])
     try:
         listener.wait(timeout_s)
         time.sleep(0.2)  # late duplicates, if any, would show up now

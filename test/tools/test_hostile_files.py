@@ -300,6 +300,9 @@ def bags(tmp_path_factory):
                 [path, "--output", tmp / "r", "--no-plots"],
             )
         )
+        if name == "cut in the middle":  # refused as truncated unless --allow-partial
+            args = [path, "--output", tmp / "r", "--no-plots", "--allow-partial"]
+            jobs.append((("bag_report partial", name), "wmr_controller.tools.bag_report", args))
         player = ["--ros-args", "-p", f"bag:={path}", "-p", "rate:=0.0"]
         player += ["-p", "wait_for_subscribers:=0"]  # nobody listens: play anyway
         jobs.append((("player", name), "wmr_controller.nodes.player_node", player))
@@ -348,8 +351,11 @@ def test_player_on_a_bad_bag_gives_one_line(bags, name):
 
 
 def test_a_cut_bag_is_reported_and_played_as_far_as_it_goes(bags):
+    """bag_report refuses a truncated bag in one line unless --allow-partial (a report on half
+    the data must not look whole); then, like the player, it uses what is there."""
+    assert_one_error_line(bags[("bag_report", "cut in the middle")], "bag_report", "truncated")
     report, player = (
-        bags[("bag_report", "cut in the middle")],
+        bags[("bag_report partial", "cut in the middle")],
         bags[("player", "cut in the middle")],
     )
     assert report.returncode == 0 and player.returncode == 0, report.stderr + player.stderr

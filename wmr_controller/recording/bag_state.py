@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .bag_metadata import read_metadata_file
-from .errors import BagWriteError
+from .errors import BagWriteError, PartialBagError
 
 LOCK_FILE_NAME = "recorder.lock"
 VERDICT_KEY, REASON_KEY = "run_verdict", "run_verdict_reason"
@@ -195,3 +195,11 @@ def condition(path, incomplete: list[str] = ()) -> Condition:
     if verdict.verdict == RECORDING:  # never closed, yet nobody holds it: a crash
         return Condition(NOT_CLOSED, "its metadata.yaml still says recording")
     return Condition(verdict.verdict, verdict.reason)
+
+
+def require_usable(condition: Condition, bag, allow_partial: bool) -> Condition:
+    """``condition``, or PartialBagError (one line naming the bag and its verdict) for a bag
+    a tool must not compute from unless ``allow_partial``."""
+    if not (condition.usable or allow_partial):
+        raise PartialBagError(f"{bag}: {condition.line()}: {ALLOW_PARTIAL_HINT}")
+    return condition

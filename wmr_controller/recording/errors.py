@@ -25,3 +25,7 @@ class DamagedRecordError(RecordingError, ValueError):
 
 class UnknownMessageTypeError(RecordingError, LookupError):
     """A message type whose definition cannot be found or understood."""
+
+
+class PartialBagError(RecordingError, ValueError):
+    """A bag a tool will not compute from as it is (truncated, cut, contaminated, in use)."""

@@ -137,13 +137,6 @@ def run_title(bag) -> str:
     return f"{scenario} (run {run})" if scenario else f"(run {run})"
 
 
-def refusal(condition: bag_state.Condition, bag, allow_partial: bool) -> str | None:
-    """The one line that refuses a bag not to be computed from, or None."""
-    if condition.usable or allow_partial:
-        return None
-    return f"{bag}: {condition.line()}: {bag_state.ALLOW_PARTIAL_HINT}"
-
-
 def pair_with_odometry(sample_stamps, odom_stamps) -> list:
     """For each controller sample (its /tracking_error stamp), the stamp of the odometry it
     was computed from: the last /odom stamped at or before it (in lockstep the one stamped at
@@ -158,11 +151,13 @@ def main(argv=None) -> int:
         return 2
     output = args.output or Path(args.bag) / "report"
     try:
+        bag_state.require_usable(
+            bag_state.condition(args.bag), args.bag, args.allow_partial
+        )  # what the bag says of itself...
         run = read_run(args.bag)
-        condition = bag_state.condition(args.bag, run.incomplete)
-        refused = refusal(condition, args.bag, args.allow_partial)
-        if refused:
-            raise BagReadError(refused)
+        condition = bag_state.require_usable(
+            bag_state.condition(args.bag, run.incomplete), args.bag, args.allow_partial
+        )  # ...and reads
         if not 0.0 <= args.metrics_from < float("inf"):
             raise ValueError(f"--metrics-from: must be >= 0 and finite, got {args.metrics_from}")
         metrics = tracking_metrics(run.t, run.error, args.metrics_from)

@@ -46,6 +46,7 @@ from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns
 from wmr_controller.nodes.qos import contract_qos, matched_both_ways
 from wmr_controller.recording import bag_state
 from wmr_controller.recording.bag_reader import BagReader, BagReadError
+from wmr_controller.recording.errors import PartialBagError
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.tools.cli import Parser, option, parse
 
@@ -352,14 +353,18 @@ def main(argv=None) -> int:
         params = controller_parameters(args.params_file, args.bag, args.set)
         if args.bag.is_symlink() or args.bag.parent.is_symlink():  # runs/closed_loop/latest
             print(f"replaying {args.bag.resolve()}")
+        bag_state.require_usable(
+            bag_state.condition(args.bag), args.bag, args.allow_partial
+        )  # what the bag says of itself...
         rec = read_recording(args.bag)
-        condition = bag_state.condition(args.bag, rec.incomplete)
-        print(condition.line())
-        if not condition.usable and not args.allow_partial:
-            raise ConfigError(f"{args.bag}: {condition.line()}: {bag_state.ALLOW_PARTIAL_HINT}")
+        print(
+            bag_state.require_usable(
+                bag_state.condition(args.bag, rec.incomplete), args.bag, args.allow_partial
+            ).line()
+        )  # ...and reads
         domain = args.domain_id if args.domain_id is not None else random.randrange(150, 230)
         replayed, stopped = replay(rec, params, domain, args.timeout)
-    except (ConfigError, BagReadError, OSError) as exc:
+    except (ConfigError, BagReadError, PartialBagError, OSError) as exc:
         print(f"replay_check: {exc}", file=sys.stderr)
         return 2
     samples = rec.samples
