@@ -6,6 +6,7 @@ import json
 from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
 from wmr_controller.tools.run_report import (
     bag_holds_every_error,
+    controller_metrics,
     parse_codes,
     plant_latency,
     verdict,
@@ -96,3 +97,26 @@ def test_a_bag_short_of_the_controllers_errors_is_said(tmp_path):
     ]
     (tmp_path / "controller_metrics.json").unlink()  # no controller table: nothing to compare
     assert bag_holds_every_error(tmp_path) == []
+
+
+def test_zero_torque_samples_say_why_from_the_controllers_log(tmp_path):
+    """A realtime run's controller gives zero torque until its first odometry and reference
+    (the watchdog); the report names those causes, each once, as the controller logged them."""
+    log = "\n".join(
+        [
+            "[INFO] [1.0] [ct_controller]: pd_digital every 20 ms",
+            "[WARN] [1.1] [ct_controller]: zero torque: no odometry received yet [input: 1 so far]",
+            "[WARN] [1.2] [ct_controller]: zero torque: no odometry received yet [input: 9 so far]",
+            "[WARN] [1.3] [ct_controller]: waiting: no reference received yet [input: 12 so far]",
+        ]
+    )
+    run = run_folder(tmp_path, {"ct_controller": log})
+    metrics = {"samples": 279, "zero_torque_samples": 29, "metrics": {}}
+    (run / "controller_metrics.json").write_text(json.dumps(metrics))
+    assert controller_metrics(run)[0] == (
+        "controller: 279 samples, 29 with zero torque (why, from its log: no odometry received "
+        "yet; no reference received yet)"
+    )
+    metrics["zero_torque_samples"] = 0  # none: nothing to explain
+    (run / "controller_metrics.json").write_text(json.dumps(metrics))
+    assert controller_metrics(run)[0] == "controller: 279 samples, 0 with zero torque"
