@@ -38,6 +38,7 @@ from wmr_controller.runtime.lockstep import AckThrottle
 from wmr_controller.runtime.recording_params import custom_data, recorder_spec
 
 DRAIN_S = 1.0  # at the end, at most this wall time to take the messages still on their way
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint's node not (yet) known
 LOOP_TOPICS = (ODOM, JOINT_STATES, WHEEL_COMMANDS, TRACKING_ERROR, CLOCK, DESIRED_TRAJECTORY)
 
 
@@ -119,7 +120,11 @@ class RecorderNode(Node):
                 self._add_topic(topic, type_name, publishers)
             if self.discovery.contract_name(topic) in CONTRACT:
                 seen = self.publishers_seen.setdefault(self.discovery.contract_name(topic), set())
-                seen.update(f"{p.node_namespace.rstrip('/')}/{p.node_name}" for p in publishers)
+                seen.update(  # (rmw names a node it does not know yet, or any more, so)
+                    f"{p.node_namespace.rstrip('/')}/{p.node_name}"
+                    for p in publishers
+                    if p.node_name != UNKNOWN_NODE
+                )
 
     def _add_topic(self, topic: str, type_name: str, publishers) -> None:
         """The topic's channel, with the QoS its publishers offer (from the graph; none seen:
