@@ -270,7 +270,7 @@ class BagReader:
     def _read_file(self, file_path: Path) -> Iterator[BagMessage]:
         plain_path = self._plain_file(file_path)
         # Channels from an intact summary let messages after a damaged chunk be used.
-        state = _read_summary_channels(plain_path) or ScanState()
+        state = mcap_scan.read_summary(plain_path) or ScanState()
         try:
             stream = open(plain_path, "rb")
         except OSError as exc:
@@ -297,7 +297,7 @@ class BagReader:
                             publish_time,
                         )
                     else:
-                        _note_definition(state, opcode, body)
+                        mcap_scan.note_definition(state, opcode, body)
             except (DamagedRecordError, OSError) as exc:
                 state.stop_reason = state.stop_reason or str(exc)
         for text in state.skipped:
@@ -330,7 +330,7 @@ class BagReader:
         found: dict[str, TopicInfo] = {}
         for file_path in self.files:
             plain_path = self._plain_file(file_path)
-            state = _read_summary_channels(plain_path)
+            state = mcap_scan.read_summary(plain_path)
             counts = state.channel_message_counts if state is not None else None
             if state is None or counts is None:
                 state, counts = ScanState(), {}
@@ -339,10 +339,10 @@ class BagReader:
                         size = os.fstat(stream.fileno()).st_size
                         for opcode, body in mcap_scan.scan_file(stream, size, state):
                             if opcode == mcap_scan.OP_MESSAGE and len(body) >= 2:
-                                channel_id = int.from_bytes(body[:2], "little")
+                                channel_id = int.from_bytes(body[:2], "little")  # its first field
                                 counts[channel_id] = counts.get(channel_id, 0) + 1
                             else:
-                                _note_definition(state, opcode, body)
+                                mcap_scan.note_definition(state, opcode, body)
                 except (DamagedRecordError, OSError):
                     pass
             for channel in state.channels.values():
@@ -356,47 +356,3 @@ class BagReader:
                     count,
                 )
         return found
-
-
-def _note_definition(state: ScanState, opcode: int, body) -> None:
-    """Keep a Channel or Schema record in ``state``; other records are not definitions."""
-    if opcode == mcap_scan.OP_CHANNEL:
-        channel = mcap_scan.parse_channel(body)
-        state.channels[channel.id] = channel
-    elif opcode == mcap_scan.OP_SCHEMA:
-        schema = mcap_scan.parse_schema(body)
-        state.schemas[schema.id] = schema
-
-
-def _read_summary_channels(file_path: Path) -> ScanState | None:
-    """Schemas and channels from the summary section; None if there is no usable one."""
-    footer_size = 9 + 20 + len(mcap_scan.MAGIC)
-    try:
-        with open(file_path, "rb") as stream:
-            size = os.fstat(stream.fileno()).st_size
-            if size < len(mcap_scan.MAGIC) + footer_size:
-                return None
-            stream.seek(size - footer_size)
-            footer = stream.read(footer_size)
-            if footer[0] != mcap_scan.OP_FOOTER or footer[-8:] != mcap_scan.MAGIC:
-                return None
-            summary_start = int.from_bytes(footer[9:17], "little")
-            if not len(mcap_scan.MAGIC) < summary_start < size - footer_size:
-                return None
-            if size - footer_size - summary_start > mcap_scan.MAX_RECORD_BYTES:
-                return None  # implausibly large: scan the data section instead
-            stream.seek(summary_start)
-            summary = stream.read(size - footer_size - summary_start)
-        state = ScanState()
-        for opcode, body in mcap_scan.iter_records(summary):
-            if opcode == mcap_scan.OP_CHANNEL:
-                channel = mcap_scan.parse_channel(body)
-                state.channels[channel.id] = channel
-            elif opcode == mcap_scan.OP_SCHEMA:
-                schema = mcap_scan.parse_schema(body)
-                state.schemas[schema.id] = schema
-            elif opcode == mcap_scan.OP_STATISTICS:
-                state.channel_message_counts = mcap_scan.parse_statistics_counts(body)
-        return state
-    except (OSError, DamagedRecordError):
-        return None

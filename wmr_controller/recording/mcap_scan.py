@@ -8,6 +8,7 @@ declared size, itself capped. Damage ends the scan with a reason instead of an e
 """
 
 import io
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -234,3 +235,43 @@ def parse_message(body: bytes) -> tuple[int, int, int, int, bytes]:
         raise DamagedRecordError("message record too short")
     channel_id, sequence, log_time, publish_time = _MESSAGE_PREFIX.unpack_from(body, 0)
     return channel_id, sequence, log_time, publish_time, body[_MESSAGE_PREFIX.size :]
+
+
+def note_definition(state: ScanState, opcode: int, body) -> None:
+    """Keep a Channel or Schema record in ``state``; other records are not definitions."""
+    if opcode == OP_CHANNEL:
+        channel = parse_channel(body)
+        state.channels[channel.id] = channel
+    elif opcode == OP_SCHEMA:
+        schema = parse_schema(body)
+        state.schemas[schema.id] = schema
+
+
+def read_summary(file_path) -> ScanState | None:
+    """Schemas and channels from the summary section; None if there is no usable one."""
+    footer_size = 9 + 20 + len(MAGIC)
+    try:
+        with open(file_path, "rb") as stream:
+            size = os.fstat(stream.fileno()).st_size
+            if size < len(MAGIC) + footer_size:
+                return None
+            stream.seek(size - footer_size)
+            footer = stream.read(footer_size)
+            if footer[0] != OP_FOOTER or footer[-8:] != MAGIC:
+                return None
+            summary_start = int.from_bytes(footer[9:17], "little")
+            if not len(MAGIC) < summary_start < size - footer_size:
+                return None
+            if size - footer_size - summary_start > MAX_RECORD_BYTES:
+                return None  # implausibly large: scan the data section instead
+            stream.seek(summary_start)
+            summary = stream.read(size - footer_size - summary_start)
+        state = ScanState()
+        for opcode, body in iter_records(summary):
+            if opcode == OP_STATISTICS:
+                state.channel_message_counts = parse_statistics_counts(body)
+            else:
+                note_definition(state, opcode, body)
+        return state
+    except (OSError, DamagedRecordError):
+        return None
