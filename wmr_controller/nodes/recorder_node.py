@@ -151,7 +151,7 @@ class RecorderNode(Node):
         return self.create_subscription(message_class(type_name), topic, callback, qos, raw=True)
 
     def _make_callback(self, topic: str, type_name: str, stamped: bool):
-        write, now_ns, bag = self.bag.write, self._now_ns, self.bag
+        write, now_ns, recorded = self.bag.write, self._now_ns, self.bag.summary.topics
         acknowledge = robot_time = None
         if self.lockstep is not None and self.requested_names.get(topic) == CLOCK:
             acknowledge = self._acknowledge  # finished through each /clock it has written
@@ -166,7 +166,7 @@ class RecorderNode(Node):
             self.last_message_wall = time.monotonic()
             stamp = stamp_or_none(data) if stamped else None
             try:
-                if topic not in bag.summary.topics:  # before the graph showed its publisher
+                if topic not in recorded:  # before the graph showed its publisher
                     self._add_topic(topic, type_name, self.get_publishers_info_by_topic(topic))
                 write(topic, type_name, data, log_time, stamp if stamp and stamp > 0 else log_time)
             except BagWriteError as exc:
