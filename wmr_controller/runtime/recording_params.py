@@ -133,7 +133,9 @@ def _rate_problem(values: dict) -> str | None:
 def player_spec() -> NodeSpec:
     return NodeSpec(
         "player",
-        "Replays a bag's raw messages to their topics on the recorded schedule, then exits.",
+        "Replays a bag's raw messages to their topics on the recorded schedule, then exits. "
+        "Takes ros2 bag play's flags as well: player BAG [--rate R] [--topics T ...] "
+        "[--remap A:=B ...] [--clock [HZ]] [--delay S] (each the parameter of that name).",
         (
             string("bag", "", "Bag folder or .mcap file (required)", read_only=True),
             double(
