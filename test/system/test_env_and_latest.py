@@ -67,7 +67,8 @@ def test_env_sh_works_whatever_was_sourced_before_it(order):
     assert seen["python"] == str(REPO / ".venv/bin/python")
     assert seen["recorder"] == str(INSTALL / "lib/wmr_controller/recorder")
     ament = seen["ament"].split(":")
-    assert ament[:2] == [str(INSTALL), str(REPO / ".venv")] and len(set(ament)) == len(ament)
+    ours = [str(REPO / "install" / "nav2_msgs"), str(INSTALL), str(REPO / ".venv")]
+    assert ament[:3] == ours and len(set(ament)) == len(ament)
     site = str(INSTALL / "lib/python3.11/site-packages")
     assert seen["pythonpath"].split(":").count(site) == 1
     assert seen["schemas"] == "ok" and seen["help"] == "ok"
