@@ -116,8 +116,11 @@ class RecorderNode(Node):
         self.discovery.poll()
         for topic, type_name in list(self.discovery.types.items()):
             publishers = self.get_publishers_info_by_topic(topic)
-            if publishers:
-                self._add_topic(topic, type_name, publishers)
+            try:
+                if publishers and self.failure is None:
+                    self._add_topic(topic, type_name, publishers)
+            except BagWriteError as exc:
+                self._fail(f"recording stopped: {exc}", 1)
             if self.discovery.contract_name(topic) in CONTRACT:
                 seen = self.publishers_seen.setdefault(self.discovery.contract_name(topic), set())
                 seen.update(  # (rmw names a node it does not know yet, or any more, so)
