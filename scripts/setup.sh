@@ -8,6 +8,7 @@ if [[ "${1:-}" == "-h" || "${1:-}" == "--help" ]]; then
 Usage: bash scripts/setup.sh
   Creates .venv (python3.11; PYTHON=... to choose) with the pinned requirements.txt, then
   builds the package with colcon into install/. Idempotent: a second run only rebuilds.
+  Each phase that does work prints one line as it starts; a run with nothing to do, one line.
   WMR_USE_SYSTEM_ROS=1 with a sourced ROS 2 Jazzy: colcon build only, no venv.
   Then: source scripts/env.sh   (executables on PATH: experiment --help, ct_controller --help)
 Example:
@@ -88,17 +89,24 @@ venv_finds_nav2_msgs() {
 if [[ -n "${ROS_DISTRO:-}" && "${WMR_USE_SYSTEM_ROS:-0}" == "1" ]]; then
   # A system ROS 2 Jazzy is sourced: build with its colcon, no venv.
   build_nav2_msgs system
+  echo "setup: building wmr_controller with the system ROS's colcon"
   colcon build --packages-select wmr_controller
   exit 0
 fi
 
+# Each phase that does work says so as it starts (a cold run takes a minute or more); a run
+# with nothing to do prints only its last line.
+phase() { echo "setup: $*"; }
 if [[ ! -x .venv/bin/python ]]; then
+  phase "creating .venv ($("$PYTHON" --version 2>&1))"
   "$PYTHON" -m venv .venv
 fi
 touch .venv/COLCON_IGNORE  # colcon must not crawl the interface packages in the venv
 stamp=.venv/.requirements.sha
 want="$(sha256sum requirements.txt | cut -d' ' -f1)"
 if [[ ! -f $stamp || "$(cat "$stamp")" != "$want" ]]; then
+  pinned="$(grep -cvE '^[[:space:]]*(#|$)' requirements.txt)"
+  phase "installing the pinned requirements ($pinned packages and what they need, pip)"
   # pip's own notes about unused local indexes are noise; real errors still fail the script
   .venv/bin/python -m pip install --quiet -r requirements.txt 2> >(grep -v '^WARNING: Location' >&2)
   echo "$want" >"$stamp"
@@ -128,14 +136,16 @@ if [[ -f $built && "$(cat "$built")" == "$sources" && -x install/wmr_controller/
   exit 0
 fi
 rm -f "$built"
+phase "building wmr_controller with colcon (into install/)"
 colcon build --packages-select wmr_controller --base-paths . >/dev/null 2>build.log ||
   { cat build.log >&2; echo "setup: colcon build failed (see build.log)" >&2; exit 1; }
 # the bytecode of the modules the nodes (install/) and run_closed_loop.sh's tools (the source
 # tree, `python -m` from here) import, written once here: with PYTHONDONTWRITEBYTECODE set (as
 # on the development machine) neither colcon nor the imports write it, and each start compiled
-# its modules again (docs/performance.md, Round 7)
+# its modules again
+phase "compiling bytecode"
 python -m compileall -q -j 0 install/wmr_controller/lib/python3.11/site-packages \
   wmr_controller wmr_sim >/dev/null
 quote_local_setup
 echo "$sources" >"$built"
-echo "setup: ready (.venv, install/wmr_controller); now: source scripts/env.sh"
+echo "setup: ready (.venv, install/wmr_controller) in ${SECONDS} s; now: source scripts/env.sh"

@@ -8,6 +8,8 @@ import time
 
 import pytest
 
+pytest_plugins = ["tiers"]  # the fast tier, and what a run skipped (test/tiers.py)
+
 try:  # property-based tests: the same examples every run (a suite that cannot flake), printed
     # on failure; WMR_HYPOTHESIS=explore draws new ones each run (to look for bugs, not in CI)
     from hypothesis import settings

@@ -44,7 +44,21 @@ def test_setup_closed_loop_and_tools_in_a_path_with_spaces(tmp_path):
         assert proc.returncode == 0, f"{script}\n{proc.stdout}\n{proc.stderr}"
         return proc.stdout
 
-    bash("bash scripts/setup.sh", timeout=900)
+    out = bash("bash scripts/setup.sh", timeout=900)
+    # a cold set-up says each phase as it starts it; a second run, with nothing to do, one line
+    pinned = [line for line in (root / "requirements.txt").read_text().splitlines()
+              if line.strip() and not line.lstrip().startswith("#")]  # fmt: skip
+    phases = iter(line for line in out.splitlines() if line.startswith("setup: "))
+    for phase in (
+        "setup: creating .venv (Python 3.11",
+        f"setup: installing the pinned requirements ({len(pinned)} packages",
+        "setup: building wmr_controller with colcon",
+        "setup: compiling bytecode",
+        "setup: ready (.venv, install/wmr_controller) in ",
+    ):
+        assert any(line.startswith(phase) for line in phases), f"no {phase!r} in order:\n{out}"
+    again = bash("bash scripts/setup.sh")
+    assert again.splitlines() == [again.strip()] and "nothing changed" in again, again
     launcher = root / "install/wmr_controller/lib/wmr_controller/plant_sim"
     assert launcher.read_text().startswith(f"#!/bin/sh\n'''exec' \"{root}/.venv/bin/python\"")
 
