@@ -2,8 +2,8 @@
 # and the controller on one CPU, which they take in turn, the other nodes on the rest; their
 # cpu_affinity, docs/nodes.md). Use with --params-file, e.g.
 #   scripts/run_closed_loop.sh --params-file config/cpu_affinity_off.yaml
-# Measured (docs/performance.md, Round 14): across the recorded processes 54.8x real time
-# unpinned against 71.2x laid out, and 12-15x against 21-28x beside a CPU hog on every core.
+# Measured (docs/performance.md, bench/results_nodes_round14_affinity.json): across the
+# recorded processes 54.8x real time unpinned against 71.2x laid out.
 plant_sim:
   ros__parameters:
     cpu_affinity: []

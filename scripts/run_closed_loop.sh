@@ -25,7 +25,7 @@ Usage: scripts/run_closed_loop.sh [options]
   --live               also serve the topics to Foxglove (ws://localhost:8765)
   -h, --help           this text
 In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
-run on the rest (their cpu_affinity, docs/performance.md Round 14; config/cpu_affinity_off.yaml
+run on the rest (their cpu_affinity, docs/performance.md; config/cpu_affinity_off.yaml
 undoes it).
 Example: scripts/run_closed_loop.sh --scenario controllers/figure_eight_backstepping_ct.yaml --duration 20
 USAGE
@@ -71,7 +71,7 @@ staging="$(mktemp -d)" || fail "cannot create a temporary folder"
 report_pid=""
 trap '[[ -n $report_pid ]] && kill "$report_pid" 2>/dev/null; rm -rf "$staging"' EXIT
 # the report's process first: its imports (matplotlib, ~0.7 s of CPU) take the core that
-# scenario_params leaves idle rather than the nodes' start (docs/performance.md, Round 8); it
+# scenario_params leaves idle rather than the nodes' start (docs/performance.md); it
 # waits for the run's status and learns the run's folder from the link $staging/run
 nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
   --when-ready "$staging/.run_status" &

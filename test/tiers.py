@@ -4,10 +4,11 @@
 - The fast tier (``scripts/test.sh --fast``, ``pytest --fast``): the pure cores and the nodes
   spun in-process. It leaves out, each with its reason: test/system/ (the nodes as processes
   under faults, load and stress), tests that start node processes (the ``processes``
-  fixture), tests marked ``process(reason)`` (they start executables, Dask workers, builds or
-  the documented commands) and tests marked ``slow(reason)`` (in-process, but minutes).
-  In the fast tier a test that starts a process anyway fails naming it: mark it. A test may
-  start the interpreter on a snippet (``python -c``, the layering checks), nothing else.
+  fixture), tests marked ``process(reason)`` (Dask workers, which no hook sees start) or
+  ``slow(reason)`` (in-process, but tens of seconds), and every test at the moment it starts a
+  process (an executable, a module, a build, the documented commands: subprocess.Popen, which
+  ends the test as skipped in this tier). Starting the interpreter on a snippet
+  (``python -c``: the layering's import checks) is allowed.
 
 Every run ends with what it skipped and why, and what the tier left out. A run in which rclpy
 imports fails when a test was skipped for lack of ROS (a ROS package that does not import):
@@ -28,6 +29,7 @@ import pytest
 TEST_ROOT = Path(__file__).resolve().parent
 SYSTEM = "test/system/: the nodes as processes under faults, load and stress"
 PROCESSES = "starts node processes (the processes fixture)"
+STARTS = "the fast tier starts no process; this test starts"
 # A skip for lack of ROS: pytest.importorskip of a ROS package
 ROS_SKIP = re.compile(
     r"could not import '((?:rclpy|rcl\w*|rosidl\w*|rosbag2\w*|ament\w*|builtin_interfaces"
@@ -95,13 +97,14 @@ class Tiers:
         reasons = [(item, full_suite_reason(item)) for item in items]  # every marker checked
         if self.fast:
             left = [item for item, reason in reasons if reason]
-            self.left_out = [(reason, item.nodeid) for item, reason in reasons if reason]
+            self.left_out += [(reason, item.nodeid) for item, reason in reasons if reason]
             items[:] = [item for item, reason in reasons if not reason]
             config.hook.pytest_deselected(items=left)
         self.ran = len(items)
 
     def _guard_processes(self, config):
-        """In the fast tier, starting a process (other than ``python -c``) fails the test."""
+        """In the fast tier, a test that starts a process (other than ``python -c``) ends
+        there, skipped: it belongs to the full suite."""
         original = subprocess.Popen.__init__
         running = self.running
 
@@ -109,10 +112,10 @@ class Tiers:
             argv = [args] if isinstance(args, (str, bytes)) else list(args)
             snippet = len(argv) > 1 and argv[0] == sys.executable and argv[1] == "-c"
             if running and not snippet:
-                raise RuntimeError(
-                    f"the fast tier starts no process, and {running[-1]} starts "
-                    f"{str(argv[0])[:60]}: mark it @pytest.mark.process(reason) (test/tiers.py)"
-                )
+                name = Path(str(argv[0])).name
+                if name.startswith("python") and len(argv) > 2 and argv[1] == "-m":
+                    name = f"python -m {argv[2]}"
+                raise pytest.skip.Exception(f"{STARTS} {name}")
             original(popen, args, *rest, **kwargs)
 
         subprocess.Popen.__init__ = guarded
@@ -132,6 +135,9 @@ class Tiers:
         longrepr = report.longrepr
         reason = str(longrepr[2] if isinstance(longrepr, tuple) else longrepr)
         reason = reason.removeprefix("Skipped: ")
+        if reason.startswith(STARTS):
+            self.left_out.append(("starts a process" + reason.removeprefix(STARTS), report.nodeid))
+            return
         self.skipped.append((reason, report.nodeid))
         if ROS_SKIP.search(reason):
             self.ros_skips.append((reason, report.nodeid))
@@ -152,7 +158,11 @@ class Tiers:
         write = terminalreporter.write_line
         if self.left_out:
             terminalreporter.section("left out by the fast tier (the full suite runs them)")
-            write(f"{self.ran} tests in the fast tier; {len(self.left_out)} left out:")
+            started = sum(reason.startswith("starts a process") for reason, _ in self.left_out)
+            write(
+                f"{self.ran - started} tests ran in the fast tier; {len(self.left_out)} left out "
+                f"({started} of them skipped as they started a process):"
+            )
             for reason, rows in _by_reason(self.left_out):
                 write(f"  {reason}:")
                 for count, where in rows:

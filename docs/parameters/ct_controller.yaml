@@ -130,8 +130,8 @@ ct_controller:
     description: 'The CPUs all the node''s threads may run on (the DDS threads too),
       set at start (any user may): run_closed_loop puts the plant and the controller
       of a lockstep run on one CPU, which they take in turn, and the other nodes on
-      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
-      to the process: one warning, unchanged'
+      the rest (docs/performance.md); []: unchanged. A CPU not available to the process:
+      one warning, unchanged'
     read_only: true
     validation:
       gt_eq<>:

@@ -117,7 +117,7 @@ recorder:
     description: 'Raise the nice value of all the node''s threads by this at start
       (any user may): a lockstep participant robot time does not wait for at every
       sample then yields the CPU to the plant and the controller (faster on an idle
-      machine, slower beside other jobs: docs/performance.md, Round 9); 0: unchanged'
+      machine, slower beside other jobs: docs/performance.md); 0: unchanged'
     read_only: true
     validation:
       bounds<>:
@@ -129,8 +129,8 @@ recorder:
     description: 'The CPUs all the node''s threads may run on (the DDS threads too),
       set at start (any user may): run_closed_loop puts the plant and the controller
       of a lockstep run on one CPU, which they take in turn, and the other nodes on
-      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
-      to the process: one warning, unchanged'
+      the rest (docs/performance.md); []: unchanged. A CPU not available to the process:
+      one warning, unchanged'
     read_only: true
     validation:
       gt_eq<>:

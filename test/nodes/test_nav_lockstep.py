@@ -229,6 +229,7 @@ def rms(x):
 
 
 # ---- the suite ------------------------------------------------------------------------------
+@pytest.mark.slow("every plan case and law through the nodes: minutes")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("mode", ["once", "replan"])
 @pytest.mark.parametrize("law", sorted(LAWS))

@@ -59,6 +59,7 @@ def cases_modes():
                 yield pytest.param(case, law, mode, id=f"{case}-{law}-{mode}")
 
 
+@pytest.mark.slow("every plan case and law driven offline: a minute")
 @pytest.mark.parametrize("case, law, mode", list(cases_modes()))
 def test_plan_is_driven_to_the_goal_within_its_corridor(case, law, mode):
     plan, _, world = CASES[case]

@@ -44,6 +44,7 @@ def document():
     return text
 
 
+@pytest.mark.slow("runs every experiment of the paper to regenerate docs/reproduction.md")
 def test_committed_document_is_up_to_date(document):
     committed = DOC.read_text()
     if committed != document:
@@ -57,6 +58,7 @@ def test_committed_document_is_up_to_date(document):
         pytest.fail(f"{DOC} is stale; run python -m wmr_controller.study.reproduction\n{diff}")
 
 
+@pytest.mark.slow("runs every experiment of the paper to regenerate docs/reproduction.md")
 def test_every_figure_link_exists_and_none_is_orphaned(document):
     links = set(re.findall(r"\]\(figures/reproduction/([\w.]+\.png)\)", document))
     assert {f"{stem}.png" for stem in STEMS} <= links

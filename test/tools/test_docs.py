@@ -264,12 +264,16 @@ def _tests_of(file_name: str) -> list[str]:
 
 
 def test_every_test_the_documents_name_exists():
-    """`test_x.py::test_name` (``...`` for an elided part, ``[id]`` for a parameter) names a
-    test function of that file."""
+    """`test_x.py::test_name` (``...`` for an elided part, ``[id]`` for a parameter), and a
+    bare `::test_name` after it on the line, name a test function of that file."""
     missing = []
-    ref = re.compile(r"`?(test_\w+\.py)`?(?:`\s*)?::\s*`?([\w.]+)")
+    ref = re.compile(r"(test_\w+\.py)?`?::`?([\w.]+)")
     for doc, number, line in _lines():
-        for file_name, name in ref.findall(line.replace("`, `", "` `")):
+        file_name = None
+        for named, name in ref.findall(line):
+            file_name = named or file_name  # a bare `::name` is of the file named before it
+            if file_name is None:
+                continue
             pieces = [re.escape(p) for p in name.split("...")]
             pattern = ".*".join(pieces) + (".*" if name.endswith("...") else "")
             if not any(re.fullmatch(pattern, t) for t in _tests_of(file_name)):

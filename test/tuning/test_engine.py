@@ -22,6 +22,7 @@ from wmr_controller.tools import tune
 from wmr_controller.tuning import sweep as core
 from wmr_controller.tuning.engine import Engine, ProgressBar, scheduler_address
 
+pytestmark = pytest.mark.process("starts Dask schedulers and worker processes")
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = """\
 name: engine_case

@@ -16,7 +16,7 @@ def exit_without_teardown(code: int) -> None:
     For a process that has released what it holds itself (a node: its node destroyed, which
     deletes its DDS participant, and rclpy shut down; a report: its files written and closed):
     the interpreter's teardown then only frees memory, and costs a node 0.11 s of its exit
-    (docs/performance.md, Round 8). Exit handlers (``atexit``) do not run: not for a process
+    (docs/performance.md). Exit handlers (``atexit``) do not run: not for a process
     that relies on them.
     """
     for stream in (sys.stdout, sys.stderr):

@@ -139,7 +139,7 @@ def background_specs():
             "Raise the nice value of all the node's threads by this at start (any user may): a "
             "lockstep participant robot time does not wait for at every sample then yields the "
             "CPU to the plant and the controller (faster on an idle machine, slower beside other "
-            "jobs: docs/performance.md, Round 9); 0: unchanged",
+            "jobs: docs/performance.md); 0: unchanged",
             "",
             0,
             19,
@@ -157,8 +157,8 @@ def cpu_affinity_spec() -> ParamSpec:
         [],
         "The CPUs all the node's threads may run on (the DDS threads too), set at start (any "
         "user may): run_closed_loop puts the plant and the controller of a lockstep run on one "
-        "CPU, which they take in turn, and the other nodes on the rest (docs/performance.md, "
-        "Round 14); []: unchanged. A CPU not available to the process: one warning, unchanged",
+        "CPU, which they take in turn, and the other nodes on the rest (docs/performance.md); "
+        "[]: unchanged. A CPU not available to the process: one warning, unchanged",
         read_only=True,
         validation={"gt_eq<>": [0]},
     )

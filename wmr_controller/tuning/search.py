@@ -1,5 +1,5 @@
 """Robust gain search, the core of ``tune``: plant variations, the batched cost, and a
-cross-entropy search over log-gains (no I/O; the CLI is wmr_controller/tune.py)."""
+cross-entropy search over log-gains (no I/O; the CLI is wmr_controller/tools/tune.py)."""
 
 import dataclasses
 import math
