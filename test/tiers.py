@@ -26,7 +26,6 @@ from pathlib import Path
 
 import pytest
 
-TEST_ROOT = Path(__file__).resolve().parent
 SYSTEM = "test/system/: the nodes as processes under faults, load and stress"
 PROCESSES = "starts node processes (the processes fixture)"
 STARTS = "the fast tier starts no process; this test starts"
@@ -58,8 +57,8 @@ def pytest_configure(config):
 
 def full_suite_reason(item) -> str | None:
     """Why ``item`` belongs to the full suite only (None: it is in the fast tier)."""
-    relative = Path(item.path).resolve().relative_to(TEST_ROOT)
-    if relative.parts[0] == "system":
+    relative = Path(item.path).resolve().relative_to(item.config.rootpath.resolve())
+    if relative.parts[:2] == ("test", "system"):
         return SYSTEM
     if "processes" in getattr(item, "fixturenames", ()):
         return PROCESSES
@@ -136,7 +135,7 @@ class Tiers:
         reason = str(longrepr[2] if isinstance(longrepr, tuple) else longrepr)
         reason = reason.removeprefix("Skipped: ")
         if reason.startswith(STARTS):
-            self.left_out.append(("starts a process" + reason.removeprefix(STARTS), report.nodeid))
+            self.left_out.append(("starts a process:" + reason.removeprefix(STARTS), report.nodeid))
             return
         self.skipped.append((reason, report.nodeid))
         if ROS_SKIP.search(reason):
