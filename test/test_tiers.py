@@ -109,7 +109,7 @@ def test_the_fast_tier_leaves_out_processes_system_and_slow_tests_each_with_its_
         ("starts node processes (the processes fixture)", "test/test_starts.py"),
         ("starts Dask workers (process)", "test/test_starts.py"),
         ("minutes of plans (slow)", "test/test_starts.py"),
-        ("starts a process: true", "test/test_starts.py"),
+        ("started a process, and ended there (skipped)", "test/test_starts.py (true)"),
     ]:
         assert reason in left and where in left, (reason, left)
     skipped = summary(run.stdout, "skipped, and why")

@@ -6,9 +6,9 @@
   under faults, load and stress), tests that start node processes (the ``processes``
   fixture), tests marked ``process(reason)`` (Dask workers, which no hook sees start) or
   ``slow(reason)`` (in-process, but tens of seconds), and every test at the moment it starts a
-  process (an executable, a module, a build, the documented commands: subprocess.Popen, which
-  ends the test as skipped in this tier). Starting the interpreter on a snippet
-  (``python -c``: the layering's import checks) is allowed.
+  process (an executable, a module, a build, the documented commands: subprocess.Popen from
+  the test's thread, which ends the test as skipped in this tier). Starting the interpreter on
+  a snippet (``python -c``: the layering's import checks) is allowed.
 
 Every run ends with what it skipped and why, and what the tier left out. A run in which rclpy
 imports fails when a test was skipped for lack of ROS (a ROS package that does not import):
@@ -22,6 +22,7 @@ import importlib
 import re
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -29,6 +30,7 @@ import pytest
 SYSTEM = "test/system/: the nodes as processes under faults, load and stress"
 PROCESSES = "starts node processes (the processes fixture)"
 STARTS = "the fast tier starts no process; this test starts"
+STARTED = "started a process, and ended there (skipped)"
 # A skip for lack of ROS: pytest.importorskip of a ROS package
 ROS_SKIP = re.compile(
     r"could not import '((?:rclpy|rcl\w*|rosidl\w*|rosbag2\w*|ament\w*|builtin_interfaces"
@@ -102,15 +104,18 @@ class Tiers:
         self.ran = len(items)
 
     def _guard_processes(self, config):
-        """In the fast tier, a test that starts a process (other than ``python -c``) ends
-        there, skipped: it belongs to the full suite."""
+        """In the fast tier, a test that starts a process from its own thread (other than
+        ``python -c``) ends there, skipped: it belongs to the full suite."""
         original = subprocess.Popen.__init__
         running = self.running
 
         def guarded(popen, args, *rest, **kwargs):
             argv = [args] if isinstance(args, (str, bytes)) else list(args)
             snippet = len(argv) > 1 and argv[0] == sys.executable and argv[1] == "-c"
-            if running and not snippet:
+            # the test's own thread only: a library's thread (Dask's `uname -p`) must not
+            # see the skip, which would end that thread, not the test
+            own = threading.current_thread() is threading.main_thread()
+            if running and own and not snippet:
                 name = Path(str(argv[0])).name
                 if name.startswith("python") and len(argv) > 2 and argv[1] == "-m":
                     name = f"python -m {argv[2]}"
@@ -135,7 +140,8 @@ class Tiers:
         reason = str(longrepr[2] if isinstance(longrepr, tuple) else longrepr)
         reason = reason.removeprefix("Skipped: ")
         if reason.startswith(STARTS):
-            self.left_out.append(("starts a process:" + reason.removeprefix(STARTS), report.nodeid))
+            started = reason.removeprefix(STARTS).strip()
+            self.left_out.append((STARTED, f"{report.nodeid} ({started})"))
             return
         self.skipped.append((reason, report.nodeid))
         if ROS_SKIP.search(reason):
@@ -157,7 +163,7 @@ class Tiers:
         write = terminalreporter.write_line
         if self.left_out:
             terminalreporter.section("left out by the fast tier (the full suite runs them)")
-            started = sum(reason.startswith("starts a process") for reason, _ in self.left_out)
+            started = sum(reason == STARTED for reason, _ in self.left_out)
             write(
                 f"{self.ran - started} tests ran in the fast tier; {len(self.left_out)} left out "
                 f"({started} of them skipped as they started a process):"
@@ -185,9 +191,17 @@ class Tiers:
 
 
 def _by_reason(entries) -> list[tuple[str, list[tuple[int, str]]]]:
-    """[(reason, [(count, file)])], entries of one reason and one file counted together."""
-    counts = collections.Counter((reason, nodeid.split("::")[0]) for reason, nodeid in entries)
+    """[(reason, [(count, file)])], entries of one reason and one file counted together; a
+    test that started a process names it ("nodeid (exe)"): its file lists what was started."""
+    counts = collections.Counter()
+    started = collections.defaultdict(set)
+    for reason, nodeid in entries:
+        where, _, rest = nodeid.partition("::")
+        counts[reason, where] += 1
+        if rest.endswith(")") and " (" in rest:
+            started[reason, where].add(rest.rsplit(" (", 1)[1][:-1])
     out = collections.defaultdict(list)
     for (reason, where), count in sorted(counts.items()):
-        out[reason].append((count, where))
+        names = sorted(started[reason, where])
+        out[reason].append((count, f"{where} ({', '.join(names)})" if names else where))
     return sorted(out.items())

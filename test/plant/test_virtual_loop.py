@@ -170,6 +170,7 @@ LAWS = {  # law: (scenario, duration, measured from)
 SEEDS = range(5)
 
 
+@pytest.mark.slow("the prediction's targets over long virtual runs: tens of seconds")
 @pytest.mark.parametrize("law", sorted(LAWS))
 def test_prediction_meets_the_targets(law):
     make, duration, start = LAWS[law]

@@ -25,6 +25,7 @@ from pathlib import Path
 import pytest
 from conftest import fresh_domain_id
 
+pytestmark = pytest.mark.process("runs the documented commands in a scratch copy of the repository")
 REPO = Path(__file__).resolve().parents[2]
 DOCUMENTS = ["README.md"] + sorted(f"docs/{p.name}" for p in (REPO / "docs").glob("*.md"))
 SHELL_LANGUAGES = {"bash", "sh", "shell", "console"}

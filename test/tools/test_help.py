@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 from conftest import fresh_domain_id
 
+pytestmark = pytest.mark.process("runs every executable and tool for its --help")
 REPO = Path(__file__).resolve().parents[2]
 PREFIX = REPO / "install" / "wmr_controller" / "lib" / "wmr_controller"
 TOOLS = REPO / "wmr_controller" / "tools"

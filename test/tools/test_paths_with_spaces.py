@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from conftest import fresh_domain_id
 
+pytestmark = pytest.mark.process("builds a fresh .venv and install/ under a path with spaces")
 REPO = Path(__file__).resolve().parents[2]
 
 
