@@ -15,6 +15,7 @@ import argparse
 import datetime
 import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -70,8 +71,7 @@ def main(argv=None) -> int:
                 "printed": printed if out is not None else [],
             }
     result = {
-        "command": "python bench/bench_faults.py"
-        + (f" -k {args.keyword!r}" if args.keyword else ""),
+        "command": shlex.join(["python", "bench/bench_faults.py", *(argv or sys.argv[1:])]),
         "date": start.isoformat(timespec="minutes"),
         "machine_cpus": os.cpu_count(),
         "load_average_at_start": [round(v, 2) for v in load_start],
