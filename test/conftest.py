@@ -1,9 +1,10 @@
 """Shared fixtures. ROS tests get their own rclpy Context on their own DDS domain."""
 
-import collections
+import itertools
 import math
 import os
 import random
+import subprocess
 import time
 
 import pytest
@@ -37,46 +38,84 @@ def _domain_range() -> tuple[int, int]:
     return lo, hi
 
 
-# A domain is handed out again only QUARANTINE_S after the test that used it ended: a node a
-# test killed stays on the graph until its DDS lease (Fast DDS: 20 s) runs out, and one that
-# is still exiting still publishes. Suites reusing domains within that time saw a third
-# "ct_controller" on a loop of two, and a replay that stalled.
+# A domain is handed out again only QUARANTINE_S after a test that started a process (or
+# failed) ended: a node a test killed stays on the graph until its DDS lease (Fast DDS: 20 s)
+# runs out, one that is still exiting still publishes, and a failed test's in-process nodes
+# live on in its traceback. Suites reusing domains within that time saw a third
+# "ct_controller" on a loop of two, and a replay that stalled. After an in-process test that
+# passed, its participants are deleted with its context: IN_PROCESS_QUARANTINE_S is enough,
+# and a narrow WMR_TEST_DOMAINS range does not make every ROS test wait.
 QUARANTINE_S = 25.0
-_queue: collections.deque[int] = collections.deque()  # least recently released first
-_released: dict[int, float] = {}  # domain -> when the test that had it ended (monotonic)
+IN_PROCESS_QUARANTINE_S = 1.0
+_free: list[int] = []  # the range's domains not held by the running test
+_ready: dict[int, tuple[float, int]] = {}  # domain -> (when it may be used again, release order)
 _in_use: list[int] = []  # handed out during the running test
+_started_process = [False]  # the running test started a process (subprocess.Popen)
+_releases = itertools.count()
 
 
 def fresh_domain_id() -> int:
-    """The least recently released domain of the range (shuffled at first), waiting for its
-    quarantine to end if needed: a test never meets the nodes of an earlier one."""
-    if not _queue and not _released:
+    """The domain of the range that is ready first (shuffled at first; the least recently
+    released of those ready alike), waiting for its quarantine to end if needed: a test never
+    meets the nodes of an earlier one."""
+    if not _free and not _ready:
         lo, hi = _domain_range()
-        _queue.extend(_rng.sample(range(lo, hi + 1), hi - lo + 1))
-    if not _queue:  # every domain of the range is held by the running test
+        _free.extend(_rng.sample(range(lo, hi + 1), hi - lo + 1))
+        _ready.update((d, (-math.inf, k)) for k, d in enumerate(_free))
+    if not _free:  # every domain of the range is held by the running test
         lo, hi = _domain_range()
         raise RuntimeError(
             f"WMR_TEST_DOMAINS={lo}-{hi}: this test holds all {hi - lo + 1} domains at once and "
             "asks for another; give the run a wider range"
         )
-    domain = _queue.popleft()
-    wait = _released.get(domain, -math.inf) + QUARANTINE_S - time.monotonic()
+    domain = min(_free, key=_ready.__getitem__)
+    _free.remove(domain)
+    wait = _ready[domain][0] - time.monotonic()
     if wait > 0:
         time.sleep(wait)
     _in_use.append(domain)
     return domain
 
 
+_popen_init = subprocess.Popen.__init__
+
+
+def _noting_popen_init(self, *args, **kwargs):
+    _started_process[0] = True
+    _popen_init(self, *args, **kwargs)
+
+
+subprocess.Popen.__init__ = _noting_popen_init  # which tests start processes: their quarantine
+_FAILED = pytest.StashKey[bool]()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):  # noqa: ARG001 - pytest's hook signature
+    report = (yield).get_result()
+    if report.failed:
+        item.stash[_FAILED] = True
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_setup(item):  # noqa: ARG001 - pytest's hook signature
+    _started_process[0] = False
+    yield
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_teardown(item, nextitem):  # noqa: ARG001 - pytest's hook signature
-    """After each test and its fixtures (its processes stopped), its domains go to the back of
-    the queue, released now."""
+    """After each test and its fixtures (its processes stopped), its domains are released: in
+    quarantine for QUARANTINE_S if it started a process or failed, else for
+    IN_PROCESS_QUARANTINE_S."""
     yield
+    quarantine = QUARANTINE_S
+    if not _started_process[0] and not item.stash.get(_FAILED, False):
+        quarantine = IN_PROCESS_QUARANTINE_S
     now = time.monotonic()
     while _in_use:
         domain = _in_use.pop()
-        _released[domain] = now
-        _queue.append(domain)
+        _ready[domain] = (now + quarantine, next(_releases))
+        _free.append(domain)
 
 
 @pytest.fixture

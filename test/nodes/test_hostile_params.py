@@ -344,6 +344,7 @@ def params_file_runs(tmp_path_factory):
     return results
 
 
+@pytest.mark.process("starts each executable with a bad params file")
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_a_bad_params_file_gives_one_line_and_a_nonzero_exit(params_file_runs, case):

@@ -179,6 +179,7 @@ def scenario_runs(tmp_path_factory):
     return run_all([(key, module, args, tmp) for key, module, args in jobs])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("prog", ["experiment", "tune"])
 @pytest.mark.parametrize("name", list(SCENARIOS))
@@ -188,6 +189,7 @@ def test_a_bad_scenario_gives_one_line_and_exit_2(scenario_runs, prog, name):
     assert_one_error_line(result, prog, *SCENARIOS[name][1])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 def test_an_unwritable_output_gives_one_line(scenario_runs):
     assert_one_error_line(scenario_runs[("experiment", "output under /proc")], "experiment")
 
@@ -339,17 +341,20 @@ BAD_BAGS = {
 PLAYER_OK = {"undecodable messages"}  # it holds messages: the player plays their bytes
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("name", list(BAD_BAGS))
 def test_bag_report_on_a_bad_bag_gives_one_line(bags, name):
     assert_one_error_line(bags[("bag_report", name)], "bag_report", BAD_BAGS[name])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.parametrize("name", sorted(set(BAD_BAGS) - PLAYER_OK))
 def test_player_on_a_bad_bag_gives_one_line(bags, name):
     assert_one_error_line(bags[("player", name)], "player", BAD_BAGS[name])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 def test_a_cut_bag_is_reported_and_played_as_far_as_it_goes(bags):
     """bag_report refuses a truncated bag in one line unless --allow-partial (a report on half
     the data must not look whole); then, like the player, it uses what is there."""
@@ -365,6 +370,7 @@ def test_a_cut_bag_is_reported_and_played_as_far_as_it_goes(bags):
     assert "recovered" in player.stderr and "Traceback" not in player.stderr
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.parametrize("name", ["under /proc", "a file as parent", "a folder in use"])
 def test_recorder_on_an_unusable_output_gives_one_line(bags, name):
     assert_one_error_line(bags[("recorder", name)], "recorder", "bag")
