@@ -95,6 +95,7 @@ def noisy_disturbed():
     )
 
 
+@pytest.mark.slow("ten minutes of noisy, disturbed driving")
 def test_no_drift_over_ten_minutes_with_noise_and_a_disturbance():
     """The default (prediction-error adaptation, AD4): over 600 s the estimate stays in its
     box and does not drift (its change over the last 5 minutes is a small part of its change
@@ -111,6 +112,7 @@ def test_no_drift_over_ten_minutes_with_noise_and_a_disturbance():
     assert rms_from(result, 60.0) < 0.02  # within 2 cm of the reference
 
 
+@pytest.mark.slow("long noisy runs of each robust modification")
 @pytest.mark.parametrize("robust", ["sigma", "dead_zone"])
 def test_the_gradient_term_stays_bounded_with_noise(robust):
     """With the tracking-error gradient (AD3) on, noise and the disturbance bias it; the

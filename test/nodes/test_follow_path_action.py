@@ -177,6 +177,7 @@ def test_cancel_brakes_the_robot_to_rest_on_its_path(loop):
     assert math.hypot(x - PLAN[-1, 0], y - PLAN[-1, 1]) > 0.25
 
 
+@pytest.mark.slow("waits out the progress checker's movement_time_allowance")
 @pytest.mark.timeout(120)
 def test_a_robot_that_cannot_move_fails_to_make_progress(ros_context):
     """The plant's motors give 1 mN m at most: the progress checker ends the goal after

@@ -257,6 +257,7 @@ def test_plans_through_the_nodes_reach_the_goal_within_the_corridor(ros_context,
         assert r.v[: forward[-1]].min() > -0.01 and r.v[reverse[0] :].max() < 0.01
 
 
+@pytest.mark.slow("whole plans through the nodes, resent: tens of seconds")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("case", ["zigzag", "reverse_cusp", "noisy_polyline"])
 def test_resent_identical_plans_change_nothing(ros_context, case):
@@ -282,6 +283,7 @@ def test_the_nodes_drive_what_the_offline_plan_loop_drives(ros_context, case):
     assert abs(r.time_to_goal - offline.time_to_goal) <= 0.021
 
 
+@pytest.mark.slow("whole plans through the nodes, as goals and as messages: tens of seconds")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("mode", ["once", "replan"])
 @pytest.mark.parametrize("case", ["zigzag", "reverse_cusp"])
