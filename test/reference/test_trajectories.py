@@ -9,6 +9,7 @@ import pytest
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.reference import waypoints
 from wmr_controller.reference.base import Trajectory
+from wmr_controller.reference.excitation import Excitation
 from wmr_controller.reference.flat import Circle, FigureEight, StraightLine
 from wmr_controller.reference.paper import Hold, Linear, Quadratic, Sinusoid
 from wmr_controller.reference.registry import TRAJECTORY_TYPES, make_trajectory
@@ -26,6 +27,7 @@ def feasible(d):
         "line": StraightLine(0.5, heading=2.5, start=(1.0, -2.0), cg_offset=d),
         "circle": Circle(2.0, 0.5, center=(1.0, 1.0), cg_offset=d),
         "figure_eight": FigureEight(2.0, 0.5, cg_offset=d),
+        "excitation": Excitation(1.5, 0.6, 0.6, 7.3, cg_offset=d),
         "waypoints_L": WaypointTrajectory(L_PATH, 0.5, 0.5, cg_offset=d),
         "waypoints_zigzag": WaypointTrajectory(ZIGZAG, 0.8, 0.3, cg_offset=d),
     }
@@ -98,7 +100,7 @@ def test_shapes_for_scalar_and_array_times(name):
 
 @pytest.mark.parametrize("d", OFFSETS)
 @pytest.mark.parametrize(
-    "name", ["line", "circle", "figure_eight", "waypoints_L", "waypoints_zigzag"]
+    "name", ["line", "circle", "figure_eight", "excitation", "waypoints_L", "waypoints_zigzag"]
 )
 def test_feasible_families_demand_no_lateral_axle_speed(name, d):
     traj = feasible(d)[name]
@@ -374,6 +376,10 @@ SPECS = {
     "line": ({"speed": 0.5, "heading": 1.0}, StraightLine(0.5, 1.0, cg_offset=0.3)),
     "circle": ({"radius": 2.0, "speed": 0.5}, Circle(2.0, 0.5, cg_offset=0.3)),
     "figure_eight": ({"size": 2.0, "peak_speed": 0.5}, FigureEight(2.0, 0.5, cg_offset=0.3)),
+    "excitation": (
+        {"size": 1.5, "peak_speed": 0.6, "modulation": 0.5},
+        Excitation(1.5, 0.6, 0.5, cg_offset=0.3),
+    ),
     "waypoints": (
         {"points": L_PATH, "max_speed": 0.5, "max_acceleration": 0.5},
         WaypointTrajectory(L_PATH, 0.5, 0.5, cg_offset=0.3),
@@ -468,3 +474,20 @@ def test_make_trajectory_bad_spec_and_offset():
         make_trajectory({"type": "sinusoid", "c": 0.01}, cg_offset=math.nan)
     with pytest.raises(ConfigError, match=r"^trajectory\.cg_offset: expected a number"):
         Circle(1.0, 1.0, cg_offset="0.3")
+
+
+def test_the_excitation_swings_the_figure_eights_speed():
+    """u(t) is the integral of its rate, the rate of its acceleration (central differences),
+    and the axle's speed is the figure-eight's scaled by 1 - eps cos(nu t) at each instant."""
+    eps, period = 0.6, 7.3
+    traj, plain = Excitation(1.5, 0.6, eps, period), FigureEight(1.5, 0.6)
+    t = np.linspace(0.0, 40.0, 40001)
+    u, du, ddu = traj.timing(t)
+    h = t[1] - t[0]
+    np.testing.assert_allclose(np.gradient(u, h)[1:-1], du[1:-1], atol=1e-6)
+    np.testing.assert_allclose(np.gradient(du, h)[1:-1], ddu[1:-1], atol=1e-6)
+    swing = 1.0 - eps * np.cos(2 * math.pi * t / period)
+    speed = np.hypot(*traj.axle_motion(t)[1].T)
+    _, d1, _, _ = plain.path(u)
+    np.testing.assert_allclose(speed, plain.rate * swing * np.hypot(*d1.T), rtol=1e-12)
+    assert traj.duration is None
