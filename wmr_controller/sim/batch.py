@@ -22,6 +22,7 @@ the torques the wheels actually get, step by step. Without it the loop is the on
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -148,21 +149,32 @@ class _Metrics:
             self.effort += (tl * tl + tr * tr) * h
 
 
+def _checked_delays(delay, n, n_s, ratio) -> np.ndarray:
+    """actuation_delay as (n_s, N) whole steps, checked: >= 0, commands arriving in order."""
+    delay = np.asarray(delay)
+    if delay.ndim != 2 or delay.shape[1] != n or delay.shape[0] < n_s:
+        raise ConfigError(f"actuation_delay: expected ({n_s}, {n}) whole steps")
+    delay = delay[:n_s].astype(np.int64)
+    if delay.min() < 0 or np.any(np.diff(delay, axis=0) <= -ratio):
+        raise ConfigError("actuation_delay: steps must be >= 0 and arrive in order")
+    return delay
+
+
+def _ring_depth(delay, ratio) -> int:
+    """Samples whose commands a robot may hold at once, computed but not yet superseded."""
+    return int(delay.max()) // ratio + 2
+
+
 class _DelayedCommands:
     """Per robot, the command of sample k reaches the wheels at step k ratio + delay[k, i]
-    (delays (n_s, N) whole steps, arrivals strictly increasing); zero torque before the first.
-    A ring buffer keeps the commands computed but possibly not yet superseded."""
+    (delays (n_s, N) whole steps from _checked_delays, arrivals strictly increasing); zero
+    torque before the first. A ring buffer keeps the commands computed but possibly not yet
+    superseded."""
 
     def __init__(self, delay, n, n_s, ratio):
-        delay = np.asarray(delay)
-        if delay.ndim != 2 or delay.shape[1] != n or delay.shape[0] < n_s:
-            raise ConfigError(f"actuation_delay: expected ({n_s}, {n}) whole steps")
-        delay = delay[:n_s].astype(np.int64)
-        if delay.min() < 0 or np.any(np.diff(delay, axis=0) <= -ratio):
-            raise ConfigError("actuation_delay: steps must be >= 0 and arrive in order")
         arrival = np.arange(n_s)[:, None] * ratio + delay  # (n_s, N) absolute steps
         self.arrival = np.vstack([arrival, np.full((1, n), np.iinfo(np.int64).max)]).ravel()
-        self.n, self.depth = n, int(delay.max()) // ratio + 2
+        self.n, self.depth = n, _ring_depth(delay, ratio)
         self.buf_l = np.zeros((self.depth + 1) * n)  # rows of N; row ``depth`` stays zero
         self.buf_r = np.zeros((self.depth + 1) * n)
         self.rows = np.arange(n)
@@ -189,6 +201,9 @@ def _with_noise(values, noise_k, first):
     return tuple((a.reshape(-1, g) + noise_k[:, first + i]).ravel() for i, a in enumerate(values))
 
 
+KERNELS = ("auto", "compiled", "numpy")
+
+
 def simulate_batch(
     plant_model,
     law,
@@ -203,29 +218,69 @@ def simulate_batch(
     error_bound: float = math.inf,
     record: bool = False,
     actuation_delay=None,
+    kernel: str = "auto",
 ) -> BatchRun:
     """N robots: ``plant_model`` with scalar or (N,) parameters, ``initial_states`` (N, 5) or
     (5,) [x, y, theta, v, omega], ``disturbance`` tau_d (N, 3) or (3,), ``measurement_noise``
     (n_samples, G, 6) added to [q, dq] measured by robot i from group i % G (N % G == 0).
     Failure: non-finite state, |(e_x, e_y)| > error_bound or |e_theta| > error_bound (checked
     at the samples). ``actuation_delay`` (n_samples, N): integration steps from sample k to
-    the arrival of its command at robot i's wheels (see _DelayedCommands)."""
+    the arrival of its command at robot i's wheels (see _DelayedCommands).
+
+    ``kernel``: "numpy" runs the loop below (the reference), "compiled" the one of
+    sim/batch_kernel.py (numba), "auto" the compiled one where numba is installed, the law is
+    one of laws/paper_batch.py's and nothing is recorded, else numpy; WMR_BATCH_KERNEL=numpy in
+    the environment makes "auto" numpy."""
+    if kernel not in KERNELS:
+        raise ConfigError(f"kernel: expected one of {', '.join(KERNELS)}, got {kernel!r}")
     period, ratio, h, n_s = _sampling(law, duration, integration_step, control_period)
     n = len(law.kp[0])
-    x, y, th, v, w = (c.copy() for c in _as_rows(initial_states, n, 5, "initial_states").T)
+    start = _as_rows(initial_states, n, 5, "initial_states")
     dist = _as_rows(disturbance, n, 3, "disturbance")
-    fx, fy, mz = (np.ascontiguousarray(c) for c in dist.T)
-    has_dist = bool(np.any(dist != 0.0))
     noise = _noise_rows(measurement_noise, n, n_s)
     t = step_times(n_s + 1, ratio * h)  # the sample instants of simulate (and of the nodes)
     keep = t >= metrics_from - 1e-12
     if keep.sum() < 2:
         raise ConfigError(f"metrics_from: {metrics_from} leaves less than two samples")
     metrics = _Metrics(n, t, keep, period)
-    ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t))
-    delayed = None
+    delay = None
     if actuation_delay is not None:
-        delayed = _DelayedCommands(actuation_delay, n, n_s, ratio)
+        delay = _checked_delays(actuation_delay, n, n_s, ratio)
+    loop = _numpy_loop
+    if _compiled_wanted(kernel, law, record):
+        from wmr_controller.sim import batch_kernel  # noqa: PLC0415 - numba costs 0.5 s to import
+
+        loop = batch_kernel.simulate
+    final_state, failed_at, rec = loop(
+        plant_model, law, trajectory, start, dist, noise, delay, period, ratio, h, n_s, t,
+        metrics, error_bound, record,
+    )  # fmt: skip
+    return _batch_run(t, period, h, metrics, final_state, failed_at, rec)
+
+
+def _compiled_wanted(kernel, law, record) -> bool:
+    """Whether ``kernel`` selects the compiled loop for this law; ConfigError where "compiled"
+    cannot be had."""
+    if kernel == "numpy" or (kernel == "auto" and os.environ.get("WMR_BATCH_KERNEL") == "numpy"):
+        return False
+    from wmr_controller.sim import batch_kernel  # noqa: PLC0415
+
+    why = batch_kernel.unsupported(law, record)
+    if kernel == "compiled" and why:
+        raise ConfigError(f"kernel: compiled: {why}")
+    return not why
+
+
+def _numpy_loop(plant_model, law, trajectory, start, dist, noise, delay, period, ratio, h, n_s,
+                t, metrics, error_bound, record):  # fmt: skip
+    """The reference loop, numpy passes over the robots: (final state (N, 5), failed_at (N,),
+    record or None); the metrics accumulate in ``metrics``."""
+    n = len(start)
+    x, y, th, v, w = (c.copy() for c in start.T)
+    fx, fy, mz = (np.ascontiguousarray(c) for c in dist.T)
+    has_dist = bool(np.any(dist != 0.0))
+    ref_q, ref_dq, ref_ddq = (a.tolist() for a in trajectory.evaluate(t))
+    delayed = None if delay is None else _DelayedCommands(delay, n, n_s, ratio)
     rk4 = _ReducedRk4(plant_model, h)
     lim = plant_model.max_wheel_torque
     failed_at = np.full(n, np.nan)
@@ -281,7 +336,7 @@ def simulate_batch(
                     fv, fw = rk4.inputs(tl, tr, *plant_model.projected_at(c, s, (fx, fy, mz)))
                 x, y, th, v, w = rk4.step(x, y, th, v, w, c, s, fv, fw)
     final_state = np.stack([x, y, th, v, w], axis=1)
-    return _batch_run(t, period, h, metrics, final_state, failed_at, rec)
+    return final_state, failed_at, rec
 
 
 def _sampling(law, duration, integration_step, control_period):
