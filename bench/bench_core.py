@@ -7,8 +7,14 @@
 - plant RK4 steps/s;
 - a 20 s closed loop at 1 ms steps with the continuous law at every step, and the same
   scenario the way a user otherwise would write it: scipy solve_ivp restarted at each step;
-- the batched plant in robot-steps/s.
-Targets (2-core machine): law <= 20 us, the 20 s run <= 1 s, batched >= 5e6 robot-steps/s.
+- the batched closed loop (``simulate_batch``) in robot-steps/s, the compiled kernel and the
+  numpy loop on the same batch at h = 1 ms: ``pd_digital`` on the nominal plant (``batch_*``),
+  and a sweep's full step (``batch_sweep_*``: pd_digital_case1's variations of
+  config/sweeps/bearcat_robustness.yaml, disturbance, odometry noise, actuation delay);
+- the kernel's compile, its cached start, and a ``tune`` start with a warm cache against the
+  numpy one, each in a fresh process.
+Targets (2-core machine): law <= 20 us, the 20 s run <= 1 s, batched >= 3e7 robot-steps/s and
+>= 5x numpy, a CLI start with a warm cache <= 1 s over numpy's.
 """
 
 from __future__ import annotations
@@ -17,23 +23,34 @@ import argparse
 import json
 import math
 import os
+import subprocess
 import sys
+import tempfile
 import time
+from unittest import mock
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "test", "model"))
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "test", "model"))
 
-from rk4_reference import BatchPlant, rk4_step  # noqa: E402
+from rk4_reference import rk4_step  # noqa: E402
 
+from wmr_controller.common.paths import CONFIG_DIR  # noqa: E402
 from wmr_controller.laws.base import Gains  # noqa: E402
 from wmr_controller.laws.paper import PdComputedTorque, PidComputedTorque  # noqa: E402
+from wmr_controller.laws.paper_batch import make_batch_law  # noqa: E402
 from wmr_controller.model.dynamics import DiffDriveModel, batch_model  # noqa: E402
 from wmr_controller.model.integrator import RobotState, rk4_step_scalar  # noqa: E402
 from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.reference.flat import FigureEight  # noqa: E402
+from wmr_controller.reference.paper import Sinusoid  # noqa: E402
+from wmr_controller.sim import batch_kernel  # noqa: E402
+from wmr_controller.sim.batch import simulate_batch  # noqa: E402
 from wmr_controller.sim.closed_loop import simulate  # noqa: E402
+from wmr_controller.sim.scenario import load_scenario  # noqa: E402
+from wmr_controller.tuning import sweep as sweep_core  # noqa: E402
 
 PARAMS = robot_from_parameter_file()
 MODEL = DiffDriveModel(PARAMS)
@@ -123,19 +140,111 @@ def scipy_baseline(traj, start, duration, step):
     return np.array(out)
 
 
-def bench_batch(n_robots, steps):
-    model = batch_model([PARAMS] * n_robots)
-    states = np.tile([0.0, 0.0, 0.1, 0.5, 0.2, 0.0, 0.0], (n_robots, 1))
-    plant = BatchPlant(model, states, 0.001)
-    tl, tr = np.full(n_robots, 10.0), np.full(n_robots, 12.0)
+def plain_batch(n_robots, duration):
+    """simulate_batch's arguments: pd_digital (kp 2, kv 1, T 20 ms) on N nominal robots at rest
+    on the paper's sinusoid, h = 1 ms."""
+    law = make_batch_law("pd_digital", MODEL, [[2.0] * 3] * n_robots, [[1.0] * 3] * n_robots)
+    start = np.array([0.0, 0.01, 0.0, 0.0, 0.0])
+    return (batch_model([PARAMS] * n_robots), law, Sinusoid(0.01), duration, 0.001, start), {}
 
-    def run():
-        for _ in range(steps):
-            plant.step(tl, tr)
 
+def sweep_batch(count):
+    """simulate_batch's arguments of one sweep chunk: ``count`` variations of pd_digital_case1
+    drawn from config/sweeps/bearcat_robustness.yaml, at the scenario's own step (1 ms)."""
+    spec = sweep_core.load_spec(CONFIG_DIR / "sweeps" / "bearcat_robustness.yaml")
+    spec = sweep_core.with_overrides(
+        spec, count=count, chunk_size=count, integration_step=0.001
+    )  # fmt: skip
+    case = sweep_core.prepare_case(load_scenario("paper/pd_digital_case1"), spec, "case1")
+    seen = {}
+    with mock.patch.object(sweep_core, "simulate_batch", lambda *a, **kw: seen.update(a=a, kw=kw)):
+        sweep_core.simulate_variations(case, spec, sweep_core.draw(spec, 0, count))
+    return seen["a"], seen["kw"]
+
+
+def rates(name, batch, repeats):
+    """Robot-steps/s of both loops on one batch, and how far apart their results are."""
+    args, kwargs = batch
+    steps = len(args[1].kp[0]) * round(args[3] / args[4])
+    runs, out = {}, {}
+    for kernel, key in (("compiled", f"{name}_robot_steps_per_s"),
+                        ("numpy", f"{name}_numpy_robot_steps_per_s")):  # fmt: skip
+        simulate_batch(*args, **kwargs, kernel=kernel)  # compiled or loaded, caches warm
+
+        def run(kernel=kernel):
+            runs[kernel] = simulate_batch(*args, **kwargs, kernel=kernel)
+
+        out[key] = round(steps / best_of(run, repeats=repeats if kernel == "compiled" else 1))
+    out[f"{name}_speedup"] = round(out[f"{name}_robot_steps_per_s"] / out[key], 1)
+    a, b = runs["compiled"], runs["numpy"]
+    out[f"{name}_max_difference_m"] = float(
+        max(np.max(np.abs(a.final_state[:, :2] - b.final_state[:, :2])),
+            np.max(np.abs(a.max_position - b.max_position)))
+    )  # fmt: skip
+    return out
+
+
+def bench_batch(n_robots, duration, sweep_count, repeats):
+    out = {"batch_robots": n_robots, "batch_integration_step_s": 0.001}
+    out["batch_kernel_threads"] = batch_kernel.threads()
+    out.update(rates("batch", plain_batch(n_robots, duration), repeats))
+    out["batch_sweep_variations"] = sweep_count
+    out.update(rates("batch_sweep", sweep_batch(sweep_count), repeats))
+    return out
+
+
+START_CODE = """
+import json, sys, time
+t0 = time.perf_counter()
+from wmr_controller.sim import batch_kernel
+t1 = time.perf_counter()
+sys.path.insert(0, {bench!r})
+import bench_core
+args, kwargs = bench_core.plain_batch(4, 0.1)
+bench_core.simulate_batch(*args, **kwargs, kernel="compiled")
+t2 = time.perf_counter()
+print(json.dumps({{"import_s": t1 - t0, "first_call_s": t2 - t1}}))
+"""
+
+
+def fresh_process(code, env):
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True, cwd=ROOT)  # fmt: skip
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def timed_cli(cmd, env, repeats):
+    """The least wall time of ``cmd`` [s] over ``repeats`` starts."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run(cmd, env=env, capture_output=True, check=True, cwd=ROOT)
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def bench_start(repeats):
+    """The kernel's compile and its cached start in fresh processes (an empty NUMBA_CACHE_DIR,
+    then the same again), and a small in-process ``tune`` run with a warm cache against the
+    same run on the numpy loop."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        code = START_CODE.format(bench=os.path.dirname(os.path.abspath(__file__)))
+        compiled = fresh_process(code, env)
+        cached = fresh_process(code, env)
+        with tempfile.TemporaryDirectory() as out:
+            cmd = [sys.executable, "-m", "wmr_controller.tools.tune", "pd_digital_case1",
+                   "--candidates", "4", "--generations", "1", "--variations", "1", "--quiet",
+                   "--chunk-candidates", "0", "--output", f"{out}/t.yaml"]  # fmt: skip
+            cli = timed_cli(cmd, env, repeats)
+            cli_numpy = timed_cli(cmd, dict(env, WMR_BATCH_KERNEL="numpy"), repeats)
     return {
-        "batch_robots": n_robots,
-        "batch_robot_steps_per_s": n_robots * steps / best_of(run, repeats=3),
+        "kernel_numba_import_s": round(compiled["import_s"], 2),
+        "kernel_compile_s": round(compiled["first_call_s"], 2),
+        "kernel_cached_start_s": round(cached["first_call_s"], 3),
+        "cli_tune_start_warm_cache_s": round(cli, 2),
+        "cli_tune_start_numpy_s": round(cli_numpy, 2),
+        "cli_start_added_s": round(cli - cli_numpy, 2),
     }
 
 
@@ -144,7 +253,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="smaller counts (CI smoke run)")
     args = parser.parse_args(argv)
     quick = args.quick
-    result = {"machine_cpus": os.cpu_count()}
+    result = {"machine_cpus": os.cpu_count(), "load_average_1min_at_start": os.getloadavg()[0]}
     result.update(bench_laws(2000 if quick else 20000))
     result.update(bench_rk4(2000 if quick else 20000))
     t_run, res, traj, start = closed_loop_20s()
@@ -157,12 +266,19 @@ def main(argv=None):
     result["speedup_vs_scipy"] = result["scipy_solve_ivp_20s_s"] / t_run
     n = len(ref)
     result["max_state_difference_vs_scipy_m"] = float(np.max(np.abs(ref[:, :2] - res.q[:n, :2])))
-    result.update(bench_batch(20000 if not quick else 2000, 50 if not quick else 10))
+    if quick:
+        result.update(bench_batch(1024, 0.2, 64, repeats=1))
+    else:
+        result.update(bench_batch(8192, 2.0, 2048, repeats=3))
+        result.update(bench_start(repeats=3))
     result["targets"] = {
         "law_us_per_call": 20.0,
         "closed_loop_20s_s": 1.0,
-        "batch_robot_steps_per_s": 5e6,
+        "batch_robot_steps_per_s": 3e7,
+        "batch_speedup": 5.0,
+        "cli_start_added_s": 1.0,
     }
+    result["load_average_1min_at_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result, indent=2))
 
 
