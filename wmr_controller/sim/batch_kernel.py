@@ -135,37 +135,38 @@ def _clip(value, lim):
 
 
 @jit(inline="always")
-def _rk4(x, y, th, v, w, c, s, fv, fw, d, a1, a2, a3, a4, h, hh, h6):
-    """batch._ReducedRk4.step, term for term."""
+def _deriv(c, s, v, w, fv, fw, d, a1, a2, a3, a4):
+    """batch._ReducedRk4._deriv: d(x, y, v, omega)/dt."""
     dw = d * w
-    k1x, k1y = v * c - dw * s, v * s + dw * c
-    k1v, k1w = fv + a1 * w * w - a2 * v, fw - a3 * w - a4 * w * v
-    th2, v2, w2 = th + hh * w, v + hh * k1v, w + hh * k1w
+    return v * c - dw * s, v * s + dw * c, fv + a1 * w * w - a2 * v, fw - a3 * w - a4 * w * v
+
+
+@jit(inline="always")
+def _simpson(k1, k2, k3, k4):
+    """RK4's weighted sum of the stages, summed left to right."""
+    return k1 + 2.0 * k2 + 2.0 * k3 + k4
+
+
+@jit(inline="always")
+def _rk4(x, y, th, v, w, c, s, fv, fw, d, a1, a2, a3, a4, h, hh, h6):
+    """batch._ReducedRk4.step, term for term (sin and cos this module's)."""
+    k1 = _deriv(c, s, v, w, fv, fw, d, a1, a2, a3, a4)
+    th2, v2, w2 = th + hh * w, v + hh * k1[2], w + hh * k1[3]
     s2, c2 = sin_cos(th2)
-    dw = d * w2
-    k2x, k2y = v2 * c2 - dw * s2, v2 * s2 + dw * c2
-    k2v, k2w = fv + a1 * w2 * w2 - a2 * v2, fw - a3 * w2 - a4 * w2 * v2
-    th3, v3, w3 = th + hh * w2, v + hh * k2v, w + hh * k2w
+    k2 = _deriv(c2, s2, v2, w2, fv, fw, d, a1, a2, a3, a4)
+    th3, v3, w3 = th + hh * w2, v + hh * k2[2], w + hh * k2[3]
     s3, c3 = sin_cos(th3)
-    dw = d * w3
-    k3x, k3y = v3 * c3 - dw * s3, v3 * s3 + dw * c3
-    k3v, k3w = fv + a1 * w3 * w3 - a2 * v3, fw - a3 * w3 - a4 * w3 * v3
-    th4, v4, w4 = th + h * w3, v + h * k3v, w + h * k3w
+    k3 = _deriv(c3, s3, v3, w3, fv, fw, d, a1, a2, a3, a4)
+    th4, v4, w4 = th + h * w3, v + h * k3[2], w + h * k3[3]
     s4, c4 = sin_cos(th4)
-    dw = d * w4
-    k4x, k4y = v4 * c4 - dw * s4, v4 * s4 + dw * c4
-    k4v, k4w = fv + a1 * w4 * w4 - a2 * v4, fw - a3 * w4 - a4 * w4 * v4
-    return (
-        x + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
-        y + h6 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
-        th + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4),
-        v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
-        w + h6 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w),
-    )
+    k4 = _deriv(c4, s4, v4, w4, fv, fw, d, a1, a2, a3, a4)
+    dx, dy = _simpson(k1[0], k2[0], k3[0], k4[0]), _simpson(k1[1], k2[1], k3[1], k4[1])
+    dv, dw = _simpson(k1[2], k2[2], k3[2], k4[2]), _simpson(k1[3], k2[3], k3[3], k4[3])
+    return x + h6 * dx, y + h6 * dy, th + h6 * _simpson(w, w2, w3, w4), v + h6 * dv, w + h6 * dw
 
 
 @jit()
-def _block(i0, plant, law, pid, integral_limit, start, has_dist, ref, noise, has_noise, delay,
+def _block(i0, plant, law, pid, integral_limit, start, ref, noise, has_noise, delay,
            depth, ratio, h, period, weight, keep, t, bound, final, metrics, failed_at):  # fmt: skip
     """Robots i0 .. i0 + BLOCK - 1 (fewer at the end) over the whole run. Per lane: ``st`` the
     state, ``pl`` the plant row, ``held`` the torques on the wheels and their parts
@@ -302,31 +303,19 @@ def _block(i0, plant, law, pid, integral_limit, start, has_dist, ref, noise, has
                     for lane in range(n_lanes):
                         tl, tr = held[0, lane], held[1, lane]
                         acc[16, lane] += (tl * tl + tr * tr) * h
-            if has_dist:
-                for lane in range(n_lanes):
-                    x, y, th, v, w = st[0, lane], st[1, lane], st[2, lane], st[3, lane], st[4, lane]
-                    d = pl[0, lane]
-                    s, c = sin_cos(th)
-                    fx, fy, mz = pl[10, lane], pl[11, lane], pl[12, lane]
-                    g1, g2 = c * fx + s * fy, d * (-s * fx + c * fy) + mz  # S(q)^T tau_d
-                    fv = (held[2, lane] - g1) * pl[3, lane]
-                    fw = (held[3, lane] - g2) * pl[4, lane]
-                    x, y, th, v, w = _rk4(
-                        x, y, th, v, w, c, s, fv, fw, d, pl[5, lane], pl[6, lane], pl[7, lane],
-                        pl[8, lane], h, hh, h6,
-                    )  # fmt: skip
-                    st[0, lane], st[1, lane], st[2, lane], st[3, lane], st[4, lane] = x, y, th, v, w
-            else:
-                for lane in range(n_lanes):
-                    x, y, th, v, w = st[0, lane], st[1, lane], st[2, lane], st[3, lane], st[4, lane]
-                    s, c = sin_cos(th)
-                    fv = (held[2, lane] - 0.0) * pl[3, lane]
-                    fw = (held[3, lane] - 0.0) * pl[4, lane]
-                    x, y, th, v, w = _rk4(
-                        x, y, th, v, w, c, s, fv, fw, pl[0, lane], pl[5, lane], pl[6, lane],
-                        pl[7, lane], pl[8, lane], h, hh, h6,
-                    )  # fmt: skip
-                    st[0, lane], st[1, lane], st[2, lane], st[3, lane], st[4, lane] = x, y, th, v, w
+            for lane in range(n_lanes):  # the RK4 step: this loop vectorises
+                x, y, th, v, w = st[0, lane], st[1, lane], st[2, lane], st[3, lane], st[4, lane]
+                d = pl[0, lane]
+                s, c = sin_cos(th)
+                fx, fy, mz = pl[10, lane], pl[11, lane], pl[12, lane]  # 0 without disturbance
+                g1, g2 = c * fx + s * fy, d * (-s * fx + c * fy) + mz  # S(q)^T tau_d
+                fv = (held[2, lane] - g1) * pl[3, lane]
+                fw = (held[3, lane] - g2) * pl[4, lane]
+                x, y, th, v, w = _rk4(
+                    x, y, th, v, w, c, s, fv, fw, d, pl[5, lane], pl[6, lane], pl[7, lane],
+                    pl[8, lane], h, hh, h6,
+                )  # fmt: skip
+                st[0, lane], st[1, lane], st[2, lane], st[3, lane], st[4, lane] = x, y, th, v, w
     for lane in range(n_lanes):
         i = i0 + lane
         for c in range(5):
@@ -337,11 +326,11 @@ def _block(i0, plant, law, pid, integral_limit, start, has_dist, ref, noise, has
 
 
 @jit(parallel=True)
-def _loop(plant, law, pid, integral_limit, start, has_dist, ref, noise, has_noise, delay, depth,
+def _loop(plant, law, pid, integral_limit, start, ref, noise, has_noise, delay, depth,
           ratio, h, period, weight, keep, t, bound, final, metrics, failed_at):  # fmt: skip
     n_blocks = (start.shape[0] + BLOCK - 1) // BLOCK
     for blk in parallel_range(n_blocks):
-        _block(blk * BLOCK, plant, law, pid, integral_limit, start, has_dist, ref, noise,
+        _block(blk * BLOCK, plant, law, pid, integral_limit, start, ref, noise,
                has_noise, delay, depth, ratio, h, period, weight, keep, t, bound, final,
                metrics, failed_at)  # fmt: skip
 
@@ -399,7 +388,6 @@ def simulate(plant_model, law, trajectory, start, dist, noise, delay, period, ra
     args = (
         plant_rows(plant_model, h, dist), law_rows(law, n), PID_FLAG[type(law)],
         math.inf if limit is None else float(limit), np.ascontiguousarray(start, dtype=float),
-        bool(np.any(dist != 0.0)),
         np.concatenate(trajectory.evaluate(t), axis=1),  # (n_s + 1, 9) q_d, dq_d, d2q_d
         np.zeros((1, 1, 6)) if noise is None else np.ascontiguousarray(noise[:n_s], dtype=float),
         noise is not None,
