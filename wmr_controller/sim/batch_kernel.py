@@ -47,7 +47,7 @@ from wmr_controller.sim.batch import _ReducedRk4, _ring_depth
 BLOCK = 64  # lanes per block: the working set of a block stays in L1
 NOTICE_AFTER_S = 2.0
 NEVER = np.iinfo(np.int64).max
-# per-robot rows handed to the kernel (see ``run``)
+# the per-robot rows the kernel reads and writes (``simulate`` builds them)
 PLANT_COLUMNS = ("d", "r", "b", "inv_mv", "inv_iw", "a1", "a2", "a3", "a4", "max_wheel_torque")
 PLANT_COLUMNS += ("tau_d_x", "tau_d_y", "tau_d_theta")
 LAW_COLUMNS = ("m", "k_wheel", "f_wheel", "b", "iz_kbb", "fbb", "half_r", "d", "max_wheel_torque")
@@ -96,8 +96,9 @@ parallel_range = prange if numba is not None else range
 
 @jit(inline="always")
 def sin_cos(x):
-    """(sin x, cos x) within 1 ulp of libm for |x| < 1e6: x - n pi/2 in two 33-bit steps,
-    fdlibm's kernels, the quadrant by selects (no branch: the caller's loop vectorises)."""
+    """(sin x, cos x) within 1 ulp of libm for |x| <= 1e5 (tested; the reduction x - n pi/2 in
+    33-bit pieces of pi/2 is exact to |n| < 2^20), fdlibm's kernels, the quadrant by selects:
+    no branch, so that the caller's loop vectorises."""
     fn = np.floor(x * INV_PIO2 + 0.5)
     r = x - fn * PIO2_1
     w = fn * PIO2_2
