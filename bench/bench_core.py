@@ -225,26 +225,30 @@ def timed_cli(cmd, env, repeats):
 
 def bench_start(repeats):
     """The kernel's compile and its cached start in fresh processes (an empty NUMBA_CACHE_DIR,
-    then the same again), and a small in-process ``tune`` run with a warm cache against the
-    same run on the numpy loop."""
+    then the same again), and a small ``tune`` run with a warm cache against the same run on
+    the numpy loop: in this process (--chunk-candidates 0) and on tune's default local cluster,
+    whose workers each load the kernel."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        numpy_env = dict(env, WMR_BATCH_KERNEL="numpy")
         code = START_CODE.format(bench=os.path.dirname(os.path.abspath(__file__)))
         compiled = fresh_process(code, env)
         cached = fresh_process(code, env)
         with tempfile.TemporaryDirectory() as out:
             cmd = [sys.executable, "-m", "wmr_controller.tools.tune", "pd_digital_case1",
                    "--candidates", "4", "--generations", "1", "--variations", "1", "--quiet",
-                   "--chunk-candidates", "0", "--output", f"{out}/t.yaml"]  # fmt: skip
-            cli = timed_cli(cmd, env, repeats)
-            cli_numpy = timed_cli(cmd, dict(env, WMR_BATCH_KERNEL="numpy"), repeats)
+                   "--output", f"{out}/t.yaml"]  # fmt: skip
+            cli = {}
+            for mode, extra in (("in_process", ["--chunk-candidates", "0"]), ("workers", [])):
+                for kernel, kernel_env in (("compiled", env), ("numpy", numpy_env)):
+                    cli[mode, kernel] = timed_cli(cmd + extra, kernel_env, repeats)
     return {
         "kernel_numba_import_s": round(compiled["import_s"], 2),
         "kernel_compile_s": round(compiled["first_call_s"], 2),
         "kernel_cached_start_s": round(cached["first_call_s"], 3),
-        "cli_tune_start_warm_cache_s": round(cli, 2),
-        "cli_tune_start_numpy_s": round(cli_numpy, 2),
-        "cli_start_added_s": round(cli - cli_numpy, 2),
+        **{f"cli_tune_{mode}_{kernel}_s": round(t, 2) for (mode, kernel), t in cli.items()},
+        "cli_start_added_s": round(cli["in_process", "compiled"] - cli["in_process", "numpy"], 2),
+        "cli_start_added_workers_s": round(cli["workers", "compiled"] - cli["workers", "numpy"], 2),
     }
 
 

@@ -36,12 +36,15 @@ def variations(seed=7, n=N):
     plants = [
         dataclasses.replace(
             BEARCAT.scaled(
-                mass=1 + 0.2 * a[0], inertia_z=1 + 0.2 * a[1], wheel_radius=1 + 0.03 * a[3],
-                wheel_separation=1 + 0.05 * a[4], wheel_viscous_friction=1 + 0.5 * a[5],
+                mass=1 + 0.2 * a[0],
+                inertia_z=1 + 0.2 * a[1],
+                wheel_radius=1 + 0.03 * a[3],
+                wheel_separation=1 + 0.05 * a[4],
+                wheel_viscous_friction=1 + 0.5 * a[5],
                 max_wheel_torque=1 - 0.3 * abs(a[6]),
             ),
             cg_offset=BEARCAT.cg_offset + 0.03 * a[2],
-        )  # fmt: skip
+        )
         for a in u
     ]
     controllers = [BEARCAT.scaled(mass=1 + 0.1 * a[7], inertia_z=1 - 0.1 * a[7]) for a in u]
@@ -200,3 +203,27 @@ def test_sin_cos_within_one_ulp_of_numpy():
     assert ulps(s, np.sin(x)).max() <= 1.0
     assert ulps(c, np.cos(x)).max() <= 1.0
     assert math.copysign(1.0, s[-7]) == -1.0  # sin(-0) = -0
+
+
+@needs_numba
+def test_one_compiled_signature_serves_every_call():
+    """Whatever the arrays a caller passes (one robot's start row, read-only noise, delays or
+    none, an integrating law or not), the kernel is compiled (and cached) once: a second
+    signature would mean a second compile on a user's first start."""
+    plants, controllers, (kp, kv, ki), start, dist = variations(n=3)
+    noise = effects("noise")["measurement_noise"][:, :3].copy()
+    noise.flags.writeable = False
+    delay = effects("delay")["actuation_delay"][:, :3]
+    for kind, rows, extra in (
+        ("pd_digital", [0], {}),
+        ("pid_ct", [0, 1, 2], {"measurement_noise": noise, "actuation_delay": delay}),
+        ("pd_ct", [2], {"disturbance": dist[2]}),
+    ):
+        law = make_batch_law(
+            kind, DiffDriveModel(controllers[0]), kp[rows], kv[rows],
+            ki[rows] if kind == "pid_ct" else None, PERIOD,
+        )  # fmt: skip
+        model = DiffDriveModel(plants[rows[0]]) if len(rows) == 1 else batch_model(plants)
+        initial = start[rows[0]] if len(rows) == 1 else start  # (5,): a broadcast row
+        simulate_batch(model, law, TRAJECTORY, 0.5, STEP, initial, kernel="compiled", **extra)
+    assert len(batch_kernel._loop.signatures) == 1

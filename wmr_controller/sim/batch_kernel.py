@@ -358,6 +358,12 @@ def threads() -> int:
     return n
 
 
+def _rows(values, dtype=float) -> np.ndarray:
+    """``values`` as a C-contiguous, writable array: the one array type the kernel is compiled
+    for (a read-only or strided array, e.g. a broadcast row, would compile it again)."""
+    return np.require(values, dtype, ("C_CONTIGUOUS", "WRITEABLE", "ALIGNED"))
+
+
 def _columns(values, n) -> np.ndarray:
     """Scalars or (N,) arrays as the columns of a C-contiguous (N, len(values)) array."""
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
@@ -386,16 +392,15 @@ def simulate(plant_model, law, trajectory, start, dist, noise, delay, period, ra
     metrics filled into ``metrics`` (a batch._Metrics)."""
     n = len(start)
     limit = getattr(law, "integral_limit", None)
+    no_noise, no_delay = np.zeros((1, 1, 6)), np.zeros((1, 1), np.int64)
     args = (
-        plant_rows(plant_model, h, dist), law_rows(law, n), PID_FLAG[type(law)],
-        math.inf if limit is None else float(limit), np.ascontiguousarray(start, dtype=float),
-        np.concatenate(trajectory.evaluate(t), axis=1),  # (n_s + 1, 9) q_d, dq_d, d2q_d
-        np.zeros((1, 1, 6)) if noise is None else np.ascontiguousarray(noise[:n_s], dtype=float),
-        noise is not None,
-        np.zeros((1, 1), np.int64) if delay is None else np.ascontiguousarray(delay, np.int64),
+        _rows(plant_rows(plant_model, h, dist)), _rows(law_rows(law, n)), PID_FLAG[type(law)],
+        math.inf if limit is None else float(limit), _rows(start),
+        _rows(np.concatenate(trajectory.evaluate(t), axis=1)),  # (n_s + 1, 9) q_d, dq_d, d2q_d
+        no_noise if noise is None else _rows(noise[:n_s]), noise is not None,
+        no_delay if delay is None else _rows(delay, np.int64),
         0 if delay is None else _ring_depth(delay, ratio), int(ratio), float(h), float(period),
-        metrics.weight.astype(float), np.ascontiguousarray(metrics.keep, dtype=np.bool_),
-        np.ascontiguousarray(t, dtype=float), float(error_bound),
+        _rows(metrics.weight), _rows(metrics.keep, np.bool_), _rows(t), float(error_bound),
     )  # fmt: skip
     final, acc, failed_at = np.empty((n, 5)), np.empty((n, N_METRICS)), np.empty(n)
     _run(*args, final, acc, failed_at)
