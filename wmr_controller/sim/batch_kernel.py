@@ -44,7 +44,7 @@ from wmr_controller.laws.paper_batch import (
 )
 from wmr_controller.sim.batch import _ReducedRk4, _ring_depth
 
-BLOCK = 64  # lanes per block: the working set of a block stays in L1
+BLOCK = 64   # lanes per block: the working set of a block stays in L1
 NOTICE_AFTER_S = 2.0
 NEVER = np.iinfo(np.int64).max
 # the per-robot rows the kernel reads and writes (``simulate`` builds them)
@@ -410,15 +410,25 @@ def simulate(plant_model, law, trajectory, start, dist, noise, delay, period, ra
     return final, failed_at, None
 
 
-def _first_call_notice():
-    where = getattr(getattr(_loop, "stats", None), "cache_path", None)
-    cached = f"cached in {where}" if where else "not cached: no writable cache directory"
-    print(f"batch kernel: compiling with numba, once ({cached})", file=sys.stderr, flush=True)
+def _notice_if_compiling(done: threading.Event) -> None:
+    """From NOTICE_AFTER_S into the first call on, one line on stderr once numba has missed
+    its cache and compiles (a slow load from the cache says nothing)."""
+    if done.wait(NOTICE_AFTER_S):
+        return
+    while not done.wait(0.2):
+        stats = getattr(_loop, "stats", None)
+        if stats is not None and sum(stats.cache_misses.values()):
+            where = stats.cache_path
+            cached = f"cached in {where}" if where else "not cached: no writable cache directory"
+            print(f"batch kernel: compiling with numba, once ({cached})", file=sys.stderr,
+                  flush=True)  # fmt: skip
+            return
 
 
 def _run(*args) -> None:
     """_loop(*args) on threads() threads, one call at a time; the first call of the process
-    (the compile, or the load from the cache) says so on stderr if it takes NOTICE_AFTER_S."""
+    (the compile, or the load from the cache) says so on stderr if it compiles for longer than
+    NOTICE_AFTER_S."""
     global _started
     with _lock:
         numba.set_num_threads(threads())
@@ -426,11 +436,10 @@ def _run(*args) -> None:
         if _started:
             _loop(*args)
             return
-        notice = threading.Timer(NOTICE_AFTER_S, _first_call_notice)
-        notice.daemon = True
-        notice.start()
+        done = threading.Event()
+        threading.Thread(target=_notice_if_compiling, args=(done,), daemon=True).start()
         try:
             _loop(*args)
         finally:
-            notice.cancel()
+            done.set()
             _started = True
