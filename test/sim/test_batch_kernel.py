@@ -8,6 +8,10 @@ The kernel's own sin and cos are held to 1 ulp of numpy's.
 
 import dataclasses
 import math
+import sys
+import threading
+import time
+import types
 
 import numpy as np
 import pytest
@@ -227,3 +231,24 @@ def test_one_compiled_signature_serves_every_call():
         initial = start[rows[0]] if len(rows) == 1 else start  # (5,): a broadcast row
         simulate_batch(model, law, TRAJECTORY, 0.5, STEP, initial, kernel="compiled", **extra)
     assert len(batch_kernel._loop.signatures) == 1
+
+
+@pytest.mark.parametrize("misses", [0, 1])
+def test_a_first_call_says_it_compiles_only_when_numba_missed_its_cache(
+    misses, monkeypatch, capsys
+):
+    """The notice comes NOTICE_AFTER_S into the first call, in the program's name, when numba
+    compiles; a first call slow to load from the cache says nothing."""
+    stats = types.SimpleNamespace(cache_misses={"sig": misses}, cache_path="/some/cache")
+    monkeypatch.setattr(batch_kernel, "_loop", types.SimpleNamespace(stats=stats))
+    monkeypatch.setattr(batch_kernel, "NOTICE_AFTER_S", 0.05)
+    monkeypatch.setattr(sys, "argv", ["/usr/bin/tune", "x"])
+    done = threading.Event()
+    watcher = threading.Thread(target=batch_kernel._notice_if_compiling, args=(done,))
+    watcher.start()
+    time.sleep(0.5)  # the call still running
+    done.set()
+    watcher.join(timeout=5)
+    lines = capsys.readouterr().err.splitlines()
+    expected = ["tune: compiling the batched kernel with numba, once (cached in /some/cache)"]
+    assert lines == (expected if misses else [])

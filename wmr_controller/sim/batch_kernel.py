@@ -16,15 +16,17 @@ cores, one each).
 
 The compiled code is cached (numba ``cache=True``): in ``__pycache__`` beside this file, or where
 NUMBA_CACHE_DIR points, or in the user's cache directory when the install is read-only. A compile
-that takes more than NOTICE_AFTER_S says so on stderr, once.
+that takes more than NOTICE_AFTER_S says so on stderr, once, in the process the user started.
 """
 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 
@@ -44,7 +46,7 @@ from wmr_controller.laws.paper_batch import (
 )
 from wmr_controller.sim.batch import _ReducedRk4, _ring_depth
 
-BLOCK = 64   # lanes per block: the working set of a block stays in L1
+BLOCK = 64  # lanes per block: the working set of a block stays in L1
 NOTICE_AFTER_S = 2.0
 NEVER = np.iinfo(np.int64).max
 # the per-robot rows the kernel reads and writes (``simulate`` builds them)
@@ -411,8 +413,9 @@ def simulate(plant_model, law, trajectory, start, dist, noise, delay, period, ra
 
 
 def _notice_if_compiling(done: threading.Event) -> None:
-    """From NOTICE_AFTER_S into the first call on, one line on stderr once numba has missed
-    its cache and compiles (a slow load from the cache says nothing)."""
+    """From NOTICE_AFTER_S into the first call on, once numba has missed its cache and
+    compiles, one line on stderr in the name of the program the user started (a slow load
+    from the cache says nothing)."""
     if done.wait(NOTICE_AFTER_S):
         return
     while not done.wait(0.2):
@@ -420,8 +423,9 @@ def _notice_if_compiling(done: threading.Event) -> None:
         if stats is not None and sum(stats.cache_misses.values()):
             where = stats.cache_path
             cached = f"cached in {where}" if where else "not cached: no writable cache directory"
-            print(f"batch kernel: compiling with numba, once ({cached})", file=sys.stderr,
-                  flush=True)  # fmt: skip
+            program = Path(sys.argv[0]).stem or "python"
+            print(f"{program}: compiling the batched kernel with numba, once ({cached})",
+                  file=sys.stderr, flush=True)  # fmt: skip
             return
 
 
@@ -437,7 +441,8 @@ def _run(*args) -> None:
             _loop(*args)
             return
         done = threading.Event()
-        threading.Thread(target=_notice_if_compiling, args=(done,), daemon=True).start()
+        if multiprocessing.parent_process() is None:  # a Dask worker leaves it to its client
+            threading.Thread(target=_notice_if_compiling, args=(done,), daemon=True).start()
         try:
             _loop(*args)
         finally:
