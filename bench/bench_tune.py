@@ -184,8 +184,9 @@ def main(argv=None):
     if args.workers:
         engine = Engine(workers=args.workers)
         with engine:
-            problem.engine, problem.chunk_candidates = engine, 256  # as tune's default
-            problem.evaluate(gains[0][: 2 * args.workers])  # the workers warm
+            problem.engine, problem.chunk_candidates = engine, 1
+            problem.evaluate(gains[0][: 2 * args.workers])  # every worker's kernel loaded
+            problem.chunk_candidates = 256  # as tune's default
             wall, _ = timed_evaluations(problem, gains)
             problem.engine = None
         out[f"batched_local_{args.workers}_workers"] = figures(wall, costs.size)
