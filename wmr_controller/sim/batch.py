@@ -1,4 +1,4 @@
-"""Closed loop for N robots at once (candidates x plant variations), numpy only.
+"""Closed loop for N robots at once (candidates x plant variations): the numpy reference.
 
 The same loop as ``simulation.simulate`` with a sampled law (eq. 7 timing): the reference is
 evaluated once at the sample instants t_k = kT; at each t_k the batch law sees the (optionally
@@ -17,6 +17,9 @@ back on the reference so the arrays stay finite; its metrics are then not meanin
 ``actuation_delay`` (for ``sweep``, docs/tuning.md) delays each robot's commands by whole
 integration steps (latency and sample jitter, sim/loop_effects.py); the effort is then that of
 the torques the wheels actually get, step by step. Without it the loop is the one above.
+
+sim/batch_kernel.py is the same loop compiled (numba); ``simulate_batch`` runs it where it can
+(``kernel``), and test/sim/test_batch_kernel.py holds it to this one.
 """
 
 from __future__ import annotations
