@@ -252,3 +252,36 @@ def test_a_first_call_says_it_compiles_only_when_numba_missed_its_cache(
     lines = capsys.readouterr().err.splitlines()
     expected = ["tune: compiling the batched kernel with numba, once (cached in /some/cache)"]
     assert lines == (expected if misses else [])
+
+
+@needs_numba
+def test_a_law_at_every_step_and_a_law_the_kernel_does_not_know(monkeypatch):
+    """pd_ct without a sample period runs at every integration step (one step a sample): the
+    loops agree there too. A law class the kernel does not know takes the numpy loop."""
+    plants, controllers, (kp, kv, _), start, dist = variations(n=20)
+    n_s = round(DURATION / STEP)
+    noise = np.random.default_rng(2).normal(0.0, 1e-3, (n_s, 20, 6))
+    runs = {}
+    for kernel in ("numpy", "compiled"):
+        law = make_batch_law("pd_ct", batch_model(controllers), kp, kv)
+        assert law.sample_period is None
+        runs[kernel] = simulate_batch(
+            batch_model(plants), law, TRAJECTORY, DURATION, STEP, start, disturbance=dist,
+            measurement_noise=noise, error_bound=0.15, kernel=kernel,
+        )  # fmt: skip
+    for name in M_FIELDS:
+        np.testing.assert_allclose(
+            getattr(runs["compiled"], name), getattr(runs["numpy"], name), rtol=0, atol=1e-12
+        )  # fmt: skip
+    np.testing.assert_array_equal(runs["compiled"].failed_at, runs["numpy"].failed_at)
+
+    class OwnLaw(type(law)):
+        pass
+
+    own = OwnLaw(batch_model(controllers), kp, kv)
+    args = (batch_model(plants), own, TRAJECTORY, 0.2, STEP, start)
+    with pytest.raises(ConfigError, match=r"^kernel: compiled: the law OwnLaw is not one of"):
+        simulate_batch(*args, kernel="compiled")
+    monkeypatch.setattr(batch_kernel, "simulate", lambda *a: pytest.fail("compiled loop ran"))
+    auto, ref = simulate_batch(*args), simulate_batch(*args, kernel="numpy")
+    np.testing.assert_array_equal(auto.final_state, ref.final_state)
