@@ -210,27 +210,36 @@ def test_sin_cos_within_one_ulp_of_numpy():
 
 
 @needs_numba
-def test_one_compiled_signature_serves_every_call():
+def test_one_compiled_signature_serves_every_call(monkeypatch):
     """Whatever the arrays a caller passes (one robot's start row, read-only noise, delays or
     none, an integrating law or not), the kernel is compiled (and cached) once: a second
-    signature would mean a second compile on a user's first start."""
-    plants, controllers, (kp, kv, ki), start, dist = variations(n=3)
-    noise = effects("noise")["measurement_noise"][:, :3].copy()
+    signature would mean a second compile on a user's first start. One block, or one thread,
+    runs block after block without numba's thread pool; more run on the pool."""
+    plants, controllers, (kp, kv, ki), start, dist = variations()
+    noise = effects("noise")["measurement_noise"].copy()
     noise.flags.writeable = False
-    delay = effects("delay")["actuation_delay"][:, :3]
+    delay = effects("delay")["actuation_delay"]
+    pool = []
+    real_loop = batch_kernel._loop
+    monkeypatch.setattr(batch_kernel, "_loop", lambda *a: pool.append(1) or real_loop(*a))
     for kind, rows, extra in (
         ("pd_digital", [0], {}),
-        ("pid_ct", [0, 1, 2], {"measurement_noise": noise, "actuation_delay": delay}),
+        ("pid_ct", [0, 1, 2], {"measurement_noise": noise[:, :3], "actuation_delay": delay[:, :3]}),
         ("pd_ct", [2], {"disturbance": dist[2]}),
+        ("pid_ct", list(range(N)), {"measurement_noise": noise, "actuation_delay": delay}),
     ):
         law = make_batch_law(
             kind, DiffDriveModel(controllers[0]), kp[rows], kv[rows],
             ki[rows] if kind == "pid_ct" else None, PERIOD,
         )  # fmt: skip
-        model = DiffDriveModel(plants[rows[0]]) if len(rows) == 1 else batch_model(plants)
-        initial = start[rows[0]] if len(rows) == 1 else start  # (5,): a broadcast row
+        if len(rows) == 1:  # a scalar plant and a (5,) start row
+            model, initial = DiffDriveModel(plants[rows[0]]), start[rows[0]]
+        else:
+            model, initial = batch_model([plants[i] for i in rows]), start[rows]
         simulate_batch(model, law, TRAJECTORY, 0.5, STEP, initial, kernel="compiled", **extra)
-    assert len(batch_kernel._loop.signatures) == 1
+    assert len(pool) == (1 if batch_kernel.threads() > 1 else 0)  # the last run only
+    assert len(batch_kernel._block.signatures) == 1
+    assert len(real_loop.signatures) <= 1
 
 
 @pytest.mark.parametrize("misses", [0, 1])
@@ -240,11 +249,11 @@ def test_a_first_call_says_it_compiles_only_when_numba_missed_its_cache(
     """The notice comes NOTICE_AFTER_S into the first call, in the program's name, when numba
     compiles; a first call slow to load from the cache says nothing."""
     stats = types.SimpleNamespace(cache_misses={"sig": misses}, cache_path="/some/cache")
-    monkeypatch.setattr(batch_kernel, "_loop", types.SimpleNamespace(stats=stats))
     monkeypatch.setattr(batch_kernel, "NOTICE_AFTER_S", 0.05)
     monkeypatch.setattr(sys, "argv", ["/usr/bin/tune", "x"])
     done = threading.Event()
-    watcher = threading.Thread(target=batch_kernel._notice_if_compiling, args=(done,))
+    dispatcher = types.SimpleNamespace(stats=stats)
+    watcher = threading.Thread(target=batch_kernel._notice_if_compiling, args=(dispatcher, done))
     watcher.start()
     time.sleep(0.5)  # the call still running
     done.set()

@@ -72,7 +72,7 @@ PID_FLAG = {BatchPdComputedTorque: False, BatchPdDigitalComputedTorque: False}
 PID_FLAG[BatchPidComputedTorque] = True  # the laws the kernel runs: integrates or not
 
 _lock = threading.Lock()  # one kernel call at a time: the workqueue layer is not reentrant
-_started = False
+_called: set = set()  # the dispatchers called once in this process
 
 
 def _jit(**options):
@@ -412,14 +412,14 @@ def simulate(plant_model, law, trajectory, start, dist, noise, delay, period, ra
     return final, failed_at, None
 
 
-def _notice_if_compiling(done: threading.Event) -> None:
-    """From NOTICE_AFTER_S into the first call on, once numba has missed its cache and
-    compiles, one line on stderr in the name of the program the user started (a slow load
-    from the cache says nothing)."""
+def _notice_if_compiling(dispatcher, done: threading.Event) -> None:
+    """From NOTICE_AFTER_S into a first call on, once numba has missed its cache and compiles
+    ``dispatcher``, one line on stderr in the name of the program the user started (a slow
+    load from the cache says nothing)."""
     if done.wait(NOTICE_AFTER_S):
         return
     while not done.wait(0.2):
-        stats = getattr(_loop, "stats", None)
+        stats = getattr(dispatcher, "stats", None)
         if stats is not None and sum(stats.cache_misses.values()):
             where = stats.cache_path
             cached = f"cached in {where}" if where else "not cached: no writable cache directory"
@@ -430,21 +430,35 @@ def _notice_if_compiling(done: threading.Event) -> None:
 
 
 def _run(*args) -> None:
-    """_loop(*args) on threads() threads, one call at a time; the first call of the process
-    (the compile, or the load from the cache) says so on stderr if it compiles for longer than
-    NOTICE_AFTER_S."""
-    global _started
-    with _lock:
-        numba.set_num_threads(threads())
-        numba.set_parallel_chunksize(1)  # blocks handed out one by one: load balance
-        if _started:
+    """Every block of robots: on threads() threads through _loop (prange), or, with one thread
+    or one block, block after block through _block itself. So numba's thread pool starts only
+    where it is used: not in a Dask worker nor for a client's one-block runs (its start leaves
+    a multiprocessing lock that a process ended by Ctrl-C reports as leaked). One call at a
+    time; a first call that compiles says so (_notice_if_compiling)."""
+    n_blocks = -(-len(args[4]) // BLOCK)  # args[4]: the (N, 5) start
+    n_threads = min(threads(), n_blocks)
+    dispatcher = _loop if n_threads > 1 else _block
+
+    def call():
+        if n_threads > 1:
+            numba.set_num_threads(n_threads)
+            numba.set_parallel_chunksize(1)  # blocks handed out one by one: load balance
             _loop(*args)
+        else:
+            for b in range(n_blocks):
+                _block(b * BLOCK, *args)
+
+    with _lock:
+        if dispatcher in _called:
+            call()
             return
         done = threading.Event()
         if multiprocessing.parent_process() is None:  # a Dask worker leaves it to its client
-            threading.Thread(target=_notice_if_compiling, args=(done,), daemon=True).start()
+            watch = threading.Thread(target=_notice_if_compiling, args=(dispatcher, done))
+            watch.daemon = True
+            watch.start()
         try:
-            _loop(*args)
+            call()
         finally:
             done.set()
-            _started = True
+            _called.add(dispatcher)
