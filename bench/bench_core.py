@@ -200,7 +200,7 @@ from wmr_controller.sim import batch_kernel
 t1 = time.perf_counter()
 sys.path.insert(0, {bench!r})
 import bench_core
-args, kwargs = bench_core.plain_batch(4, 0.1)
+args, kwargs = bench_core.plain_batch(2 * batch_kernel.BLOCK, 0.1)  # the thread pool's path
 bench_core.simulate_batch(*args, **kwargs, kernel="compiled")
 t2 = time.perf_counter()
 print(json.dumps({{"import_s": t1 - t0, "first_call_s": t2 - t1}}))

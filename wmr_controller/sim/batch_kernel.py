@@ -423,7 +423,7 @@ def _notice_if_compiling(dispatcher, done: threading.Event) -> None:
         if stats is not None and sum(stats.cache_misses.values()):
             where = stats.cache_path
             cached = f"cached in {where}" if where else "not cached: no writable cache directory"
-            program = Path(sys.argv[0]).stem or "python"
+            program = Path(sys.argv[0]).stem if sys.argv[0] not in ("", "-c") else "python"
             print(f"{program}: compiling the batched kernel with numba, once ({cached})",
                   file=sys.stderr, flush=True)  # fmt: skip
             return
