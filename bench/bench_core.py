@@ -50,7 +50,6 @@ from wmr_controller.sim import batch_kernel  # noqa: E402
 from wmr_controller.sim.batch import simulate_batch  # noqa: E402
 from wmr_controller.sim.closed_loop import simulate  # noqa: E402
 from wmr_controller.sim.scenario import load_scenario  # noqa: E402
-from wmr_controller.tuning import sweep as sweep_core  # noqa: E402
 
 PARAMS = robot_from_parameter_file()
 MODEL = DiffDriveModel(PARAMS)
@@ -148,17 +147,28 @@ def plain_batch(n_robots, duration):
     return (batch_model([PARAMS] * n_robots), law, Sinusoid(0.01), duration, 0.001, start), {}
 
 
+def sweep_core():
+    """(the spec's module, the run's module, draw(spec, i0, i1)) of the sweep's core: as
+    tuning/sweep.py has it, or as its split into sweep_file, sweep_run and variations does."""
+    try:
+        from wmr_controller.tuning import sweep_file, sweep_run, variations  # noqa: PLC0415
+    except ImportError:
+        from wmr_controller.tuning import sweep  # noqa: PLC0415
+
+        return sweep, sweep, sweep.draw
+    return sweep_file, sweep_run, lambda spec, i0, i1: variations.draw(spec.seed, spec.vary, i0, i1)
+
+
 def sweep_batch(count):
     """simulate_batch's arguments of one sweep chunk: ``count`` variations of pd_digital_case1
     drawn from config/sweeps/bearcat_robustness.yaml, at the scenario's own step (1 ms)."""
-    spec = sweep_core.load_spec(CONFIG_DIR / "sweeps" / "bearcat_robustness.yaml")
-    spec = sweep_core.with_overrides(
-        spec, count=count, chunk_size=count, integration_step=0.001
-    )  # fmt: skip
-    case = sweep_core.prepare_case(load_scenario("paper/pd_digital_case1"), spec, "case1")
+    files, runs, draw = sweep_core()
+    spec = files.load_spec(CONFIG_DIR / "sweeps" / "bearcat_robustness.yaml")
+    spec = files.with_overrides(spec, count=count, chunk_size=count, integration_step=0.001)
+    case = runs.prepare_case(load_scenario("paper/pd_digital_case1"), spec, "case1")
     seen = {}
-    with mock.patch.object(sweep_core, "simulate_batch", lambda *a, **kw: seen.update(a=a, kw=kw)):
-        sweep_core.simulate_variations(case, spec, sweep_core.draw(spec, 0, count))
+    with mock.patch.object(runs, "simulate_batch", lambda *a, **kw: seen.update(a=a, kw=kw)):
+        runs.simulate_variations(case, spec, draw(spec, 0, count))
     return seen["a"], seen["kw"]
 
 
