@@ -26,12 +26,17 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "test")]
 
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters, params_file_text  # noqa: E402
 
 INSTALL = REPO / "install" / "wmr_controller" / "lib" / "wmr_controller"
 SCENARIO = {
-    "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
+    "controller": {
+        "type": "pd_digital",
+        "gains": axis_gains(kp=2.0, kv=1.0),
+        "sample_period": 0.02,
+    },
     "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},
     "duration": 20.0,
 }

@@ -49,7 +49,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 CMD = "/wheel_effort_controller/commands"
 SCENARIO = {
-    "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
+    "controller": {
+        "type": "pd_digital",
+        "gains": {a: {"p": 2.0, "d": 1.0} for a in ("x", "y", "theta")},
+        "sample_period": 0.02,
+    },
     "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},
     "duration": 20.0,
 }

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.sim.scenario import load_scenario
-from wmr_controller.tuning import sweep as core
+from wmr_controller.tuning import sweep_file, sweep_run
 from wmr_controller.tuning.engine import Engine, scheduler_address
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,7 +41,7 @@ def timed_chunks(tasks):
     per = []
     for t in tasks:
         start = time.perf_counter()
-        core.evaluate_chunk(t)
+        sweep_run.evaluate_chunk(t)
         per.append(time.perf_counter() - start)
     return sum(per), per
 
@@ -55,10 +55,10 @@ def timed_engine(engine, tasks, workers, noop_tasks=0):
     startup = time.perf_counter() - start
     case, spec = tasks[0][0], tasks[0][1]
     start = time.perf_counter()
-    engine.map(core.evaluate_chunk, [(case, spec, 0, 8)] * workers)
+    engine.map(sweep_run.evaluate_chunk, [(case, spec, 0, 8)] * workers)
     warmup = time.perf_counter() - start
     start = time.perf_counter()
-    engine.map(core.evaluate_chunk, tasks)
+    engine.map(sweep_run.evaluate_chunk, tasks)
     wall = time.perf_counter() - start
     out = {"startup_s": round(startup, 2), "warmup_s": round(warmup, 2), "wall_s": round(wall, 3)}
     out["workers"] = engine.worker_count()
@@ -106,13 +106,13 @@ def main(argv=None):
     p.add_argument("--variations-projected", type=int, default=1_000_000)
     p.add_argument("--skip-shell", action="store_true")
     args = p.parse_args(argv)
-    spec = core.load_spec(CONFIG_DIR / "sweeps" / "bearcat_robustness.yaml")
-    spec = core.with_overrides(spec, count=args.count, chunk_size=args.chunk_size)
+    spec = sweep_file.load_spec(CONFIG_DIR / "sweeps" / "bearcat_robustness.yaml")
+    spec = sweep_file.with_overrides(spec, count=args.count, chunk_size=args.chunk_size)
     source = spec.scenarios[0]
-    case = core.prepare_case(load_scenario(source), spec, source)
-    tasks = core.chunk_tasks([case], spec)
+    case = sweep_run.prepare_case(load_scenario(source), spec, source)
+    tasks = sweep_run.chunk_tasks([case], spec)
     steps = round(case.scenario.duration / case.step) * spec.count
-    core.evaluate_chunk((case, spec, 0, 8))  # imports and caches warm
+    sweep_run.evaluate_chunk((case, spec, 0, 8))  # imports and caches warm
     wall, per = timed_chunks(tasks)
     out = {
         "load_average_1min_at_start": round(os.getloadavg()[0], 2),

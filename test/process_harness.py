@@ -21,6 +21,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from wmr_controller.common.topics import parse_command_label  # noqa: E402
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.nodes.messages import stamp_to_ns  # noqa: E402
 from wmr_controller.nodes.reference_msgs import sampled_from_msg  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
@@ -36,7 +37,11 @@ SLACK = 0.06  # DDS latency and clock reads between two processes [s]
 LATENCY_BOUND = 0.05  # how late a woken node runs on a 2-core machine with a hog per core [s]
 PID_CIRCLE = {
     "trajectory": {"type": "circle", "radius": 1.0, "speed": 0.3},
-    "controller": {"type": "pid_ct", "kp": 9.0, "kv": 6.0, "ki": 4.0, "sample_period": T},
+    "controller": {
+        "type": "pid_ct",
+        "gains": axis_gains(kp=9.0, kv=6.0, ki=4.0),
+        "sample_period": T,
+    },
     "duration": 60.0,
 }
 

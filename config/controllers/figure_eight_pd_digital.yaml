@@ -6,8 +6,10 @@ description: "pd_digital, kp = kv = 4, T = 20 ms, figure-eight"
 robot: bearcat_iii.yaml
 controller:
   type: pd_digital
-  kp: 4.0
-  kv: 4.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 4.0, d: 4.0}
+    y: {p: 4.0, d: 4.0}
+    theta: {p: 4.0, d: 4.0}
   sample_period: 0.02
 trajectory:
   type: figure_eight

@@ -6,8 +6,10 @@ description: "point_ct, L = 0.2 m, kp = 49, kv = 14 on P's x, y, T = 20 ms, figu
 robot: bearcat_iii.yaml
 controller:
   type: point_ct
-  kp: 49.0
-  kv: 14.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 49.0, d: 14.0}
+    y: {p: 49.0, d: 14.0}
+    theta: {p: 49.0, d: 14.0}
   lookahead: 0.2
   sample_period: 0.02
 trajectory:

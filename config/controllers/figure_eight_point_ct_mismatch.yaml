@@ -6,8 +6,10 @@ robot: bearcat_iii.yaml
 controller:
   robot: {scale: {mass: 1.2, inertia_z: 1.2}}
   type: point_ct
-  kp: 49.0
-  kv: 14.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 49.0, d: 14.0}
+    y: {p: 49.0, d: 14.0}
+    theta: {p: 49.0, d: 14.0}
   lookahead: 0.2
   sample_period: 0.02
 trajectory:

@@ -14,8 +14,10 @@ notes: "Figs. 5-6: errors 0.00 to 0.04; x and theta zero; y about 0.02"
 robot: bearcat_iii.yaml
 controller:
   type: pd_ct
-  kp: [2.0, 0.0, 2.0]
-  kv: [1.0, 10.0, 1.0]
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 2.0, d: 1.0}
+    y: {p: 0.0, d: 10.0}
+    theta: {p: 2.0, d: 1.0}
 trajectory:
   type: sinusoid
   c: 0.01

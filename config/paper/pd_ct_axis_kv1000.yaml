@@ -13,8 +13,10 @@ notes: "text: errors 0.00 to 0.08"
 robot: bearcat_iii.yaml
 controller:
   type: pd_ct
-  kp: [2.0, 20.0, 2.0]
-  kv: [1.0, 1000.0, 1.0]
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 2.0, d: 1.0}
+    y: {p: 20.0, d: 1000.0}
+    theta: {p: 2.0, d: 1.0}
 trajectory:
   type: sinusoid
   c: 0.01

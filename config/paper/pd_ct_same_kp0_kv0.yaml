@@ -13,8 +13,10 @@ notes: "Figs. 1-2: errors 0.00 to 6.20; x and y very high; theta about 0.10"
 robot: bearcat_iii.yaml
 controller:
   type: pd_ct
-  kp: 0.0
-  kv: 0.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 0.0, d: 0.0}
+    y: {p: 0.0, d: 0.0}
+    theta: {p: 0.0, d: 0.0}
 trajectory:
   type: sinusoid
   c: 1.0

@@ -13,8 +13,10 @@ notes: "text: no better than kp = 10, kv = 1"
 robot: bearcat_iii.yaml
 controller:
   type: pd_ct
-  kp: 100.0
-  kv: 10.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 100.0, d: 10.0}
+    y: {p: 100.0, d: 10.0}
+    theta: {p: 100.0, d: 10.0}
 trajectory:
   type: sinusoid
   c: 1.0

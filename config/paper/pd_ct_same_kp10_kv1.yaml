@@ -14,8 +14,10 @@ notes: "Figs. 3-4: errors 0.00 to 2.00; theta zero; x oscillates more; y down to
 robot: bearcat_iii.yaml
 controller:
   type: pd_ct
-  kp: 10.0
-  kv: 1.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 10.0, d: 1.0}
+    y: {p: 10.0, d: 1.0}
+    theta: {p: 10.0, d: 1.0}
 trajectory:
   type: sinusoid
   c: 1.0

@@ -13,8 +13,10 @@ notes: "text: theta zero; x very small, oscillating about 0; y high (4.25, from 
 robot: bearcat_iii.yaml
 controller:
   type: pd_ct
-  kp: 4.0
-  kv: 10.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 4.0, d: 10.0}
+    y: {p: 4.0, d: 10.0}
+    theta: {p: 4.0, d: 10.0}
 trajectory:
   type: sinusoid
   c: 1.0

@@ -9,8 +9,10 @@ notes: "Figs. 13-14: x, theta almost 0; y error 0.000 to -0.025; actual y above 
 robot: bearcat_iii.yaml
 controller:
   type: pd_digital
-  kp: 2.0
-  kv: 1.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 2.0, d: 1.0}
+    y: {p: 2.0, d: 1.0}
+    theta: {p: 2.0, d: 1.0}
   sample_period: 0.02
 trajectory:
   type: sinusoid

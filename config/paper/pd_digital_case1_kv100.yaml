@@ -11,8 +11,10 @@ notes: "text: no better than kv = 1"
 robot: bearcat_iii.yaml
 controller:
   type: pd_digital
-  kp: 2.0
-  kv: 100.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 2.0, d: 100.0}
+    y: {p: 2.0, d: 100.0}
+    theta: {p: 2.0, d: 100.0}
   sample_period: 0.02
 trajectory:
   type: sinusoid

@@ -11,8 +11,10 @@ notes: "Figs. 17-18: x, theta zero; y error 0.00 to 0.13; actual y stays 0"
 robot: bearcat_iii.yaml
 controller:
   type: pd_digital
-  kp: 2.0
-  kv: 1.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 2.0, d: 1.0}
+    y: {p: 2.0, d: 1.0}
+    theta: {p: 2.0, d: 1.0}
   sample_period: 0.02
 trajectory:
   type: quadratic

@@ -11,8 +11,10 @@ notes: "text: unstable, errors very high"
 robot: bearcat_iii.yaml
 controller:
   type: pd_digital
-  kp: 100.0
-  kv: 1.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 100.0, d: 1.0}
+    y: {p: 100.0, d: 1.0}
+    theta: {p: 100.0, d: 1.0}
   sample_period: 0.02
 trajectory:
   type: quadratic

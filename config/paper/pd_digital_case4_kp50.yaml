@@ -10,8 +10,10 @@ notes: "conclusions: kp up to 50 improves the results"
 robot: bearcat_iii.yaml
 controller:
   type: pd_digital
-  kp: 50.0
-  kv: 1.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 50.0, d: 1.0}
+    y: {p: 50.0, d: 1.0}
+    theta: {p: 50.0, d: 1.0}
   sample_period: 0.02
 trajectory:
   type: quadratic

@@ -10,9 +10,10 @@ notes: "Figs. 9-10: errors -0.25 to 0.00; x, theta very small; y grows from 0 to
 robot: bearcat_iii.yaml
 controller:
   type: pid_ct
-  kp: 2.0
-  kv: 1.0
-  ki: 1.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 2.0, d: 1.0, i: 1.0}
+    y: {p: 2.0, d: 1.0, i: 1.0}
+    theta: {p: 2.0, d: 1.0, i: 1.0}
 trajectory:
   type: quadratic
   c1: 0.005

@@ -12,9 +12,10 @@ notes: "Figs. 11-12: errors -0.01 to 0.35; theta zero; x about 0; y grows from 0
 robot: bearcat_iii.yaml
 controller:
   type: pid_ct
-  kp: 2.0
-  kv: 1.0
-  ki: 1.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 2.0, d: 1.0, i: 1.0}
+    y: {p: 2.0, d: 1.0, i: 1.0}
+    theta: {p: 2.0, d: 1.0, i: 1.0}
 trajectory:
   type: linear
   c1: 0.035

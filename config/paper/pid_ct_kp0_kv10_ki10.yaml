@@ -14,9 +14,10 @@ notes: "Figs. 7-8: errors 0.00 to 2.75; theta about 0; x 0.00 to -0.90; y 0.00 t
 robot: bearcat_iii.yaml
 controller:
   type: pid_ct
-  kp: 0.0
-  kv: 10.0
-  ki: 10.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 0.0, d: 10.0, i: 10.0}
+    y: {p: 0.0, d: 10.0, i: 10.0}
+    theta: {p: 0.0, d: 10.0, i: 10.0}
 trajectory:
   type: sinusoid
   c: 1.0

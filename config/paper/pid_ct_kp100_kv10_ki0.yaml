@@ -14,9 +14,10 @@ notes: "text: errors -17.00 to 2.50"
 robot: bearcat_iii.yaml
 controller:
   type: pid_ct
-  kp: 100.0
-  kv: 10.0
-  ki: 0.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 100.0, d: 10.0, i: 0.0}
+    y: {p: 100.0, d: 10.0, i: 0.0}
+    theta: {p: 100.0, d: 10.0, i: 0.0}
 trajectory:
   type: sinusoid
   c: 1.0

@@ -14,9 +14,10 @@ notes: "text: errors 0.00 to 3.15; theta and x better, y slightly worse"
 robot: bearcat_iii.yaml
 controller:
   type: pid_ct
-  kp: 10.0
-  kv: 10.0
-  ki: 10.0
+  gains:  # ros2_control's pid vocabulary: p = Kp, d = Kv, i = Ki
+    x: {p: 10.0, d: 10.0, i: 10.0}
+    y: {p: 10.0, d: 10.0, i: 10.0}
+    theta: {p: 10.0, d: 10.0, i: 10.0}
 trajectory:
   type: sinusoid
   c: 1.0

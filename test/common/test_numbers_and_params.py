@@ -73,10 +73,10 @@ def test_a_spec_validates_defaults_rules_and_unknown_names():
     spec = NodeSpec(
         "n", "A node.", (double("a", 1.0, "A", "m"), integer_param("b", 2, "B")), (rule,)
     )
-    assert spec.validate() == {"a": 1.0, "b": 2}
+    assert spec.validate() == {"a": 1.0, "b": 2, "strict": False}  # every spec has strict
     with pytest.raises(ConfigError, match="a: must be below b"):
         spec.validate({"a": 3})
-    with pytest.raises(ConfigError, match="c: not a parameter of n"):
+    with pytest.raises(ConfigError, match="c: unknown parameter of n"):
         spec.validate({"c": 1})
     with pytest.raises(ValueError, match="b: must be >= 3"):  # a default that fails its range
         NodeSpec("n", "", (integer_param("b", 2, "B", "", 3, 4),))

@@ -33,6 +33,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from wmr_controller.common.topics import CONTRACT_TOPICS  # noqa: E402
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.nodes.foxglove_bridge_node import FoxgloveBridgeNode  # noqa: E402
 from wmr_controller.recording.schemas import build_schema_text  # noqa: E402
 from wmr_controller.runtime.live_bridge_params import COMMAND_TOPIC, bridge_spec  # noqa: E402
@@ -273,7 +274,11 @@ def test_closed_loop_live_pose_path_errors_and_torques(ros_context):
     nodes published (pose, path, errors, commanded and applied torques, clock)."""
     scenario = parse_scenario(
         {
-            "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
+            "controller": {
+                "type": "pd_digital",
+                "gains": axis_gains(kp=2.0, kv=1.0),
+                "sample_period": 0.02,
+            },
             "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},
             "duration": 2.0,
         }

@@ -33,6 +33,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from wmr_controller.common.constants import NS  # noqa: E402
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.laws.registry import make_law  # noqa: E402
 from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
 from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
@@ -57,7 +58,10 @@ T_NS = 20_000_000  # the sample period
 SETTINGS = PlanSettings()
 LAWS = {  # controller mapping, cross-track bound (m)
     "backstepping_ct": ({"type": "backstepping_ct", "sample_period": 0.02}, 0.05),
-    "pd_digital": ({"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02}, 0.10),
+    "pd_digital": (
+        {"type": "pd_digital", "gains": axis_gains(kp=4.0, kv=4.0), "sample_period": 0.02},
+        0.10,
+    ),
 }
 CASES = {name: example_case(name) for name in CASE_NAMES}
 SETTLE = 2.0  # s of robot time at rest at the goal after the reference ends

@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
 from wmr_controller.common.topics import parse_command_label  # noqa: E402
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.nodes.messages import ns_to_stamp, stamp_to_ns, yaw_to_quaternion  # noqa: E402
 from wmr_controller.nodes.qos import matched_both_ways  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
@@ -24,7 +25,11 @@ from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
 
 HOLD = {
     "trajectory": {"type": "hold", "pose": [0.0, 0.0, 0.0]},
-    "controller": {"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02},
+    "controller": {
+        "type": "pd_digital",
+        "gains": axis_gains(kp=4.0, kv=4.0),
+        "sample_period": 0.02,
+    },
     "duration": 16.0,
     "initial_state": {"x": 0.0, "y": 0.0, "theta": 0.0},
 }
@@ -127,9 +132,7 @@ def test_watchdog_zeroes_torque_without_odometry_and_recovers(ros_context):
                 **HOLD,
                 "controller": {
                     "type": "pid_ct",
-                    "kp": 4.0,
-                    "kv": 4.0,
-                    "ki": 1.0,
+                    "gains": axis_gains(kp=4.0, kv=4.0, ki=1.0),
                     "sample_period": 0.02,
                 },
             }

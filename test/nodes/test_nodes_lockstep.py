@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns  # noqa: E402
 from wmr_controller.sim.closed_loop import run_scenario  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
@@ -21,7 +22,11 @@ from wmr_controller.tools.scenario_params import node_parameters  # noqa: E402
 
 SCENARIOS = {
     "pd_digital_sinusoid": {
-        "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
+        "controller": {
+            "type": "pd_digital",
+            "gains": axis_gains(kp=2.0, kv=1.0),
+            "sample_period": 0.02,
+        },
         "trajectory": {"type": "sinusoid", "c": 0.5},
         "initial_state": {"x": 0.0, "y": 0.4, "theta": 0.1},
     },
@@ -33,8 +38,7 @@ SCENARIOS = {
     "point_ct_figure_eight": {
         "controller": {
             "type": "point_ct",
-            "kp": 9.0,
-            "kv": 6.0,
+            "gains": axis_gains(kp=9.0, kv=6.0),
             "lookahead": 0.3,
             "sample_period": 0.02,
         },
@@ -44,9 +48,7 @@ SCENARIOS = {
     "pid_figure_eight": {
         "controller": {
             "type": "pid_ct",
-            "kp": [4.0, 4.0, 6.0],
-            "kv": 3.0,
-            "ki": 0.5,
+            "gains": axis_gains(kp=[4.0, 4.0, 6.0], kv=3.0, ki=0.5),
             "sample_period": 0.02,
         },
         "trajectory": {"type": "figure_eight", "size": 2.0, "peak_speed": 0.5},

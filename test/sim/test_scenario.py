@@ -1,5 +1,6 @@
 """Scenario files: every paper scenario loads; bad files name the offending field."""
 
+import copy
 from pathlib import Path
 
 import pytest
@@ -12,14 +13,18 @@ from wmr_controller.tools.experiment import main as experiment
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 GOOD = {
-    "controller": {"type": "pd_digital", "kp": 2.0, "kv": 1.0, "sample_period": 0.02},
+    "controller": {
+        "type": "pd_digital",
+        "gains": {a: {"p": 2.0, "d": 1.0} for a in ("x", "y", "theta")},
+        "sample_period": 0.02,
+    },
     "trajectory": {"type": "sinusoid", "c": 0.01},
     "duration": 1.0,
 }
 
 
 def with_change(path: str, value):
-    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in GOOD.items()}
+    data = copy.deepcopy(GOOD)
     keys = path.split(".")
     node = data
     for key in keys[:-1]:
@@ -45,22 +50,20 @@ def test_shipped_scenarios_load(path):
     "path,value,match",
     [
         ("controller.type", "lqr", r"controller\.type: unknown 'lqr'"),
-        ("controller.kp", -1.0, r"controller\.kp\.x: must be >= 0"),
-        ("controller.kv", [1.0, 2.0], r"controller\.kv: expected 3"),
+        ("controller.gains.x.p", -1.0, r"controller\.gains\.x\.p: must be >= 0"),
+        ("controller.gains.y", [1.0, 2.0], r"controller\.gains\.y: expected a mapping of d, p"),
         ("controller.sample_period", 0.0, r"controller\.sample_period"),
         ("controller.sample_period", -0.02, r"controller\.sample_period"),
-        ("controller.ki", 1.0, r"controller\.ki: unknown key"),
+        ("controller.kp", 1.0, r"controller\.kp: renamed gains\.<axis>\.p"),
         ("trajectory.type", "spiral", r"trajectory\.type: unknown 'spiral'"),
         ("trajectory.c", KeyError, r"trajectory\.c: missing"),
         ("trajectory.c", float("nan"), r"trajectory\.c"),
         ("duration", 0.0, r"duration: must be > 0"),
         ("duration", KeyError, r"duration: missing"),
-        ("controller", KeyError, r"controller: missing"),
-        ("integration_step", -0.001, r"integration_step"),
+        ("controller", KeyError, r"controller\.type: missing"),
+        ("integration_step", -0.001, r"integration_step: must be >= 1e-06"),
         ("initial_state", {"x": float("inf")}, r"initial_state\.x: must be finite"),
-        ("initial_state", {"z": 1.0}, r"initial_state\.z: unknown"),
         ("robot", {"mass": 150.0}, r"robot\.inertia_z: missing"),
-        ("speed", 1.0, r"speed: unknown scenario key"),
     ],
 )
 def test_bad_scenarios_name_the_field(path, value, match):
@@ -68,8 +71,23 @@ def test_bad_scenarios_name_the_field(path, value, match):
         parse_scenario(with_change(path, value), CONFIG)
 
 
+@pytest.mark.parametrize(
+    "path,value,match",
+    [  # an unknown key is a warning (test_scenario_spec.py), with strict an error
+        ("controller.gains.x.i", 1.0, r"controller\.gains\.x\.i: unknown scenario key"),
+        ("initial_state", {"z": 1.0}, r"initial_state\.z: unknown scenario key"),
+        ("speed", 1.0, r"speed: unknown scenario key"),
+    ],
+)
+def test_unknown_keys_with_strict_name_the_field(path, value, match):
+    with pytest.raises(ConfigError, match=match):
+        parse_scenario(with_change(path, value), CONFIG, strict=True)
+
+
 def test_integration_step_must_divide_the_sample_period():
-    scenario = parse_scenario({**GOOD, "integration_step": 0.003}, CONFIG)
+    with pytest.raises(ConfigError, match="integration_step: 0.003 must divide the sample period"):
+        parse_scenario({**GOOD, "integration_step": 0.003}, CONFIG)
+    scenario = parse_scenario(GOOD, CONFIG)
     with pytest.raises(ConfigError, match="integration_step"):
         simulate(
             DiffDriveModel(scenario.plant),
@@ -85,7 +103,7 @@ def test_integration_step_must_divide_the_sample_period():
     [
         ("controller: [unclosed", "not valid YAML at line"),
         ("- just\n- a list\n", "mapping"),
-        ("controller: {type: pd_ct}\n", "trajectory: missing"),
+        ("controller: {type: pd_ct}\n", "trajectory.type: missing"),
         ("", "expected a mapping"),
     ],
 )

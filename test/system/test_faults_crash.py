@@ -32,12 +32,13 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from wmr_controller.common.angles import wrap_angle  # noqa: E402
+from wmr_controller.laws.parameters import law_of_section  # noqa: E402
 from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters  # noqa: E402
 from wmr_controller.nodes.messages import stamp_to_ns  # noqa: E402
 from wmr_controller.recording.bag_reader import BagReader  # noqa: E402
 
 # ---- controller crash -----------------------------------------------------------------------
-GAINS = {key: np.full(3, PID_CIRCLE["controller"][key]) for key in ("kp", "kv", "ki")}
+GAINS = {key: np.array(law_of_section(PID_CIRCLE["controller"])[key]) for key in ("kp", "kv", "ki")}
 
 
 def integral_state(model, reference, stamp, msg):

@@ -28,6 +28,7 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.nodes.messages import stamp_to_ns  # noqa: E402
 from wmr_controller.recording.bag_reader import BagReader  # noqa: E402
 from wmr_controller.runtime.tick_stats import TickStats  # noqa: E402
@@ -37,7 +38,7 @@ INPUT_TIMEOUT = 0.02  # 10 periods
 RUN = 6.0  # s of wall time after the loop closed
 CIRCLE_FAST = {
     "trajectory": {"type": "circle", "radius": 1.0, "speed": 0.3},
-    "controller": {"type": "pd_digital", "kp": 9.0, "kv": 6.0, "sample_period": T},
+    "controller": {"type": "pd_digital", "gains": axis_gains(kp=9.0, kv=6.0), "sample_period": T},
     "duration": 60.0,
 }
 

@@ -108,7 +108,7 @@ def robot_file(**values) -> str:
 
 
 SCENARIOS = {  # name: (text | bytes | (size, head) for a sparse file, words of the error line)
-    "syntax": (GOOD_SCENARIO.replace("kp: 2.0", "kp: [2.0"), ["not valid YAML", "line"]),
+    "syntax": (GOOD_SCENARIO.replace("x: {p: 2.0", "x: {p: [2.0"), ["not valid YAML", "line"]),
     "truncated": (GOOD_SCENARIO[: len(GOOD_SCENARIO) // 2], ["scenario"]),
     "binary": (bytes(range(256)) * 64, ["not a UTF-8 text file"]),
     "empty": ("", ["expected a mapping"]),

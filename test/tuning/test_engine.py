@@ -19,7 +19,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.sim.scenario import load_scenario
 from wmr_controller.tools import sweep as cli
 from wmr_controller.tools import tune
-from wmr_controller.tuning import sweep as core
+from wmr_controller.tuning import sweep_file, sweep_run
 from wmr_controller.tuning.engine import Engine, ProgressBar, scheduler_address
 
 pytestmark = pytest.mark.process("starts Dask schedulers and worker processes")
@@ -27,7 +27,10 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = """\
 name: engine_case
 robot: bearcat_iii.yaml
-controller: {type: pd_digital, kp: 4.0, kv: 4.0, sample_period: 0.02}
+controller:
+  type: pd_digital
+  sample_period: 0.02
+  gains: {x: {p: 4.0, d: 4.0}, y: {p: 4.0, d: 4.0}, theta: {p: 4.0, d: 4.0}}
 trajectory: {type: figure_eight, size: 2.0, peak_speed: 0.5}
 duration: 3.0
 initial_state: {x: 0.07071068, y: 0.07071068, theta: 0.78539816, v: 0.0, omega: 0.0}
@@ -106,7 +109,7 @@ class LoggedChunk:
     def __call__(self, task):
         mark = f"{task[2]}-{os.getpid()}-{time.monotonic_ns()}"
         Path(self.folder, mark + ".start").touch()
-        result = core.evaluate_chunk(task)
+        result = sweep_run.evaluate_chunk(task)
         Path(self.folder, mark + ".end").touch()
         return result, os.getpid()
 
@@ -127,10 +130,10 @@ def test_a_worker_killed_mid_sweep_costs_only_its_chunk(files, tmp_path):
     scenario.write_text(SCENARIO.replace("duration: 3.0", "duration: 12.0"))
     data = yaml.safe_load(DISTRIBUTION)
     data.update(count=1600, chunk_size=200)  # 8 chunks of ~0.3 s (more under load)
-    spec = core.parse_spec(data)
-    case = core.prepare_case(load_scenario(scenario), spec, "engine_case")
-    tasks = core.chunk_tasks([case], spec)
-    expected = [core.evaluate_chunk(t) for t in tasks]
+    spec = sweep_file.parse_spec(data)
+    case = sweep_run.prepare_case(load_scenario(scenario), spec, "engine_case")
+    tasks = sweep_run.chunk_tasks([case], spec)
+    expected = [sweep_run.evaluate_chunk(t) for t in tasks]
     log = tmp_path / "log"
     log.mkdir()
     killed = {}
@@ -238,7 +241,10 @@ def test_unreachable_scheduler_is_one_config_error_within_the_timeout():
 SHORT_TUNE = """\
 name: short_case
 robot: bearcat_iii.yaml
-controller: {type: pd_digital, kp: 2.0, kv: 1.0, sample_period: 0.02}
+controller:
+  type: pd_digital
+  sample_period: 0.02
+  gains: {x: {p: 2.0, d: 1.0}, y: {p: 2.0, d: 1.0}, theta: {p: 2.0, d: 1.0}}
 trajectory: {type: sinusoid, c: 0.01}
 duration: 2.0
 initial_state: {x: 0.0, y: 0.01, theta: 0.0, v: 0.0, omega: 0.0}

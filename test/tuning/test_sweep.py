@@ -27,7 +27,7 @@ from wmr_controller.sim.loop_effects import DelayedNoisyLaw, delay_steps, noise_
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_controller.tools import experiment
 from wmr_controller.tools import sweep as cli
-from wmr_controller.tuning import sweep as core
+from wmr_controller.tuning import sweep_file, sweep_report, sweep_run, variations
 
 BEARCAT = robot_from_parameter_file()
 PERIOD, STEP = 0.02, 0.005  # 4 RK4 steps per sample
@@ -52,7 +52,10 @@ GAINS = [
 SHORT = """\
 name: short_case
 robot: bearcat_iii.yaml
-controller: {type: pd_digital, kp: 4.0, kv: 4.0, sample_period: 0.02}
+controller:
+  type: pd_digital
+  sample_period: 0.02
+  gains: {x: {p: 4.0, d: 4.0}, y: {p: 4.0, d: 4.0}, theta: {p: 4.0, d: 4.0}}
 trajectory: {type: figure_eight, size: 2.0, peak_speed: 0.5}
 duration: 3.0
 metrics_from: 0.5
@@ -221,16 +224,19 @@ def test_delay_schedule_bounds_and_order():
 
 # ---- the distribution file and the draws ------------------------------------------------------
 def test_example_distribution_loads_and_names_its_scenarios():
-    spec = core.load_spec(EXAMPLE)
+    spec = sweep_file.load_spec(EXAMPLE)
     assert spec.count >= 1000 and set(spec.vary) >= {"mass", "latency", "sample_jitter"}
     for name in spec.scenarios:
-        core.prepare_case(load_scenario(name), spec, name)
+        sweep_run.prepare_case(load_scenario(name), spec, name)
 
 
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"vary": {"weight": {"uniform": [0, 1]}}}, r"^vary\.weight: unknown quantity"),
+        (
+            {"strict": True, "vary": {"weight": {"uniform": [0, 1]}}},
+            r"^vary\.weight: unknown quantity",
+        ),
         (
             {"vary": {"mass": {"normal": [0.0, 0.1]}}},
             r"^vary\.mass: every value must keep mass > 0",
@@ -238,7 +244,7 @@ def test_example_distribution_loads_and_names_its_scenarios():
         ({"vary": {"mass": {"uniform": [-1.0, 0.1]}}}, r"^vary\.mass: every value must keep"),
         ({"vary": {"mass": {"uniform": [0.2, 0.1]}}}, r"^vary\.mass\.uniform: expected lo <= hi"),
         ({"vary": {"mass": {"uniform": [0.0, 0.1], "clip": [0, 1]}}}, r"^vary\.mass\.clip: only"),
-        ({"vary": {"mass": {"beta": [1, 2]}}}, r"^vary\.mass\.beta: unknown key"),
+        ({"strict": True, "vary": {"mass": {"beta": [1, 2]}}}, r"^vary\.mass\.beta: unknown"),
         ({"vary": {"latency": {"uniform": [-0.01, 0.0]}}}, r"^vary\.latency: .* >= 0"),
         (
             {"vary": {"latency": {"uniform": [0.0, 0.001]}}},
@@ -247,7 +253,7 @@ def test_example_distribution_loads_and_names_its_scenarios():
         ({"count": 0}, r"^count: must be >= 1"),
         ({"count": 2.5}, r"^count: expected an integer"),
         ({"seed": -1}, r"^seed: must be >= 0"),
-        ({"colour": 1}, r"^colour: unknown key"),
+        ({"strict": True, "colour": 1}, r"^colour: unknown sweep key"),
         ({"rank_by": "nope"}, r"^rank_by: unknown"),
         ({"chunk_size": 0}, r"^chunk_size: must be >= 1"),
     ],
@@ -256,7 +262,7 @@ def test_bad_distribution_names_the_field(change, message):
     data = yaml.safe_load(DISTRIBUTION)
     data.update(change)
     with pytest.raises(ConfigError, match=message):
-        core.parse_spec(data)
+        sweep_file.parse_spec(data)
 
 
 def test_jitter_must_stay_below_each_scenarios_sample_period(files):
@@ -264,31 +270,34 @@ def test_jitter_must_stay_below_each_scenarios_sample_period(files):
     data = yaml.safe_load(DISTRIBUTION)
     data["vary"]["sample_jitter"] = {"uniform": [0.0, 0.02]}
     with pytest.raises(ConfigError, match=r"^vary\.sample_jitter: up to 0.02 s must stay below"):
-        core.prepare_case(load_scenario(scenario), core.parse_spec(data), "short")
+        sweep_run.prepare_case(load_scenario(scenario), sweep_file.parse_spec(data), "short")
 
 
 def test_a_chunk_too_large_for_memory_is_refused(files):
     scenario, _ = files  # 3 s at T = 20 ms: 151 samples x 56 bytes per variation
     data = dict(yaml.safe_load(DISTRIBUTION), count=10**6, chunk_size=200_000)
     with pytest.raises(ConfigError, match=r"^chunk_size: 200000 variations of short hold 1\.6 GiB"):
-        core.prepare_case(load_scenario(scenario), core.parse_spec(data), "short")
+        sweep_run.prepare_case(load_scenario(scenario), sweep_file.parse_spec(data), "short")
 
 
 def test_a_variation_is_the_same_whatever_the_chunk_it_is_drawn_in():
-    spec = core.parse_spec(yaml.safe_load(DISTRIBUTION))
-    whole, part = core.draw(spec, 0, 20), core.draw(spec, 7, 12)
+    spec = sweep_file.parse_spec(yaml.safe_load(DISTRIBUTION))
+    whole, part = (
+        variations.draw(spec.seed, spec.vary, 0, 20),
+        variations.draw(spec.seed, spec.vary, 7, 12),
+    )
     for key in whole:
         np.testing.assert_array_equal(whole[key][7:12], part[key])
-    other = core.parse_spec(dict(yaml.safe_load(DISTRIBUTION), seed=4))
-    assert not np.array_equal(core.draw(other, 0, 20)["mass"], whole["mass"])
+    other = sweep_file.parse_spec(dict(yaml.safe_load(DISTRIBUTION), seed=4))
+    assert not np.array_equal(variations.draw(other.seed, other.vary, 0, 20)["mass"], whole["mass"])
 
 
 def test_draws_follow_their_distributions():
     """Uniform: within bounds with the uniform's mean and variance; normal clipped at its
     bounds; constant: exactly; tolerances 5 standard errors of n = 4000."""
     data = yaml.safe_load(DISTRIBUTION)
-    spec = core.parse_spec(data)
-    u = core.draw(spec, 0, 4000)
+    spec = sweep_file.parse_spec(data)
+    u = variations.draw(spec.seed, spec.vary, 0, 4000)
     n = 4000
     m = u["mass"]
     assert m.min() >= -0.2 and m.max() <= 0.2
@@ -308,7 +317,7 @@ def test_wilson_bound_matches_scipy():
     stats = pytest.importorskip("scipy.stats")
     for k, n in ((0, 100), (3, 1000), (50, 60), (0, 10**6)):
         ci = stats.binomtest(k, n).proportion_ci(confidence_level=0.90, method="wilson")
-        assert core.wilson_upper(k, n) == pytest.approx(ci.high, rel=1e-9)
+        assert sweep_report.wilson_upper(k, n) == pytest.approx(ci.high, rel=1e-9)
 
 
 def run_sweep(files, tmp_path, *extra):
@@ -322,9 +331,9 @@ def run_sweep(files, tmp_path, *extra):
 def test_report_quantiles_chunks_and_worst_cases_reproduced_by_experiment(files, tmp_path):
     out, report = run_sweep(files, tmp_path, "--in-process")
     scenario, dist = files
-    spec = core.load_spec(dist)
-    case = core.prepare_case(load_scenario(scenario), spec, "short")
-    one_batch = core.evaluate_chunk((case, spec, 0, spec.count))  # a second cut: one chunk
+    spec = sweep_file.load_spec(dist)
+    case = sweep_run.prepare_case(load_scenario(scenario), spec, "short")
+    one_batch = sweep_run.evaluate_chunk((case, spec, 0, spec.count))  # a second cut: one chunk
     r = report["scenarios"][0]
     failed = np.isfinite(one_batch["failed_at"])
     assert r["variations"] == 24 and r["failures"] == int(failed.sum())
@@ -361,7 +370,7 @@ def test_failed_worst_case_fails_in_experiment_at_the_same_sample(files, tmp_pat
     """kp 300, kv 1 at T = 20 ms is outside the sampled PD's stability region (test_batch):
     every variation fails; experiment's error on a worst case leaves the bound then too."""
     scenario, dist = files
-    scenario.write_text(SHORT.replace("kp: 4.0, kv: 4.0", "kp: 300.0, kv: 1.0"))
+    scenario.write_text(SHORT.replace("p: 4.0, d: 4.0", "p: 300.0, d: 1.0"))
     dist.write_text(DISTRIBUTION + "error_bound: 0.15\n")
     out, report = run_sweep(files, tmp_path, "--in-process", "--no-plots", "--count", "6")
     r = report["scenarios"][0]
@@ -396,7 +405,8 @@ def test_params_file_replaces_the_law_and_gains(files, tmp_path):
     out, report = run_sweep(files, tmp_path, "--in-process", "--no-plots", "--params", str(params))
     assert report["scenarios"][0]["law"] == "pid_ct"
     written = yaml.safe_load((out / report["scenarios"][0]["worst"][0]["file"]).read_text())
-    assert written["controller"]["type"] == "pid_ct" and written["controller"]["ki"] == [0.5] * 3
+    assert written["controller"]["type"] == "pid_ct"  # the scenario's gain vocabulary:
+    assert written["controller"]["gains"] == gains  # ct_controller's (ros2_control's pid)
 
 
 def test_help_and_bad_input_are_one_line_and_keep_the_previous_result(files, tmp_path, capsys):
@@ -437,9 +447,9 @@ def test_help_and_bad_input_are_one_line_and_keep_the_previous_result(files, tmp
 
 def test_laws_without_a_batch_form_are_refused(tmp_path):
     path = CONFIG_DIR / "controllers" / "figure_eight_point_ct.yaml"
-    spec = core.parse_spec(yaml.safe_load(DISTRIBUTION))
+    spec = sweep_file.parse_spec(yaml.safe_load(DISTRIBUTION))
     with pytest.raises(ConfigError, match="has no batch form and cannot be swept"):
-        core.prepare_case(load_scenario(path), spec, "point")
+        sweep_run.prepare_case(load_scenario(path), spec, "point")
 
 
 def test_scenario_loop_effect_keys_are_checked(files):
@@ -449,11 +459,11 @@ def test_scenario_loop_effect_keys_are_checked(files):
     with pytest.raises(ConfigError, match=r"^actuation_delay\.jitter: .* below the sample period"):
         parse_scenario(data)
     data["actuation_delay"] = {"latency": 0.01, "seed": -1}
-    with pytest.raises(ConfigError, match=r"^actuation_delay\.seed: expected an integer"):
+    with pytest.raises(ConfigError, match=r"^actuation_delay\.seed: must be >= 0, got -1"):
         parse_scenario(data)
     data.pop("actuation_delay")
     data["measurement_noise"] = {"std": [0.1] * 5, "seed": 1}
-    with pytest.raises(ConfigError, match=r"^measurement_noise\.std: expected 6 numbers"):
+    with pytest.raises(ConfigError, match=r"^measurement_noise\.std: expected 6 values"):
         parse_scenario(data)
 
 

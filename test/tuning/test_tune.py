@@ -27,7 +27,10 @@ PAPER_CASE = CONFIG_DIR / "paper" / "pd_digital_case1.yaml"
 SHORT = """\
 name: short_case
 robot: bearcat_iii.yaml
-controller: {type: pd_digital, kp: 2.0, kv: 1.0, sample_period: 0.02}
+controller:
+  type: pd_digital
+  sample_period: 0.02
+  gains: {x: {p: 2.0, d: 1.0}, y: {p: 2.0, d: 1.0}, theta: {p: 2.0, d: 1.0}}
 trajectory: {type: sinusoid, c: 0.01}
 duration: 2.0
 initial_state: {x: 0.0, y: 0.01, theta: 0.0, v: 0.0, omega: 0.0}
@@ -181,7 +184,7 @@ def test_tuned_gains_beat_the_paper_gains_on_the_paper_case():
 def test_report_splices_its_block_and_writes_tuned_files(tmp_path, monkeypatch):
     (tmp_path / "paper").mkdir()
     (tmp_path / "paper" / "short_case.yaml").write_text(SHORT)
-    other_gains = SHORT.replace("short_case", "short_other").replace("kp: 2.0", "kp: 7.0")
+    other_gains = SHORT.replace("short_case", "short_other").replace("p: 2.0,", "p: 7.0,")
     (tmp_path / "paper" / "short_other.yaml").write_text(other_gains)
     monkeypatch.setattr(tune, "CONFIG_DIR", tmp_path)
     doc = tmp_path / "tuning.md"
@@ -219,7 +222,7 @@ def test_report_splices_its_block_and_writes_tuned_files(tmp_path, monkeypatch):
 )
 def test_bad_input_is_one_line_and_exit_2(argv, tmp_path, short_scenario, capsys):
     bad = tmp_path / "bad.yaml"
-    bad.write_text(SHORT.replace("kp: 2.0", "kp: -2.0"))
+    bad.write_text(SHORT.replace("x: {p: 2.0,", "x: {p: -2.0,"))
     out = tmp_path / "out.yaml"
     argv = [a.format(scenario=short_scenario, out=out, bad=bad) for a in argv]
     assert tune.main(argv + ["--quiet"]) == 2

@@ -13,3 +13,14 @@ class WmrError(Exception):
 
 class ConfigError(WmrError, ValueError):
     """A bad value or file. The message starts with the offending field's dotted name."""
+
+
+class ConfigWarning(UserWarning):
+    """A file or parameter set that runs, but holds something ignored (an unknown name)."""
+
+
+def warn_config(text: str) -> None:
+    """The default warning of a library caller (the tools print theirs as one line)."""
+    import warnings  # noqa: PLC0415
+
+    warnings.warn(text, ConfigWarning, stacklevel=3)

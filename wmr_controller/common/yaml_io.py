@@ -1,4 +1,8 @@
-"""Bounded YAML loading: every file the package reads goes through here."""
+"""Bounded YAML loading: every file the package reads goes through here.
+
+A key written twice in one mapping (``duration:`` twice) is an error naming it and its line,
+never the silent last-one-wins of PyYAML; a merge (``<<: *base``) may still be overridden.
+"""
 
 from __future__ import annotations
 
@@ -15,10 +19,34 @@ MAX_YAML_BYTES = 1 << 20  # a scenario, robot or bag metadata file is a few kB
 MAX_YAML_NODES = 100_000  # after alias expansion: a "billion laughs" file expands to 1e9
 
 
+class DuplicateKeyError(WmrError, yaml.constructor.ConstructorError):
+    """A mapping holds the same key twice."""
+
+    def __init__(self, key, mark):
+        super().__init__(None, None, f"duplicate key {key!r}", mark)
+        self.key = key
+
+
 class Loader(yaml.SafeLoader):
     """yaml.SafeLoader that also reads YAML 1.2 floats: ``1e308``, ``1.0e3``, ``-2E-5`` are
     numbers (YAML 1.1, PyYAML's default, makes them strings: an exponent needs a dot and a
-    sign there). rcl reads them as numbers in a params file too."""
+    sign there). rcl reads them as numbers in a params file too. A duplicate key is a
+    DuplicateKeyError."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key: PyYAML refuses it itself
+                continue
+            if duplicate:
+                raise DuplicateKeyError(key, key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 # YAML 1.2 core schema float, with an exponent or a dot (plain integers stay ints)
@@ -106,6 +134,9 @@ def load_yaml(path, where: str):
         raise ConfigError(f"{where}: cannot read {path}: {reason}") from None
     except YamlTooLargeError as exc:
         raise ConfigError(f"{where}: {path} is refused: {exc}") from None
+    except DuplicateKeyError as exc:
+        line = exc.problem_mark.line + 1
+        raise ConfigError(f"{where}: {path}: duplicate key {exc.key!r} at line {line}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark else ""

@@ -1,11 +1,12 @@
 """What every control law shares: gains, the output, and how a law is built from its mapping.
 
-A law class says what its ``controller`` mapping (a scenario's, or the one ct_controller builds
-from its parameters) may hold: ``gain_terms`` (of kp, kv, ki), whether it takes
-``integral_limit``, and ``settings``, its own numbers as ParamSpecs named by their key.
-``from_spec`` checks a mapping against exactly these specs, which are also ct_controller's
-ROS parameters (``<law>.<key>``, ``gains.<axis>.<p|d|i>``): offline and on the robot the same
-values are refused, in the same words.
+A law class says what its mapping (``make_law``'s: the paper's symbols kp, kv, ki per axis)
+may hold: ``gain_terms`` (of kp, kv, ki), whether it takes ``integral_limit``, and
+``settings``, its own numbers as ParamSpecs named by their key. ``from_spec`` checks a mapping
+against exactly these specs, which are also ct_controller's ROS parameters and a scenario's
+``controller`` keys (``gains.<axis>.<p|d|i>``, ros2_control's pid vocabulary: ``gain_spec``;
+``integral_limit``, 0 for none; ``<law>.<key>`` on the node): offline and on the robot the
+same values are refused, in the same words (laws/parameters.py translates).
 """
 
 from __future__ import annotations
@@ -19,17 +20,40 @@ from wmr_controller.common.numbers import per_axis
 from wmr_controller.common.params import ParamSpec, double
 
 GAIN_LIMIT = 1e6  # largest gain accepted: beyond it the products in a law near overflow
-GAIN_TERMS = {  # scenario key: (ROS parameter suffix, unit, what it is)
+GAIN_TERMS = {  # make_law key: (gains.<axis>.<suffix>, unit, what it is)
     "kp": ("p", "1/s^2", "proportional gain Kp"),
     "kv": ("d", "1/s", "derivative gain Kv"),
     "ki": ("i", "1/s^3", "integral gain Ki"),
 }
+GAIN_DEFAULTS = {"kp": 2.0, "kv": 1.0, "ki": 0.0}  # per axis, on the node and in a scenario
 SAMPLE_PERIOD = double(
     "sample_period", DEFAULT_SAMPLE_PERIOD, "Sample period T of the law", "s", gt=0.0, maximum=10.0
 )
 INTEGRAL_LIMIT = double(
-    "integral_limit", 1.0, "Bound on each axis' error integral", "m s | rad s", gt=0.0, maximum=1e6
+    "integral_limit",
+    0.0,
+    "Bound on each axis' error integral, 0 for none",
+    "m s | rad s",
+    0.0,
+    1e6,
 )
+
+
+def gain_spec(axis: str, term: str) -> ParamSpec:
+    """``gains.<axis>.<p|d|i>``: one gain of one axis, as ct_controller and a scenario take it."""
+    suffix, unit, what = GAIN_TERMS[term]
+    return double(
+        f"gains.{axis}.{suffix}", GAIN_DEFAULTS[term], f"{what} ({term}) of axis {axis}", unit,
+        0.0, GAIN_LIMIT,
+    )  # fmt: skip
+
+
+def sample_period(spec: dict) -> float:
+    """The sample period T a law runs at on ct_controller, in tune and in sweep (and at which
+    every run's metrics are taken): its mapping's ``sample_period``, else the node's default
+    (a continuous law has none of its own). The one place this is decided."""
+    period = spec.get("sample_period")
+    return DEFAULT_SAMPLE_PERIOD if period is None else float(period)
 
 
 @dataclass(frozen=True)
@@ -94,11 +118,9 @@ class LawSpec:
             args["gains"] = Gains.create(
                 **{t: spec.get(t, 0.0) for t in cls.gain_terms}, where=where
             )
-        if cls.takes_integral_limit:
-            limit = spec.get("integral_limit")
-            args["integral_limit"] = (
-                None if limit is None else check_setting(INTEGRAL_LIMIT, limit, where)
-            )
+        if cls.takes_integral_limit:  # 0 (the default) for none
+            limit = check_setting(INTEGRAL_LIMIT, spec.get("integral_limit", 0.0), where)
+            args["integral_limit"] = limit or None
         for s in cls.settings:
             args[s.name] = check_setting(s, spec.get(s.name, s.default_value), where)
         return args

@@ -11,7 +11,12 @@ import math
 from dataclasses import dataclass
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.params import double
 from wmr_controller.model.dynamics import DiffDriveModel
+
+# The RK4 step of every simulated plant: plant_sim's parameter, a scenario's key, tune's and
+# sweep's option (default: the scenario's). One range and default for all of them.
+INTEGRATION_STEP = double("integration_step", 0.001, "RK4 step of the plant", "s", 1e-6, 0.1)
 
 
 @dataclass

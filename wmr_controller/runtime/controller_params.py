@@ -7,8 +7,8 @@ from dataclasses import replace
 from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import NodeSpec, boolean, choice, double, string
-from wmr_controller.laws.base import GAIN_LIMIT, GAIN_TERMS, SAMPLE_PERIOD
-from wmr_controller.laws.parameters import GAIN_DEFAULTS, law_mapping
+from wmr_controller.laws.base import GAIN_TERMS, INTEGRAL_LIMIT, SAMPLE_PERIOD, gain_spec
+from wmr_controller.laws.parameters import law_mapping
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameters, robot_param_specs
@@ -77,14 +77,7 @@ def controller_spec() -> NodeSpec:
             60.0,
         ),
         *prediction_specs(),
-        double(
-            "integral_limit",
-            0.0,
-            "Bound on each axis' error integral, 0 for none",
-            "m s | rad s",
-            0.0,
-            1e6,
-        ),
+        INTEGRAL_LIMIT,
         choice(
             "trigger",
             "timer",
@@ -107,18 +100,7 @@ def controller_spec() -> NodeSpec:
         *participant_specs(),
         *realtime_specs(),
     ]
-    for axis in AXES:
-        for term, (suffix, unit, what) in GAIN_TERMS.items():
-            params.append(
-                double(
-                    f"gains.{axis}.{suffix}",
-                    GAIN_DEFAULTS[term],
-                    f"{what} ({term}) of axis {axis}",
-                    unit,
-                    0.0,
-                    GAIN_LIMIT,
-                )
-            )
+    params += [gain_spec(axis, term) for axis in AXES for term in GAIN_TERMS]
     for kind, cls in LAW_TYPES.items():
         for s in cls.settings:
             params.append(replace(s, name=f"{kind}.{s.name}"))

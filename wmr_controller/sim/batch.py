@@ -28,7 +28,7 @@ import numpy as np
 
 from wmr_controller.common.angles import wrap_angles
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.sim.sampling import step_times, steps_per_sample
+from wmr_controller.sim.sampling import evaluation_period, step_times, steps_per_sample
 
 
 @dataclass
@@ -288,7 +288,7 @@ def _sampling(law, duration, integration_step, control_period):
     """(T, integration steps per sample, h, number of samples) of a run of ``duration``."""
     if not (duration > 0.0 and math.isfinite(duration)):
         raise ConfigError(f"duration: must be > 0, got {duration!r}")
-    period = control_period or law.sample_period or integration_step
+    period = evaluation_period(integration_step, law.sample_period, control_period)
     ratio = steps_per_sample(period, integration_step)
     h = period / ratio
     n_steps = round(duration / h)

@@ -17,7 +17,7 @@ from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.integrator import RobotState, rk4_step_scalar
 from wmr_controller.sim.loop_effects import wrap_law
 from wmr_controller.sim.metrics import tracking_metrics
-from wmr_controller.sim.sampling import step_times, steps_per_sample
+from wmr_controller.sim.sampling import evaluation_period, step_times, steps_per_sample
 from wmr_controller.sim.scenario import Scenario
 
 
@@ -62,7 +62,7 @@ def simulate(
         raise ConfigError(f"duration: must be > 0, got {duration!r}")
     if not (integration_step > 0.0 and math.isfinite(integration_step)):
         raise ConfigError(f"integration_step: must be > 0, got {integration_step!r}")
-    period = control_period or law.sample_period or integration_step
+    period = evaluation_period(integration_step, law.sample_period, control_period)
     ratio = steps_per_sample(period, integration_step)
     h = period / ratio  # the plant node's Plant.advance(period) uses this very step
     n = round(duration / h)

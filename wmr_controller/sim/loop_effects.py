@@ -19,68 +19,31 @@ is its own code, which test/test_sweep.py compares.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 
 import numpy as np
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.params import double, doubles, integer_param
 from wmr_controller.laws.base import ControlOutput
-from wmr_controller.sim.sampling import steps_per_sample
+from wmr_controller.sim.sampling import evaluation_period, steps_per_sample
 
 NOISE_CHANNELS = ("x", "y", "theta", "dx", "dy", "dtheta")
 MAX_SEED = 2**63 - 1
-
-
-def _number(data, key, where, minimum=0.0):
-    value = data.get(key, 0.0)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where}.{key}: expected a finite number, got {value!r}")
-    if value < minimum:
-        raise ConfigError(f"{where}.{key}: must be >= {minimum}, got {value!r}")
-    return float(value)
-
-
-def _seed(data, where):
-    seed = data.get("seed")
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
-        raise ConfigError(f"{where}.seed: expected an integer in [0, 2^63), got {seed!r}")
-    return seed
-
-
-def _mapping(value, keys, where):
-    if not isinstance(value, dict):
-        raise ConfigError(f"{where}: expected a mapping of {', '.join(keys)}, got {value!r}")
-    unknown = sorted(set(value) - set(keys), key=str)
-    if unknown:
-        raise ConfigError(f"{where}.{unknown[0]}: unknown key (expected: {', '.join(keys)})")
-
-
-def parse_noise(value, where: str = "measurement_noise") -> dict | None:
-    """{std: 6 numbers >= 0 (x, y, theta, dx, dy, dtheta), seed: int}, or None."""
-    if value is None:
-        return None
-    _mapping(value, ("std", "seed"), where)
-    std = value.get("std")
-    if not isinstance(std, list | tuple) or len(std) != len(NOISE_CHANNELS):
-        raise ConfigError(f"{where}.std: expected 6 numbers ({', '.join(NOISE_CHANNELS)})")
-    values = {c: v for c, v in zip(NOISE_CHANNELS, std, strict=True)}
-    return {
-        "std": [_number(values, c, f"{where}.std") for c in NOISE_CHANNELS],
-        "seed": _seed(value, where),
-    }
-
-
-def parse_delay(value, where: str = "actuation_delay") -> dict | None:
-    """{latency: s >= 0, jitter: s >= 0, seed: int}, or None."""
-    if value is None:
-        return None
-    _mapping(value, ("latency", "jitter", "seed"), where)
-    return {
-        "latency": _number(value, "latency", where),
-        "jitter": _number(value, "jitter", where),
-        "seed": _seed(value, where),
-    }
+SEED = integer_param("seed", None, "Seed of the sequence", "", 0, MAX_SEED, required=True)
+# the keys of a scenario's measurement_noise and actuation_delay sections (sim/scenario_spec.py)
+NOISE_KEYS = (
+    doubles(
+        "std", None, "Standard deviation of the noise on x, y, theta, dx, dy, dtheta",
+        "m, m, rad, m/s, m/s, rad/s", len(NOISE_CHANNELS), 0.0, required=True,
+    ),
+    SEED,
+)  # fmt: skip
+DELAY_KEYS = (
+    double("latency", 0.0, "From the sample instant to the command reaching the wheels", "s", 0.0),
+    double("jitter", 0.0, "Each sample's command up to this much later again (uniform)", "s", 0.0),
+    SEED,
+)
 
 
 def noise_sequence(std, seed: int, n_samples: int) -> np.ndarray:
@@ -114,7 +77,7 @@ class DelayedNoisyLaw:
 
     def __init__(self, law, integration_step: float, noise=None, delays=None):
         self.law = law
-        self.period = law.sample_period or integration_step
+        self.period = evaluation_period(integration_step, law.sample_period)
         self.ratio = steps_per_sample(self.period, integration_step)
         self.sample_period = integration_step
         self.noise = None if noise is None else np.asarray(noise, dtype=float)
@@ -152,7 +115,7 @@ def wrap_law(law, scenario, duration: float):
     if noise_spec is None and delay_spec is None:
         return law
     step = scenario.integration_step
-    period = law.sample_period or step
+    period = evaluation_period(step, law.sample_period)
     ratio = steps_per_sample(period, step)
     n_samples = round(duration / period) + 1
     noise = delays = None

@@ -1,44 +1,37 @@
 """Scenario files: robot, controller with gains, trajectory, timing and initial state.
 
-A scenario is a YAML mapping (see config/paper/*.yaml). Every error names the field:
-``controller.kp.y: must be >= 0.0, got -1.0``. Nothing is silently clamped or defaulted
-except the documented defaults below.
+A scenario is a YAML mapping (see config/paper/*.yaml; every key: docs/scenarios.md, from
+sim/scenario_spec.py). Every error names the field: ``controller.gains.y.p: must be >= 0,
+got -1.0``. A key it does not know (a typo) is one warning naming it with the nearest valid
+key, or an error with ``strict: true`` (or a tool's ``--strict``). Nothing is silently clamped
+or defaulted except the documented defaults.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.numbers import per_axis
+from wmr_controller.common.errors import ConfigError, warn_config
+from wmr_controller.common.params import STRICT, flatten
 from wmr_controller.common.paths import CONFIG_DIR, SCENARIO_FOLDERS, find_file
 from wmr_controller.common.yaml_io import load_yaml
+from wmr_controller.laws.base import GAIN_TERMS, sample_period
+from wmr_controller.laws.parameters import law_of_section
 from wmr_controller.laws.registry import make_law
-from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters
+from wmr_controller.model.dynamics import ROBOT_PARAMETERS, DiffDriveModel, RobotParameters
 from wmr_controller.model.integrator import RobotState
 from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.sim import loop_effects
-
-SCENARIO_KEYS = {
-    "name",
-    "description",
-    "robot",
-    "controller",
-    "trajectory",
-    "duration",
-    "integration_step",
-    "initial_state",
-    "disturbance",
-    "metrics_from",
-    "notes",
-    "reference_cg_offset",  # sweep's worst cases: the reference of the nominal plant
-    "measurement_noise",  # and the loop effects of sim/loop_effects.py
-    "actuation_delay",
-}
+from wmr_controller.sim.sampling import check_duration
+from wmr_controller.sim.scenario_spec import (
+    DURATION,
+    STATE_KEYS,
+    metrics_window_problem,
+    scenario_spec,
+)
 
 
 def resolve_path(name, base: Path) -> Path:
@@ -47,29 +40,6 @@ def resolve_path(name, base: Path) -> Path:
         if candidate.is_file():
             return candidate
     raise ConfigError(f"file not found: {name} (looked in {base} and {CONFIG_DIR})")
-
-
-def load_robot(value, base: Path, where: str) -> RobotParameters:
-    if isinstance(value, str):
-        return robot_from_parameter_file(resolve_path(value, base), where)
-    if isinstance(value, dict):
-        return RobotParameters.from_mapping(value, where)
-    raise ConfigError(f"{where}: expected a file name or a mapping, got {value!r}")
-
-
-def number(data: dict, key: str, where: str, default=None, minimum=None, exclusive=False):
-    name = f"{where}.{key}" if where else key
-    value = data.get(key, default)
-    if value is None:
-        raise ConfigError(f"{name}: missing")
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{name}: expected a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{name}: must be finite, got {value!r}")
-    if minimum is not None and (value <= minimum if exclusive else value < minimum):
-        op = ">" if exclusive else ">="
-        raise ConfigError(f"{name}: must be {op} {minimum}, got {value!r}")
-    return float(value)
 
 
 @dataclass
@@ -88,8 +58,24 @@ class Scenario:
     source: Path | None = None
     raw: dict = field(default_factory=dict)
     reference_cg_offset: float | None = None  # m; None: the plant's cg_offset
-    measurement_noise: dict | None = None  # loop_effects.parse_noise
-    actuation_delay: dict | None = None  # loop_effects.parse_delay
+    measurement_noise: dict | None = None  # {std, seed}: loop_effects.NOISE_KEYS
+    actuation_delay: dict | None = None  # {latency, jitter, seed}: loop_effects.DELAY_KEYS
+
+    @property
+    def sample_period(self) -> float:
+        """T: the law's sample period on ct_controller, in tune and sweep, and the metrics'."""
+        return sample_period(self.controller)
+
+    def with_duration(self, duration: float | None, name: str = "--duration") -> Scenario:
+        """The scenario run for ``duration`` s instead (None: as it is), checked as its own."""
+        if duration is None:
+            return self
+        duration = DURATION.named(name).check(duration)
+        check_duration(duration, self.sample_period, name)
+        problem = metrics_window_problem(self.metrics_from, duration)
+        if problem:
+            raise ConfigError(problem)
+        return replace(self, duration=duration)
 
     def trajectory(self) -> Trajectory:
         d = self.plant.cg_offset if self.reference_cg_offset is None else self.reference_cg_offset
@@ -107,72 +93,88 @@ class Scenario:
         return RobotState(float(q[0]), float(q[1]), float(q[2]), v, omega)
 
 
-def parse_initial_state(value, where="initial_state") -> RobotState | None:
-    if value is None or value == "reference":
-        return None
-    if not isinstance(value, dict):
-        raise ConfigError(f"{where}: expected 'reference' or a mapping of x, y, theta, v, omega")
-    unknown = sorted(set(value) - {"x", "y", "theta", "v", "omega"})
-    if unknown:
-        raise ConfigError(f"{where}.{unknown[0]}: unknown key")
-    return RobotState(
-        **{k: number(value, k, where, default=0.0) for k in ("x", "y", "theta", "v", "omega")}
-    )
+RENAMED = {term: f"gains.<axis>.{suffix}" for term, (suffix, _, _) in GAIN_TERMS.items()}
 
 
-def parse_scenario(data, base: Path = CONFIG_DIR, source: Path | None = None) -> Scenario:
+def _refuse_old_gains(controller) -> None:
+    """The paper's kp/kv/ki keys were renamed to ros2_control's (and ct_controller's) gains:
+    refused with the new name rather than ignored (the gains would silently be defaults)."""
+    if isinstance(controller, dict):
+        for term, name in RENAMED.items():
+            if term in controller:
+                raise ConfigError(
+                    f"controller.{term}: renamed {name} (ros2_control's pid vocabulary, as on "
+                    f"ct_controller): gains: {{x: {{{name[-1]}: ...}}, y: ..., theta: ...}}"
+                )
+
+
+def _robot(values: dict, prefix: str, given, base: Path, where: str) -> RobotParameters:
+    if isinstance(given, str):
+        return robot_from_parameter_file(resolve_path(given, base), where)
+    return RobotParameters(**{n: values[f"{prefix}.{n}"] for n in ROBOT_PARAMETERS})
+
+
+def _section(values: dict, prefix: str) -> dict:
+    n = len(prefix) + 1
+    return {k[n:]: v for k, v in values.items() if k.startswith(prefix + ".")}
+
+
+def parse_scenario(
+    data, base: Path = CONFIG_DIR, source: Path | None = None, warn=warn_config, strict=False
+) -> Scenario:
+    """A Scenario from a file's mapping; ConfigError naming the first bad key. Unknown keys
+    are one ``warn(text)``, or an error when ``strict`` (or the file's ``strict: true``)."""
     if not isinstance(data, dict):
         raise ConfigError(f"scenario: expected a mapping, got {type(data).__name__}")
-    unknown = sorted(set(data) - SCENARIO_KEYS)
-    if unknown:
-        raise ConfigError(
-            f"{unknown[0]}: unknown scenario key (expected: {', '.join(sorted(SCENARIO_KEYS))})"
-        )
-    for key in ("controller", "trajectory", "duration"):
-        if key not in data:
-            raise ConfigError(f"{key}: missing")
-    plant = load_robot(data.get("robot", "bearcat_iii.yaml"), base, "robot")
-    controller = data["controller"]
-    if not isinstance(controller, dict):
-        raise ConfigError(f"controller: expected a mapping, got {controller!r}")
-    controller = dict(controller)
-    ctrl_robot = controller.pop("robot", None)
-    if ctrl_robot is None:
+    _refuse_old_gains(data.get("controller"))
+    spec = scenario_spec(data)
+    flat = flatten(data)
+    spec.check_unknown(flat, warn, strict or flat.get(STRICT.name) is True)
+    trajectory_keys = {
+        n for n in spec.by_name if n.startswith("trajectory.") and n != "trajectory.type"
+    }  # checked by the trajectory's class (reference/)
+    values = spec.validate(
+        {k: v for k, v in flat.items() if k in spec.by_name and k not in trajectory_keys}
+    )
+    plant = _robot(values, "robot", data.get("robot", values.get("robot")), base, "robot")
+    controller = law_of_section(
+        {k: v for k, v in _section(values, "controller").items() if not k.startswith("robot")}
+    )
+    given = data["controller"].get("robot")
+    if given is None:
         controller_robot = plant
-    elif isinstance(ctrl_robot, dict) and "scale" in ctrl_robot:
-        scale = ctrl_robot["scale"]
-        if not isinstance(scale, dict):
-            raise ConfigError("controller.robot.scale: expected a mapping name: factor")
-        for key in scale:
-            if key not in RobotParameters.__dataclass_fields__:
-                raise ConfigError(f"controller.robot.scale.{key}: unknown robot parameter")
-            number(scale, key, "controller.robot.scale", minimum=0.0, exclusive=True)
-        controller_robot = plant.scaled(**scale)
+    elif isinstance(given, dict) and "scale" in given:
+        scale = _section(values, "controller.robot.scale")
+        controller_robot = plant.scaled(**{k: v for k, v in scale.items() if v is not None})
     else:
-        controller_robot = load_robot(ctrl_robot, base, "controller.robot")
-    dist = data.get("disturbance", [0.0, 0.0, 0.0])
-    disturbance = per_axis(dist, "disturbance", minimum=-math.inf)
+        controller_robot = _robot(values, "controller.robot", given, base, "controller.robot")
+    trajectory = {"type": values["trajectory.type"]}
+    trajectory.update({k[len("trajectory.") :]: v for k, v in flat.items() if k in trajectory_keys})
+    state = None
+    if isinstance(data.get("initial_state"), dict):
+        state = RobotState(**{k: values[f"initial_state.{k}"] for k in STATE_KEYS})
+    noise = delay = None
+    if data.get("measurement_noise") is not None:
+        noise = _section(values, "measurement_noise")
+    if data.get("actuation_delay") is not None:
+        delay = _section(values, "actuation_delay")
     scenario = Scenario(
-        name=str(data.get("name", source.stem if source else "scenario")),
+        name=str(values["name"] or (source.stem if source else "scenario")),
         plant=plant,
         controller_robot=controller_robot,
         controller=controller,
-        trajectory_spec=data["trajectory"],
-        duration=number(data, "duration", "", minimum=0.0, exclusive=True),
-        integration_step=number(
-            data, "integration_step", "", default=0.001, minimum=0.0, exclusive=True
-        ),
-        initial_state=parse_initial_state(data.get("initial_state")),
-        disturbance=disturbance,
-        metrics_from=number(data, "metrics_from", "", default=0.0, minimum=0.0),
-        description=str(data.get("description", "")),
+        trajectory_spec=trajectory,
+        duration=values["duration"],
+        integration_step=values["integration_step"],
+        initial_state=state,
+        disturbance=tuple(values["disturbance"]),
+        metrics_from=values["metrics_from"],
+        description=values["description"],
         source=source,
         raw=data,
-        reference_cg_offset=None
-        if data.get("reference_cg_offset") is None
-        else number(data, "reference_cg_offset", "", minimum=-math.inf),
-        measurement_noise=loop_effects.parse_noise(data.get("measurement_noise")),
-        actuation_delay=loop_effects.parse_delay(data.get("actuation_delay")),
+        reference_cg_offset=values["reference_cg_offset"],
+        measurement_noise=noise,
+        actuation_delay=delay,
     )
     # Build once now so a bad controller or trajectory fails at load, naming the field.
     loop_effects.wrap_law(scenario.law(), scenario, scenario.duration)
@@ -187,6 +189,7 @@ def scenario_path(name) -> Path:
     return find_file(name, "scenario", SCENARIO_FOLDERS)
 
 
-def load_scenario(path) -> Scenario:
+def load_scenario(path, warn=warn_config, strict: bool = False) -> Scenario:
+    """The scenario a user names (``scenario_path``), parsed (``parse_scenario``)."""
     path = scenario_path(path)
-    return parse_scenario(load_yaml(path, "scenario"), path.parent, path)
+    return parse_scenario(load_yaml(path, "scenario"), path.parent, path, warn, strict)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmr_controller.common.paths import CONFIG_DIR
+from wmr_controller.laws.parameters import axis_gains
 from wmr_controller.runtime.link import LinkSettings
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_sim.virtual_loop import LoopTiming, run_virtual_loop
@@ -18,7 +19,7 @@ TRANSPORT, COMPUTE, JITTER = 0.0005, 0.0005, 0.001  # s: DDS hop, controller com
 SPEED, RADIUS = 0.3, 1.0  # the circle [m/s, m]
 CIRCLE = {
     "trajectory": {"type": "circle", "radius": RADIUS, "speed": SPEED},
-    "controller": {"type": "pd_digital", "kp": 9.0, "kv": 6.0, "sample_period": T},
+    "controller": {"type": "pd_digital", "gains": axis_gains(kp=9.0, kv=6.0), "sample_period": T},
     "duration": 60.0,
 }
 MISMATCH = {"robot": {"scale": {"mass": 1.2, "inertia_z": 1.2}}}  # the controller's model

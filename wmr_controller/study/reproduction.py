@@ -35,8 +35,10 @@ GROWING = (
 
 
 def gains_text(controller: dict) -> str:
-    def num(v):
-        return f"({', '.join(g3(x) for x in v)})" if isinstance(v, list) else g3(v)
+    def num(v):  # one number when every axis has it
+        if isinstance(v, list) and len(set(v)) > 1:
+            return f"({', '.join(g3(x) for x in v)})"
+        return g3(v[0] if isinstance(v, list) else v)
 
     parts = [f"{k} = {num(controller[k])}" for k in ("kp", "kv", "ki") if k in controller]
     if controller.get("type") == "pd_digital":

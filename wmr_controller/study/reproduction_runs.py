@@ -73,7 +73,9 @@ class Runs:
         if cg_offset is not None:
             raw["robot"] = dataclasses.asdict(dataclasses.replace(base.plant, cg_offset=cg_offset))
         if kp is not None:
-            raw["controller"]["kp"] = kp
+            raw["controller"]["gains"] = {
+                a: {**g, "p": kp} for a, g in raw["controller"]["gains"].items()
+            }
         if c is not None:
             raw["trajectory"]["c"] = c
             raw["initial_state"] = {"x": 0.0, "y": c, "theta": 0.0, "v": 0.0, "omega": 0.0}

@@ -21,9 +21,9 @@ from pathlib import Path
 import yaml
 
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.numbers import positive
+from wmr_controller.common.params import STRICT, flatten, unknown_text
 from wmr_controller.common.yaml_io import load_yaml
-from wmr_controller.laws.parameters import flatten, parameters_of_law
+from wmr_controller.laws.parameters import parameters_of_law
 from wmr_controller.model.dynamics import RobotParameters
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.live_bridge_params import bridge_spec
@@ -33,8 +33,18 @@ from wmr_controller.runtime.path_params import (
     path_spec,
 )
 from wmr_controller.runtime.recording_params import recorder_spec
+from wmr_controller.sim.sampling import steps_per_sample
 from wmr_controller.sim.scenario import Scenario, load_scenario
-from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option, parse
+from wmr_controller.tools.cli import (
+    SCENARIO_HELP,
+    Parser,
+    check_new_output,
+    flag_of,
+    guarded,
+    option,
+    warner,
+)
+from wmr_controller.tools.experiment import DURATION_OPTION
 from wmr_sim.plant_params import STATE_UNITS, plant_spec
 
 RUN_CHUNK_SIZE = 64 * 1024  # B: a closed-loop run's bag loses at most ~1 s if killed
@@ -141,11 +151,13 @@ def node_specs() -> dict:
     }
 
 
-def apply_parameter_files(params: dict, files) -> dict:
+def apply_parameter_files(params: dict, files, warn=None, strict: bool = False) -> dict:
     """``params`` updated with ROS parameter files (``node: ros__parameters: ...``; ``/**``
     for every node), in order; each node's result is checked by its spec, so a bad file is
     refused here, with the file and the parameter named, before any node starts. A section for
-    a node this run does not start (the recorder of an unrecorded run) is checked, not used."""
+    a node this run does not start (the recorder of an unrecorded run) is checked, not used.
+    An unknown node or parameter name is one ``warn`` naming the nearest valid one (and left
+    out), or an error when ``strict`` (or no ``warn`` is given)."""
     specs = node_specs()
     out = {node: dict(values) for node, values in params.items()}
     for path in files:
@@ -158,24 +170,48 @@ def apply_parameter_files(params: dict, files) -> dict:
                 raise ConfigError(f"--params-file: {path}: {node}: no ros__parameters mapping")
             targets = list(out) if node in ("/**", "**") else [node.lstrip("/")]
             for target in targets:
-                if target in specs and target not in out:  # one this run does not start
-                    try:
-                        specs[target].validate(flatten(values))
-                    except ConfigError as exc:
-                        raise ConfigError(f"--params-file: {path}: {target}: {exc}") from None
+                where = f"--params-file: {path}: {target}"
+                if target not in specs:
+                    text = unknown_text([target], list(out), "node of this run")
+                    if strict or warn is None:
+                        raise ConfigError(f"--params-file: {path}: {text}")
+                    warn(f"--params-file: {path}: {text}: ignored")
                     continue
-                if target not in out:
-                    raise ConfigError(
-                        f"--params-file: {path}: {node}: not a node of this run "
-                        f"(expected one of: {', '.join(out)})"
+                flat = flatten(values)
+                try:  # a name the node does not have: the warning, here, before it starts
+                    specs[target].check_unknown(
+                        flat, _prefixed(warn, where), strict or flat.get(STRICT.name) is True
                     )
-                out[target].update(flatten(values))
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: {exc}") from None
+                flat = {k: v for k, v in flat.items() if k in specs[target].by_name}
+                if target not in out:  # one this run does not start: checked, not used
+                    try:
+                        specs[target].validate(flat)
+                    except ConfigError as exc:
+                        raise ConfigError(f"{where}: {exc}") from None
+                    continue
+                out[target].update(flat)
     for node, values in out.items():
         try:
             specs[node].validate(values)
         except ConfigError as exc:
             raise ConfigError(f"{node}: {exc}") from None
+    check_loop_grid(out)
     return out
+
+
+def _prefixed(warn, where):
+    return None if warn is None else (lambda text: warn(f"{where}: {text}"))
+
+
+def check_loop_grid(params: dict) -> None:
+    """ConfigError unless ct_controller's sample period is whole integration steps of
+    plant_sim (the offline loop's rule, sim/sampling.py), whatever the files changed."""
+    plant, controller = params.get("plant_sim"), params.get("ct_controller")
+    if plant is None or controller is None:
+        return
+    steps_per_sample(controller["sample_period"], plant["integration_step"])
 
 
 class _NoAliases(yaml.SafeDumper):
@@ -209,7 +245,8 @@ def build_parser() -> Parser:
     parser.add_argument("scenario", help=SCENARIO_HELP)
     option(parser, "--clock", choices=("realtime", "fast", "lockstep"), default="lockstep",
            range="realtime, fast or lockstep", help="plant_sim's clock_mode")  # fmt: skip
-    option(parser, "--duration", metavar="S", unit="s", range="> 0",
+    option(parser, "--duration", metavar="S", unit="s",
+           range=DURATION_OPTION.range_text() + ", whole sample periods",
            default_text="the scenario's",
            help="robot time of the run (plant_sim's duration)")  # fmt: skip
     option(parser, "--recording", action="store_true",
@@ -222,30 +259,32 @@ def build_parser() -> Parser:
            help="ROS parameter file applied after the scenario's, checked against the node "
                 "specs (repeatable)")  # fmt: skip
     option(parser, "--output", type=Path, metavar="FILE", required=True,
-           help="the params YAML to write (required)")  # fmt: skip
+           help="the params YAML to write: a new file, or replaced with --force "
+           "(required)")  # fmt: skip
+    option(parser, "--force", action="store_true", help="replace an existing --output")
+    option(parser, "--strict", action="store_true",
+           help="an unknown key of the scenario or name of a --params-file is an error, not a "
+           "warning")  # fmt: skip
     return parser
 
 
+@guarded("scenario_params", "nothing written")
 def main(argv=None) -> int:
-    args = parse(build_parser(), argv)
-    if args is None:
-        return 2
-    try:
-        duration = None
-        if args.duration is not None:
-            try:
-                duration = float(args.duration)
-            except ValueError:
-                raise ConfigError(f"--duration: expected seconds, got {args.duration!r}") from None
-            positive(duration, "--duration")
-        scenario = load_scenario(args.scenario)
-        params = node_parameters(scenario, args.clock, duration, args.recording, args.live)
-        params = apply_parameter_files(params, args.params_file)
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(params_file_text(params))
-    except (ConfigError, OSError) as exc:
-        print(f"scenario_params: {exc}", file=sys.stderr)
-        return 2
+    args = build_parser().parse_args(argv)
+    check_new_output(args.output, args.force)
+    warn = warner("scenario_params")
+    scenario = load_scenario(args.scenario, warn, args.strict)
+    duration = None
+    if args.duration is not None:
+        try:
+            duration = float(args.duration)
+        except ValueError:
+            raise ConfigError(f"--duration: expected seconds, got {args.duration!r}") from None
+        scenario = scenario.with_duration(duration, flag_of("duration"))
+    params = node_parameters(scenario, args.clock, duration, args.recording, args.live)
+    params = apply_parameter_files(params, args.params_file, warn, args.strict)
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(params_file_text(params))
     return 0
 
 

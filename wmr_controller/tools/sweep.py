@@ -7,12 +7,13 @@
 
 Writes DIR/report.json (failure rate, error quantiles, worst cases), DIR/worst/*.yaml (each
 worst case as a scenario: ``experiment`` on it reproduces it), DIR/hist_<scenario>.png and
-DIR/worst_<scenario>.png. Every argument and file is checked before any work and before a
-previous result in DIR is replaced (docs/tuning.md).
+DIR/worst_<scenario>.png. Every argument and file is checked before any work, and a previous
+result in DIR is replaced only with --force (docs/tuning.md).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -25,13 +26,52 @@ import numpy as np
 import yaml
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.params import NodeSpec, boolean, flatten
 from wmr_controller.common.paths import find_file
+from wmr_controller.common.yaml_io import load_yaml
+from wmr_controller.laws.parameters import law_mapping
+from wmr_controller.laws.registry import make_law
+from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters
+from wmr_controller.model.robot_file import robot_from_parameter_file
+from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
-from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option
-from wmr_controller.tuning import sweep as core
+from wmr_controller.tools.cli import (
+    SCENARIO_HELP,
+    Parser,
+    check_writable_folder,
+    checked_options,
+    guarded,
+    option,
+    spec_options,
+    warner,
+)
+from wmr_controller.tuning import sweep_report, sweep_run
 from wmr_controller.tuning.engine import ProgressBar, add_engine_options, engine_from_args
+from wmr_controller.tuning.sweep_file import SWEEP_KEYS, load_spec, with_overrides
 
 REPORT = "report.json"
+FROM_FILE = "the distribution file's"
+OVERRIDES = ("count", "seed", "chunk_size", "worst_cases", "integration_step")
+
+
+def options_spec() -> NodeSpec:
+    """sweep's options: overrides of the distribution file's keys (the same ParamSpecs), and
+    its own switches."""
+    file_keys = [
+        dataclasses.replace(
+            SWEEP_KEYS[n], default_value=None, required=False, default_text=FROM_FILE
+        )  # fmt: skip
+        for n in OVERRIDES
+    ]
+    file_keys[-1] = dataclasses.replace(
+        file_keys[-1], default_text=f"{FROM_FILE}, else each scenario's own integration_step"
+    )
+    own = (
+        boolean("no_plots", False, "Write no PNG files"),
+        boolean("quiet", False, "No progress bar"),
+        boolean("force", False, "Replace a previous sweep result in --output"),
+    )
+    return NodeSpec("sweep", "sweep's options", (*file_keys, *own), what="option of sweep")
 
 
 def build_parser() -> Parser:
@@ -42,8 +82,10 @@ def build_parser() -> Parser:
         "on a Dask engine. Writes DIR/report.json (failure rate, error quantiles, worst "
         "cases), DIR/worst/*.yaml (each worst case as a scenario: experiment on it "
         "reproduces it), DIR/hist_<scenario>.png and DIR/worst_<scenario>.png. Every "
-        "argument and file is checked before any work and before a previous result in DIR "
-        "is replaced (docs/tuning.md).",
+        "argument and file is checked before any work; a previous result in DIR is replaced "
+        "only with --force. The plant is integrated at each scenario's own integration_step "
+        "unless the distribution or --integration-step says otherwise; the step used is "
+        "printed (docs/tuning.md).",
         examples=(
             "sweep --distribution sweeps/bearcat_robustness.yaml --output runs/sweep",
             "sweep paper/pd_digital_case1.yaml --params config/tuned/pd_digital_case1.yaml "
@@ -59,23 +101,13 @@ def build_parser() -> Parser:
            help="the variations (YAML): a path, or a name in config/ or config/sweeps/ "
            "(required)")  # fmt: skip
     option(p, "--output", required=True, metavar="DIR",
-           help="result folder, empty or a previous sweep result, which is replaced "
-           "(required)")  # fmt: skip
+           help="result folder: new, empty, or a previous sweep result (replaced with "
+           "--force) (required)")  # fmt: skip
     option(p, "--params", metavar="FILE", default_text="each scenario's own law and gains",
            help="ct_controller parameter file (tune's output; a name in config/tuned/ too): "
            "its law and gains")  # fmt: skip
-    file = {"default_text": "the distribution file's"}
-    option(p, "--count", type=int, range=">= 1", help="variations per scenario", **file)
-    option(p, "--seed", type=int, range=">= 0", help="seed of every draw", **file)
-    option(p, "--chunk-size", type=int, range=">= 1",
-           help="variations per batched simulation, the unit of work", **file)  # fmt: skip
-    option(p, "--worst-cases", type=int, range=">= 0",
-           help="worst variations written per scenario", **file)  # fmt: skip
-    option(p, "--integration-step", type=float, metavar="S", unit="s", range="> 0",
-           help="plant RK4 step", **file)  # fmt: skip
+    spec_options(p, options_spec(), {"integration_step": "S"})
     add_engine_options(p)
-    option(p, "--no-plots", action="store_true", help="write no PNG files")
-    option(p, "--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -84,8 +116,9 @@ def resolve_file(name: str, what: str, folder: str) -> Path:
     return find_file(name, what, (folder,))
 
 
-def check_output(path: Path) -> None:
-    """Refuse a folder that exists, is not empty and holds no previous sweep result."""
+def check_output(path: Path, force: bool) -> None:
+    """Refuse a folder that exists and is not empty, unless it holds a previous sweep result
+    and ``force`` is set; refuse one that cannot be written (before any work)."""
     if path.exists() and not path.is_dir():
         raise ConfigError(f"--output: {path} exists and is not a folder")
     if path.is_dir() and any(path.iterdir()):
@@ -96,26 +129,52 @@ def check_output(path: Path) -> None:
             ok = False
         if not ok:
             raise ConfigError(f"--output: {path} is not empty and holds no sweep {REPORT}")
+        if not force:
+            raise ConfigError(f"--output: {path} holds a previous sweep result (--force "
+                              "replaces it)")  # fmt: skip
+    check_writable_folder(path.parent)  # the result is written beside it, then moved in
 
 
-def prepare(args):
-    """Everything checked, nothing written: (spec, cases)."""
-    spec = core.load_spec(resolve_file(args.distribution, "--distribution", "sweeps"))
-    spec = core.with_overrides(
-        spec, count=args.count, seed=args.seed, chunk_size=args.chunk_size,
-        worst_cases=args.worst_cases, integration_step=args.integration_step,
+def controller_from_params(path, warn=None) -> tuple[dict, RobotParameters]:
+    """(make_law spec, controller model) from a ct_controller parameter file (tune's output),
+    every name and value checked as ct_controller checks them (an unknown one: a warning)."""
+    data = load_yaml(path, "--params")
+    try:
+        p = data["ct_controller"]["ros__parameters"]
+    except (KeyError, TypeError):
+        raise ConfigError(f"--params: {path} has no 'ct_controller: ros__parameters:'") from None
+    if not isinstance(p, dict):
+        raise ConfigError(f"--params: {path}: ros__parameters is not a mapping")
+    try:
+        values = controller_spec().validate(flatten(p), warn)
+        spec = law_mapping(values)
+        make_law(spec, DiffDriveModel(robot_from_parameter_file()))
+    except ConfigError as exc:
+        raise ConfigError(f"--params: {exc}") from None
+    robot = p.get("robot")
+    model = (
+        RobotParameters.from_mapping(robot, "--params: robot") if robot is not None
+        else robot_from_parameter_file()
     )  # fmt: skip
+    return spec, model
+
+
+def prepare(args, warn=None):
+    """Everything checked, nothing written: (spec, cases)."""
+    path = resolve_file(args.distribution, "--distribution", "sweeps")
+    spec = load_spec(path, warn, args.strict)
+    spec = with_overrides(spec, **{n: getattr(args, n) for n in OVERRIDES})
     names = args.scenarios or list(spec.scenarios)
     if not names:
         raise ConfigError("scenarios: none given (on the command line or in the distribution)")
     params = None
     if args.params:
-        params = core.controller_from_params(resolve_file(args.params, "--params", "tuned"))
+        params = controller_from_params(resolve_file(args.params, "--params", "tuned"), warn)
     cases = []
     for name in names:
-        scenario = load_scenario(name)
-        cases.append(core.prepare_case(scenario, spec, name, params))
-    check_output(Path(args.output))
+        scenario = load_scenario(name, warn, args.strict)
+        cases.append(sweep_run.prepare_case(scenario, spec, name, params))
+    check_output(Path(args.output), args.force)
     return spec, cases
 
 
@@ -124,7 +183,7 @@ def rerun(data: dict):
     """The scalar closed loop (experiment's run_scenario) of a written scenario mapping."""
     from wmr_controller.sim.closed_loop import run_scenario  # noqa: PLC0415
 
-    scenario = parse_scenario(yaml.safe_load(yaml.safe_dump(data, sort_keys=False)))
+    scenario = parse_scenario(yaml.safe_load(yaml.safe_dump(data, sort_keys=False)), strict=True)
     return scenario, run_scenario(scenario)
 
 
@@ -200,19 +259,22 @@ def write_plots(out: Path, case, m: dict, report: dict, reruns: list) -> list:
     return files
 
 
-def write_result(out: Path, spec, cases, per_case, reports, run_info, plots: bool) -> None:
+def write_result(out: Path, spec, cases, per_case, reports, run_info, plots: bool,
+                 say=lambda text: None) -> None:  # fmt: skip
     """Write into a fresh folder beside ``out``, then put it in place of ``out``."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         (tmp / "worst").mkdir()
         for case, m, report in zip(cases, per_case, reports, strict=True):
+            say(f"{case.name}: {len(report['worst'])} worst cases rerun through experiment's "
+                f"loop{' and plotted' if plots else ''}")  # fmt: skip
             reruns = []
             if plots:
-                nominal = core.worst_case_scenario(case, spec, None, 0)
+                nominal = sweep_report.worst_case_scenario(case, spec, None, 0)
                 reruns.append(("nominal", rerun(nominal)[1]))
             for w in report["worst"]:
-                data = core.worst_case_scenario(case, spec, w["variation"], w["rank"])
+                data = sweep_report.worst_case_scenario(case, spec, w["variation"], w["rank"])
                 name = f"{data['name']}.yaml"
                 header = (
                     f"# {data['description']} (sweep, docs/tuning.md).\n"
@@ -230,7 +292,7 @@ def write_result(out: Path, spec, cases, per_case, reports, run_info, plots: boo
             "format": 1,
             "distribution": spec.as_dict(),
             "scenarios": reports,
-            "suite": core.suite_summary(reports),
+            "suite": sweep_report.suite_summary(reports),
             "run": run_info,
         }
         (tmp / REPORT).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
@@ -248,45 +310,54 @@ def write_result(out: Path, spec, cases, per_case, reports, run_info, plots: boo
         raise
 
 
+def say(args, text: str) -> None:
+    if not args.quiet:
+        print(f"sweep: {text}", file=sys.stderr)
+
+
 def run(args) -> dict:
-    spec, cases = prepare(args)
-    tasks = core.chunk_tasks(cases, spec)
+    spec, cases = prepare(args, warner("sweep"))
+    for case in cases:  # the integration step used, said before the work
+        origin = "the distribution's" if spec.integration_step else "the scenario's"
+        print(f"sweep: {case.name}: {case.controller['type']} at T = {case.period:g} s, "
+              f"integration step {case.step:g} s ({origin})", file=sys.stderr)  # fmt: skip
+    tasks = sweep_run.chunk_tasks(cases, spec)
     start = time.perf_counter()
     with engine_from_args(args) as engine:
         info = engine.describe()
         bar = None if args.quiet else ProgressBar("sweep")
-        results = engine.map(core.evaluate_chunk, tasks, bar)
+        results = engine.map(sweep_run.evaluate_chunk, tasks, bar)
     wall = time.perf_counter() - start
     per_case, reports, i = [], [], 0
     for case in cases:
+        say(args, f"{case.name}: statistics of {spec.count} variations, the nominal run")
         n_chunks = math.ceil(spec.count / spec.chunk_size)
-        m = core.concat(results[i : i + n_chunks])
+        m = sweep_report.concat(results[i : i + n_chunks])
         i += n_chunks
         per_case.append(m)
-        reports.append(core.summarize(case, spec, m, core.evaluate_nominal(case, spec)))
+        nominal = sweep_run.evaluate_nominal(case, spec)
+        reports.append(sweep_report.summarize(case, spec, m, nominal))
     steps = sum(round(c.scenario.duration / c.step) for c in cases) * spec.count
     info.update(chunks=len(tasks), wall_s=round(wall, 3), robot_steps=steps,
                 robot_steps_per_s=round(steps / wall))  # fmt: skip
-    write_result(Path(args.output), spec, cases, per_case, reports, info, not args.no_plots)
-    return {"scenarios": reports, "suite": core.suite_summary(reports), "run": info}
+    write_result(Path(args.output), spec, cases, per_case, reports, info, not args.no_plots,
+                 lambda text: say(args, text))  # fmt: skip
+    return {"scenarios": reports, "suite": sweep_report.suite_summary(reports), "run": info}
 
 
+@guarded("sweep", "the previous result in --output, if any, is left as it was")
 def main(argv=None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-        result = run(args)
-    except (ConfigError, OSError) as exc:
-        print(f"sweep: {exc}", file=sys.stderr)
-        return 2
-    except MemoryError:
-        print("sweep: out of memory (a smaller chunk_size?)", file=sys.stderr)
-        return 2
+    args = build_parser().parse_args(argv)
+    for name, value in checked_options(args, options_spec()).items():
+        setattr(args, name, value)
+    result = run(args)
     for r in result["scenarios"]:
         s = r["stats"]["max_position"]
         q = "n/a" if s is None else f"{s['q0.99']:.4g} m (max {s['max']:.4g} m)"
         print(
             f"sweep: {r['name']}: {r['failures']}/{r['variations']} failed "
-            f"(<= {r['failure_rate_upper_95']:.3g} at 95 %), max position error q0.99 {q}"
+            f"(<= {r['failure_rate_upper_95']:.3g} at 95 %), max position error q0.99 {q}, "
+            f"integration step {r['integration_step']:g} s"
         )
     info = result["run"]
     print(

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wmr_controller.sim.batch import BatchRun
+from wmr_controller.sim.sampling import step_times
 
 # ---- the tuning cost of a run (docs/tuning.md) -------------------------------------------
 TERMS = ("ise_position", "ise_heading", "max_error", "effort", "saturation", "failure")
@@ -51,3 +52,16 @@ def cost_terms(run: BatchRun, cost: CostSpec, max_wheel_torque: float) -> dict:
 def total_cost(terms: dict, weights: dict) -> np.ndarray:
     """J = sum of weight x term."""
     return sum(weights[k] * terms[k] for k in TERMS)
+
+
+def automatic_bound(trajectory, start, duration: float, period: float) -> float:
+    """The failure bound when none is given (tune and sweep): max(0.1, 2 x the largest error
+    of a robot that stays at its start (x, y, theta, ...)), position [m] and heading [rad]
+    alike, over the run's sample instants."""
+    n = round(duration / period)
+    q, _, _ = trajectory.evaluate(step_times(n + 1, period))
+    still = max(
+        np.max(np.hypot(q[:, 0] - start[0], q[:, 1] - start[1])),
+        np.max(np.abs(np.angle(np.exp(1j * (q[:, 2] - start[2]))))),
+    )
+    return max(0.1, 2.0 * float(still))

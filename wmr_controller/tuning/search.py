@@ -1,9 +1,10 @@
-"""Robust gain search, the core of ``tune``: plant variations, the batched cost, and a
-cross-entropy search over log-gains (no I/O; the CLI is wmr_controller/tools/tune.py)."""
+"""Robust gain search, the core of ``tune``: the candidates' batched cost over a fixed set of
+plant variations (tuning/variations.py, the model ``sweep`` uses too), and a cross-entropy
+search over log-gains (no I/O; the command line is wmr_controller/tools/tune.py)."""
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -13,69 +14,84 @@ from wmr_controller.common.numbers import per_axis
 from wmr_controller.laws.paper_batch import batch_form, make_batch_law
 from wmr_controller.laws.registry import LAW_TYPES
 from wmr_controller.model.dynamics import DiffDriveModel, batch_model
+from wmr_controller.model.integrator import INTEGRATION_STEP
 from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.sim.batch import simulate_batch
-from wmr_controller.tuning.cost import CostSpec, cost_terms, total_cost
+from wmr_controller.sim.sampling import steps_per_sample
+from wmr_controller.tuning.cost import CostSpec, automatic_bound, cost_terms, total_cost
+from wmr_controller.tuning.variations import (
+    NOISE,
+    Distribution,
+    draw_tune,
+    symmetric,
+    varied_disturbances,
+    varied_plant,
+)
 
-DEFAULT_SAMPLE_PERIOD = 0.02  # s, ct_controller's default sample_period
-MAX_TUNE_STEPS = 100_000  # per batched run at --integration-step: 100 x a paper scenario's
+MAX_TUNE_STEPS = 100_000  # per batched run at the integration step: 100 x a paper scenario's
 GAIN_BOUNDS = {"kp": (0.1, 400.0), "kv": (0.1, 100.0), "ki": (0.01, 100.0)}
+# tune's default variations: uniform +- ranges and constant noise std (QUANTITIES' units)
+TUNE_VARIATIONS = {
+    "mass": 0.2, "inertia_z": 0.2, "cg_offset": 0.03, "wheel_viscous_friction": 0.5,
+    "disturbance_fx": 2.0, "disturbance_fy": 2.0, "disturbance_mz": 0.5,
+}  # fmt: skip
+TUNE_NOISE = {"noise_position": 5e-4, "noise_heading": 5e-4, "noise_velocity": 2e-3,
+              "noise_rate": 2e-3}  # fmt: skip
+
+
+def tune_vary(ranges: dict | None = None, noise: dict | None = None) -> dict:
+    """{quantity: Distribution} of tune's variations: +- ``ranges``, constant ``noise``."""
+    out = {k: symmetric(v) for k, v in {**TUNE_VARIATIONS, **(ranges or {})}.items()}
+    out.update({k: Distribution("constant", float(v))
+                for k, v in {**TUNE_NOISE, **(noise or {})}.items()})  # fmt: skip
+    return out
 
 
 @dataclass(frozen=True)
 class VariationSpec:
-    """Plant variations, drawn once from the seed; variation 0 is the scenario as written."""
+    """tune's plant variations, drawn once from the seed: ``count`` (the first the scenario as
+    written) and a Distribution per quantity of tuning/variations.py (``tune_vary``)."""
 
     count: int = 8
-    mass: float = 0.2  # relative +- range (uniform)
-    inertia_z: float = 0.2
-    cg_offset: float = 0.03  # m, absolute +- range
-    wheel_viscous_friction: float = 0.5
-    disturbance: tuple = (2.0, 2.0, 0.5)  # +- N, N, N m added to the scenario's tau_d
-    noise: tuple = (5e-4, 5e-4, 2e-3, 2e-3)  # std: position m, heading rad, m/s, rad/s
+    vary: dict = field(default_factory=tune_vary)
 
 
 def draw_variations(scenario, spec: VariationSpec, n_samples: int, rng):
     """V plants, disturbances (V, 3) and measurement noise (n_samples, V, 6) on [q, dq]."""
-    base, tau_d = scenario.plant, np.array(scenario.disturbance)
-    plants, dist = [base], [tau_d]
-    for _ in range(spec.count - 1):
-        f = rng.uniform(-1.0, 1.0, 7)
-        plants.append(
-            dataclasses.replace(
-                base,
-                mass=base.mass * (1.0 + spec.mass * f[0]),
-                inertia_z=base.inertia_z * (1.0 + spec.inertia_z * f[1]),
-                cg_offset=base.cg_offset + spec.cg_offset * f[2],
-                wheel_viscous_friction=base.wheel_viscous_friction
-                * (1.0 + spec.wheel_viscous_friction * f[3]),
-            )
-        )
-        dist.append(tau_d + np.array(spec.disturbance) * f[4:])
-    std = np.array(spec.noise)[[0, 0, 1, 2, 2, 3]]
+    u = draw_tune(spec.vary, spec.count, rng)
+    plants = [scenario.plant] + [varied_plant(scenario.plant, u, j) for j in range(1, spec.count)]
+    dist = varied_disturbances(scenario.disturbance, u)
+    std = np.array([u[name][-1] for name in NOISE])
     noise = rng.standard_normal((n_samples, spec.count, 6)) * std
     noise[:, 0, :] = 0.0  # the nominal variation measures exactly
-    return plants, np.array(dist), noise
+    return plants, dist, noise
 
 
 class Problem:
-    """One scenario, one law type, a fixed set of plant variations: gains -> robust cost."""
+    """One scenario, one law type, a fixed set of plant variations: gains -> robust cost, the
+    plant integrated at ``step`` (None: the scenario's own integration_step)."""
 
-    def __init__(self, scenario, kind, cost: CostSpec, variations: VariationSpec, rng, step=0.01):
+    def __init__(self, scenario, kind, cost: CostSpec, variations: VariationSpec, rng, step=None):
         if batch_form(kind) is None:
             raise ConfigError(f"--law: {kind!r} has no batch form and cannot be tuned")
         for key in ("measurement_noise", "actuation_delay"):  # tune draws its own noise
             if getattr(scenario, key, None) is not None:
                 raise ConfigError(f"{key}: not used by tune (see --noise); remove it")
-        self.scenario, self.kind, self.cost, self.integration_step = scenario, kind, cost, step
-        self.period = float(scenario.controller.get("sample_period") or DEFAULT_SAMPLE_PERIOD)
+        self.scenario, self.kind, self.cost = scenario, kind, cost
+        self.period = scenario.sample_period
+        if step is None:
+            step = scenario.integration_step
+        self.integration_step = INTEGRATION_STEP.named("--integration-step").check(step)
+        steps_per_sample(self.period, self.integration_step)
         self.integral_limit = scenario.controller.get("integral_limit")
         self.uses_ki = batch_form(kind).uses_ki
         self.gain_names = ("kp", "kv", "ki") if self.uses_ki else ("kp", "kv")
         self.trajectory = scenario.trajectory()
         start = scenario.start_state(self.trajectory)
         self.start = np.array(start.as_tuple()[:5])
-        self.error_bound = cost.error_bound or self.automatic_bound(start)
+        self.error_bound = cost.error_bound or automatic_bound(
+            self.trajectory, self.start, scenario.duration, self.period
+        )
         n_samples = round(scenario.duration / self.period)
         self.plants, self.disturbance, self.noise = draw_variations(
             scenario, variations, n_samples, rng
@@ -86,17 +102,6 @@ class Problem:
 
     def __getstate__(self):  # shipped to the engine's workers without the engine
         return dict(self.__dict__, engine=None)
-
-    def automatic_bound(self, start) -> float:
-        """max(0.1, 2 x the largest error of a robot that stays at its start): position [m] and
-        heading [rad] alike, over the run's sample instants."""
-        n = round(self.scenario.duration / self.period)
-        q, _, _ = self.trajectory.evaluate(np.arange(n + 1) * self.period)
-        still = max(
-            np.max(np.hypot(q[:, 0] - start.x, q[:, 1] - start.y)),
-            np.max(np.abs(np.angle(np.exp(1j * (q[:, 2] - start.theta))))),
-        )
-        return max(0.1, 2.0 * float(still))
 
     def evaluate(self, gains):
         """Costs (C,) of C candidates (rows kp | kv | ki, 3 each) and their terms {name: (C,)}
