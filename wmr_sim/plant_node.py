@@ -35,7 +35,7 @@ from wmr_controller.model.integrator import RobotState
 from wmr_controller.model.robot_file import robot_from_parameters
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
-from wmr_controller.nodes.ros_params import DeclaredParameters
+from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
 from wmr_controller.runtime.lockstep import READY
 from wmr_controller.runtime.tick_stats import COMMAND_AGE_LOG, ROUND_TRIP_LOG, LatencyStats
 from wmr_controller.runtime.warnings import ThrottledWarnings
@@ -59,7 +59,7 @@ class PlantNode(Node):
     spec = staticmethod(plant_spec)
 
     def __init__(self, **kwargs):
-        super().__init__("plant_sim", **kwargs)
+        super().__init__("plant_sim", **declaring(kwargs))
         self.params = DeclaredParameters(self, plant_spec())
         v = self.params.values
         state = RobotState(*(v[f"initial_state.{n}"] for n in STATE_UNITS))

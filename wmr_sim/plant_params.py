@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
 from wmr_controller.common.params import (
     NodeSpec,
@@ -13,8 +15,10 @@ from wmr_controller.common.params import (
     string,
 )
 from wmr_controller.common.topics import MAX_LAG_SAMPLES
+from wmr_controller.model.integrator import INTEGRATION_STEP
 from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.runtime.lockstep import realtime_specs
+from wmr_controller.sim.sampling import sample_grid_rule
 
 CLOCK_MODES = ("realtime", "fast", "lockstep")
 # Samples robot time may run ahead of the recorder's acknowledgement (lockstep.recorder_lag).
@@ -39,7 +43,7 @@ def plant_spec() -> NodeSpec:
             "period once every participant has answered",
             read_only=True,
         ),
-        double("integration_step", 0.001, "RK4 step", "s", 1e-6, 0.1, read_only=True),
+        replace(INTEGRATION_STEP, read_only=True),
         double(
             "publish_period",
             DEFAULT_SAMPLE_PERIOD,
@@ -152,5 +156,6 @@ def plant_spec() -> NodeSpec:
         "Integrates Bearcat III (RK4, zero-order hold) under /wheel_effort_controller/commands; "
         "publishes /odom, /joint_states and, in fast and lockstep, /clock.",
         tuple(params) + robot_param_specs(),
+        rules=(sample_grid_rule("publish_period"),),
         example="plant_sim --ros-args -p clock_mode:=lockstep -p duration:=10.0",
     )

@@ -532,3 +532,8 @@ ct_controller:
       validation:
         gt<>:
         - 0.0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

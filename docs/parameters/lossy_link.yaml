@@ -89,3 +89,8 @@ lossy_link:
       bounds<>:
       - 1
       - 10000
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

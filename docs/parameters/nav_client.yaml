@@ -125,3 +125,8 @@ nav_client:
     validation:
       gt_eq<>:
       - 0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

@@ -592,3 +592,8 @@ path_publisher:
       validation:
         gt<>:
         - 0.0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

@@ -13,7 +13,7 @@ plant_sim:
   integration_step:
     type: double
     default_value: 0.001
-    description: RK4 step [s]
+    description: RK4 step of the plant [s]
     read_only: true
     validation:
       bounds<>:
@@ -268,3 +268,8 @@ plant_sim:
       validation:
         gt<>:
         - 0.0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

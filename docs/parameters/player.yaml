@@ -98,3 +98,8 @@ player:
       bounds<>:
       - 0
       - 99
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

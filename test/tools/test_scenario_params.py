@@ -68,7 +68,10 @@ def test_the_affinity_off_file_undoes_the_layout_recorded_or_not(recording):
 def test_a_params_file_naming_an_unknown_node_or_a_bad_value_is_refused(tmp_path):
     params = node_parameters(load_scenario(SCENARIO), "lockstep", cpus=(0, 1))
     for text, why in (
-        ("plant_simm: {ros__parameters: {duration: 1.0}}", "plant_simm: not a node of this run"),
+        (
+            "plant_simm: {ros__parameters: {duration: 1.0}}",
+            r"plant_simm: unknown node of this run \(nearest valid name: plant_sim\)",
+        ),
         ("recorder: {ros__parameters: {cpu_affinity: [-2]}}", r"recorder: cpu_affinity\[0\]"),
     ):
         path = tmp_path / "bad.yaml"

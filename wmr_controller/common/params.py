@@ -325,7 +325,7 @@ class NodeSpec:
             if p.name in skip:
                 continue
             text = p.description_text().replace("|", "\\|")
-            ro = " (read only)" if p.read_only else ""
+            ro = " (read only)" if p.read_only and label == "parameter" else ""
             rng = p.range_text().replace("|", "\\|")
             default = f"`{p.default_value!r}`" if p.default_value is not None else p.default_repr()
             lines.append(f"| `{p.name}` | {p.type} | {default} | {rng} | {text}{ro} |")

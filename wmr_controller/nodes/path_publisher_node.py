@@ -38,7 +38,7 @@ from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_msgs import path_msg
-from wmr_controller.nodes.ros_params import DeclaredParameters
+from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.runtime.follow_path import UNKNOWN
 from wmr_controller.runtime.path import ReferencePublisher
@@ -55,7 +55,7 @@ class PathPublisherNode(Node):
     spec = staticmethod(path_spec)
 
     def __init__(self, **kwargs):
-        super().__init__("path_publisher", **kwargs)
+        super().__init__("path_publisher", **declaring(kwargs))
         self.params = DeclaredParameters(self, path_spec())
         v = self.params.values
         self.cg_offset = v["robot.cg_offset"]

@@ -5,6 +5,11 @@ range (as ``additional_constraints``) and read-only flag, the check of the initi
 (parameter file, ``-p``) and of every later ``ros2 param set``. Doubles are declared with
 dynamic typing so that an integer literal (``-p rate:=5``) is accepted; the spec's own check
 then refuses anything that is not a number (a bool, a string) and turns the value into a float.
+
+A node built with ``declaring(kwargs)`` (rclpy declares every override it was given) also
+sees the names it does not have (``-p gains.x.kp:=50.0``, a typo of ``gains.x.p``): one
+warning naming each with the nearest valid name, or, with ``strict`` set, an error; rclpy
+would otherwise drop them without a word.
 """
 
 from __future__ import annotations
@@ -15,7 +20,16 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.params import NodeSpec, ParamSpec
+from wmr_controller.common.params import STRICT, NodeSpec, ParamSpec
+
+RCLPY_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
+
+
+def declaring(kwargs: dict) -> dict:
+    """A node's keyword arguments with rclpy's declaration of every parameter override on, so
+    that DeclaredParameters can name the overrides the spec does not have."""
+    return {"automatically_declare_parameters_from_overrides": True, **kwargs}
+
 
 # the type an empty-list default is declared with (rclpy would guess a byte array)
 EMPTY_ARRAY_TYPES = {
@@ -47,6 +61,7 @@ class DeclaredParameters:
 
     def __init__(self, node, spec: NodeSpec):
         self.spec = spec
+        self._check_overrides(node)
         raw = {}
         for p in spec.params:
             if node.has_parameter(p.name):  # rclpy's own (use_sim_time): documented, not ours
@@ -63,6 +78,20 @@ class DeclaredParameters:
         self._listeners: list[Callable[[set[str]], None]] = []
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._after_set)
+
+    def _check_overrides(self, node) -> None:
+        """The overrides rclpy declared (``declaring``): one warning naming those the spec does
+        not have (an error with ``strict``), each undeclared; the spec's are undeclared too, to
+        be declared again below with their descriptor (and their override's value)."""
+        given = set(node.list_parameters([], 0).names) - set(RCLPY_OWN)
+        if not given:
+            return
+        strict = STRICT.name in given and node.get_parameter(STRICT.name).value is True
+        try:
+            self.spec.check_unknown(given, node.get_logger().warning, strict)
+        finally:
+            for name in given:
+                node.undeclare_parameter(name)
 
     def on_change(self, callback: Callable[[set[str]], None]) -> None:
         """Call ``callback(names)`` after each accepted change of the spec's parameters."""

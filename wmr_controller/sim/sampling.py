@@ -42,6 +42,20 @@ def steps_per_sample(control_period: float, integration_step: float) -> int:
     return ratio
 
 
+def sample_grid_rule(period: str, step: str = "integration_step"):
+    """A NodeSpec rule: parameter ``period`` is whole steps of parameter ``step`` (the
+    offline loop's rule, ``steps_per_sample``, for a node that holds both)."""
+
+    def rule(values: dict) -> str | None:
+        try:
+            steps_per_sample(values[period], values[step])
+        except ConfigError as exc:
+            return str(exc)
+        return None
+
+    return rule
+
+
 def step_times(count: int, step: float) -> np.ndarray:
     """The instants k step, k = 0..count-1, as the nodes compute them: integer nanoseconds
     over 1e9 (k * step in floating point can differ in the last bit, and a lockstep run must
