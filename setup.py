@@ -27,6 +27,9 @@ except ModuleNotFoundError as _exc:
     else:
         _what = "source " + shlex.quote(_env)
     sys.exit(f"{name}: the environment is not set ({{_exc}}): first run: {{_what}}")
+except KeyboardInterrupt:  # a Ctrl-C while it imported: one line, as the tool's own
+    sys.stderr.write("\\n{name}: interrupted (Ctrl-C) while starting\\n")
+    sys.exit(130)
 gc.enable()
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ import argparse
 import functools
 import os
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -174,8 +175,10 @@ def check_writable_folder(folder: Path, what: str = "--output") -> None:
         existing = existing.parent
     if not existing.is_dir():
         raise ConfigError(f"{what}: {existing} is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise ConfigError(f"{what}: {existing} is not writable")
+    try:  # what the write will do (root passes every access() check, not every mkdir)
+        os.rmdir(tempfile.mkdtemp(prefix=".wmr_write_check.", dir=existing))
+    except OSError as exc:
+        raise ConfigError(f"{what}: {existing} is not writable ({exc.strerror})") from None
 
 
 # ---- options from a spec -------------------------------------------------------------------

@@ -67,9 +67,10 @@ from wmr_controller.tuning.variations import QUANTITIES
 
 def progress_bar(gen, total, evaluations, best):
     done = round(20 * gen / total)
+    cost = f"best cost {best:.5g}" if gen else "first generation running"
     sys.stderr.write(
         f"\rtune [{'#' * done}{'.' * (20 - done)}] generation {gen}/{total}  "
-        f"evaluations {evaluations}  best cost {best:.5g} " + ("\n" if gen == total else "")
+        f"evaluations {evaluations}  {cost} " + ("\n" if gen == total else "")
     )
     sys.stderr.flush()
 

@@ -17,16 +17,21 @@ on another worker (up to Dask's ``distributed.scheduler.allowed-failures`` times
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
+import multiprocessing.forkserver
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from wmr_controller.common.errors import ConfigError
 
 CONNECT_TIMEOUT_S = 20.0
+FORK_METHOD = "distributed.worker.multiprocessing-method"
 
 
 def scheduler_address(path) -> str | None:
@@ -65,6 +70,39 @@ class ProgressBar:
         self.stream.flush()
 
 
+def start_workers_deaf_to_ctrl_c() -> None:
+    """Local workers are forked from multiprocessing's fork server, started here with SIGINT
+    ignored, so that every worker inherits that from its first instruction on: a Ctrl-C at
+    the terminal (SIGINT to the whole process group) reaches only this process, which stops
+    the cluster itself, and no worker prints KeyboardInterrupt tracebacks. (Python keeps a
+    SIGINT it starts with ignored, the fork server passes its own on, asyncio then installs
+    no handler.)"""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def ctrl_c_deferred():
+    """A Ctrl-C while the local cluster starts, raised once it has started, so that it is
+    closed whole (half built, Dask's own exit handlers fail on it with tracebacks)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
 class Engine:
     """Runs chunks in process, on a local cluster, or on a cluster at an address."""
 
@@ -95,7 +133,8 @@ class Engine:
     def start(self) -> None:
         if self.in_process or self.client is not None:
             return
-        from distributed import Client, LocalCluster  # noqa: PLC0415 - only when clustered
+        import dask  # noqa: PLC0415 - only when clustered
+        from distributed import Client, LocalCluster  # noqa: PLC0415
 
         logging.getLogger("distributed").setLevel(logging.ERROR)  # worker loss is handled
         if self.scheduler:
@@ -113,15 +152,21 @@ class Engine:
                 raise ConfigError(f"--scheduler: cannot connect to {target}: {reason}") from None
             return
         try:
-            self.cluster = LocalCluster(  # on loopback only, no dashboard
-                n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=None, silence_logs=logging.ERROR,
-                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-            )  # fmt: skip
+            start_workers_deaf_to_ctrl_c()
+            with ctrl_c_deferred(), dask.config.set({FORK_METHOD: "forkserver"}):
+                self.cluster = LocalCluster(  # on loopback only, no dashboard
+                    n_workers=self.workers, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                    scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                )  # fmt: skip
+            self.client = Client(self.cluster, set_as_default=False)
         except (RuntimeError, OSError, TimeoutError) as exc:
+            self.close()
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ConfigError(f"engine: cannot start a local cluster: {reason}") from None
-        self.client = Client(self.cluster, set_as_default=False)
+        except KeyboardInterrupt:  # a Ctrl-C during the start: the workers go too
+            self.close()
+            raise
 
     def close(self) -> None:
         if self.client is not None:

@@ -180,6 +180,8 @@ def cross_entropy_search(problem, bounds, candidates, generations, rng, elite=0.
     n_elite = max(2, round(elite * candidates))
     mean, std = 0.5 * (lo + hi), 0.5 * (hi - lo)
     best_z, best_cost, history = None, math.inf, []
+    if progress:  # the first generation can take a while: say it started
+        progress(0, generations, problem.evaluations, best_cost)
     for g in range(generations):
         if g == 0:
             z = rng.uniform(lo, hi, (candidates, len(lo)))
