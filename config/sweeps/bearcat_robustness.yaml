@@ -4,7 +4,7 @@
 # relative quantities: nominal x (1 + u); offsets: nominal + u; the others are u itself.
 count: 2000
 seed: 0
-integration_step: 0.005   # s; latency and jitter are whole steps of it
+integration_step: 0.005   # s, coarser than the scenarios' own 1 ms (the default) for speed; latency and jitter are whole steps of it
 chunk_size: 500           # variations per batched simulation (the unit of work)
 worst_cases: 3
 rank_by: max_position

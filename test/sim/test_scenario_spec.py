@@ -11,6 +11,7 @@ import pytest
 
 from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.params import flatten, unflatten
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.laws.base import GAIN_TERMS
 from wmr_controller.laws.parameters import axis_gains, law_of_section, section_of_law
@@ -35,14 +36,7 @@ GOOD = {
 
 def good(**changes):
     """GOOD with keys set (``controller__gains__x__kp`` is ``controller.gains.x.kp``)."""
-    data = copy.deepcopy(GOOD)
-    for path, value in changes.items():
-        *parents, leaf = path.split("__")
-        node = data
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    return data
+    return unflatten({**flatten(GOOD), **{k.replace("__", "."): v for k, v in changes.items()}})
 
 
 def test_the_keys_that_mean_a_node_parameter_are_that_parameter():

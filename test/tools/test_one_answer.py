@@ -3,7 +3,6 @@ with the same line by experiment, tune, sweep, scenario_params (what
 scripts/run_closed_loop.sh runs first, tried through the script too) and by the nodes that
 take it as a parameter; and a value one of them accepts, each accepts."""
 
-import copy
 import os
 import subprocess
 from pathlib import Path
@@ -13,6 +12,7 @@ import yaml
 from conftest import fresh_domain_id
 
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.params import flatten, unflatten
 from wmr_controller.laws.parameters import axis_gains
 from wmr_controller.tools import experiment, scenario_params, sweep, tune
 
@@ -81,13 +81,7 @@ CASES = {
 
 
 def scenario_file(folder: Path, changes: dict) -> Path:
-    data = copy.deepcopy(GOOD)
-    for dotted, value in changes.items():
-        *parents, leaf = dotted.split(".")
-        node = data
-        for part in parents:
-            node = node[part]
-        node[leaf] = value
+    data = unflatten({**flatten(GOOD), **changes})
     path = folder / "scenario.yaml"
     path.write_text(yaml.safe_dump(data))
     return path

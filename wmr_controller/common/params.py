@@ -69,6 +69,12 @@ class ParamSpec:
         """The same parameter under another name (``controller.`` + name, ``--`` + name)."""
         return replace(self, name=name)
 
+    def unset(self, default_text: str, **changes) -> ParamSpec:
+        """The same parameter without a default (None): its range, and ``default_text`` for
+        what leaving it out means ("the scenario's"): an override of another input's value."""
+        return replace(self, default_value=None, required=False, default_text=default_text,
+                       **changes)  # fmt: skip
+
     def default_repr(self) -> str:
         """The default as the docs and --help show it."""
         if self.required:
@@ -363,105 +369,46 @@ class NodeSpec:
 
 
 # ---- building specs --------------------------------------------------------------------------
+# ``options`` of every builder: read_only, required (no default), default_text (what an unset
+# default means)
 def double(
-    name,
-    default,
-    description,
-    unit="",
-    minimum=None,
-    maximum=None,
-    *,
-    gt=None,
-    lt=None,
-    read_only=False,
-    required=False,
-    default_text="",
+    name, default, description, unit="", minimum=None, maximum=None, *, gt=None, lt=None, **options
 ) -> ParamSpec:
     """A ``double`` ParamSpec: ``minimum``/``maximum`` inclusive, ``gt``/``lt`` exclusive;
     ``default`` None: required, or unset (``default_text`` says what that means)."""
-    return ParamSpec(
-        name,
-        "double",
-        None if default is None else float(default),
-        description,
-        unit,
-        read_only,
-        _numeric_validation(minimum, maximum, gt, lt),
-        required,
-        default_text,
-    )
+    value = None if default is None else float(default)
+    validation = _numeric_validation(minimum, maximum, gt, lt)
+    return ParamSpec(name, "double", value, description, unit, validation=validation, **options)
 
 
 def doubles(
-    name,
-    default,
-    description,
-    unit="",
-    size=None,
-    minimum=None,
-    maximum=None,
-    *,
-    gt=None,
-    read_only=False,
-    required=False,
-    default_text="",
-) -> ParamSpec:
+    name, default, description, unit="", size=None, minimum=None, maximum=None, *, gt=None,
+    **options,
+) -> ParamSpec:  # fmt: skip
     """A ``double_array`` ParamSpec of ``size`` values (any number if None), each in range."""
     validation = _numeric_validation(minimum, maximum, gt, None)
     if size is not None:
         validation["fixed_size<>"] = [size]
     value = None if default is None else [float(v) for v in default]
-    return ParamSpec(
-        name, "double_array", value, description, unit, read_only, validation, required,
-        default_text,
-    )  # fmt: skip
+    return ParamSpec(name, "double_array", value, description, unit, validation=validation,
+                     **options)  # fmt: skip
 
 
 def integer_param(
-    name,
-    default,
-    description,
-    unit="",
-    minimum=None,
-    maximum=None,
-    read_only=False,
-    *,
-    required=False,
-    default_text="",
+    name, default, description, unit="", minimum=None, maximum=None, read_only=False, **options
 ) -> ParamSpec:
-    return ParamSpec(
-        name,
-        "int",
-        None if default is None else int(default),
-        description,
-        unit,
-        read_only,
-        _numeric_validation(minimum, maximum, None, None),
-        required,
-        default_text,
-    )
+    value = None if default is None else int(default)
+    validation = _numeric_validation(minimum, maximum, None, None)
+    return ParamSpec(name, "int", value, description, unit, read_only, validation, **options)
 
 
-def choice(
-    name, default, choices, description, read_only=False, *, required=False, default_text=""
-) -> ParamSpec:
-    return ParamSpec(
-        name,
-        "string",
-        default,
-        description,
-        "",
-        read_only,
-        {"one_of<>": [list(choices)]},
-        required,
-        default_text,
-    )
+def choice(name, default, choices, description, read_only=False, **options) -> ParamSpec:
+    validation = {"one_of<>": [list(choices)]}
+    return ParamSpec(name, "string", default, description, "", read_only, validation, **options)
 
 
-def string(name, default, description, read_only=False, *, required=False, default_text=""):
-    return ParamSpec(
-        name, "string", default, description, "", read_only, {}, required, default_text
-    )
+def string(name, default, description, read_only=False, **options) -> ParamSpec:
+    return ParamSpec(name, "string", default, description, "", read_only, **options)
 
 
 def boolean(name, default, description, read_only=False) -> ParamSpec:

@@ -6,7 +6,6 @@ ros2 run wmr_controller experiment paper/pd_digital_case1.yaml --output runs/cas
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -27,9 +26,7 @@ from wmr_controller.tools.cli import (
 from wmr_controller.tools.plots import write_plots
 from wmr_controller.tools.report import metrics_table, write_metrics_json
 
-DURATION_OPTION = dataclasses.replace(
-    DURATION, required=False, default_text="the scenario's duration"
-).named("--duration")
+DURATION_OPTION = DURATION.unset("the scenario's duration").named("--duration")
 
 
 def build_parser() -> Parser:

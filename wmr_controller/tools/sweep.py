@@ -13,7 +13,6 @@ result in DIR is replaced only with --force (docs/tuning.md).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import shutil
@@ -57,15 +56,8 @@ OVERRIDES = ("count", "seed", "chunk_size", "worst_cases", "integration_step")
 def options_spec() -> NodeSpec:
     """sweep's options: overrides of the distribution file's keys (the same ParamSpecs), and
     its own switches."""
-    file_keys = [
-        dataclasses.replace(
-            SWEEP_KEYS[n], default_value=None, required=False, default_text=FROM_FILE
-        )  # fmt: skip
-        for n in OVERRIDES
-    ]
-    file_keys[-1] = dataclasses.replace(
-        file_keys[-1], default_text=f"{FROM_FILE}, else each scenario's own integration_step"
-    )
+    file_keys = [SWEEP_KEYS[n].unset(FROM_FILE) for n in OVERRIDES]
+    file_keys[-1] = file_keys[-1].unset(f"{FROM_FILE}, else each scenario's own integration_step")
     own = (
         boolean("no_plots", False, "Write no PNG files"),
         boolean("quiet", False, "No progress bar"),

@@ -13,7 +13,6 @@ one batched closed-loop simulation of candidates x plant variations (batch_simul
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import math
 import os
@@ -47,7 +46,7 @@ from wmr_controller.tools.cli import (
     spec_options,
     warner,
 )
-from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, TERMS, CostSpec
+from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, ERROR_BOUND, TERMS, CostSpec
 from wmr_controller.tuning.engine import add_engine_options, engine_from_args
 from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
     GAIN_BOUNDS,
@@ -237,10 +236,8 @@ def options_spec() -> NodeSpec:
             "Law to tune (one with a batch form)",
             default_text="the scenario's controller.type",
         ),  # fmt: skip
-        dataclasses.replace(
-            INTEGRATION_STEP,
-            default_value=None,
-            default_text=OWN_STEP,
+        INTEGRATION_STEP.unset(
+            OWN_STEP,
             description="RK4 step of the plant, dividing T (a coarser one is faster, docs/"
             "tuning.md)",
         ),
@@ -261,14 +258,7 @@ def options_spec() -> NodeSpec:
             maximum=1.0,
             default_text="the mean",
         ),  # fmt: skip
-        double(
-            "error_bound",
-            None,
-            "A run fails when its error leaves this bound",
-            "m and rad",
-            gt=0.0,
-            default_text="automatic",
-        ),  # fmt: skip
+        ERROR_BOUND,
         double("position_scale", 0.01, "Position error that scores 1", "m", gt=0.0),
         double("heading_scale", 0.01, "Heading error that scores 1", "rad", gt=0.0),
         *(

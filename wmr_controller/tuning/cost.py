@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wmr_controller.common.params import double
 from wmr_controller.sim.batch import BatchRun
 from wmr_controller.sim.sampling import step_times
 
@@ -21,6 +22,13 @@ DEFAULT_WEIGHTS = {
     "saturation": 1.0,
     "failure": 1e6,
 }
+
+
+# tune's --error-bound and a sweep file's error_bound: when a run fails
+ERROR_BOUND = double(
+    "error_bound", None, "A run fails when its error leaves this bound", "m and rad", gt=0.0,
+    default_text="automatic (automatic_bound)",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,6 @@ from wmr_controller.common.params import (
     NodeSpec,
     ParamSpec,
     choice,
-    double,
     flatten,
     integer_param,
     unknown_text,
@@ -27,6 +26,7 @@ from wmr_controller.common.params import (
 from wmr_controller.common.yaml_io import load_yaml
 from wmr_controller.model.integrator import INTEGRATION_STEP
 from wmr_controller.sim.loop_effects import MAX_SEED
+from wmr_controller.tuning.cost import ERROR_BOUND
 from wmr_controller.tuning.variations import DISTRIBUTION_KEYS, QUANTITIES, parse_distribution
 
 RANK_METRICS = ("max_position",) + tuple(f"{m}_{a}" for m in ("max_abs", "rms") for a in AXES)
@@ -39,16 +39,9 @@ FILE_KEYS = (
     ParamSpec(
         "scenarios", "string_array", [], "Scenario files, when none are given on the command line"
     ),
-    dataclasses.replace(INTEGRATION_STEP, default_value=None, default_text=OWN_STEP),
+    INTEGRATION_STEP.unset(OWN_STEP),
     integer_param("chunk_size", 1024, "Variations per batched simulation, the unit of work", "", 1),
-    double(
-        "error_bound",
-        None,
-        "A run fails when its error leaves this bound",
-        "m and rad",
-        gt=0.0,
-        default_text="automatic, as tune",
-    ),
+    ERROR_BOUND,
     integer_param(
         "worst_cases", 3, "How many worst variations per scenario are written back", "", 0
     ),  # fmt: skip
