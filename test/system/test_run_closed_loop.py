@@ -192,7 +192,6 @@ def test_bad_options_leave_the_previous_run_intact(tmp_path):
         (["--scenario", "no_such_scenario.yaml"], "no_such_scenario"),
         (["--clock", "warp"], "--clock"),
         (["--params-file", str(params)], "gains.x.p"),
-        (["--params-file", str(unknown)], "teleop"),
         (["--params-file", str(tmp_path / "missing.yaml")], "missing.yaml"),
         (["--bogus"], "unknown option"),
         ([], "not empty"),  # the previous run, without --force
@@ -203,6 +202,14 @@ def test_bad_options_leave_the_previous_run_intact(tmp_path):
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and words in lines[0], (args, proc.stderr)
         assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before, args
+    # a node no run has, in a params file: one warning naming it (the run would go on), and
+    # here the previous run's refusal
+    proc = run_script(run, "--params-file", str(unknown), timeout=60)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 2, proc.stderr
+    assert lines[0].startswith("scenario_params: warning: ") and "teleop: unknown node" in lines[0]
+    assert "not empty" in lines[1]
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
     again = run_script(run, "--duration", "1", "--no-record", "--force")
     assert again.returncode == 0, again.stdout + again.stderr
 
