@@ -108,7 +108,7 @@ def robot_file(**values) -> str:
 
 
 SCENARIOS = {  # name: (text | bytes | (size, head) for a sparse file, words of the error line)
-    "syntax": (GOOD_SCENARIO.replace("kp: 2.0", "kp: [2.0"), ["not valid YAML", "line"]),
+    "syntax": (GOOD_SCENARIO.replace("x: {p: 2.0", "x: {p: [2.0"), ["not valid YAML", "line"]),
     "truncated": (GOOD_SCENARIO[: len(GOOD_SCENARIO) // 2], ["scenario"]),
     "binary": (bytes(range(256)) * 64, ["not a UTF-8 text file"]),
     "empty": ("", ["expected a mapping"]),
@@ -124,8 +124,9 @@ SCENARIOS = {  # name: (text | bytes | (size, head) for a sparse file, words of 
     "deep nesting": ("a: " + "[" * 100_000 + "]" * 100_000 + "\n", ["refused", "deep"]),
     "over 1 MiB": ("#" + " " * (2 << 20) + "\n" + GOOD_SCENARIO, ["refused", "larger than"]),
     "sparse 3 GiB": ((3 * GIB, GOOD_SCENARIO.encode()), ["refused", "larger than"]),
-    "duration 1e9 s": (scenario_with(duration="1.0e+9"), ["duration", "steps"]),
-    "step 1e-300 s": (scenario_with(integration_step="1.0e-300"), ["steps"]),
+    "duration 1e9 s": (scenario_with(duration="1.0e+9"), ["duration", "<= 1e+07"]),
+    "step 1e-300 s": (scenario_with(integration_step="1.0e-300"), ["integration_step", ">= 1e-06"]),
+    "duration twice": (GOOD_SCENARIO + "duration: 5.0\n", ["duplicate key 'duration'", "line"]),
     "duration inf": (scenario_with(duration=".inf"), ["duration", "finite"]),
     "duration text": (scenario_with(duration="ten"), ["duration", "number"]),
     "robot bomb": (scenario_with(robot="bomb_robot.yaml"), ["robot", "refused"]),

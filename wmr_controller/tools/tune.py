@@ -1,7 +1,9 @@
 """``tune``: search per-axis gains for a scenario, robust over plant variations (docs/tuning.md).
 
-    tune paper/pd_digital_case1.yaml --output config/tuned/pd_digital_case1.yaml --seed 0
-    tune --report --output docs/tuning.md        # every config/paper/*.yaml: paper vs tuned
+    tune paper/pd_digital_case1.yaml --output runs/tuned/pd_digital_case1.yaml --seed 0
+    tune --report --output docs/tuning.md --force  # every config/paper/*.yaml: paper vs tuned
+
+Its options are a NodeSpec (``options_spec``): their help and their checks come from it.
 
 The paper ends by asking for "a good method for calculating the best values for the controller
 parameters"; this is one: a cross-entropy search over log-gains, each generation evaluated in
@@ -13,7 +15,9 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,33 +25,51 @@ import yaml
 
 from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.params import NodeSpec, boolean, choice, double, doubles, integer_param
 from wmr_controller.common.paths import CONFIG_DIR
+from wmr_controller.laws.base import GAIN_TERMS
 from wmr_controller.laws.paper_batch import batch_form
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.integrator import INTEGRATION_STEP
 from wmr_controller.sim.closed_loop import check_size, simulate
+from wmr_controller.sim.loop_effects import MAX_SEED
+from wmr_controller.sim.sampling import steps_per_sample
 from wmr_controller.sim.scenario import load_scenario
-from wmr_controller.tools.cli import SCENARIO_HELP, Parser, option
-from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, TERMS, CostSpec
+from wmr_controller.tools.cli import (
+    SCENARIO_HELP,
+    Parser,
+    check_new_output,
+    checked_options,
+    guarded,
+    option,
+    spec_options,
+    warner,
+)
+from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, ERROR_BOUND, TERMS, CostSpec
 from wmr_controller.tuning.engine import add_engine_options, engine_from_args
 from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
-    DEFAULT_SAMPLE_PERIOD,
     GAIN_BOUNDS,
     MAX_TUNE_STEPS,
+    TUNE_NOISE,
+    TUNE_VARIATIONS,
     Problem,
     SearchResult,
     VariationSpec,
     cross_entropy_search,
     draw_variations,
+    tune_vary,
     tuned_parameters,
 )
+from wmr_controller.tuning.variations import QUANTITIES
 
 
 def progress_bar(gen, total, evaluations, best):
     done = round(20 * gen / total)
+    cost = f"best cost {best:.5g}" if gen else "first generation running"
     sys.stderr.write(
         f"\rtune [{'#' * done}{'.' * (20 - done)}] generation {gen}/{total}  "
-        f"evaluations {evaluations}  best cost {best:.5g} " + ("\n" if gen == total else "")
+        f"evaluations {evaluations}  {cost} " + ("\n" if gen == total else "")
     )
     sys.stderr.flush()
 
@@ -69,9 +91,21 @@ def write_tuned(path, problem, result, source, seed, search, own_cost) -> None:
     ]
     text = "\n".join(lines) + "\n"
     text += yaml.safe_dump(tuned_parameters(problem, result.gains), sort_keys=False)
-    path = Path(path)
+    write_replacing(Path(path), text)
+
+
+def write_replacing(path: Path, text: str) -> None:
+    """``text`` into ``path`` whole or not at all: a file beside it, then renamed over it (an
+    interrupted or failed write leaves ``path`` as it was and nothing beside it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as stream:
+            stream.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 # ---- paper gains vs tuned gains (docs/tuning.md) -------------------------------------------
@@ -120,23 +154,26 @@ def run_report(args, engine=None) -> str:
     """Tune every config/paper/*.yaml (files to config/tuned/), return the Markdown block."""
     summaries, axis_rows, skipped, searched = [], [], [], {}
     for path in sorted((CONFIG_DIR / "paper").glob("*.yaml")):
-        kind = args.law or load_scenario(path).controller.get("type")
+        scenario = load_scenario(path, warner("tune"), args.strict)
+        kind = args.law or scenario.controller.get("type")
         if batch_form(kind) is None:
             skipped.append(f"{path.name} ({kind}: no batch form)")
             continue
         if not args.quiet:
-            print(f"tune: {path.name}", file=sys.stderr)
+            print(f"tune: {path.name}: {step_text(args, scenario)}", file=sys.stderr)
         problem, result, own = tune_scenario(
-            path, CONFIG_DIR / "tuned" / path.name, args, f"paper/{path.name}", searched, engine
-        )
+            scenario, f"paper/{path.name}", CONFIG_DIR / "tuned" / path.name, args, searched,
+            engine,
+        )  # fmt: skip
         summary, rows = report_rows(problem, result.gains, own, result.cost)
         summaries.append(summary)
         axis_rows += rows
     lines = [
         REPORT_BEGIN,
-        f"Generated by `tune --report --output docs/tuning.md` (seed {args.seed}, "
-        f"{args.generations} generations x {args.candidates} candidates, {args.variations} "
-        "variations; the tuned files are in config/tuned/).",
+        f"Generated by `tune --report --output docs/tuning.md --force{step_option(args)}` "
+        f"(seed {args.seed}, {args.generations} generations x {args.candidates} candidates, "
+        f"{args.variations} variations, {step_text(args)}; the tuned files are in "
+        "config/tuned/).",
         "",
         "| scenario | law | gains x/y/theta | cost, paper gains | cost, tuned |",
         "|---|---|---|---|---|",
@@ -161,20 +198,139 @@ def splice_report(path: Path, block: str) -> None:
         text = before + block + rest.split(REPORT_END, 1)[1].lstrip("\n")
     else:
         text += ("\n" if text else "") + block
-    path.write_text(text)
+    write_replacing(path, text)
 
 
 # ---- command line --------------------------------------------------------------------------
+OWN_STEP = "the scenario's integration_step"
+RELATIVE = "relative +- range (x (1 + u), u uniform)"
+VARIED = {  # tune's +- ranges: (quantity, unit, what, upper limit)
+    "mass": ("", RELATIVE, 1.0),
+    "inertia_z": ("", RELATIVE, 1.0),
+    "cg_offset": ("m", "+- range added (uniform)", None),
+    "wheel_viscous_friction": ("", RELATIVE, 1.0),
+}
+
+
+def _gain_order(values: dict) -> str | None:
+    for name in GAIN_BOUNDS:
+        lo, hi = values[f"{name}_range"]
+        if not lo < hi:
+            return f"--{name}-range: expected LO < HI, got {[lo, hi]}"
+    return None
+
+
+def options_spec() -> NodeSpec:
+    """tune's options as ParamSpecs: their --help text, defaults and checks."""
+    params = [
+        integer_param("seed", 0, "Fixes the variations and the search", "", 0, MAX_SEED),
+        integer_param("candidates", 512, "Candidates per generation", "", 4),
+        integer_param("generations", 20, "Search generations", "", 1),
+        integer_param(
+            "variations", 8, "Plants each candidate is scored on, the first nominal", "", 1
+        ),  # fmt: skip
+        choice(
+            "law",
+            None,
+            tuple(LAW_TYPES),
+            "Law to tune (one with a batch form)",
+            default_text="the scenario's controller.type",
+        ),  # fmt: skip
+        INTEGRATION_STEP.unset(
+            OWN_STEP,
+            description="RK4 step of the plant, dividing T (a coarser one is faster, docs/"
+            "tuning.md)",
+        ),
+        double(
+            "elite_fraction",
+            0.1,
+            "Share of each generation the next one is drawn around",
+            "",
+            gt=0.0,
+            lt=1.0,
+        ),  # fmt: skip
+        double(
+            "quantile",
+            None,
+            "Cost = this quantile over variations",
+            "",
+            gt=0.0,
+            maximum=1.0,
+            default_text="the mean",
+        ),  # fmt: skip
+        ERROR_BOUND,
+        double("position_scale", 0.01, "Position error that scores 1", "m", gt=0.0),
+        double("heading_scale", 0.01, "Heading error that scores 1", "rad", gt=0.0),
+        *(
+            double(f"w_{t}", DEFAULT_WEIGHTS[t], f"Weight of the cost term {t}", "", 0.0)
+            for t in TERMS
+        ),  # fmt: skip
+        *(
+            doubles(
+                f"{k}_range",
+                GAIN_BOUNDS[k],
+                f"Search bounds of {k} (gains.<axis>.{GAIN_TERMS[k][0]}), LO < HI",
+                GAIN_TERMS[k][1],
+                2,
+                gt=0.0,
+            )
+            for k in GAIN_BOUNDS
+        ),  # fmt: skip
+        *(
+            double(
+                f"{n}_range", TUNE_VARIATIONS[n], f"Variations of {n}: {what}", unit, 0.0, lt=limit
+            )
+            for n, (unit, what, limit) in VARIED.items()
+        ),  # fmt: skip
+        doubles(
+            "disturbance",
+            [TUNE_VARIATIONS[f"disturbance_{a}"] for a in ("fx", "fy", "mz")],
+            "+- range of the constant disturbance added (uniform)",
+            "N, N, N m",
+            3,
+            0.0,
+        ),
+        doubles(
+            "noise",
+            list(TUNE_NOISE.values()),
+            "Standard deviations of the measurement noise",
+            "m, rad, m/s, rad/s",
+            4,
+            0.0,
+        ),  # fmt: skip
+        integer_param(
+            "chunk_candidates",
+            256,
+            "Candidates per chunk on the engine (0: one batch per generation, in this process)",
+            "",
+            0,
+        ),  # fmt: skip
+        boolean("quiet", False, "No progress bar"),
+        boolean("force", False, "Replace an existing --output"),
+    ]
+    return NodeSpec("tune", "tune's options", tuple(params), rules=(_gain_order,),
+                    what="option of tune")  # fmt: skip
+
+
+METAVARS = {
+    "integration_step": "S", "law": "LAW", "disturbance": ("FX", "FY", "MZ"),
+    "noise": ("POS", "HEAD", "VEL", "RATE"), **{f"{k}_range": ("LO", "HI") for k in GAIN_BOUNDS},
+}  # fmt: skip
+
+
 def build_parser() -> Parser:
     p = Parser(
         "tune",
         "Search the per-axis gains of a scenario's computed-torque law (cross-entropy over "
         "log-gains), each candidate scored on the same plant variations (the first the "
-        "nominal plant), and write a ct_controller parameter file (docs/tuning.md).",
+        "nominal plant), and write a ct_controller parameter file (docs/tuning.md). The plant "
+        "is integrated at the scenario's own integration_step unless --integration-step says "
+        "otherwise; the step used is printed.",
         examples=(
-            "tune paper/pd_digital_case1.yaml --output config/tuned/mine.yaml --seed 1",
-            "tune pd_digital_case1 --output tuned.yaml --generations 5 --candidates 64 --quiet",
-            "tune --report --output docs/tuning.md",
+            "tune paper/pd_digital_case1.yaml --output runs/tuned/mine.yaml --seed 1",
+            "tune pd_digital_case1 --output runs/tuned.yaml --generations 5 --candidates 64 "
+            "--quiet",
+            "tune --report --output docs/tuning.md --force",
         ),
     )
     p.add_argument("scenario", nargs="?", help=SCENARIO_HELP + " (not with --report)")
@@ -182,116 +338,54 @@ def build_parser() -> Parser:
            help="the tuned parameter file (with --report: the Markdown file, else stdout); "
            "required without --report")  # fmt: skip
     option(p, "--report", action="store_true",
-           help="tune every config/paper/*.yaml into config/tuned/: paper vs tuned "
-           "table")  # fmt: skip
-    option(p, "--seed", type=int, default=0, range=">= 0", help="fixes the variations and search")
-    option(p, "--candidates", type=int, default=512, range=">= 4", help="per generation")
-    option(p, "--generations", type=int, default=20, range=">= 1", help="search generations")
-    option(p, "--variations", type=int, default=8, range=">= 1",
-           help="plants each candidate is scored on, the first nominal")  # fmt: skip
-    option(p, "--law", choices=LAW_TYPES, metavar="LAW", range=", ".join(LAW_TYPES),
-           default_text="the scenario's controller.type",
-           help="law to tune (one with a batch form)")  # fmt: skip
-    option(p, "--integration-step", type=float, default=0.01, metavar="S", unit="s",
-           range="> 0, dividing T", help="plant RK4 step")  # fmt: skip
-    option(p, "--elite-fraction", type=float, default=0.1, range="in (0, 1)",
-           help="share of each generation the next one is drawn around")  # fmt: skip
-    option(p, "--quantile", type=float, range="in (0, 1]", default_text="the mean",
-           help="cost = this quantile over variations")  # fmt: skip
-    option(p, "--error-bound", type=float, unit="m and rad", range="> 0",
-           default_text="automatic",
-           help="a run fails when its error leaves this bound")  # fmt: skip
-    option(p, "--position-scale", type=float, default=0.01, unit="m", range="> 0",
-           help="position error that scores 1")  # fmt: skip
-    option(p, "--heading-scale", type=float, default=0.01, unit="rad", range="> 0",
-           help="heading error that scores 1")  # fmt: skip
-    for term in TERMS:
-        option(p, f"--w-{term.replace('_', '-')}", type=float, default=DEFAULT_WEIGHTS[term],
-               range=">= 0", help=f"weight of the cost term {term}")  # fmt: skip
-    units = {"kp": "1/s^2", "kv": "1/s", "ki": "1/s^3"}
-    for name, bounds in GAIN_BOUNDS.items():
-        option(p, f"--{name}-range", type=float, nargs=2, default=bounds, metavar=("LO", "HI"),
-               unit=units[name], range="0 < LO < HI", help=f"search bounds of {name}")  # fmt: skip
-    v = VariationSpec()
-    relative = "relative +- range (x (1 + u), u uniform)"
-    for name, unit, what in (
-        ("mass", "", relative),
-        ("inertia_z", "", relative),
-        ("cg_offset", "m", "+- range added (uniform)"),
-        ("wheel_viscous_friction", "", relative),
-    ):
-        option(p, f"--{name.replace('_', '-')}-range", type=float, default=getattr(v, name),
-               unit=unit, range=">= 0" if unit else "in [0, 1)",
-               help=f"variations of {name}: {what}")  # fmt: skip
-    option(p, "--disturbance", type=float, nargs=3, default=v.disturbance,
-           metavar=("FX", "FY", "MZ"), unit="N, N, N m", range=">= 0",
-           help="+- range of the constant disturbance added (uniform)")  # fmt: skip
-    option(p, "--noise", type=float, nargs=4, default=v.noise,
-           metavar=("POS", "HEAD", "VEL", "RATE"), unit="m, rad, m/s, rad/s", range=">= 0",
-           help="standard deviations of the measurement noise")  # fmt: skip
-    option(p, "--quiet", action="store_true", help="no progress bar")
-    option(p, "--chunk-candidates", type=int, default=256, range=">= 0",
-           help="candidates per chunk on the engine (0: one batch per generation, "
-           "in this process)")  # fmt: skip
+           help="tune every config/paper/*.yaml into config/tuned/ (with --force): paper vs "
+           "tuned table")  # fmt: skip
+    spec_options(p, options_spec(), METAVARS)
     add_engine_options(p)
     return p
 
 
-def check_args(a) -> None:
-    checks = [
-        ("seed", a.seed >= 0, ">= 0"),
-        ("chunk-candidates", a.chunk_candidates >= 0, ">= 0"),
-        ("candidates", a.candidates >= 4, ">= 4"),
-        ("generations", a.generations >= 1, ">= 1"),
-        ("variations", a.variations >= 1, ">= 1"),
-        ("elite-fraction", 0 < a.elite_fraction < 1, "in (0, 1)"),
-        ("integration-step", a.integration_step > 0, "> 0"),
-        ("quantile", a.quantile is None or 0 < a.quantile <= 1, "in (0, 1]"),
-        ("error-bound", a.error_bound is None or a.error_bound > 0, "> 0"),
-        ("position-scale", a.position_scale > 0, "> 0"),
-        ("heading-scale", a.heading_scale > 0, "> 0"),
-        ("cg-offset-range", 0 <= a.cg_offset_range < math.inf, ">= 0"),
-        ("disturbance", all(0 <= x < math.inf for x in a.disturbance), ">= 0"),
-        ("noise", all(0 <= x < math.inf for x in a.noise), ">= 0"),
-    ]
-    checks += [
-        (f"w-{t}".replace("_", "-"), 0 <= getattr(a, f"w_{t}") < math.inf, ">= 0") for t in TERMS
-    ]
-    for name in ("mass", "inertia_z", "wheel_viscous_friction"):
-        checks.append(
-            (f"{name}-range".replace("_", "-"), 0 <= getattr(a, f"{name}_range") < 1, "in [0, 1)")
-        )
-    for name in GAIN_BOUNDS:
-        lo, hi = getattr(a, f"{name}_range")
-        checks.append((f"{name}-range", 0 < lo < hi < math.inf, "0 < LO < HI"))
-    for name, ok, what in checks:
-        if not ok:
-            value = getattr(a, name.replace("-", "_"))
-            raise ConfigError(f"--{name}: must be {what}, got {value!r}")
+def step_option(args) -> str:
+    return "" if args.integration_step is None else f" --integration-step {args.integration_step:g}"
+
+
+def step_text(args, scenario=None) -> str:
+    """The integration step tune uses, said as such: 'plant at h = 1 ms (the scenario's)'."""
+    if args.integration_step is None:
+        if scenario is None:
+            return "each scenario's own integration step"
+        return f"integration step {scenario.integration_step:g} s (the scenario's)"
+    return f"integration step {args.integration_step:g} s (--integration-step)"
+
+
+def variation_spec(args) -> VariationSpec:
+    """tune's variations from its options, as distributions of tuning/variations.py."""
+    ranges = {n: getattr(args, f"{n}_range") for n in VARIED}
+    ranges.update(zip(("disturbance_fx", "disturbance_fy", "disturbance_mz"), args.disturbance,
+                      strict=True))  # fmt: skip
+    noise = dict(zip(TUNE_NOISE, args.noise, strict=True))
+    assert set(ranges) | set(noise) <= set(QUANTITIES)
+    return VariationSpec(args.variations, tune_vary(ranges, noise))
 
 
 def search_key(scenario, kind) -> str:
     """What defines the search: the scenario without its name, notes and gains."""
     raw = {k: v for k, v in scenario.raw.items() if k not in ("name", "description", "notes")}
-    raw["controller"] = {k: v for k, v in raw["controller"].items() if k not in GAIN_BOUNDS}
+    raw["controller"] = {k: v for k, v in raw["controller"].items() if k != "gains"}
     return json.dumps([kind, raw], sort_keys=True, default=str)
 
 
-def tune_scenario(source, output, args, label=None, searched=None, engine=None):
-    """Tune one scenario file and write ``output``; (problem, result, own gains' cost).
-    ``label`` names the scenario in the file's header (default: ``source`` as given);
-    ``searched`` {search_key: result} reuses the search of a scenario that differs only in
-    its gains (the search does not start from them); ``engine`` evaluates the generations."""
-    scenario = load_scenario(source)
+def tune_scenario(scenario, label, output, args, searched=None, engine=None):
+    """Tune one (loaded) scenario and write ``output``; (problem, result, own gains' cost).
+    ``label`` names the scenario in the file's header; ``searched`` {search_key: result}
+    reuses the search of a scenario that differs only in its gains (the search does not start
+    from them); ``engine`` evaluates the generations."""
     variation_seed, search_seed = np.random.SeedSequence(args.seed).spawn(2)
     cost = CostSpec(
         {t: getattr(args, f"w_{t}") for t in TERMS},
         args.position_scale, args.heading_scale, args.quantile, args.error_bound,
     )  # fmt: skip
-    variations = VariationSpec(
-        args.variations, args.mass_range, args.inertia_z_range, args.cg_offset_range,
-        args.wheel_viscous_friction_range, tuple(args.disturbance), tuple(args.noise),
-    )  # fmt: skip
+    variations = variation_spec(args)
     kind = args.law or scenario.controller.get("type")
     rng = np.random.default_rng(variation_seed)
     problem = Problem(scenario, kind, cost, variations, rng, args.integration_step)
@@ -306,45 +400,51 @@ def tune_scenario(source, output, args, label=None, searched=None, engine=None):
         searched[key] = result
     own = float(problem.evaluate(problem.scenario_gains()[None, :])[0][0])
     search = f"cross-entropy, {args.generations} generations x {args.candidates} candidates"
-    write_tuned(output, problem, result, label or source, args.seed, search, own)
+    write_tuned(output, problem, result, label, args.seed, search, own)
     return problem, result, own
 
 
+@guarded("tune", "nothing written")
 def main(argv=None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-        check_args(args)
-        if args.law is not None and args.law not in LAW_TYPES:
-            raise ConfigError(
-                f"--law: unknown {args.law!r} (expected one of: {', '.join(LAW_TYPES)})"
-            )
-        engine = engine_from_args(args) if args.chunk_candidates else None
-        if args.report:
-            if args.scenario:
-                raise ConfigError("scenario: not with --report (it tunes config/paper/*.yaml)")
-            with engine or contextlib.nullcontext():
-                block = run_report(args, engine)
-            if args.output:
-                splice_report(Path(args.output), block)
-            else:
-                sys.stdout.write(block)
-            return 0
-        if not args.scenario or not args.output:
-            raise ConfigError("usage: tune SCENARIO --output FILE.yaml [options] | tune --report")
-        scenario = load_scenario(args.scenario)  # refuse a run too long before any work
-        check_size(scenario.duration, scenario.integration_step)
-        check_size(scenario.duration, args.integration_step, MAX_TUNE_STEPS)
+    args = build_parser().parse_args(argv)
+    for name, value in checked_options(args, options_spec()).items():
+        setattr(args, name, value)
+    engine = engine_from_args(args) if args.chunk_candidates else None
+    if args.report:
+        if args.scenario:
+            raise ConfigError("scenario: not with --report (it tunes config/paper/*.yaml)")
+        for path in [Path(args.output)] if args.output else []:
+            check_new_output(path, True)  # a marked block of it is replaced, the rest kept
+        if any((CONFIG_DIR / "tuned").glob("*.yaml")) and not args.force:
+            raise ConfigError(f"--report: {CONFIG_DIR / 'tuned'} holds tuned files "
+                              "(--force replaces them)")  # fmt: skip
         with engine or contextlib.nullcontext():
-            problem, result, own = tune_scenario(args.scenario, args.output, args, engine=engine)
-    except (ConfigError, OSError) as exc:
-        print(f"tune: {exc}", file=sys.stderr)
-        return 2
-    except MemoryError:
-        print("tune: out of memory (fewer --candidates or --variations?)", file=sys.stderr)
-        return 2
+            block = run_report(args, engine)
+        if args.output:
+            splice_report(Path(args.output), block)
+        else:
+            sys.stdout.write(block)
+        return 0
+    if not args.scenario or not args.output:
+        raise ConfigError("usage: tune SCENARIO --output FILE.yaml [options] | tune --report")
+    check_new_output(Path(args.output), args.force)
+    scenario = load_scenario(args.scenario, warner("tune"), args.strict)  # before any work
+    step = scenario.integration_step if args.integration_step is None else args.integration_step
+    steps_per_sample(scenario.sample_period, step)
+    check_size(scenario.duration, scenario.integration_step)
+    check_size(scenario.duration, step, MAX_TUNE_STEPS)
+    if not args.quiet:
+        print(
+            f"tune: {scenario.name}: {args.law or scenario.controller['type']} at T = "
+            f"{scenario.sample_period:g} s, {step_text(args, scenario)}",
+            file=sys.stderr,
+        )
+    with engine or contextlib.nullcontext():
+        problem, result, own = tune_scenario(scenario, args.scenario, args.output, args,
+                                             engine=engine)  # fmt: skip
     print(
         f"tune: {problem.scenario.name}: cost {result.cost:.5g} (the scenario's gains: "
-        f"{own:.5g}); wrote {args.output}"
+        f"{own:.5g}) at integration step {problem.integration_step:g} s; wrote {args.output}"
     )
     return 0
 
