@@ -20,14 +20,14 @@ Usage: scripts/run_closed_loop.sh [options]
   --params-file FILE   ROS parameter file applied after the scenario's (repeatable), e.g. the
                        output of tune
   --output DIR         folder of this run (params, logs, metrics, bag, report); it must not
-                       exist or be empty (default: a new runs/closed_loop/<date-time>, linked
-                       from runs/closed_loop/latest)
+                       exist or be empty (default: a new runs/closed_loop/<date-time>; the last
+                       one that recorded a bag is linked from runs/closed_loop/latest)
   --force              reuse a non-empty --output DIR (its content is replaced)
   --no-record          do not record a bag
   --live               also serve the topics to Foxglove (ws://localhost:8765)
   -h, --help           this text
 In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
-run on the rest (their cpu_affinity, docs/performance.md Round 14; config/cpu_affinity_off.yaml
+run on the rest (their cpu_affinity, docs/performance.md; config/cpu_affinity_off.yaml
 undoes it).
 Example: scripts/run_closed_loop.sh --scenario controllers/figure_eight_backstepping_ct.yaml --duration 20
 USAGE
@@ -73,7 +73,7 @@ staging="$(mktemp -d)" || fail "cannot create a temporary folder"
 report_pid=""
 trap '[[ -n $report_pid ]] && kill "$report_pid" 2>/dev/null; rm -rf "$staging"' EXIT
 # the report's process first: its imports (matplotlib, ~0.7 s of CPU) take the core that
-# scenario_params leaves idle rather than the nodes' start (docs/performance.md, Round 8); it
+# scenario_params leaves idle rather than the nodes' start (docs/performance.md); it
 # waits for the run's status and learns the run's folder from the link $staging/run
 # (SIGHUP ignored too: a closed terminal hangs up the whole group, and the report must still
 # run; a `trap` in the subshell resets what bash ignores for a background job: named again)
@@ -100,7 +100,6 @@ mkdir -p "$output/logs" || fail "cannot create $output"
 output="$(cd "$output" && pwd)"
 mv "$staging/params.yaml" "$output/params.yaml"
 params="$output/params.yaml"
-[[ -n "${latest:-}" ]] && ln -sfn "$output" "$latest"
 ln -s "$output" "$staging/run"
 
 # ---- the nodes -------------------------------------------------------------------------------
@@ -160,7 +159,13 @@ collect() {  # exit codes of every node, by name (after stop_all); the first to 
     fi
   done
 }
+note_status() {  # how the run went, for the recorder's verdict (its run_status_file): before
+  # the recorder is stopped, so that it closes the bag with it
+  echo "$1" >"$output/run_status" 2>/dev/null
+}
 report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report
+  # runs/closed_loop/latest: the last run with a bag, what `replay_check .../latest/bag` needs
+  [[ -n "${latest:-}" && -d "$output/bag" ]] && ln -sfn "$output" "$latest"
   if [[ -z "$report_pid" ]]; then
     python -m wmr_controller.tools.run_report "$output" --status "$1" "${codes[@]}"; return
   fi
@@ -199,12 +204,15 @@ ending() { trap hurry INT TERM HUP; trap '' PIPE; }
 interrupted() {
   ending
   echo "run_closed_loop: interrupted; stopping the nodes" >&2
+  note_status interrupted
   stop_all; collect; finish interrupted; exit 130
 }
 trap interrupted INT TERM HUP
 
 sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
-[[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}"
+# the recorder's bag says how its run went (the status, its scenario in custom_data)
+[[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}" \
+  -p run_status_file:="$output/run_status" -p "custom_data:=['scenario=${scenario//\'/\'\'}']"
 [[ $live -eq 1 ]] && start foxglove_bridge "${sim_time[@]}"
 start path_publisher
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
@@ -217,5 +225,6 @@ for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$
 status=completed
 [[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"
 ending
+note_status "$status"
 stop_all; collect
 finish "$status"

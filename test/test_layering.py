@@ -32,6 +32,7 @@ ROS_TOOLS = {
 }
 ROS_PACKAGES = ("rclpy", "rcl_interfaces", "builtin_interfaces", "rosgraph_msgs", "std_msgs")
 ROS_PACKAGES += ("nav_msgs", "sensor_msgs", "geometry_msgs", "trajectory_msgs")
+ROS_PACKAGES += ("nav2_msgs", "lifecycle_msgs", "action_msgs")
 
 
 def modules() -> list[str]:

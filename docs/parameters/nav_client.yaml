@@ -25,6 +25,15 @@ nav_client:
       - - once
         - resend
         - replan
+  interface:
+    type: string
+    default_value: plan
+    description: 'How plans are sent: /plan messages, or follow_path goals as Nav2''s
+      bt_navigator sends them (each re-plan preempts the goal; the results are reported)'
+    validation:
+      one_of<>:
+      - - plan
+        - follow_path
   replanner:
     type: string
     default_value: route
@@ -110,9 +119,14 @@ nav_client:
     description: 'The CPUs all the node''s threads may run on (the DDS threads too),
       set at start (any user may): run_closed_loop puts the plant and the controller
       of a lockstep run on one CPU, which they take in turn, and the other nodes on
-      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
-      to the process: one warning, unchanged'
+      the rest (docs/performance.md); []: unchanged. A CPU not available to the process:
+      one warning, unchanged'
     read_only: true
     validation:
       gt_eq<>:
       - 0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

@@ -13,7 +13,7 @@ plant_sim:
   integration_step:
     type: double
     default_value: 0.001
-    description: RK4 step [s]
+    description: RK4 step of the plant [s]
     read_only: true
     validation:
       bounds<>:
@@ -174,8 +174,8 @@ plant_sim:
     description: 'The CPUs all the node''s threads may run on (the DDS threads too),
       set at start (any user may): run_closed_loop puts the plant and the controller
       of a lockstep run on one CPU, which they take in turn, and the other nodes on
-      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
-      to the process: one warning, unchanged'
+      the rest (docs/performance.md); []: unchanged. A CPU not available to the process:
+      one warning, unchanged'
     read_only: true
     validation:
       gt_eq<>:
@@ -271,3 +271,8 @@ plant_sim:
       validation:
         gt<>:
         - 0.0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

@@ -102,19 +102,35 @@ def lockstep_failed(node, reason: str) -> None:
 class RunRole:
     """A loop node's role in a run, from its ``lockstep.*`` parameters (``values``): with
     lockstep.participate its LockstepParticipant (``lockstep``), else its StartAnnouncer
-    (``start_gate``). ``idle``, ``allow_at_start`` and ``matched``: as LockstepParticipant
-    takes them; ``publishers``: what the nodes of lockstep.readers must read matched. On
-    failure the node ends with code 3 (``lockstep_failed``)."""
+    (``start_gate``). ``idle`` and ``allow_at_start``: as LockstepParticipant takes them;
+    ``matched``: when the node may say it is ready (default: the plant's /clock seen in
+    lockstep, its /odom otherwise), ``ready`` one more condition on that default;
+    ``publishers``: what the nodes of lockstep.readers must read matched. On failure
+    ``on_failure(reason)``, by default ``lockstep_failed`` (the node ends with code 3)."""
 
-    def __init__(self, node, values, idle, publishers, matched=None, allow_at_start=None):
+    def __init__(
+        self,
+        node,
+        values,
+        idle,
+        publishers,
+        matched=None,
+        allow_at_start=None,
+        ready=None,
+        on_failure=None,
+    ):
         self._node = node
         readers = values["lockstep.readers"]
+        participate = values["lockstep.participate"]
+        if matched is None and ready is not None:
+            seen = topics.CLOCK if participate else topics.ODOM
+            matched = lambda: publishers_on(node, seen) >= 1 and ready()  # noqa: E731
         self.lockstep = None
-        if values["lockstep.participate"]:
+        if participate:
             self.lockstep = LockstepParticipant(
                 node,
                 idle,
-                lambda reason: lockstep_failed(node, reason),
+                on_failure or (lambda reason: lockstep_failed(node, reason)),
                 values["lockstep.silence_timeout"],
                 allow_at_start=allow_at_start,
                 matched=matched,

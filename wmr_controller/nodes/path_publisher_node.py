@@ -30,14 +30,16 @@ from wmr_controller.common import topics
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameters
-from wmr_controller.nodes.lockstep import RunRole
+from wmr_controller.nodes.follow_path_server import follow_path_server
+from wmr_controller.nodes.lockstep import RunRole, lockstep_failed
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_msgs import path_msg
-from wmr_controller.nodes.ros_params import DeclaredParameters
+from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
 from wmr_controller.reference.registry import make_trajectory
+from wmr_controller.runtime.follow_path import UNKNOWN
 from wmr_controller.runtime.path_params import path_spec, trajectory_mapping
 from wmr_controller.runtime.path_plans import PlanInterface, robot_from_odometry
 from wmr_controller.runtime.path_publisher import DISPLAY, PathPublisherCore
@@ -52,7 +54,7 @@ class PathPublisherNode(Node):
     spec = staticmethod(path_spec)
 
     def __init__(self, **kwargs):
-        super().__init__("path_publisher", **kwargs)
+        super().__init__("path_publisher", **declaring(kwargs))
         self.params = DeclaredParameters(self, path_spec())
         v = self.params.values
         self.cg_offset = v["robot.cg_offset"]
@@ -83,8 +85,11 @@ class PathPublisherNode(Node):
         self.done = Future()  # completes when a lockstep run cannot go on
         publishers = (self.traj_pub, self.path_pub, self.status_pub)
         # lockstep: not even t = 0 is allowed before its /odom is handled
-        self.role = RunRole(self, v, lambda: True, publishers, self._matched, lambda: -1)
+        self.role = RunRole(
+            self, v, lambda: True, publishers, self._matched, lambda: -1, on_failure=self._failed
+        )
         self.lockstep = self.role.lockstep
+        self.follow_path = follow_path_server(self, v)  # the follow_path action, or None
         self._do([DISPLAY, *self.core.window(self._now_ns())])
         # lockstep: each window is due at a robot time, published as the /odom of that time is
         # handled (a timer on /clock can fire late under load, and the plant would wait for it)
@@ -104,21 +109,11 @@ class PathPublisherNode(Node):
         """Ready for t = 0: the plant's odometry seen, our windows matched to a reader."""
         return publishers_on(self, topics.ODOM) >= 1 and self.traj_pub.get_subscription_count() >= 1
 
-    @property
-    def trajectory(self):
-        return self.reference.trajectory
-
-    @property
-    def origin_ns(self) -> int:
-        return self.reference.origin_ns
-
-    @property
-    def odom_ns(self) -> int | None:
-        return self.core.odom_ns
-
-    @property
-    def windows_published(self) -> int:
-        return self.core.windows_published
+    # what tests and the follow_path server read
+    trajectory = property(lambda self: self.reference.trajectory)
+    origin_ns = property(lambda self: self.reference.origin_ns)
+    odom_ns = property(lambda self: self.core.odom_ns)  # the last usable /odom's stamp
+    windows_published = property(lambda self: self.core.windows_published)
 
     # ---- what the core asks for ------------------------------------------------------------
     def _do(self, actions) -> None:
@@ -173,6 +168,8 @@ class PathPublisherNode(Node):
             self.role.robot_time(stamp)  # lockstep: the node's clock is the sample's robot time
             self._do(self.core.odometry(stamp, self._now_ns()))
             self._handle(self.plans.check(self._now_ns(), robot))
+            if self.follow_path is not None:
+                self.follow_path.on_odom(stamp, robot)
         if stamp is not None:
             self._do(self.core.sample(stamp))
         self._allow()
@@ -186,6 +183,11 @@ class PathPublisherNode(Node):
         /plan_status; joined from the robot's state (/odom) when it is far from its
         reference."""
         self._do(self.core.plan_arrived())
+        self.take_plan(msg)
+
+    def take_plan(self, msg: Path, source: str = "/plan"):
+        """A planner's path into the plan core, from /plan or a follow_path goal (``source``):
+        validated, joined, logged and answered on /plan_status; its PlanEvent."""
         stamp = stamp_to_ns(msg.header.stamp)
         now = self._now_ns()
         try:
@@ -197,14 +199,18 @@ class PathPublisherNode(Node):
         self._handle(event)
         if event.status == "accepted":
             self.get_logger().info(
-                f"/plan: {len(poses)} poses, {event.info['duration']:.2f} s ({event.info['join']})"
+                f"{source}: {len(poses)} poses, {event.info['duration']:.2f} s "
+                f"({event.info['join']})"
             )
+        return event
 
     def _handle(self, event):
         """Log, republish and answer a PlanEvent (None: nothing happened)."""
         if event is None:
             return
         self.plan_events.append((self._now_ns(), event))
+        if self.follow_path is not None:
+            self.follow_path.plan_event(event)
         for kind, text in event.warnings:
             self.warnings.warn(kind, text)
         if event.changed:  # the plan is the reference from now on
@@ -219,6 +225,12 @@ class PathPublisherNode(Node):
             self.timer.reset()
         if any(n.startswith("plan.") for n in names):
             self.plans.configure(v)  # for the next plan
+
+    def _failed(self, reason: str):
+        """The lockstep run cannot go on: a follow_path goal ends too."""
+        if self.follow_path is not None:
+            self.follow_path.fault(UNKNOWN, reason)
+        lockstep_failed(self, reason)
 
 
 def main(args=None):

@@ -8,6 +8,7 @@ declared size, itself capped. Damage ends the scan with a reason instead of an e
 """
 
 import io
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -15,8 +16,8 @@ from dataclasses import dataclass, field
 from .errors import DamagedRecordError
 
 MAGIC = b"\x89MCAP0\r\n"
-OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
-OP_STATISTICS, OP_DATA_END = 0x0B, 0x0F
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+OP_CHUNK, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_DATA_END = 0x06, 0x09, 0x0B, 0x0C, 0x0F
 _RECORD_PREFIX = struct.Struct("<BQ")
 _MESSAGE_PREFIX = struct.Struct("<HIQQ")
 _CHUNK_PREFIX = struct.Struct("<QQQI")
@@ -89,6 +90,26 @@ class _Cursor:
             key = inner.string()
             pairs[key] = inner.string()
         return pairs
+
+
+def parse_header(body: bytes) -> tuple[str, str]:
+    """(profile, library) of a Header record body."""
+    c = _Cursor(body)
+    return c.string(), c.string()
+
+
+def parse_metadata(body: bytes) -> tuple[str, dict[str, str]]:
+    """(name, key -> value) of a Metadata record body."""
+    c = _Cursor(body)
+    return c.string(), c.string_map()
+
+
+def parse_attachment(body: bytes) -> tuple[int, int, str, str, bytes]:
+    """(log_time, create_time, name, media_type, data) of an Attachment record body."""
+    c = _Cursor(body)
+    log_time, create_time = c.u64(), c.u64()
+    name, media_type = c.string(), c.string()
+    return log_time, create_time, name, media_type, bytes(c.take(c.u64()))
 
 
 def parse_schema(body: bytes) -> SchemaInfo:
@@ -208,9 +229,49 @@ def scan_file(stream, file_size: int, state: ScanState):
         offset += _RECORD_PREFIX.size + length
 
 
-def parse_message(body: bytes) -> tuple[int, int, int, bytes]:
-    """(channel_id, log_time, publish_time, data) of a Message record body."""
+def parse_message(body: bytes) -> tuple[int, int, int, int, bytes]:
+    """(channel_id, sequence, log_time, publish_time, data) of a Message record body."""
     if len(body) < _MESSAGE_PREFIX.size:
         raise DamagedRecordError("message record too short")
-    channel_id, _sequence, log_time, publish_time = _MESSAGE_PREFIX.unpack_from(body, 0)
-    return channel_id, log_time, publish_time, body[_MESSAGE_PREFIX.size :]
+    channel_id, sequence, log_time, publish_time = _MESSAGE_PREFIX.unpack_from(body, 0)
+    return channel_id, sequence, log_time, publish_time, body[_MESSAGE_PREFIX.size :]
+
+
+def note_definition(state: ScanState, opcode: int, body) -> None:
+    """Keep a Channel or Schema record in ``state``; other records are not definitions."""
+    if opcode == OP_CHANNEL:
+        channel = parse_channel(body)
+        state.channels[channel.id] = channel
+    elif opcode == OP_SCHEMA:
+        schema = parse_schema(body)
+        state.schemas[schema.id] = schema
+
+
+def read_summary(file_path) -> ScanState | None:
+    """Schemas and channels from the summary section; None if there is no usable one."""
+    footer_size = 9 + 20 + len(MAGIC)
+    try:
+        with open(file_path, "rb") as stream:
+            size = os.fstat(stream.fileno()).st_size
+            if size < len(MAGIC) + footer_size:
+                return None
+            stream.seek(size - footer_size)
+            footer = stream.read(footer_size)
+            if footer[0] != OP_FOOTER or footer[-8:] != MAGIC:
+                return None
+            summary_start = int.from_bytes(footer[9:17], "little")
+            if not len(MAGIC) < summary_start < size - footer_size:
+                return None
+            if size - footer_size - summary_start > MAX_RECORD_BYTES:
+                return None  # implausibly large: scan the data section instead
+            stream.seek(summary_start)
+            summary = stream.read(size - footer_size - summary_start)
+        state = ScanState()
+        for opcode, body in iter_records(summary):
+            if opcode == OP_STATISTICS:
+                state.channel_message_counts = parse_statistics_counts(body)
+            else:
+                note_definition(state, opcode, body)
+        return state
+    except (OSError, DamagedRecordError):
+        return None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import (
     NodeSpec,
     ParamSpec,
@@ -13,7 +14,12 @@ from wmr_controller.common.params import (
 )
 from wmr_controller.common.topics import RECORDED_TOPICS
 from wmr_controller.recording.mcap_scan import MAX_CHUNK_BYTES
-from wmr_controller.recording.options import COMPRESSION_NAMES, DEFAULT_CHUNK_SIZE
+from wmr_controller.recording.options import (
+    COMPRESSION_NAMES,
+    DEFAULT_CHUNK_SIZE,
+    FILE_COMPRESSION_NAMES,
+)
+from wmr_controller.recording.player_wait import AUTO
 from wmr_controller.runtime.lockstep import background_specs, participant_specs
 
 
@@ -37,6 +43,21 @@ def recorder_spec() -> NodeSpec:
                 read_only=True,
             ),
             choice("compression", "zstd", COMPRESSION_NAMES, "MCAP chunk compression", True),
+            choice(
+                "compression_mode",
+                "none",
+                ("none", "file"),
+                "rosbag2's compression_mode: file compresses the closed MCAP file whole "
+                "(<name>.mcap.zstd, metadata.yaml compression_mode FILE), besides its chunks",
+                True,
+            ),
+            choice(
+                "compression_format",
+                "zstd",
+                FILE_COMPRESSION_NAMES,
+                "rosbag2's compression_format of compression_mode file",
+                True,
+            ),
             integer_param(
                 "chunk_size",
                 DEFAULT_CHUNK_SIZE,
@@ -46,7 +67,23 @@ def recorder_spec() -> NodeSpec:
                 MAX_CHUNK_BYTES,
                 read_only=True,
             ),
+            ParamSpec(
+                "custom_data",
+                "string_array",
+                [],
+                "KEY=VALUE entries for metadata.yaml custom_data, as ros2 bag record "
+                "--custom-data (run_closed_loop: scenario=...)",
+                read_only=True,
+            ),
             boolean("use_sim_time", False, "Log times from /clock (fast and lockstep runs)"),
+            string(
+                "run_status_file",
+                "",
+                "A file whose first word (completed, failed, interrupted) says how the run went "
+                "when the recorder stops: its bag's verdict (run_closed_loop writes it); "
+                "empty or absent: complete",
+                read_only=True,
+            ),
             *participant_specs(),
             *background_specs(),
             double(
@@ -62,8 +99,28 @@ def recorder_spec() -> NodeSpec:
                 read_only=True,
             ),
         ),
+        rules=(_custom_data_problem,),
         example="recorder --ros-args -p output:=bag_run1 -p topics:=\"['/odom', '/clock']\"",
     )
+
+
+def custom_data(entries) -> dict[str, str]:
+    """``['key=value', ...]`` -> ``{'key': 'value'}``; ConfigError naming a bad entry."""
+    pairs = {}
+    for entry in entries:
+        key, separator, value = str(entry).partition("=")
+        if not separator or not key.strip():
+            raise ConfigError(f"custom_data: {entry!r} is not KEY=VALUE")
+        pairs[key.strip()] = value
+    return pairs
+
+
+def _custom_data_problem(values: dict) -> str | None:
+    try:
+        custom_data(values["custom_data"])
+    except ConfigError as exc:
+        return str(exc)
+    return None
 
 
 def _rate_problem(values: dict) -> str | None:
@@ -76,7 +133,9 @@ def _rate_problem(values: dict) -> str | None:
 def player_spec() -> NodeSpec:
     return NodeSpec(
         "player",
-        "Replays a bag's raw messages to their topics on the recorded schedule, then exits.",
+        "Replays a bag's raw messages to their topics on the recorded schedule, then exits. "
+        "Takes ros2 bag play's flags as well: player BAG [--rate R] [--topics T ...] "
+        "[--remap A:=B ...] [--clock [HZ]] [--delay S] (each the parameter of that name).",
         (
             string("bag", "", "Bag folder or .mcap file (required)", read_only=True),
             double(
@@ -89,10 +148,12 @@ def player_spec() -> NodeSpec:
             ParamSpec("remap", "string_array", [], "Renames 'from:=to'", "", True),
             integer_param(
                 "wait_for_subscribers",
-                1,
-                "Play once every played topic has matched this many subscriptions; 0 = no wait",
+                AUTO,
+                "-1: wait until somebody subscribes to a played topic and every played topic "
+                "has matched the subscriptions the graph shows on it (a topic nobody subscribes "
+                "to plays at once); N >= 1: until every played topic has matched N; 0: no wait",
                 "",
-                0,
+                AUTO,
                 1000,
                 read_only=True,
             ),
@@ -143,5 +204,5 @@ def player_spec() -> NodeSpec:
             ),
         ),
         rules=(_rate_problem,),
-        example="player --ros-args -p bag:=bag_run1 -p rate:=2.0",
+        example="player bag_run1 --rate 2.0   (= player --ros-args -p bag:=bag_run1 -p rate:=2.0)",
     )
