@@ -29,6 +29,8 @@ Usage: scripts/run_closed_loop.sh [options]
 In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
 run on the rest (their cpu_affinity, docs/performance.md; config/cpu_affinity_off.yaml
 undoes it).
+Ctrl-C, SIGTERM or SIGHUP (the terminal closed) stop the run: the nodes in order, the bag closed,
+the verdict and the report, exit 130; a second one while it stops skips the report for one line.
 Example: scripts/run_closed_loop.sh --scenario controllers/figure_eight_backstepping_ct.yaml --duration 20
 USAGE
 }
