@@ -55,6 +55,7 @@ class ParamSpec:
     validation: dict = field(default_factory=dict)
     required: bool = False  # no default: a value must be given ("missing")
     default_text: str = ""  # what an unset (None) default means: "automatic", "the file's"
+    search_range: tuple = ()  # (lo, hi) inside the range: where ``tune`` searches it, if it does
 
     def __post_init__(self):
         if self.type not in TYPES:

@@ -47,7 +47,8 @@ ROBUST_MODES = ("none", "sigma", "dead_zone")
 
 
 def _gain(name, default, what):
-    return double(f"gamma_{name}", default, f"Gradient adaptation gain of {what}", "1/s", 0, 1e6)
+    return double(f"gamma_{name}", default, f"Gradient adaptation gain of {what}", "1/s", 0, 1e6,
+                  search_range=(1e-4, 10.0))  # fmt: skip
 
 
 class AdaptiveComputedTorque(BacksteppingComputedTorque):
@@ -60,7 +61,15 @@ class AdaptiveComputedTorque(BacksteppingComputedTorque):
         _gain("mass_cg_offset", 0.0, "m d (relative to m_v)"),
         _gain("wheel_viscous_friction", 0.0, "c (relative to its model value)"),
         _gain("reduced_inertia", 0.0, "I_w (relative to its model value)"),
-        double("window", 1.0, "Window of the prediction-error term (AD4)", "s", 0.05, 60.0),
+        double(
+            "window",
+            1.0,
+            "Window of the prediction-error term (AD4)",
+            "s",
+            0.05,
+            60.0,
+            search_range=(0.2, 5.0),
+        ),  # fmt: skip
         double(
             "covariance",
             100.0,
@@ -69,6 +78,7 @@ class AdaptiveComputedTorque(BacksteppingComputedTorque):
             "",
             0.0,
             1e6,
+            search_range=(1.0, 1e4),
         ),  # fmt: skip
         double("forgetting", 1.0, "Forgetting factor of AD4 per window (1: none)", "", 0.5, 1.0),
         choice("robust", "none", ROBUST_MODES, "Robustness of AD3: none, sigma, dead_zone"),

@@ -102,6 +102,11 @@ class LawSpec:
         return keys | ({"integral_limit"} if cls.takes_integral_limit else set())
 
     @classmethod
+    def tunable_settings(cls) -> tuple[ParamSpec, ...]:
+        """The settings ``tune`` searches: those whose spec has a ``search_range``."""
+        return tuple(s for s in cls.settings if s.search_range)
+
+    @classmethod
     def arguments(cls, spec: dict, where: str = "controller") -> dict:
         """The constructor's keyword arguments from a mapping, every value checked."""
         allowed = cls.spec_keys()

@@ -213,17 +213,22 @@ class PointComputedTorque(NonholonomicComputedTorque):
                     self.integral[i] -= self._step[i]
 
 
+def _gain(name, default, what, unit, maximum, search_range):
+    """A gain of backstepping_ct, in [0, maximum]; ``tune`` searches it in ``search_range``."""
+    return double(name, default, what, unit, 0.0, maximum, search_range=search_range)
+
+
 class BacksteppingComputedTorque(NonholonomicComputedTorque):
     """Kanayama et al. 1990 kinematic tracking law on the axle midpoint, backstepped into the
     reduced dynamics by computed torque (Fierro & Lewis 1997). Tracks x, y, theta."""
 
     name = "backstepping_ct"
     settings = (
-        double("k_x", 4.0, "Along-track gain of the kinematic law", "1/s", 0.0, 1e3),
-        double("k_y", 49.0, "Cross-track gain of the kinematic law", "1/m^2", 0.0, 1e4),
-        double("k_theta", 14.0, "Heading gain of the kinematic law", "1/m", 0.0, 1e3),
-        double("k_v", 15.0, "Forward-speed loop gain", "1/s", 0.0, 1e3),
-        double("k_omega", 15.0, "Yaw-rate loop gain", "1/s", 0.0, 1e3),
+        _gain("k_x", 4.0, "Along-track gain of the kinematic law", "1/s", 1e3, (0.5, 20.0)),
+        _gain("k_y", 49.0, "Cross-track gain of the kinematic law", "1/m^2", 1e4, (1.0, 400.0)),
+        _gain("k_theta", 14.0, "Heading gain of the kinematic law", "1/m", 1e3, (1.0, 60.0)),
+        _gain("k_v", 15.0, "Forward-speed loop gain", "1/s", 1e3, (1.0, 50.0)),
+        _gain("k_omega", 15.0, "Yaw-rate loop gain", "1/s", 1e3, (1.0, 50.0)),
         *BASE_SETTINGS,
     )
 

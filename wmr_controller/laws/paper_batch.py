@@ -68,6 +68,11 @@ class BatchPdComputedTorque:
             raise ConfigError(f"sample_period: must be > 0, got {sample_period!r}")
         self.sample_period = sample_period
 
+    @property
+    def robots(self) -> int:
+        """N, the robots (candidates) this law is evaluated for."""
+        return len(self.kp[0])
+
     def reset(self) -> None:
         """No state to forget."""
 
@@ -149,14 +154,10 @@ BATCH_FORMS = {
 }
 
 
-def batch_form(kind: str):
-    """The batch class of a law name, or None when the law has no batched form."""
-    return BATCH_FORMS.get(kind)
-
-
 def make_batch_law(kind, model, kp, kv, ki=None, sample_period=None, integral_limit=None):
-    """A batch law by name; ki and integral_limit only for laws that integrate."""
-    cls = batch_form(kind)
+    """A batch law of the paper's by name; ki and integral_limit only for laws that integrate
+    (laws/batch_forms.py builds every law's batched form from its mapping)."""
+    cls = BATCH_FORMS.get(kind)
     if cls is None:
         raise ConfigError(f"controller.type: {kind!r} has no batch form")
     if cls.uses_ki:

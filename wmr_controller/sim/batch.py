@@ -237,7 +237,7 @@ def simulate_batch(
     if kernel not in KERNELS:
         raise ConfigError(f"kernel: expected one of {', '.join(KERNELS)}, got {kernel!r}")
     period, ratio, h, n_s = _sampling(law, duration, integration_step, control_period)
-    n = len(law.kp[0])
+    n = law.robots
     start = _as_rows(initial_states, n, 5, "initial_states")
     dist = _as_rows(disturbance, n, 3, "disturbance")
     noise = _noise_rows(measurement_noise, n, n_s)

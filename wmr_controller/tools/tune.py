@@ -1,4 +1,5 @@
-"""``tune``: search per-axis gains for a scenario, robust over plant variations (docs/tuning.md).
+"""``tune``: search a law's gains (the paper's laws: per axis; backstepping_ct and adaptive_ct:
+their tunable settings) for a scenario, robust over plant variations (docs/tuning.md).
 
     tune paper/pd_digital_case1.yaml --output runs/tuned/pd_digital_case1.yaml --seed 0
     tune --report --output docs/tuning.md --force  # every config/paper/*.yaml: paper vs tuned
@@ -25,10 +26,18 @@ import yaml
 
 from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.params import NodeSpec, boolean, choice, double, doubles, integer_param
+from wmr_controller.common.params import (
+    NodeSpec,
+    ParamSpec,
+    boolean,
+    choice,
+    double,
+    doubles,
+    integer_param,
+)
 from wmr_controller.common.paths import CONFIG_DIR
 from wmr_controller.laws.base import GAIN_TERMS
-from wmr_controller.laws.paper_batch import batch_form
+from wmr_controller.laws.batch_forms import batch_form
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.integrator import INTEGRATION_STEP
@@ -49,7 +58,6 @@ from wmr_controller.tools.cli import (
 from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, ERROR_BOUND, TERMS, CostSpec
 from wmr_controller.tuning.engine import add_engine_options, engine_from_args
 from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
-    GAIN_BOUNDS,
     MAX_TUNE_STEPS,
     TUNE_NOISE,
     TUNE_VARIATIONS,
@@ -61,6 +69,7 @@ from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests
     tune_vary,
     tuned_parameters,
 )
+from wmr_controller.tuning.search_space import GAIN_BOUNDS, tunable_settings
 from wmr_controller.tuning.variations import QUANTITIES
 
 
@@ -126,14 +135,7 @@ def scalar_metrics(problem: Problem, gains) -> dict:
 
 def report_rows(problem: Problem, tuned, own_cost, tuned_cost):
     """One summary row and three per-axis rows (Markdown)."""
-    paper, name = problem.scenario_gains(), problem.scenario.name
-
-    def text(g):
-        return "; ".join(
-            f"{n} " + "/".join(f"{v:.4g}" for v in g[3 * i : 3 * i + 3])
-            for i, n in enumerate(problem.gain_names)
-        )
-
+    paper, name, text = problem.scenario_gains(), problem.scenario.name, problem.space.text
     summary = (
         f"| {name} | {problem.kind} | paper: {text(paper)}<br>tuned: {text(tuned)} | "
         f"{own_cost:.4g} | {tuned_cost:.4g} |"
@@ -212,12 +214,29 @@ VARIED = {  # tune's +- ranges: (quantity, unit, what, upper limit)
 }
 
 
+def search_bounds_names() -> tuple[str, ...]:
+    """The names of tune's --NAME-range options: the gain terms, then the tunable settings."""
+    return (*GAIN_BOUNDS, *tunable_settings())
+
+
 def _gain_order(values: dict) -> str | None:
-    for name in GAIN_BOUNDS:
+    for name in search_bounds_names():
         lo, hi = values[f"{name}_range"]
         if not lo < hi:
             return f"--{name}-range: expected LO < HI, got {[lo, hi]}"
     return None
+
+
+def setting_range(spec) -> ParamSpec:
+    """``--<setting>-range``: the search bounds of a tunable setting, by default its spec's
+    ``search_range``, inside the setting's own range (and > 0: the search is over logs)."""
+    limits = spec.limits()
+    laws = ", ".join(k for k, cls in LAW_TYPES.items() if spec in cls.tunable_settings())
+    low = {"minimum": limits["minimum"]} if limits.get("minimum", 0.0) > 0.0 else {"gt": 0.0}
+    return doubles(
+        f"{spec.name}_range", spec.search_range, f"Search bounds of {spec.name} ({laws}), LO < HI",
+        spec.unit, 2, maximum=limits.get("maximum"), **low,
+    )  # fmt: skip
 
 
 def options_spec() -> NodeSpec:
@@ -276,6 +295,7 @@ def options_spec() -> NodeSpec:
             )
             for k in GAIN_BOUNDS
         ),  # fmt: skip
+        *(setting_range(spec) for spec in tunable_settings().values()),
         *(
             double(
                 f"{n}_range", TUNE_VARIATIONS[n], f"Variations of {n}: {what}", unit, 0.0, lt=limit
@@ -314,7 +334,8 @@ def options_spec() -> NodeSpec:
 
 METAVARS = {
     "integration_step": "S", "law": "LAW", "disturbance": ("FX", "FY", "MZ"),
-    "noise": ("POS", "HEAD", "VEL", "RATE"), **{f"{k}_range": ("LO", "HI") for k in GAIN_BOUNDS},
+    "noise": ("POS", "HEAD", "VEL", "RATE"),
+    **{f"{k}_range": ("LO", "HI") for k in search_bounds_names()},
 }  # fmt: skip
 
 
@@ -390,7 +411,7 @@ def tune_scenario(scenario, label, output, args, searched=None, engine=None):
     rng = np.random.default_rng(variation_seed)
     problem = Problem(scenario, kind, cost, variations, rng, args.integration_step)
     problem.engine, problem.chunk_candidates = engine, args.chunk_candidates
-    bounds = {k: getattr(args, f"{k}_range") for k in GAIN_BOUNDS}
+    bounds = {k: getattr(args, f"{k}_range") for k in search_bounds_names()}
     key = search_key(scenario, kind)
     result = (searched or {}).get(key) or cross_entropy_search(
         problem, bounds, args.candidates, args.generations, np.random.default_rng(search_seed),

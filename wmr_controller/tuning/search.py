@@ -1,6 +1,7 @@
 """Robust gain search, the core of ``tune``: the candidates' batched cost over a fixed set of
 plant variations (tuning/variations.py, the model ``sweep`` uses too), and a cross-entropy
-search over log-gains (no I/O; the command line is wmr_controller/tools/tune.py)."""
+search over the logarithms of a law's search space (tuning/search_space.py: the paper's gains,
+the nonholonomic laws' tunable settings). No I/O; the command line is tools/tune.py."""
 
 import dataclasses
 import math
@@ -8,10 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.numbers import per_axis
-from wmr_controller.laws.paper_batch import batch_form, make_batch_law
+from wmr_controller.laws.batch_forms import batch_law
 from wmr_controller.laws.registry import LAW_TYPES
 from wmr_controller.model.dynamics import DiffDriveModel, batch_model
 from wmr_controller.model.integrator import INTEGRATION_STEP
@@ -19,6 +18,7 @@ from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.sim.batch import simulate_batch
 from wmr_controller.sim.sampling import steps_per_sample
 from wmr_controller.tuning.cost import CostSpec, automatic_bound, cost_terms, total_cost
+from wmr_controller.tuning.search_space import SearchSpace
 from wmr_controller.tuning.variations import (
     NOISE,
     Distribution,
@@ -29,7 +29,6 @@ from wmr_controller.tuning.variations import (
 )
 
 MAX_TUNE_STEPS = 100_000  # per batched run at the integration step: 100 x a paper scenario's
-GAIN_BOUNDS = {"kp": (0.1, 400.0), "kv": (0.1, 100.0), "ki": (0.01, 100.0)}
 # tune's default variations: uniform +- ranges and constant noise std (QUANTITIES' units)
 TUNE_VARIATIONS = {
     "mass": 0.2, "inertia_z": 0.2, "cg_offset": 0.03, "wheel_viscous_friction": 0.5,
@@ -68,12 +67,12 @@ def draw_variations(scenario, spec: VariationSpec, n_samples: int, rng):
 
 
 class Problem:
-    """One scenario, one law type, a fixed set of plant variations: gains -> robust cost, the
-    plant integrated at ``step`` (None: the scenario's own integration_step)."""
+    """One scenario, one law type, a fixed set of plant variations: candidate rows of the law's
+    search space -> robust cost, the plant integrated at ``step`` (None: the scenario's own
+    integration_step)."""
 
     def __init__(self, scenario, kind, cost: CostSpec, variations: VariationSpec, rng, step=None):
-        if batch_form(kind) is None:
-            raise ConfigError(f"--law: {kind!r} has no batch form and cannot be tuned")
+        self.space = SearchSpace.of(kind)
         for key in ("measurement_noise", "actuation_delay"):  # tune draws its own noise
             if getattr(scenario, key, None) is not None:
                 raise ConfigError(f"{key}: not used by tune (see --noise); remove it")
@@ -83,9 +82,8 @@ class Problem:
             step = scenario.integration_step
         self.integration_step = INTEGRATION_STEP.named("--integration-step").check(step)
         steps_per_sample(self.period, self.integration_step)
-        self.integral_limit = scenario.controller.get("integral_limit")
-        self.uses_ki = batch_form(kind).uses_ki
-        self.gain_names = ("kp", "kv", "ki") if self.uses_ki else ("kp", "kv")
+        self.gain_names = self.space.gain_terms
+        self.base_spec = self.spec_of(scenario.controller)
         self.trajectory = scenario.trajectory()
         start = scenario.start_state(self.trajectory)
         self.start = np.array(start.as_tuple()[:5])
@@ -104,7 +102,8 @@ class Problem:
         return dict(self.__dict__, engine=None)
 
     def evaluate(self, gains):
-        """Costs (C,) of C candidates (rows kp | kv | ki, 3 each) and their terms {name: (C,)}
+        """Costs (C,) of C candidates (rows of the search space: kp | kv | ki, 3 each, then the
+        tunable settings) and their terms {name: (C,)}
         averaged over the variations: one batched run of C x V robots, or with an ``engine``
         and ``chunk_candidates`` > 0, one run per chunk of that many candidates on the engine
         (a candidate's numbers do not depend on its batch: the same results)."""
@@ -123,10 +122,7 @@ class Problem:
         gains = np.asarray(gains, dtype=float)
         n_c, n_v = len(gains), len(self.plants)
         g = np.repeat(gains, n_v, axis=0)  # robot i = candidate i // V on plant i % V
-        law = make_batch_law(
-            self.kind, self.controller, g[:, 0:3], g[:, 3:6], g[:, 6:9] if self.uses_ki else None,
-            self.period, self.integral_limit,
-        )  # fmt: skip
+        law = batch_law(self.base_spec, self.controller, len(g), self.space.per_robot(g))
         run = simulate_batch(
             batch_model(self.plants * n_c), law, self.trajectory, self.scenario.duration,
             self.integration_step, self.start, disturbance=np.tile(self.disturbance, (n_c, 1)),
@@ -141,20 +137,21 @@ class Problem:
         return costs, {k: v.reshape(n_c, n_v).mean(axis=1) for k, v in terms.items()}
 
     def scenario_gains(self) -> np.ndarray:
-        """The scenario's own gains as one row (ki 0 when it has none)."""
-        ctrl = self.scenario.controller
-        return np.concatenate(
-            [per_axis(ctrl.get(k, 0.0), f"controller.{k}") for k in self.gain_names]
-        )
+        """The scenario's own values as one row of the search space (its gains, ki 0 when it
+        has none; its tunable settings, their defaults when it has none)."""
+        return self.space.row(self.scenario.controller)
+
+    def spec_of(self, controller: dict) -> dict:
+        """A ``make_law`` spec of the law sampled at the tuning period, the keys of the
+        scenario's ``controller`` that this law takes kept."""
+        keys = LAW_TYPES[self.kind].spec_keys()
+        spec = {k: v for k, v in controller.items() if k in keys}
+        spec.update(type=self.kind, sample_period=self.period)
+        return spec
 
     def spec(self, gains) -> dict:
-        """A ``make_law`` spec of the law sampled at the tuning period with these gains."""
-        keys = LAW_TYPES[self.kind].spec_keys()
-        spec = {k: v for k, v in self.scenario.controller.items() if k in keys}
-        spec.update(type=self.kind, sample_period=self.period)
-        for i, name in enumerate(self.gain_names):
-            spec[name] = [float(v) for v in gains[3 * i : 3 * i + 3]]
-        return spec
+        """A ``make_law`` spec of the law sampled at the tuning period with this row."""
+        return self.space.with_row(self.base_spec, gains)
 
 
 def _evaluate_rows(task):
@@ -165,18 +162,18 @@ def _evaluate_rows(task):
 
 @dataclass
 class SearchResult:
-    gains: np.ndarray  # best (kp | kv | ki), 4 significant digits
+    gains: np.ndarray  # best row of the search space (kp | kv | ki | settings), 4 digits
     cost: float
     terms: dict
     history: list  # best cost after each generation
 
 
 def cross_entropy_search(problem, bounds, candidates, generations, rng, elite=0.1, progress=None):
-    """CEM on log-gains: generation 0 log-uniform within the bounds; then Gaussian around the
-    elite mean, mean and std smoothed (alpha 0.7), std floored at 2 % of the log range, samples
-    clipped to the bounds; the best so far is carried into every generation."""
-    lo = np.log(np.repeat([bounds[k][0] for k in problem.gain_names], 3))
-    hi = np.log(np.repeat([bounds[k][1] for k in problem.gain_names], 3))
+    """CEM on the logarithms of the search space, within ``bounds`` {name: (lo, hi)}:
+    generation 0 log-uniform within the bounds; then Gaussian around the elite mean, mean and
+    std smoothed (alpha 0.7), std floored at 2 % of the log range, samples clipped to the
+    bounds; the best so far is carried into every generation."""
+    lo, hi = problem.space.log_bounds(bounds)
     n_elite = max(2, round(elite * candidates))
     mean, std = 0.5 * (lo + hi), 0.5 * (hi - lo)
     best_z, best_cost, history = None, math.inf, []
@@ -205,18 +202,13 @@ def cross_entropy_search(problem, bounds, candidates, generations, rng, elite=0.
 
 
 def tuned_parameters(problem: Problem, gains) -> dict:
-    """ct_controller's parameters (nested ROS 2 parameter file) for these gains."""
-    gains = np.concatenate([gains, np.zeros(9 - len(gains))])
-    params = {
-        "controller_type": problem.kind,
-        "sample_period": problem.period,
-        "gains": {
-            a: {"p": float(gains[i]), "d": float(gains[3 + i]), "i": float(gains[6 + i])}
-            for i, a in enumerate(AXES)
-        },
-    }
-    if problem.uses_ki and problem.integral_limit:
-        params["integral_limit"] = float(problem.integral_limit)
+    """ct_controller's parameters (nested ROS 2 parameter file) for this row: the gains, or
+    the law's settings (every one, the tuned ones with their tuned values)."""
+    params = {"controller_type": problem.kind, "sample_period": problem.period}
+    params.update(problem.space.parameters(problem.base_spec, gains))
+    limit = problem.base_spec.get("integral_limit")
+    if LAW_TYPES[problem.kind].takes_integral_limit and limit:
+        params["integral_limit"] = float(limit)
     robot = problem.scenario.controller_robot
     if robot != robot_from_parameter_file():  # else ct_controller's default model is right
         params["robot"] = {f.name: float(getattr(robot, f.name)) for f in dataclasses.fields(robot)}

@@ -10,9 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.numbers import per_axis
 from wmr_controller.laws.base import sample_period
-from wmr_controller.laws.paper_batch import batch_form, make_batch_law
+from wmr_controller.laws.batch_forms import batch_form, batch_law, batch_law_names
 from wmr_controller.laws.registry import LAW_TYPES
 from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters, batch_model
 from wmr_controller.sim.batch import simulate_batch
@@ -70,7 +69,7 @@ def prepare_case(scenario: Scenario, spec: SweepSpec, source: str, params=None) 
     if batch_form(kind) is None:
         raise ConfigError(
             f"{source}: controller.type {kind!r} has no batch form and cannot be swept "
-            f"(laws with one: {', '.join(k for k in LAW_TYPES if batch_form(k))})"
+            f"(laws with one: {batch_law_names()})"
         )
     for key in ("measurement_noise", "actuation_delay"):
         if getattr(scenario, key) is not None:
@@ -107,10 +106,6 @@ def prepare_case(scenario: Scenario, spec: SweepSpec, source: str, params=None) 
     )  # fmt: skip
 
 
-def _gains(controller, key, n):
-    return np.tile(per_axis(controller.get(key, 0.0), f"controller.{key}"), (n, 1))
-
-
 def simulate_variations(case: SweepCase, spec: SweepSpec, u: dict, record: bool = False):
     """One batched run of the variations ``u`` (variations.draw) on the case."""
     n = len(u["mass"])
@@ -143,12 +138,7 @@ def simulate_variations(case: SweepCase, spec: SweepSpec, u: dict, record: bool 
             ],
             axis=1,
         )
-    c = case.controller
-    law = make_batch_law(
-        c["type"], DiffDriveModel(case.controller_robot), _gains(c, "kp", n), _gains(c, "kv", n),
-        _gains(c, "ki", n) if batch_form(c["type"]).uses_ki else None, period,
-        c.get("integral_limit"),
-    )  # fmt: skip
+    law = batch_law(case.controller, DiffDriveModel(case.controller_robot), n)
     return simulate_batch(
         plants, law, case.trajectory(), scenario.duration, h, start, control_period=period,
         disturbance=dist, measurement_noise=noise, metrics_from=scenario.metrics_from,
