@@ -28,15 +28,17 @@ from wmr_controller.model.identification import THETA_NAMES
 from wmr_controller.reference.feasibility import AXLE_OFFSET, MAX_SUBSTEPS
 
 
-def robot_count(model, values, robots=None) -> int:
-    """N: ``robots``, else the length of the (N,) arrays among the model's parameters and the
-    settings (1 when all are scalars); ConfigError when two lengths differ."""
-    sizes = {np.size(v) for v in (*vars(model.params).values(), *values.values())}
-    sizes |= {robots} if robots is not None else set()
-    sizes.discard(1)
-    if len(sizes) > 1:
-        raise ConfigError(f"settings: per-robot arrays of different lengths {sorted(sizes)}")
-    return sizes.pop() if sizes else 1
+def robot_count(model, values, robots=None, where="controller") -> int:
+    """N: ``robots``, else the length of the (N,) arrays among the controller model's parameters
+    and the settings (1 when all are scalars); a model of another length is refused."""
+    sizes = {f"robot.{k}": np.size(v) for k, v in vars(model.params).items()}
+    sizes.update({k: np.size(v) for k, v in values.items() if robots is None})
+    sizes = {k: n for k, n in sizes.items() if n != 1}
+    n = robots if robots is not None else max(sizes.values(), default=1)
+    for name, size in sizes.items():
+        if size != n:
+            raise ConfigError(f"{where}.{name}: {size} values for {n} robots")
+    return int(n)
 
 
 def setting_values(law_class, values: dict, n: int, where: str = "controller") -> dict:
@@ -188,13 +190,13 @@ class BatchBacksteppingComputedTorque:
         if sample_period is not None:
             sample_period = check_setting(SAMPLE_PERIOD, sample_period, where)
         self.model, self.sample_period = model, sample_period
-        self.robots = robot_count(model, settings, robots)
+        self.robots = robot_count(model, settings, robots, where)
         for name, value in setting_values(self.law_class, settings, self.robots, where).items():
             setattr(self, name, value)
         if not np.all(np.asarray(model.d) >= 0.0):
             raise ConfigError(
                 f"{where}.robot.cg_offset: {self.name} needs the CG on or ahead of the axle "
-                f"(>= 0), got {np.min(model.d)!r}"
+                f"(>= 0), got {float(np.min(model.d))!r}"
             )
         self.projector = BatchFeasibleReference(self.robots, self.hold_speed)
         self.reset()
@@ -326,7 +328,7 @@ class BatchAdaptiveComputedTorque(BatchBacksteppingComputedTorque):
     law_class = AdaptiveComputedTorque
 
     def __init__(self, model, sample_period=None, robots=None, where="controller", **settings):
-        n = robot_count(model, settings, robots)
+        n = robot_count(model, settings, robots, where)
         m = model
         friction = 0.5 * m.f_wheel * m.r**2  # c, from f = 2 c / r^2
         theta_0 = [m.reduced_mass, m.m * m.d, friction, m.reduced_inertia]
