@@ -347,7 +347,7 @@ def main(argv=None) -> int:
         s = r["stats"]["max_position"]
         q = "n/a" if s is None else f"{s['q0.99']:.4g} m (max {s['max']:.4g} m)"
         print(
-            f"sweep: {r['name']}: {r['failures']}/{r['variations']} failed "
+            f"sweep: {r['name']} ({r['law']}): {r['failures']}/{r['variations']} failed "
             f"(<= {r['failure_rate_upper_95']:.3g} at 95 %), max position error q0.99 {q}, "
             f"integration step {r['integration_step']:g} s"
         )

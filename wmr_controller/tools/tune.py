@@ -69,7 +69,7 @@ from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests
     tune_vary,
     tuned_parameters,
 )
-from wmr_controller.tuning.search_space import GAIN_BOUNDS, tunable_settings
+from wmr_controller.tuning.search_space import GAIN_BOUNDS, SearchSpace, tunable_settings
 from wmr_controller.tuning.variations import QUANTITIES
 
 
@@ -223,7 +223,7 @@ def _gain_order(values: dict) -> str | None:
     for name in search_bounds_names():
         lo, hi = values[f"{name}_range"]
         if not lo < hi:
-            return f"--{name}-range: expected LO < HI, got {[lo, hi]}"
+            return f"--{name.replace('_', '-')}-range: expected LO < HI, got {[lo, hi]}"
     return None
 
 
@@ -450,6 +450,7 @@ def main(argv=None) -> int:
         raise ConfigError("usage: tune SCENARIO --output FILE.yaml [options] | tune --report")
     check_new_output(Path(args.output), args.force)
     scenario = load_scenario(args.scenario, warner("tune"), args.strict)  # before any work
+    SearchSpace.of(args.law or scenario.controller["type"])  # a law tune can search
     step = scenario.integration_step if args.integration_step is None else args.integration_step
     steps_per_sample(scenario.sample_period, step)
     check_size(scenario.duration, scenario.integration_step)
