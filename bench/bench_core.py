@@ -11,6 +11,9 @@
   numpy loop on the same batch at h = 1 ms: ``pd_digital`` on the nominal plant (``batch_*``),
   and a sweep's full step (``batch_sweep_*``: pd_digital_case1's variations of
   config/sweeps/bearcat_robustness.yaml, disturbance, odometry noise, actuation delay);
+- the nonholonomic laws batched (``nonholonomic_*``): backstepping_ct and adaptive_ct on the
+  numpy loop (the kernel has only the paper's laws) beside pd_digital compiled and on numpy,
+  the same batch of plants (CG offsets 0.05-0.15 m) on the figure-eight at h = 1 ms;
 - the kernel's compile, its cached start, and a ``tune`` start with a warm cache against the
   numpy one, each in a fresh process.
 Targets (2-core machine): law <= 20 us, the 20 s run <= 1 s, batched >= 3e7 robot-steps/s and
@@ -20,6 +23,7 @@ Targets (2-core machine): law <= 20 us, the 20 s run <= 1 s, batched >= 3e7 robo
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -39,6 +43,7 @@ from rk4_reference import rk4_step  # noqa: E402
 
 from wmr_controller.common.paths import CONFIG_DIR  # noqa: E402
 from wmr_controller.laws.base import Gains  # noqa: E402
+from wmr_controller.laws.batch_forms import batch_law  # noqa: E402
 from wmr_controller.laws.paper import PdComputedTorque, PidComputedTorque  # noqa: E402
 from wmr_controller.laws.paper_batch import make_batch_law  # noqa: E402
 from wmr_controller.model.dynamics import DiffDriveModel, batch_model  # noqa: E402
@@ -203,6 +208,39 @@ def bench_batch(n_robots, duration, sweep_count, repeats):
     return out
 
 
+def figure_eight_batch(kind, n_robots, duration):
+    """simulate_batch's arguments: ``kind`` (its defaults; pd_digital kp = kv = 4; T 20 ms, the
+    nominal model) on N plants whose CG offsets span 0.05-0.15 m, starting at rest on the
+    figure-eight, h = 1 ms (adaptive_ct's d_hat leaves the reference's d: it projects)."""
+    traj = FigureEight(size=2.0, peak_speed=0.5, cg_offset=PARAMS.cg_offset)
+    q, _, _ = traj.evaluate(0.0)
+    plants = [dataclasses.replace(PARAMS, cg_offset=PARAMS.cg_offset + 0.05 * u)
+              for u in np.linspace(-1.0, 1.0, n_robots)]  # fmt: skip
+    spec = {"type": kind, "sample_period": 0.02, "kp": [4.0] * 3, "kv": [4.0] * 3}
+    law = batch_law(spec, MODEL, n_robots)
+    return batch_model(plants), law, traj, duration, 0.001, np.array([*q, 0.0, 0.0])
+
+
+def bench_nonholonomic(n_robots, duration, repeats):
+    """Robot-steps/s of the batched backstepping_ct and adaptive_ct (numpy loop) beside
+    pd_digital (compiled and numpy) on the same batch, in the same run."""
+    out = {"nonholonomic_robots": n_robots, "nonholonomic_integration_step_s": 0.001}
+    steps = n_robots * round(duration / 0.001)
+    for kind, kernels in (("pd_digital", ("compiled", "numpy")), ("backstepping_ct", ("numpy",)),
+                          ("adaptive_ct", ("numpy",))):  # fmt: skip
+        args = figure_eight_batch(kind, n_robots, duration)
+        for kernel in kernels:
+            simulate_batch(*args, kernel=kernel)  # compiled or loaded, caches warm
+            t = best_of(lambda a=args, k=kernel: simulate_batch(*a, kernel=k),
+                        repeats=repeats if kernel == "compiled" else 1)  # fmt: skip
+            out[f"nonholonomic_{kind}_{kernel}_robot_steps_per_s"] = round(steps / t)
+    compiled = out["nonholonomic_pd_digital_compiled_robot_steps_per_s"]
+    for kind in ("pd_digital", "backstepping_ct", "adaptive_ct"):
+        rate = out[f"nonholonomic_{kind}_numpy_robot_steps_per_s"]
+        out[f"nonholonomic_{kind}_numpy_x_slower"] = round(compiled / rate, 1)  # than compiled
+    return out
+
+
 START_CODE = """
 import json, sys, time
 t0 = time.perf_counter()
@@ -282,8 +320,10 @@ def main(argv=None):
     result["max_state_difference_vs_scipy_m"] = float(np.max(np.abs(ref[:, :2] - res.q[:n, :2])))
     if quick:
         result.update(bench_batch(1024, 0.2, 64, repeats=1))
+        result.update(bench_nonholonomic(512, 0.2, repeats=1))
     else:
         result.update(bench_batch(8192, 2.0, 2048, repeats=3))
+        result.update(bench_nonholonomic(4096, 2.0, repeats=3))
         result.update(bench_start(repeats=3))
     result["targets"] = {
         "law_us_per_call": 20.0,
