@@ -209,3 +209,24 @@ def test_the_numpy_loop_runs_them_and_auto_does_not_ask_the_kernel():
     assert "BatchBacksteppingComputedTorque" in batch_kernel.unsupported(law, False)
     with pytest.raises(ConfigError, match=r"^kernel: compiled: the law BatchBackstepping"):
         simulate_batch(*args, kernel="compiled")
+
+
+def test_a_robot_gets_the_same_numbers_in_any_batch():
+    """tune and sweep cut their robots into chunks: a robot's run must not depend on the others
+    in its batch (bit for bit), however many projection sub-steps or RLS windows they take."""
+    laws = scalar_laws("adaptive_ct")
+    noise = np.random.default_rng(5).normal(0.0, 1e-3, (100, len(laws), 6))
+
+    def run(indices):
+        batch = batch_form("adaptive_ct").from_laws([laws[i] for i in indices])
+        plants = batch_model([PLANTS[i] for i in indices])
+        return simulate_batch(
+            plants, batch, Sinusoid(0.01), 2.0, 0.01, np.array([0.0, 0.02, 0.1, 0.0, 0.0]),
+            disturbance=[DISTURBANCES[i] for i in indices], measurement_noise=noise[:, indices],
+        )  # fmt: skip
+
+    whole = run([0, 1, 2, 3])
+    for part in ([0, 1], [2, 3], [3], [2, 0]):
+        alone = run(part)
+        for key in ("final_state", "ise", "max_abs", "effort"):
+            np.testing.assert_array_equal(getattr(alone, key), getattr(whole, key)[part])
