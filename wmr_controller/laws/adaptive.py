@@ -51,6 +51,31 @@ def _gain(name, default, what):
                   search_range=(1e-4, 10.0))  # fmt: skip
 
 
+def add_interval(win, last, v, w, dt) -> None:
+    """Add the interval since the previous sample, ``last`` = (v, omega, u_1, u_2) there, to a
+    window's integrals ``win`` (AD4: trapezoids of omega^2, v, omega v, omega; the torques as
+    held over it; the length): a list of floats, or the rows of a (9, N) array for N robots."""
+    v0, w0, u1, u2 = last
+    half = 0.5 * dt
+    win[2] += half * (w0 * w0 + w * w)  # int omega^2
+    win[3] += half * (v0 + v)  # int v
+    win[4] += half * (w0 * v0 + w * v)  # int omega v
+    win[5] += half * (w0 + w)  # int omega
+    win[6] += u1 * dt  # int u_1: the torques held over the interval
+    win[7] += u2 * dt
+    win[8] += dt
+
+
+def reduced_torques(theta, r, b, v, omega, dv, domega):
+    """(AD1): [tau_l, tau_r] giving [dv, domega] by the reduced dynamics of theta = (m_v, m d,
+    c, I_w) (floats, or one array each for N robots)."""
+    m_v, md, c, i_w = theta
+    f = 2.0 * c / (r * r)
+    total = r * (m_v * dv - md * omega * omega + f * v)
+    diff = (r / b) * (i_w * domega + md * omega * v + f * b * b * omega)
+    return 0.5 * (total - diff), 0.5 * (total + diff)
+
+
 class AdaptiveComputedTorque(BacksteppingComputedTorque):
     """backstepping_ct whose model of the reduced dynamics adapts online (AD1-AD4)."""
 
@@ -135,17 +160,9 @@ class AdaptiveComputedTorque(BacksteppingComputedTorque):
         if last is None or not dt > 0.0:
             self._window = [v, w, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
             return
-        v0, w0, u1, u2 = last
         if win is None:
-            win = self._window = [v0, w0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        half = 0.5 * dt
-        win[2] += half * (w0 * w0 + w * w)  # int omega^2
-        win[3] += half * (v0 + v)  # int v
-        win[4] += half * (w0 * v0 + w * v)  # int omega v
-        win[5] += half * (w0 + w)  # int omega
-        win[6] += u1 * dt  # int u_1: the torques held over the interval
-        win[7] += u2 * dt
-        win[8] += dt
+            win = self._window = [last[0], last[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        add_interval(win, last, v, w, dt)
         if win[8] >= self.window - 1e-9:
             self._close_window(v, w)
             self._window = [v, w, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -185,12 +202,7 @@ class AdaptiveComputedTorque(BacksteppingComputedTorque):
 
     def inverse_dynamics(self, v, omega, dv, domega):
         """(AD1) with theta_hat."""
-        m_v, md, c, i_w = self.theta
-        r, b = self.model.r, self.model.b
-        f = 2.0 * c / (r * r)
-        total = r * (m_v * dv - md * omega * omega + f * v)
-        diff = (r / b) * (i_w * domega + md * omega * v + f * b * b * omega)
-        return 0.5 * (total - diff), 0.5 * (total + diff)
+        return reduced_torques(self.theta, self.model.r, self.model.b, v, omega, dv, domega)
 
     def torques_out(self, tau_left, tau_right):
         v, w = (self._pending or (0.0, 0.0))[:2]

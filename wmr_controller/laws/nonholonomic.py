@@ -21,6 +21,8 @@ error is e = q_d - q against the reference as given, like the paper's laws.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import NamedTuple
 
 from wmr_controller.common.angles import wrap_angle
 from wmr_controller.common.errors import ConfigError
@@ -239,26 +241,47 @@ class BacksteppingComputedTorque(NonholonomicComputedTorque):
     def kinematic(self, q, v, omega, ref):
         """(v_c, omega_c, dv_c/dt, domega_c/dt): the kinematic law's command (BS4) and its
         derivative along the motion (BS6)."""
-        (xd, yd, thd), (dxd, dyd, wr), (axd, ayd, dwr) = ref
-        d = self.axle_offset()
         c, s = math.cos(q[2]), math.sin(q[2])
-        cd, sd = math.cos(thd), math.sin(thd)
-        # (BS1) the reference's axle point A_d = C_d - d h_d, its velocity and acceleration
-        va = (dxd + d * wr * sd, dyd - d * wr * cd)
-        aa = (axd + d * (dwr * sd + wr * wr * cd), ayd - d * (dwr * cd - wr * wr * sd))
-        vr = cd * va[0] + sd * va[1]  # (BS2)
-        dvr = cd * aa[0] + sd * aa[1] + wr * (-sd * va[0] + cd * va[1])
-        # (BS3) error of the axle point in the body frame
-        ex, ey = xd - d * cd - (q[0] - d * c), yd - d * sd - (q[1] - d * s)
-        e1, e2, e3 = c * ex + s * ey, -s * ex + c * ey, wrap_angle(thd - q[2])
-        kx, ky, kth = self.k_x, self.k_y, self.k_theta
-        se, ce = math.sin(e3), math.cos(e3)
-        avr, svr = abs(vr), (1.0 if vr >= 0.0 else -1.0)  # |v_r|: stable in reverse too
-        v_c = vr * ce + kx * e1  # (BS4)
-        w_c = wr + vr * ky * e2 + avr * kth * se
-        de1 = omega * e2 + c * va[0] + s * va[1] - v  # (BS5)
-        de2 = -omega * e1 - s * va[0] + c * va[1]
-        de3 = wr - omega
-        dv_c = dvr * ce - vr * se * de3 + kx * de1  # (BS6)
-        dw_c = dwr + dvr * (ky * e2 + svr * kth * se) + vr * ky * de2 + avr * kth * ce * de3
-        return v_c, w_c, dv_c, dw_c
+        gains = (self.k_x, self.k_y, self.k_theta)
+        return kanayama_command(q, c, s, v, omega, ref, self.axle_offset(), gains, SCALAR)
+
+
+class Elementary(NamedTuple):
+    """The elementary functions of the shared equations: math's for one robot (``SCALAR``),
+    numpy's for N at once (laws/nonholonomic_batch.py)."""
+
+    sin: Callable
+    cos: Callable
+    wrap: Callable  # an angle to (-pi, pi]
+    abs: Callable
+    sign: Callable  # 1 for x >= 0, else -1
+
+
+SCALAR = Elementary(math.sin, math.cos, wrap_angle, abs, lambda x: 1.0 if x >= 0.0 else -1.0)
+
+
+def kanayama_command(q, c, s, v, omega, ref, d, gains, ops: Elementary = SCALAR):
+    """(v_c, omega_c, dv_c/dt, domega_c/dt) of Kanayama's law on the axle point d behind the CG
+    (BS1-BS6): q the CG pose (c, s its heading's cos, sin), nu = (v, omega), ref (q_d, dq_d,
+    d2q_d), gains (k_x, k_y, k_theta); floats, or arrays of N robots with numpy's ``ops``."""
+    (xd, yd, thd), (dxd, dyd, wr), (axd, ayd, dwr) = ref
+    cd, sd = ops.cos(thd), ops.sin(thd)
+    # (BS1) the reference's axle point A_d = C_d - d h_d, its velocity and acceleration
+    va = (dxd + d * wr * sd, dyd - d * wr * cd)
+    aa = (axd + d * (dwr * sd + wr * wr * cd), ayd - d * (dwr * cd - wr * wr * sd))
+    vr = cd * va[0] + sd * va[1]  # (BS2)
+    dvr = cd * aa[0] + sd * aa[1] + wr * (-sd * va[0] + cd * va[1])
+    # (BS3) error of the axle point in the body frame
+    ex, ey = xd - d * cd - (q[0] - d * c), yd - d * sd - (q[1] - d * s)
+    e1, e2, e3 = c * ex + s * ey, -s * ex + c * ey, ops.wrap(thd - q[2])
+    kx, ky, kth = gains
+    se, ce = ops.sin(e3), ops.cos(e3)
+    avr, svr = ops.abs(vr), ops.sign(vr)  # |v_r|: stable in reverse too
+    v_c = vr * ce + kx * e1  # (BS4)
+    w_c = wr + vr * ky * e2 + avr * kth * se
+    de1 = omega * e2 + c * va[0] + s * va[1] - v  # (BS5)
+    de2 = -omega * e1 - s * va[0] + c * va[1]
+    de3 = wr - omega
+    dv_c = dvr * ce - vr * se * de3 + kx * de1  # (BS6)
+    dw_c = dwr + dvr * (ky * e2 + svr * kth * se) + vr * ky * de2 + avr * kth * ce * de3
+    return v_c, w_c, dv_c, dw_c

@@ -19,13 +19,20 @@ import numpy as np
 
 from wmr_controller.common.angles import wrap_angles
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.laws.adaptive import AdaptiveComputedTorque
+from wmr_controller.laws.adaptive import AdaptiveComputedTorque, add_interval, reduced_torques
 from wmr_controller.laws.base import SAMPLE_PERIOD, check_setting
-from wmr_controller.laws.nonholonomic import RESYNC_HEADING, BacksteppingComputedTorque
+from wmr_controller.laws.nonholonomic import (
+    RESYNC_HEADING,
+    BacksteppingComputedTorque,
+    Elementary,
+    kanayama_command,
+)
 from wmr_controller.laws.paper_batch import BatchOutput
 from wmr_controller.model.dynamics import batch_model
 from wmr_controller.model.identification import THETA_NAMES
-from wmr_controller.reference.feasibility import AXLE_OFFSET, MAX_SUBSTEPS
+from wmr_controller.reference.feasibility import AXLE_OFFSET, MAX_SUBSTEPS, heading_substep
+
+ARRAY = Elementary(np.sin, np.cos, wrap_angles, np.abs, lambda x: np.where(x >= 0.0, 1.0, -1.0))
 
 
 def robot_count(model, values, robots=None, where="controller") -> int:
@@ -147,35 +154,17 @@ class BatchFeasibleReference:
 def _integrate(theta, start, end, dt, d, active):
     """(FR2) over the last dt for each robot where ``active``: NearestFeasibleReference's RK4
     sub-steps (as many as each robot's own rate needs), the CG velocity its Hermite cubic."""
-    vx0, vy0, ax0, ay0 = start
-    vx1, vy1, ax1, ay1 = end
+    (vx0, vy0, ax0, ay0), (vx1, vy1, ax1, ay1) = start, end
     speed = np.maximum(np.hypot(vx0, vy0), np.hypot(vx1, vy1))
     speed = speed + 0.25 * dt * np.maximum(np.hypot(ax0, ay0), np.hypot(ax1, ay1))
     rate = speed / d
     n = np.where(active, np.minimum(MAX_SUBSTEPS, np.maximum(1, np.ceil(2.0 * rate * dt))), 0)
     n = n.astype(np.int64)
     h = np.where(active, dt / np.maximum(n, 1), 0.0)
-    safe_dt = np.where(active, dt, 1.0)
-
-    def f(th, tau):  # (FR2) at time tau after the start of the interval
-        s = tau / safe_dt
-        h00, h10, h01, h11 = (
-            2 * s**3 - 3 * s * s + 1,
-            s**3 - 2 * s * s + s,
-            3 * s * s - 2 * s**3,
-            s**3 - s * s,
-        )
-        ux = h00 * vx0 + h10 * dt * ax0 + h01 * vx1 + h11 * dt * ax1
-        uy = h00 * vy0 + h10 * dt * ay0 + h01 * vy1 + h11 * dt * ay1
-        return (-np.sin(th) * ux + np.cos(th) * uy) / d
-
+    span = np.where(active, dt, 1.0)  # robots not integrating: any finite interval
     for i in range(int(n.max(initial=0))):
-        tau = i * h
-        k1 = f(theta, tau)
-        k2 = f(theta + 0.5 * h * k1, tau + 0.5 * h)
-        k3 = f(theta + 0.5 * h * k2, tau + 0.5 * h)
-        k4 = f(theta + h * k3, tau + h)
-        theta = np.where(i < n, theta + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0, theta)
+        step = heading_substep(theta, i * h, h, span, start, end, d, np.sin, np.cos)
+        theta = np.where(i < n, step, theta)
     return theta
 
 
@@ -294,26 +283,8 @@ class BatchBacksteppingComputedTorque:
 
     def kinematic(self, q, c, s, v, omega, ref):
         """(v_c, omega_c, dv_c/dt, domega_c/dt) per robot (BS1-BS6)."""
-        (xd, yd, thd), (dxd, dyd, wr), (axd, ayd, dwr) = ref
-        d = self.axle_offset()
-        cd, sd = np.cos(thd), np.sin(thd)
-        va = (dxd + d * wr * sd, dyd - d * wr * cd)  # (BS1)
-        aa = (axd + d * (dwr * sd + wr * wr * cd), ayd - d * (dwr * cd - wr * wr * sd))
-        vr = cd * va[0] + sd * va[1]  # (BS2)
-        dvr = cd * aa[0] + sd * aa[1] + wr * (-sd * va[0] + cd * va[1])
-        ex, ey = xd - d * cd - (q[0] - d * c), yd - d * sd - (q[1] - d * s)  # (BS3)
-        e1, e2, e3 = c * ex + s * ey, -s * ex + c * ey, wrap_angles(thd - q[2])
-        kx, ky, kth = self.k_x, self.k_y, self.k_theta
-        se, ce = np.sin(e3), np.cos(e3)
-        avr, svr = np.abs(vr), np.where(vr >= 0.0, 1.0, -1.0)
-        v_c = vr * ce + kx * e1  # (BS4)
-        w_c = wr + vr * ky * e2 + avr * kth * se
-        de1 = omega * e2 + c * va[0] + s * va[1] - v  # (BS5)
-        de2 = -omega * e1 - s * va[0] + c * va[1]
-        de3 = wr - omega
-        dv_c = dvr * ce - vr * se * de3 + kx * de1  # (BS6)
-        dw_c = dwr + dvr * (ky * e2 + svr * kth * se) + vr * ky * de2 + avr * kth * ce * de3
-        return v_c, w_c, dv_c, dw_c
+        gains = (self.k_x, self.k_y, self.k_theta)
+        return kanayama_command(q, c, s, v, omega, ref, self.axle_offset(), gains, ARRAY)
 
 
 def _column(value, n):
@@ -373,15 +344,7 @@ class BatchAdaptiveComputedTorque(BatchBacksteppingComputedTorque):
         if last is None or not dt > 0.0:
             self._window = self._fresh_window(v, w)
             return
-        v0, w0, u1, u2 = last
-        half = 0.5 * dt
-        win[2] += half * (w0 * w0 + w * w)  # int omega^2
-        win[3] += half * (v0 + v)  # int v
-        win[4] += half * (w0 * v0 + w * v)  # int omega v
-        win[5] += half * (w0 + w)  # int omega
-        win[6] += u1 * dt  # int u_1: the torques held over the interval
-        win[7] += u2 * dt
-        win[8] += dt
+        add_interval(win, last, v, w, dt)
         due = win[8] >= self.window - 1e-9
         if due.any():
             idx = np.flatnonzero(due)
@@ -438,12 +401,7 @@ class BatchAdaptiveComputedTorque(BatchBacksteppingComputedTorque):
 
     def inverse_dynamics(self, v, omega, dv, domega):
         """(AD1) with theta_hat."""
-        m_v, md, c, i_w = self.theta.T
-        r, b = self.model.r, self.model.b
-        f = 2.0 * c / (r * r)
-        total = r * (m_v * dv - md * omega * omega + f * v)
-        diff = (r / b) * (i_w * domega + md * omega * v + f * b * b * omega)
-        return 0.5 * (total - diff), 0.5 * (total + diff)
+        return reduced_torques(self.theta.T, self.model.r, self.model.b, v, omega, dv, domega)
 
     def torques_out(self, tau_left, tau_right):
         v, w = self._pending[:2]

@@ -123,27 +123,35 @@ class NearestFeasibleReference:
         rate = speed / d  # bounds |d(dth)/dth| of (FR2)
         n = min(MAX_SUBSTEPS, max(1, math.ceil(2.0 * rate * dt)))
         h = dt / n
-
-        def f(th, tau):  # (FR2) at time tau after the start of the interval
-            s = tau / dt
-            h00, h10, h01, h11 = (
-                2 * s**3 - 3 * s * s + 1,
-                s**3 - 2 * s * s + s,
-                3 * s * s - 2 * s**3,
-                s**3 - s * s,
-            )
-            ux = h00 * vx0 + h10 * dt * ax0 + h01 * vx1 + h11 * dt * ax1
-            uy = h00 * vy0 + h10 * dt * ay0 + h01 * vy1 + h11 * dt * ay1
-            return (-math.sin(th) * ux + math.cos(th) * uy) / d
-
         for i in range(n):
-            tau = i * h
-            k1 = f(theta, tau)
-            k2 = f(theta + 0.5 * h * k1, tau + 0.5 * h)
-            k3 = f(theta + 0.5 * h * k2, tau + 0.5 * h)
-            k4 = f(theta + h * k3, tau + h)
-            theta += h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+            theta = heading_substep(theta, i * h, h, dt, start, end, d)
         return theta
+
+
+def heading_substep(theta, tau, h, dt, start, end, d, sin=math.sin, cos=math.cos):
+    """One RK4 step h of (FR2) from tau into an interval dt whose CG velocity is the Hermite
+    cubic of start, end = (dx, dy, d2x, d2y): floats, or numpy arrays with numpy's sin, cos
+    (laws/nonholonomic_batch.py projects N robots' references with it)."""
+    vx0, vy0, ax0, ay0 = start
+    vx1, vy1, ax1, ay1 = end
+
+    def f(th, tau):  # (FR2) at time tau after the start of the interval
+        s = tau / dt
+        h00, h10, h01, h11 = (
+            2 * s**3 - 3 * s * s + 1,
+            s**3 - 2 * s * s + s,
+            3 * s * s - 2 * s**3,
+            s**3 - s * s,
+        )
+        ux = h00 * vx0 + h10 * dt * ax0 + h01 * vx1 + h11 * dt * ax1
+        uy = h00 * vy0 + h10 * dt * ay0 + h01 * vy1 + h11 * dt * ay1
+        return (-sin(th) * ux + cos(th) * uy) / d
+
+    k1 = f(theta, tau)
+    k2 = f(theta + 0.5 * h * k1, tau + 0.5 * h)
+    k3 = f(theta + 0.5 * h * k2, tau + 0.5 * h)
+    k4 = f(theta + h * k3, tau + h)
+    return theta + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
 
 
 def _wrap(angle: float) -> float:
