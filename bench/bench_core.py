@@ -285,7 +285,7 @@ def bench_start(repeats):
         with tempfile.TemporaryDirectory() as out:
             cmd = [sys.executable, "-m", "wmr_controller.tools.tune", "pd_digital_case1",
                    "--candidates", "4", "--generations", "1", "--variations", "1", "--quiet",
-                   "--output", f"{out}/t.yaml"]  # fmt: skip
+                   "--output", f"{out}/t.yaml", "--force"]  # fmt: skip
             cli = {}
             for mode, extra in (("in_process", ["--chunk-candidates", "0"]), ("workers", [])):
                 for kernel, kernel_env in (("compiled", env), ("numpy", numpy_env)):
