@@ -14,8 +14,10 @@
 - the nonholonomic laws batched (``nonholonomic_*``): backstepping_ct and adaptive_ct on the
   numpy loop (the kernel has only the paper's laws) beside pd_digital compiled and on numpy,
   the same batch of plants (CG offsets 0.05-0.15 m) on the figure-eight at h = 1 ms;
-- the kernel's compile, its cached start, and a ``tune`` start with a warm cache against the
-  numpy one, each in a fresh process.
+- the kernel's compile, its cached start, and CLI starts (``tune`` in process and on its
+  local cluster, ``sweep``) with a warm cache against the same on the numpy loop, each in a
+  fresh process on a 0.2 s scenario (``cli_start_*``; ``--start`` runs only these), and each
+  tool's --help, which imports no numba nor Dask (``cli_help_*``).
 Targets (2-core machine): law <= 20 us, the 20 s run <= 1 s, batched >= 3e7 robot-steps/s and
 >= 5x numpy, a CLI start with a warm cache <= 1 s over numpy's.
 """
@@ -34,6 +36,7 @@ import time
 from unittest import mock
 
 import numpy as np
+import yaml
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
@@ -42,6 +45,7 @@ sys.path.insert(0, os.path.join(ROOT, "test", "model"))
 from rk4_reference import rk4_step  # noqa: E402
 
 from wmr_controller.common.paths import CONFIG_DIR  # noqa: E402
+from wmr_controller.common.yaml_io import load_yaml  # noqa: E402
 from wmr_controller.laws.base import Gains  # noqa: E402
 from wmr_controller.laws.batch_forms import batch_law  # noqa: E402
 from wmr_controller.laws.paper import PdComputedTorque, PidComputedTorque  # noqa: E402
@@ -246,12 +250,21 @@ import json, sys, time
 t0 = time.perf_counter()
 from wmr_controller.sim import batch_kernel
 t1 = time.perf_counter()
-sys.path.insert(0, {bench!r})
-import bench_core
-args, kwargs = bench_core.plain_batch(2 * batch_kernel.BLOCK, 0.1)  # the thread pool's path
-bench_core.simulate_batch(*args, **kwargs, kernel="compiled")
+batch_kernel.load({robots})  # 2 blocks: the thread pool's path; 1 robot: one block
 t2 = time.perf_counter()
 print(json.dumps({{"import_s": t1 - t0, "first_call_s": t2 - t1}}))
+"""
+HELP_CODE = """
+import json, sys, time
+t0 = time.perf_counter()
+from wmr_controller.tools import {tool}
+try:
+    code = {tool}.main(["--help"])
+except SystemExit as stop:  # argparse's --help
+    code = stop.code
+print(json.dumps({{"s": time.perf_counter() - t0, "code": code,
+                  "loaded": sorted({{m.split(".")[0] for m in sys.modules}} & {{"numba", "llvmlite",
+                                    "dask", "distributed"}})}}))
 """
 
 
@@ -261,51 +274,93 @@ def fresh_process(code, env):
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def timed_cli(cmd, env, repeats):
-    """The least wall time of ``cmd`` [s] over ``repeats`` starts."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        subprocess.run(cmd, env=env, capture_output=True, check=True, cwd=ROOT)
-        times.append(time.perf_counter() - start)
-    return min(times)
+def timed(cmd, env):
+    """Wall time of ``cmd`` [s], which must succeed."""
+    start = time.perf_counter()
+    subprocess.run(cmd, env=env, capture_output=True, check=True, cwd=ROOT)
+    return time.perf_counter() - start
+
+
+def start_scenario(folder) -> str:
+    """pd_digital_case1 for 0.2 s (10 samples): a run whose work is nothing beside its start."""
+    data = load_yaml(CONFIG_DIR / "paper" / "pd_digital_case1.yaml", "scenario")
+    data.update(duration=0.2, robot=str(CONFIG_DIR / data["robot"]))
+    path = os.path.join(folder, "start_case.yaml")
+    with open(path, "w") as stream:
+        yaml.safe_dump(data, stream)
+    return path
+
+
+def start_commands(scenario, out) -> dict:
+    """{name: command} of the CLI starts timed: tune in this process and on its default local
+    cluster, sweep in this process, each on the 0.2 s scenario."""
+
+    def tool(name):
+        return [sys.executable, "-m", f"wmr_controller.tools.{name}", scenario, "--quiet"]
+
+    tune = [*tool("tune"), "--candidates", "4", "--generations", "1", "--variations", "1",
+            "--output", f"{out}/t.yaml", "--force"]  # fmt: skip
+    sweep = [*tool("sweep"), "--distribution", "bearcat_robustness", "--count", "16",
+             "--chunk-size", "16", "--no-plots", "--output", f"{out}/sweep", "--force",
+             "--in-process"]  # fmt: skip
+    return {"tune": [*tune, "--in-process"], "tune_local_cluster": tune, "sweep": sweep}
 
 
 def bench_start(repeats):
     """The kernel's compile and its cached start in fresh processes (an empty NUMBA_CACHE_DIR,
-    then the same again), and a small ``tune`` run with a warm cache against the same run on
-    the numpy loop: in this process (--chunk-candidates 0) and on tune's default local cluster,
-    whose workers each load the kernel."""
-    with tempfile.TemporaryDirectory() as cache:
+    then the same again); then CLI starts with that warm cache against the same commands on the
+    numpy loop (WMR_BATCH_KERNEL=numpy: no numba imported, the start before the kernel), on a
+    0.2 s scenario so that the work is negligible: each command once untimed (its dispatcher
+    loaded once), then ``repeats`` times alternating, the least kept; and each tool's --help,
+    which must import none of numba, llvmlite, dask, distributed."""
+    out = {"load_average_1min_at_start_section": round(os.getloadavg()[0], 2)}
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as work:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env.pop("WMR_BATCH_KERNEL", None)
         numpy_env = dict(env, WMR_BATCH_KERNEL="numpy")
-        code = START_CODE.format(bench=os.path.dirname(os.path.abspath(__file__)))
-        compiled = fresh_process(code, env)
-        cached = fresh_process(code, env)
-        with tempfile.TemporaryDirectory() as out:
-            cmd = [sys.executable, "-m", "wmr_controller.tools.tune", "pd_digital_case1",
-                   "--candidates", "4", "--generations", "1", "--variations", "1", "--quiet",
-                   "--output", f"{out}/t.yaml", "--force"]  # fmt: skip
-            cli = {}
-            for mode, extra in (("in_process", ["--chunk-candidates", "0"]), ("workers", [])):
-                for kernel, kernel_env in (("compiled", env), ("numpy", numpy_env)):
-                    cli[mode, kernel] = timed_cli(cmd + extra, kernel_env, repeats)
-    return {
-        "kernel_numba_import_s": round(compiled["import_s"], 2),
-        "kernel_compile_s": round(compiled["first_call_s"], 2),
-        "kernel_cached_start_s": round(cached["first_call_s"], 3),
-        **{f"cli_tune_{mode}_{kernel}_s": round(t, 2) for (mode, kernel), t in cli.items()},
-        "cli_start_added_s": round(cli["in_process", "compiled"] - cli["in_process", "numpy"], 2),
-        "cli_start_added_workers_s": round(cli["workers", "compiled"] - cli["workers", "numpy"], 2),
-    }
+        compiled = fresh_process(START_CODE.format(robots=2 * batch_kernel.BLOCK), env)
+        fresh_process(START_CODE.format(robots=1), env)  # the one-block dispatcher compiled
+        cached = fresh_process(START_CODE.format(robots=2 * batch_kernel.BLOCK), env)
+        out["kernel_numba_import_s"] = round(compiled["import_s"], 3)
+        out["kernel_compile_s"] = round(compiled["first_call_s"], 2)
+        out["kernel_cached_start_s"] = round(cached["first_call_s"], 3)
+        for name, cmd in start_commands(start_scenario(work), work).items():
+            times = {"compiled": [], "numpy": []}
+            for kernel_env in (env, numpy_env):
+                timed(cmd, kernel_env)  # untimed: caches and the install warm
+            for _ in range(repeats):
+                times["compiled"].append(timed(cmd, env))
+                times["numpy"].append(timed(cmd, numpy_env))
+            warm, base = min(times["compiled"]), min(times["numpy"])
+            out[f"cli_start_{name}_warm_s"] = round(warm, 3)
+            out[f"cli_start_{name}_numpy_s"] = round(base, 3)
+            out[f"cli_start_{name}_added_s"] = round(warm - base, 3)
+        out["cli_start_warm_s"] = out["cli_start_tune_warm_s"]  # the target's figure
+        out["cli_start_numpy_s"] = out["cli_start_tune_numpy_s"]
+        out["cli_start_added_s"] = out["cli_start_tune_added_s"]
+        helps = {}
+        for tool in ("tune", "sweep", "experiment", "identify", "bag_report", "replay_check"):
+            helps[tool] = min((fresh_process(HELP_CODE.format(tool=tool), env)
+                               for _ in range(repeats)), key=lambda r: r["s"])  # fmt: skip
+        out["cli_help_s"] = {tool: round(r["s"], 3) for tool, r in helps.items()}
+        out["cli_help_imports"] = sorted({m for r in helps.values() for m in r["loaded"]})
+        out["cli_start_repeats"] = repeats
+    out["load_average_1min_at_end_of_start_section"] = round(os.getloadavg()[0], 2)
+    return out
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller counts (CI smoke run)")
+    parser.add_argument("--start", action="store_true", help="only the start section")
+    parser.add_argument("--repeats", type=int, default=3, help="of each timed start")
     args = parser.parse_args(argv)
     quick = args.quick
     result = {"machine_cpus": os.cpu_count(), "load_average_1min_at_start": os.getloadavg()[0]}
+    if args.start:
+        result.update(bench_start(args.repeats))
+        print(json.dumps(result, indent=2))
+        return
     result.update(bench_laws(2000 if quick else 20000))
     result.update(bench_rk4(2000 if quick else 20000))
     t_run, res, traj, start = closed_loop_20s()
@@ -324,7 +379,7 @@ def main(argv=None):
     else:
         result.update(bench_batch(8192, 2.0, 2048, repeats=3))
         result.update(bench_nonholonomic(4096, 2.0, repeats=3))
-        result.update(bench_start(repeats=3))
+        result.update(bench_start(args.repeats))
     result["targets"] = {
         "law_us_per_call": 20.0,
         "closed_loop_20s_s": 1.0,

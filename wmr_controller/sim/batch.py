@@ -24,6 +24,7 @@ sim/batch_kernel.py is the same loop compiled (numba); ``simulate_batch`` runs i
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 from dataclasses import dataclass
@@ -32,7 +33,20 @@ import numpy as np
 
 from wmr_controller.common.angles import wrap_angles
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.laws.paper_batch import (
+    BATCH_FORMS,
+    BatchPdComputedTorque,
+    BatchPdDigitalComputedTorque,
+    BatchPidComputedTorque,
+)
 from wmr_controller.sim.sampling import evaluation_period, step_times, steps_per_sample
+
+# the laws the compiled loop runs, and whether each integrates (sim/batch_kernel.py's ``pid``)
+COMPILED_LAWS = {
+    BatchPdComputedTorque: False,
+    BatchPdDigitalComputedTorque: False,
+    BatchPidComputedTorque: True,
+}
 
 
 @dataclass
@@ -251,7 +265,7 @@ def simulate_batch(
         delay = _checked_delays(actuation_delay, n, n_s, ratio)
     loop = _numpy_loop
     if _compiled_wanted(kernel, law, record):
-        from wmr_controller.sim import batch_kernel  # noqa: PLC0415 - numba costs 0.5 s to import
+        from wmr_controller.sim import batch_kernel  # noqa: PLC0415 - imported by _compiled_wanted
 
         loop = batch_kernel.simulate
     final_state, failed_at, rec = loop(
@@ -261,17 +275,47 @@ def simulate_batch(
     return _batch_run(t, period, h, metrics, final_state, failed_at, rec)
 
 
+def compiled_law(kind: str) -> bool:
+    """Whether the compiled loop runs the batch form of the law named ``kind``."""
+    return BATCH_FORMS.get(kind) in COMPILED_LAWS
+
+
+def law_not_compiled(law, record: bool) -> str | None:
+    """Why this law or run takes the numpy loop whatever is installed, or None."""
+    if type(law) not in COMPILED_LAWS:
+        return f"the law {type(law).__name__} is not one of laws/paper_batch.py's"
+    if record:
+        return "record=True runs the numpy loop"
+    return None
+
+
 def _compiled_wanted(kernel, law, record) -> bool:
     """Whether ``kernel`` selects the compiled loop for this law; ConfigError where "compiled"
-    cannot be had."""
+    cannot be had. numba is imported only for a run it may take (not for a law it does not
+    run, nor for a recording one)."""
     if kernel == "numpy" or (kernel == "auto" and os.environ.get("WMR_BATCH_KERNEL") == "numpy"):
         return False
-    from wmr_controller.sim import batch_kernel  # noqa: PLC0415
+    why = law_not_compiled(law, record)
+    if why is None:
+        from wmr_controller.sim import batch_kernel  # noqa: PLC0415 - numba: 0.4 s to import
 
-    why = batch_kernel.unsupported(law, record)
+        why = batch_kernel.unsupported(law, record)
     if kernel == "compiled" and why:
         raise ConfigError(f"kernel: compiled: {why}")
     return not why
+
+
+def load_kernel() -> bool:
+    """Load the compiled loop into this process now, as a first one-thread run would (from
+    numba's cache; compiled there on a first start): what each worker of an engine does as it
+    comes up (tuning/engine.py), so that its first chunk does not wait for it. False, and
+    nothing imported, where runs take the numpy loop (WMR_BATCH_KERNEL=numpy, no numba)."""
+    if os.environ.get("WMR_BATCH_KERNEL") == "numpy" or importlib.util.find_spec("numba") is None:
+        return False
+    from wmr_controller.sim import batch_kernel  # noqa: PLC0415
+
+    batch_kernel.load()
+    return True
 
 
 def _numpy_loop(plant_model, law, trajectory, start, dist, noise, delay, period, ratio, h, n_s,

@@ -21,6 +21,8 @@ that takes more than NOTICE_AFTER_S says so on stderr, once, in the process the 
 
 from __future__ import annotations
 
+import contextlib
+import importlib.abc
 import math
 import multiprocessing
 import os
@@ -39,12 +41,16 @@ else:
     if not os.environ.get("NUMBA_THREADING_LAYER"):  # fork-safe; _lock makes it thread-safe
         numba.config.THREADING_LAYER = "workqueue"
 
-from wmr_controller.laws.paper_batch import (
-    BatchPdComputedTorque,
-    BatchPdDigitalComputedTorque,
-    BatchPidComputedTorque,
+from wmr_controller.laws.paper_batch import make_batch_law
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.robot_file import robot_from_parameter_file
+from wmr_controller.sim.batch import (
+    COMPILED_LAWS,
+    _ReducedRk4,
+    _ring_depth,
+    law_not_compiled,
+    simulate_batch,
 )
-from wmr_controller.sim.batch import _ReducedRk4, _ring_depth
 
 BLOCK = 64  # lanes per block: the working set of a block stays in L1
 NOTICE_AFTER_S = 2.0
@@ -68,8 +74,7 @@ C1, C2, C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872
 C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 TWO_PI = 2.0 * math.pi
 N_METRICS = 18
-PID_FLAG = {BatchPdComputedTorque: False, BatchPdDigitalComputedTorque: False}
-PID_FLAG[BatchPidComputedTorque] = True  # the laws the kernel runs: integrates or not
+PID_FLAG = COMPILED_LAWS  # the laws the kernel runs: integrates or not
 
 _lock = threading.Lock()  # one kernel call at a time: the workqueue layer is not reentrant
 _called: set = set()  # the dispatchers called once in this process
@@ -342,11 +347,7 @@ def unsupported(law, record: bool) -> str | None:
     """Why this run cannot take the compiled loop, or None when it can."""
     if numba is None:
         return "numba is not installed (pip install -r requirements.txt)"
-    if type(law) not in PID_FLAG:
-        return f"the law {type(law).__name__} is not one of laws/paper_batch.py's"
-    if record:
-        return "record=True runs the numpy loop"
-    return None
+    return law_not_compiled(law, record)
 
 
 def threads() -> int:
@@ -412,6 +413,60 @@ def simulate(plant_model, law, trajectory, start, dist, noise, delay, period, ra
     return final, failed_at, None
 
 
+class _AtRest:
+    """A reference that stays at the origin: load's run."""
+
+    @staticmethod
+    def evaluate(t):
+        zeros = np.zeros((len(t), 3))
+        return zeros, zeros, zeros
+
+
+def load(robots: int | None = None) -> None:
+    """Load the kernel now (from the cache, or compiled): a two-sample pd_digital run of
+    ``robots`` robots (default: as many as keep this process's threads() busy, so the
+    dispatcher that a full run takes, and only that one)."""
+    n = robots or BLOCK * threads()
+    law = make_batch_law("pd_digital", DiffDriveModel(robot_from_parameter_file()),
+                         np.ones((n, 3)), np.ones((n, 3)))  # fmt: skip
+    period = law.sample_period
+    simulate_batch(law.model, law, _AtRest(), 2 * period, period, np.zeros(5), kernel="compiled")
+
+
+class _HiddenInThisThread(importlib.abc.MetaPathFinder):
+    """An import of ``package`` or of a module in it fails, in the thread that made this."""
+
+    def __init__(self, package: str):
+        self.package, self.thread = package, threading.get_ident()
+
+    def find_spec(self, name, path=None, target=None):
+        if threading.get_ident() == self.thread and (
+            name == self.package or name.startswith(self.package + ".")
+        ):
+            raise ModuleNotFoundError(f"{name}: hidden while numba loads", name=name)
+        return None
+
+
+@contextlib.contextmanager
+def _without_blas_probe():
+    """numba's first load of a compiled function imports its library of implementations, and
+    in it probes for BLAS by importing scipy.linalg: 0.2-0.4 s, a third of a warm start here
+    (bench_core's cli_start_*). The kernel uses no BLAS, so its first call hides scipy.linalg
+    from that probe, in its own thread only, when scipy.linalg is not imported yet. numba then
+    takes its own inner product for np.cov and np.correlate; np.dot and np.linalg, which
+    import scipy.linalg when they are compiled, and a later import of scipy.linalg work as
+    before (test/sim/test_kernel_start.py)."""
+    if "scipy.linalg" in sys.modules:
+        yield
+        return
+    finder = _HiddenInThisThread("scipy.linalg")
+    sys.meta_path.insert(0, finder)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(finder)
+
+
 def _notice_if_compiling(dispatcher, done: threading.Event) -> None:
     """From NOTICE_AFTER_S into a first call on, once numba has missed its cache and compiles
     ``dispatcher``, one line on stderr in the name of the program the user started (a slow
@@ -434,7 +489,8 @@ def _run(*args) -> None:
     or one block, block after block through _block itself. So numba's thread pool starts only
     where it is used: not in a Dask worker nor for a client's one-block runs (its start leaves
     a multiprocessing lock that a process ended by Ctrl-C reports as leaked). One call at a
-    time; a first call that compiles says so (_notice_if_compiling)."""
+    time; a first call that compiles says so (_notice_if_compiling), the first one of the
+    process skips numba's BLAS probe (_without_blas_probe)."""
     n_blocks = -(-len(args[4]) // BLOCK)  # args[4]: the (N, 5) start
     n_threads = min(threads(), n_blocks)
     dispatcher = _loop if n_threads > 1 else _block
@@ -458,7 +514,8 @@ def _run(*args) -> None:
             watch.daemon = True
             watch.start()
         try:
-            call()
+            with _without_blas_probe() if not _called else contextlib.nullcontext():
+                call()
         finally:
             done.set()
             _called.add(dispatcher)

@@ -33,6 +33,7 @@ from wmr_controller.laws.registry import make_law
 from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters
 from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.runtime.controller_params import controller_spec
+from wmr_controller.sim.batch import compiled_law, load_kernel
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_controller.tools.cli import (
     SCENARIO_HELP,
@@ -315,7 +316,8 @@ def run(args) -> dict:
               f"integration step {case.step:g} s ({origin})", file=sys.stderr)  # fmt: skip
     tasks = sweep_run.chunk_tasks(cases, spec)
     start = time.perf_counter()
-    with engine_from_args(args) as engine:
+    compiled = any(compiled_law(case.controller["type"]) for case in cases)
+    with engine_from_args(args, load_kernel if compiled else None) as engine:
         info = engine.describe()
         bar = None if args.quiet else ProgressBar("sweep")
         results = engine.map(sweep_run.evaluate_chunk, tasks, bar)

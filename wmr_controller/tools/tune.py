@@ -41,6 +41,7 @@ from wmr_controller.laws.batch_forms import batch_form
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.integrator import INTEGRATION_STEP
+from wmr_controller.sim.batch import compiled_law, load_kernel
 from wmr_controller.sim.closed_loop import check_size, simulate
 from wmr_controller.sim.loop_effects import MAX_SEED
 from wmr_controller.sim.sampling import steps_per_sample
@@ -439,6 +440,8 @@ def main(argv=None) -> int:
         if any((CONFIG_DIR / "tuned").glob("*.yaml")) and not args.force:
             raise ConfigError(f"--report: {CONFIG_DIR / 'tuned'} holds tuned files "
                               "(--force replaces them)")  # fmt: skip
+        if engine is not None and compiled_law(args.law or "pd_ct"):  # the paper's laws
+            engine.warm_up = load_kernel
         with engine or contextlib.nullcontext():
             block = run_report(args, engine)
         if args.output:
@@ -450,14 +453,17 @@ def main(argv=None) -> int:
         raise ConfigError("usage: tune SCENARIO --output FILE.yaml [options] | tune --report")
     check_new_output(Path(args.output), args.force)
     scenario = load_scenario(args.scenario, warner("tune"), args.strict)  # before any work
-    SearchSpace.of(args.law or scenario.controller["type"])  # a law tune can search
+    kind = args.law or scenario.controller["type"]
+    SearchSpace.of(kind)  # a law tune can search
+    if engine is not None and compiled_law(kind):  # its workers load the kernel at once
+        engine.warm_up = load_kernel
     step = scenario.integration_step if args.integration_step is None else args.integration_step
     steps_per_sample(scenario.sample_period, step)
     check_size(scenario.duration, scenario.integration_step)
     check_size(scenario.duration, step, MAX_TUNE_STEPS)
     if not args.quiet:
         print(
-            f"tune: {scenario.name}: {args.law or scenario.controller['type']} at T = "
+            f"tune: {scenario.name}: {kind} at T = "
             f"{scenario.sample_period:g} s, {step_text(args, scenario)}",
             file=sys.stderr,
         )

@@ -13,6 +13,11 @@ workers or on who computed what. Three modes:
 Each result is fetched as soon as its chunk completes and released on the workers: a worker
 that dies mid-run takes with it only the chunk it was computing, which the scheduler runs again
 on another worker (up to Dask's ``distributed.scheduler.allowed-failures`` times).
+
+``warm_up``, a module-level function (sim.batch.load_kernel: numba and the compiled loop),
+runs once on each worker of the cluster as soon as it is up, before its first chunk: the
+workers load it side by side while this process prepares the job. Its result is not waited
+for: a chunk that needs what failed to load fails itself, with its error.
 """
 
 from __future__ import annotations
@@ -107,7 +112,8 @@ class Engine:
     """Runs chunks in process, on a local cluster, or on a cluster at an address."""
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
-                 in_process: bool = False, connect_timeout: float = CONNECT_TIMEOUT_S):  # fmt: skip
+                 in_process: bool = False, connect_timeout: float = CONNECT_TIMEOUT_S,
+                 warm_up=None):  # fmt: skip
         if in_process and (scheduler or workers):
             raise ConfigError("--in-process: not with --scheduler or --workers")
         if scheduler and workers:
@@ -117,7 +123,9 @@ class Engine:
         self.scheduler, self.in_process = scheduler, in_process
         self.workers = None if scheduler or in_process else (workers or local_cores())
         self.connect_timeout = connect_timeout
+        self.warm_up = warm_up
         self.cluster = self.client = None
+        self._warming = []  # the warm-up futures, held until the engine closes
 
     @property
     def mode(self) -> str:
@@ -150,6 +158,7 @@ class Engine:
             except (OSError, TimeoutError, ValueError) as exc:
                 reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
                 raise ConfigError(f"--scheduler: cannot connect to {target}: {reason}") from None
+            self._warm_workers()
             return
         try:
             start_workers_deaf_to_ctrl_c()
@@ -160,6 +169,7 @@ class Engine:
                     scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
                 )  # fmt: skip
             self.client = Client(self.cluster, set_as_default=False)
+            self._warm_workers()
         except (RuntimeError, OSError, TimeoutError) as exc:
             self.close()
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
@@ -168,7 +178,20 @@ class Engine:
             self.close()
             raise
 
+    def _warm_workers(self) -> None:
+        """``warm_up`` queued on each worker there is now, ahead of any chunk."""
+        if self.warm_up is None:
+            return
+        for address in self.client.scheduler_info(n_workers=-1)["workers"]:
+            self._warming.append(self.client.submit(
+                self.warm_up, workers=[address], allow_other_workers=False, pure=False,
+                priority=1,  # before the chunks (priority 0)
+            ))  # fmt: skip
+
     def close(self) -> None:
+        for future in self._warming:
+            future.release()
+        self._warming = []
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
@@ -239,5 +262,5 @@ def add_engine_options(parser) -> None:
     add("--in-process", action="store_true", help="no cluster: run the chunks in this process")
 
 
-def engine_from_args(args) -> Engine:
-    return Engine(args.scheduler, args.workers, args.in_process)
+def engine_from_args(args, warm_up=None) -> Engine:
+    return Engine(args.scheduler, args.workers, args.in_process, warm_up=warm_up)
