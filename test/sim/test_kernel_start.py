@@ -122,36 +122,32 @@ print(json.dumps(loaded))
         assert many["loop"] == 1  # (compiling _loop compiles _block as its callee)
 
 
-@needs_numba
-def test_engine_workers_load_the_kernel_before_their_first_chunk():
-    """With warm_up=load_kernel each worker of a local cluster has numba and the compiled loop
-    loaded before a chunk asks for them; without it a worker imports nothing of numba before
-    its first chunk (WMR_BATCH_KERNEL=numpy: load_kernel loads nothing)."""
-    code = """
-import json, sys, time
-from wmr_controller.sim.batch import load_kernel
-from wmr_controller.tuning.engine import Engine
+ENGINES = """
+import json, time
+from wmr_controller.tuning.engine import KERNEL_PRELOAD, Engine
 
 def loaded(_):
     import os, sys
-    from wmr_controller.sim import batch_kernel
-    return os.getpid(), "numba" in sys.modules and len(batch_kernel._block.signatures)
+    kernel = sys.modules.get("wmr_controller.sim.batch_kernel")  # not imported here
+    return os.getpid(), int(kernel is not None and len(kernel._block.signatures))
 
-def probe(_):
-    import os, sys
-    return os.getpid(), "numba" in sys.modules
-
-out = {}
-for warm in (True, False):
-    with Engine(workers=2, warm_up=load_kernel if warm else None) as engine:
-        deadline = time.monotonic() + 300
-        seen = {}
+out = []
+for preload in %r:
+    with Engine(workers=2, preload=KERNEL_PRELOAD if preload else None) as engine:
+        seen, deadline = {}, time.monotonic() + 300
         while len(seen) < 2 and time.monotonic() < deadline:  # every worker asked
-            seen.update(engine.map(loaded if warm else probe, list(range(8))))
+            seen.update(engine.map(loaded, list(range(8))))
             time.sleep(0.2)
-        out[str(warm)] = sorted(int(v) for v in seen.values())
+        out.append(sorted(seen.values()))
 print(json.dumps(out))
 """
-    out = fresh(code)
-    assert out["True"] == [1, 1]  # numba there and the one signature loaded, on both workers
-    assert out["False"] == [0, 0]
+
+
+@needs_numba
+def test_engine_workers_have_the_kernel_before_their_first_chunk():
+    """With preload=KERNEL_PRELOAD every worker of a local cluster has the compiled loop loaded
+    before a chunk asks for it: forked so from the fork server, or, where the fork server was
+    already running without it, by the import queued ahead of the chunks. Without it, a
+    worker has none of it before its first chunk."""
+    assert fresh(ENGINES % ([True],)) == [[1, 1]]  # the fork server's preload
+    assert fresh(ENGINES % ([False, True],)) == [[0, 0], [1, 1]]  # the queued import

@@ -305,16 +305,17 @@ def _compiled_wanted(kernel, law, record) -> bool:
     return not why
 
 
-def load_kernel() -> bool:
-    """Load the compiled loop into this process now, as a first one-thread run would (from
-    numba's cache; compiled there on a first start): what each worker of an engine does as it
-    comes up (tuning/engine.py), so that its first chunk does not wait for it. False, and
-    nothing imported, where runs take the numpy loop (WMR_BATCH_KERNEL=numpy, no numba)."""
+def load_kernel(robots: int | None = None) -> bool:
+    """Load the compiled loop into this process now, as a run of ``robots`` robots would (from
+    numba's cache; compiled there on a first start; default: a full run on this process's
+    threads): what an engine's workers do before their first chunk (tuning/kernel_preload.py).
+    False, and nothing imported, where runs take the numpy loop (WMR_BATCH_KERNEL=numpy, no
+    numba)."""
     if os.environ.get("WMR_BATCH_KERNEL") == "numpy" or importlib.util.find_spec("numba") is None:
         return False
     from wmr_controller.sim import batch_kernel  # noqa: PLC0415
 
-    batch_kernel.load()
+    batch_kernel.load(robots)
     return True
 
 

@@ -508,7 +508,7 @@ def _run(*args) -> None:
         if dispatcher in _called:
             call()
             return
-        done = threading.Event()
+        done, watch = threading.Event(), None
         if multiprocessing.parent_process() is None:  # a Dask worker leaves it to its client
             watch = threading.Thread(target=_notice_if_compiling, args=(dispatcher, done))
             watch.daemon = True
@@ -519,3 +519,5 @@ def _run(*args) -> None:
         finally:
             done.set()
             _called.add(dispatcher)
+            if watch is not None:  # gone before the call returns (a fork server forks after)
+                watch.join()

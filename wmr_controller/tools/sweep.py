@@ -33,7 +33,7 @@ from wmr_controller.laws.registry import make_law
 from wmr_controller.model.dynamics import DiffDriveModel, RobotParameters
 from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.runtime.controller_params import controller_spec
-from wmr_controller.sim.batch import compiled_law, load_kernel
+from wmr_controller.sim.batch import compiled_law
 from wmr_controller.sim.scenario import load_scenario, parse_scenario
 from wmr_controller.tools.cli import (
     SCENARIO_HELP,
@@ -46,7 +46,12 @@ from wmr_controller.tools.cli import (
     warner,
 )
 from wmr_controller.tuning import sweep_report, sweep_run
-from wmr_controller.tuning.engine import ProgressBar, add_engine_options, engine_from_args
+from wmr_controller.tuning.engine import (
+    KERNEL_PRELOAD,
+    ProgressBar,
+    add_engine_options,
+    engine_from_args,
+)
 from wmr_controller.tuning.sweep_file import SWEEP_KEYS, load_spec, with_overrides
 
 REPORT = "report.json"
@@ -317,7 +322,7 @@ def run(args) -> dict:
     tasks = sweep_run.chunk_tasks(cases, spec)
     start = time.perf_counter()
     compiled = any(compiled_law(case.controller["type"]) for case in cases)
-    with engine_from_args(args, load_kernel if compiled else None) as engine:
+    with engine_from_args(args, KERNEL_PRELOAD if compiled else None) as engine:
         info = engine.describe()
         bar = None if args.quiet else ProgressBar("sweep")
         results = engine.map(sweep_run.evaluate_chunk, tasks, bar)

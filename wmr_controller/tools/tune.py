@@ -41,7 +41,7 @@ from wmr_controller.laws.batch_forms import batch_form
 from wmr_controller.laws.registry import LAW_TYPES, make_law
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.integrator import INTEGRATION_STEP
-from wmr_controller.sim.batch import compiled_law, load_kernel
+from wmr_controller.sim.batch import compiled_law
 from wmr_controller.sim.closed_loop import check_size, simulate
 from wmr_controller.sim.loop_effects import MAX_SEED
 from wmr_controller.sim.sampling import steps_per_sample
@@ -57,7 +57,7 @@ from wmr_controller.tools.cli import (
     warner,
 )
 from wmr_controller.tuning.cost import DEFAULT_WEIGHTS, ERROR_BOUND, TERMS, CostSpec
-from wmr_controller.tuning.engine import add_engine_options, engine_from_args
+from wmr_controller.tuning.engine import KERNEL_PRELOAD, add_engine_options, engine_from_args
 from wmr_controller.tuning.search import (  # noqa: F401 - re-exported for tests and bench
     MAX_TUNE_STEPS,
     TUNE_NOISE,
@@ -441,7 +441,7 @@ def main(argv=None) -> int:
             raise ConfigError(f"--report: {CONFIG_DIR / 'tuned'} holds tuned files "
                               "(--force replaces them)")  # fmt: skip
         if engine is not None and compiled_law(args.law or "pd_ct"):  # the paper's laws
-            engine.warm_up = load_kernel
+            engine.preload = KERNEL_PRELOAD
         with engine or contextlib.nullcontext():
             block = run_report(args, engine)
         if args.output:
@@ -456,7 +456,7 @@ def main(argv=None) -> int:
     kind = args.law or scenario.controller["type"]
     SearchSpace.of(kind)  # a law tune can search
     if engine is not None and compiled_law(kind):  # its workers load the kernel at once
-        engine.warm_up = load_kernel
+        engine.preload = KERNEL_PRELOAD
     step = scenario.integration_step if args.integration_step is None else args.integration_step
     steps_per_sample(scenario.sample_period, step)
     check_size(scenario.duration, scenario.integration_step)

@@ -14,17 +14,21 @@ Each result is fetched as soon as its chunk completes and released on the worker
 that dies mid-run takes with it only the chunk it was computing, which the scheduler runs again
 on another worker (up to Dask's ``distributed.scheduler.allowed-failures`` times).
 
-``warm_up``, a module-level function (sim.batch.load_kernel: numba and the compiled loop),
-runs once on each worker of the cluster as soon as it is up, before its first chunk: the
-workers load it side by side while this process prepares the job. Its result is not waited
-for: a chunk that needs what failed to load fails itself, with its error.
+``preload`` names a module whose import loads what the chunks need (tuning/kernel_preload.py:
+numba and the compiled loop). A local cluster's fork server imports it before it forks the
+first worker, so every worker starts with it loaded, at the cost of one load beside the
+scheduler's start; on any cluster each worker imports it before its first chunk (at once where
+it is already loaded). Nothing waits for it: a chunk that needs what failed to load fails
+itself, with its error.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import json
 import logging
+import multiprocessing
 import multiprocessing.forkserver
 import os
 import signal
@@ -36,6 +40,7 @@ from pathlib import Path
 from wmr_controller.common.errors import ConfigError
 
 CONNECT_TIMEOUT_S = 20.0
+KERNEL_PRELOAD = "wmr_controller.tuning.kernel_preload"  # ``preload`` of tune and sweep
 FORK_METHOD = "distributed.worker.multiprocessing-method"
 
 
@@ -73,6 +78,11 @@ class ProgressBar:
             f"elapsed {elapsed:.0f} s  ETA {eta} " + ("\n" if done == total else "")
         )
         self.stream.flush()
+
+
+def import_module(name: str) -> None:
+    """Engine task: import ``name`` on the worker (``preload``)."""
+    importlib.import_module(name)
 
 
 def start_workers_deaf_to_ctrl_c() -> None:
@@ -113,7 +123,7 @@ class Engine:
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
                  in_process: bool = False, connect_timeout: float = CONNECT_TIMEOUT_S,
-                 warm_up=None):  # fmt: skip
+                 preload: str | None = None):  # fmt: skip
         if in_process and (scheduler or workers):
             raise ConfigError("--in-process: not with --scheduler or --workers")
         if scheduler and workers:
@@ -123,9 +133,9 @@ class Engine:
         self.scheduler, self.in_process = scheduler, in_process
         self.workers = None if scheduler or in_process else (workers or local_cores())
         self.connect_timeout = connect_timeout
-        self.warm_up = warm_up
+        self.preload = preload
         self.cluster = self.client = None
-        self._warming = []  # the warm-up futures, held until the engine closes
+        self._preloads = []  # the preload futures, held until the engine closes
 
     @property
     def mode(self) -> str:
@@ -161,6 +171,8 @@ class Engine:
             self._warm_workers()
             return
         try:
+            if self.preload:  # the workers are forked with it (a fork server running keeps its own)
+                multiprocessing.set_forkserver_preload([self.preload])
             start_workers_deaf_to_ctrl_c()
             with ctrl_c_deferred(), dask.config.set({FORK_METHOD: "forkserver"}):
                 self.cluster = LocalCluster(  # on loopback only, no dashboard
@@ -179,19 +191,19 @@ class Engine:
             raise
 
     def _warm_workers(self) -> None:
-        """``warm_up`` queued on each worker there is now, ahead of any chunk."""
-        if self.warm_up is None:
+        """The import of ``preload`` queued on each worker there is now, ahead of any chunk."""
+        if self.preload is None:
             return
         for address in self.client.scheduler_info(n_workers=-1)["workers"]:
-            self._warming.append(self.client.submit(
-                self.warm_up, workers=[address], allow_other_workers=False, pure=False,
-                priority=1,  # before the chunks (priority 0)
+            self._preloads.append(self.client.submit(
+                import_module, self.preload, workers=[address], allow_other_workers=False,
+                pure=False, priority=1,  # before the chunks (priority 0)
             ))  # fmt: skip
 
     def close(self) -> None:
-        for future in self._warming:
+        for future in self._preloads:
             future.release()
-        self._warming = []
+        self._preloads = []
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
@@ -262,5 +274,5 @@ def add_engine_options(parser) -> None:
     add("--in-process", action="store_true", help="no cluster: run the chunks in this process")
 
 
-def engine_from_args(args, warm_up=None) -> Engine:
-    return Engine(args.scheduler, args.workers, args.in_process, warm_up=warm_up)
+def engine_from_args(args, preload: str | None = None) -> Engine:
+    return Engine(args.scheduler, args.workers, args.in_process, preload=preload)
