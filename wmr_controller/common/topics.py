@@ -27,6 +27,7 @@ ODOM = "/odom"
 JOINT_STATES = "/joint_states"
 WHEEL_COMMANDS = "/wheel_effort_controller/commands"
 TRACKING_ERROR = "/tracking_error"
+PARAMETER_ESTIMATE = "/parameter_estimate"
 CLOCK = "/clock"
 LOCKSTEP_ACK = "/lockstep/ack"
 
@@ -97,6 +98,11 @@ CONTRACT: dict[str, Topic] = {
         Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "plant_sim -> anyone"),
         Topic(WHEEL_COMMANDS, "std_msgs/msg/Float64MultiArray", "ct_controller -> plant_sim"),
         Topic(TRACKING_ERROR, "sensor_msgs/msg/JointState", "ct_controller -> anyone"),
+        Topic(
+            PARAMETER_ESTIMATE,
+            "sensor_msgs/msg/JointState",
+            "ct_controller (adaptive_ct) -> anyone",
+        ),
         Topic(CLOCK, "rosgraph_msgs/msg/Clock", "plant_sim (fast, lockstep) -> all"),
         Topic(
             LOCKSTEP_ACK,

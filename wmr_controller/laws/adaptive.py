@@ -29,8 +29,12 @@ theta_hat bounded whatever the data. The kinematic layer steers the estimated ax
 d_hat = (m d)_hat / (m_v_hat - 2 J / r^2), with the model's wheel inertia J (theta leaves J
 free). ``robust`` adds, to AD3, sigma-modification (a leak of rate ``sigma`` towards theta_0)
 or a dead zone (no gradient step while hypot(s_v, s_omega) < ``dead_zone``). Nothing adapts
-while the torques saturate (the applied torque is not u then), nor while ``freeze`` is set;
-``reset()`` (a new law, a fault) returns to the model's theta_0.
+while the torques saturate (the applied torque is not u then), nor while ``freeze`` is set.
+``restart()`` (control resumed after zero-torque samples) forgets the loop's state and keeps
+theta_hat and P; ``continue_from(law)`` (ct_controller's new parameters) takes over another
+adaptive_ct's estimate unless ``keep_estimate`` is off; ``reset()`` returns to the model's
+theta_0. ``estimated_model()`` is the robot of theta_hat (the model's wheel inertia), which
+ct_controller's latency prediction integrates.
 """
 
 from __future__ import annotations
@@ -39,9 +43,11 @@ import math
 
 import numpy as np
 
+from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import boolean, choice, double
 from wmr_controller.laws.nonholonomic import BacksteppingComputedTorque
-from wmr_controller.model.identification import THETA_NAMES
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.identification import THETA_NAMES, physical_parameters
 
 ROBUST_MODES = ("none", "sigma", "dead_zone")
 
@@ -113,6 +119,12 @@ class AdaptiveComputedTorque(BacksteppingComputedTorque):
         double("max_factor", 4.0, "m_v, I_w, c at most this times the model's", "", 1.0, 1e3),
         double("max_cg_offset", 0.5, "|m d| at most this times the largest m_v", "m", 0.0, 10.0),
         boolean("freeze", False, "Hold the estimate (no adaptation)"),
+        boolean(
+            "keep_estimate",
+            True,
+            "On ct_controller, new law parameters continue from the estimate learnt so far "
+            "(false: from the model's; setting it false resets the estimate)",
+        ),
         *BacksteppingComputedTorque.settings[5:],
     )
 
@@ -135,18 +147,56 @@ class AdaptiveComputedTorque(BacksteppingComputedTorque):
         self._row_scale = np.array([self.theta_0[0], self.theta_0[3]])  # D^-1 of AD3
 
     def reset(self) -> None:
-        super().reset()
+        """Forget everything: the loop's state, and the estimate (back to theta_0)."""
+        self.restart()
         self.theta = np.array(self.theta_0, dtype=float)
         self.covariance_matrix = np.eye(4) * self.covariance**2  # of phi = theta / scale
+        self.windows = 0  # AD4 updates so far
+        self._estimated = None  # (theta, its model) of estimated_model()
+
+    def restart(self) -> None:
+        """Forget the loop's state (projection, the window in progress) after a gap in
+        control; theta_hat and P are kept: nothing was learnt or lost while it was held."""
+        super().reset()
         self._pending = None
         self._last = None  # (v, omega, u_1, u_2) of the previous sample
         self._window = None  # running integrals of the window in progress
-        self.windows = 0  # AD4 updates so far
+
+    def continue_from(self, previous) -> None:
+        """Start from ``previous``'s estimate and covariance (another adaptive_ct on the same
+        model), clipped to this law's box; with ``keep_estimate`` off, or another law or
+        model, from theta_0."""
+        if not (
+            self.keep_estimate
+            and isinstance(previous, AdaptiveComputedTorque)
+            and np.array_equal(previous.theta_0, self.theta_0)
+        ):
+            return
+        self.theta = np.clip(previous.theta, self.lower, self.upper)
+        self.covariance_matrix = np.array(previous.covariance_matrix)
+        self.windows = previous.windows
 
     @property
     def estimate(self) -> dict:
         """The current theta_hat by name (THETA_NAMES)."""
         return {n: float(v) for n, v in zip(THETA_NAMES, self.theta, strict=True)}
+
+    def estimated_model(self) -> DiffDriveModel:
+        """The robot whose reduced parameters are theta_hat, with the model's geometry, torque
+        limit and wheel inertia J; the last such robot (at first the model) while theta_hat
+        has none (a yaw inertia <= 0 with that J)."""
+        cached = self._estimated
+        if cached is not None and np.array_equal(cached[0], self.theta):
+            return cached[1]
+        try:
+            robot = physical_parameters(
+                self.theta, self.model.params, "wheel_inertia", self.model.params.wheel_inertia
+            )
+            model = DiffDriveModel(robot)
+        except ConfigError:
+            model = self.model if cached is None else cached[1]
+        self._estimated = (self.theta.copy(), model)
+        return model
 
     def axle_offset(self) -> float:
         """d_hat = (m d)_hat / (m_v_hat - 2 J / r^2), J the model's wheel inertia."""

@@ -143,3 +143,8 @@ class LawSpec:
     @classmethod
     def from_spec(cls, spec: dict, model, where: str = "controller"):
         return cls(model, **cls.arguments(spec, where))
+
+    def restart(self) -> None:
+        """Control resumes after a gap (zero torque): forget the loop's state. What a law has
+        learnt about the robot (adaptive_ct's estimate) is kept; ``reset`` forgets it too."""
+        self.reset()

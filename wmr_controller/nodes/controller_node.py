@@ -4,8 +4,9 @@ Subscribes /odom (nav_msgs/Odometry) and /desired_trajectory (trajectory_msgs/Jo
 publishes /wheel_effort_controller/commands (std_msgs/Float64MultiArray [left, right] N m) and
 /tracking_error (sensor_msgs/JointState: name [x, y, theta], position = e, velocity = de,
 effort = tau3, stamped with the instant e is for: t_k, or with the prediction the instant the
-command acts). Parameters: runtime/controller_params.py; all the logic: TrackingController and
-its StatePredictor (runtime/predictor.py).
+command acts); with adaptive_ct /parameter_estimate (sensor_msgs/JointState: name THETA_NAMES,
+position = theta_hat after the sample, stamped t_k). Parameters: runtime/controller_params.py;
+all the logic: TrackingController and its StatePredictor (runtime/predictor.py).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.files import write_text_atomically
 from wmr_controller.common.topics import command_label
 from wmr_controller.laws.parameters import law_parameter_names
+from wmr_controller.model.identification import THETA_NAMES
 from wmr_controller.nodes.lockstep import RunRole
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
@@ -68,6 +70,9 @@ class ControllerNode(Node):
         self.params.on_change(self._on_params_set)
         self.cmd_pub = self.create_publisher(Float64MultiArray, topics.WHEEL_COMMANDS, 10)
         self.err_pub = self.create_publisher(JointState, topics.TRACKING_ERROR, 10)
+        self._estimate = JointStateWriter("", THETA_NAMES)  # /parameter_estimate
+        self.estimate_pub = None  # once a law estimates the robot (adaptive_ct)
+        self._estimating()
         # taken raw and published as CDR bytes (wire/cdr.py): the per-sample path
         self.create_subscription(Odometry, topics.ODOM, self._on_odom, 10, raw=True)
         self.create_subscription(
@@ -77,7 +82,8 @@ class ControllerNode(Node):
             contract_qos(topics.DESIRED_TRAJECTORY),
             raw=True,
         )
-        self.role = RunRole(self, values, self._idle, (self.cmd_pub, self.err_pub), self._matched)
+        published = tuple(p for p in (self.cmd_pub, self.err_pub, self.estimate_pub) if p)
+        self.role = RunRole(self, values, self._idle, published, self._matched)
         self.lockstep = self.role.lockstep
         self.timer = self.create_timer(self.period, self._on_timer)
         # lockstep on sample time: the clock moves only with the samples, so the input watch
@@ -104,6 +110,7 @@ class ControllerNode(Node):
         if names & law_parameter_names():
             try:
                 self.core.set_law(build_law(values))  # used from the next sample
+                self._estimating()
             except ConfigError as exc:  # refused at set time already; kept for safety
                 self.get_logger().error(f"law not changed: {exc}")
         if "input_timeout" in names:
@@ -111,6 +118,11 @@ class ControllerNode(Node):
         predictor = self.core.predictor  # changes keep the commands it has learnt
         predictor.enabled = values["prediction.enabled"]
         predictor.set_actuation_latency(values["prediction.actuation_latency"])
+
+    def _estimating(self):
+        """/parameter_estimate's publisher, created with the first law that has an estimate."""
+        if self.estimate_pub is None and hasattr(self.core.law, "estimated_model"):
+            self.estimate_pub = self.create_publisher(JointState, topics.PARAMETER_ESTIMATE, 10)
 
     # ---- inputs ----------------------------------------------------------------------------
     def _on_odom(self, data: bytes):
@@ -192,6 +204,9 @@ class ControllerNode(Node):
             # stamped t_k, or when the command acts (prediction)
             err = self._error.encode(result.error_ns, out.error, out.error_rate, out.tau3)
             self.err_pub.publish(err)
+        pub = self.estimate_pub
+        if result.estimate is not None and pub is not None and pub.get_subscription_count():
+            pub.publish(self._estimate.encode(now_ns, result.estimate, (), ()))
         if self.core.odometry is not None:  # timed from the loop's start, not its wait
             self.stats.add(now_ns, time.perf_counter() - start)
 

@@ -6,7 +6,8 @@ younger than ``input_timeout`` and the latest reference window covers the sample
 window is a planned trajectory (as for ros2_controllers' JointTrajectoryController): it stays
 valid to its last point, so a silent path publisher is noticed when its horizon runs out.
 Otherwise it commands zero torque and says why; when good input returns, control resumes by
-itself with the law's state (integrator) reset.
+itself with the law's state (integrator) reset (``restart``: what a law has learnt about the
+robot, adaptive_ct's estimate, is held meanwhile and kept).
 
 Odometry is accepted here too (``accept_odometry``): a non-unit orientation, a value that is
 not finite or above MAX_INPUT_MAGNITUDE, a stamp further in the future than input_timeout
@@ -17,6 +18,8 @@ sample, answered once, and only once a reference covers it (``pending_sample``).
 With the ``timer`` trigger and a ``StatePredictor`` (runtime/predictor.py) enabled, the law
 runs on the odometry predicted to the instant the sample's command acts (t_k + the actuation
 latency) against the reference at that instant; the predictor learns every command sent.
+With a law that estimates the robot (adaptive_ct) the prediction integrates its current
+estimate (``estimated_model``), and each controlled sample's result carries the estimate.
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ class SampleResult:
     fault: Fault | None  # why zero torque was commanded, or None
     notice: str | None = None  # something to say once (the reference turned infeasible)
     error_ns: int | None = None  # the instant output.error is for (stamp_ns unless predicted)
+    estimate: tuple[float, ...] | None = None  # the law's theta_hat after the sample, if any
 
 
 def odometry_from_body_twist(stamp_ns, x, y, yaw, vx_body, vy_body, omega) -> Odometry | None:
@@ -151,9 +155,12 @@ class TrackingController:
         self.predictor = None  # a runtime.predictor.StatePredictor, used with the timer trigger
 
     def set_law(self, law) -> None:
-        """A new law (new gains or type) takes effect at the next sample, from reset state."""
-        self.law = law
+        """A new law (new gains or type) takes effect at the next sample, from reset state; an
+        estimating law continues from the previous one's estimate (``continue_from``)."""
+        previous, self.law = self.law, law
         law.reset()
+        if hasattr(law, "continue_from"):
+            law.continue_from(previous)
 
     def set_input_timeout(self, seconds: float) -> None:
         self.input_timeout_ns = int(round(seconds * NS))
@@ -259,13 +266,15 @@ class TrackingController:
             self.zero_samples += 1
             return SampleResult(now_ns, (0.0, 0.0), None, reason)
         if self.faulted:
-            self.law.reset()
+            self.law.restart()
             self.faulted = False
         odom, ref = self.odometry, self.reference
         q, dq, at_ns = odom.q, odom.dq, now_ns
         if self.predicting():  # the state and the reference at the instant the command acts
             at_ns = self.predictor.target_ns(now_ns)
-            predicted = self.predictor.predict(odom.stamp_ns, q, dq, at_ns)
+            estimated = getattr(self.law, "estimated_model", None)  # adaptive_ct's theta_hat
+            model = estimated() if estimated is not None else None
+            predicted = self.predictor.predict(odom.stamp_ns, q, dq, at_ns, model)
             if predicted is None:
                 text = "prediction not finite: odometry or commands beyond the model's range"
                 return self._refuse_output(now_ns, Fault("prediction", text))
@@ -287,7 +296,9 @@ class TrackingController:
         infeasible = getattr(self.law, "infeasible_reference_seen", False)
         notice = INFEASIBLE_NOTICE if infeasible and not self._told_infeasible else None
         self._told_infeasible = infeasible
-        return SampleResult(now_ns, out.tau_wheels, out, None, notice, at_ns)
+        theta = getattr(self.law, "theta", None)
+        estimate = None if theta is None else tuple(float(v) for v in theta)
+        return SampleResult(now_ns, out.tau_wheels, out, None, notice, at_ns, estimate)
 
     def _refuse_output(self, now_ns: int, reason: Fault) -> SampleResult:
         """Zero torque instead of a torque that cannot be trusted; the law restarts from its

@@ -81,24 +81,24 @@ class StatePredictor:
             tau = value
         return tau
 
-    def predict(self, stamp_ns: int, q, dq, target_ns: int):
+    def predict(self, stamp_ns: int, q, dq, target_ns: int, model: DiffDriveModel | None = None):
         """(q, dq) of the CG at ``target_ns`` from the odometry (q, dq) stamped ``stamp_ns``,
         or None if the prediction is not finite (inputs far outside any robot's range). A
-        horizon <= 0 returns q and dq themselves (nothing is integrated)."""
+        horizon <= 0 returns q and dq themselves (nothing is integrated). ``model``: the
+        robot to integrate instead of the predictor's own (adaptive_ct's estimate)."""
         self.last_horizon_ns = target_ns - stamp_ns
         if target_ns <= stamp_ns:
             return q, dq
         self.predictions += 1
         try:
-            out = self._integrate(stamp_ns, q, dq, target_ns)
+            out = self._integrate(model or self.model, stamp_ns, q, dq, target_ns)
         except (ValueError, OverflowError):  # sin/cos of inf: the state overflowed
             return None
         if not all(math.isfinite(v) for v in (*out[0], *out[1])):
             return None
         return out
 
-    def _integrate(self, stamp_ns, q, dq, target_ns):
-        model = self.model
+    def _integrate(self, model, stamp_ns, q, dq, target_ns):
         theta = q[2]
         v, omega = model.twist_from_velocity(theta, dq)
         state = (q[0], q[1], theta, v, omega, 0.0, 0.0)
