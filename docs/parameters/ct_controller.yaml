@@ -448,6 +448,11 @@ ct_controller:
       type: bool
       default_value: false
       description: Hold the estimate (no adaptation)
+    keep_estimate:
+      type: bool
+      default_value: true
+      description: 'On ct_controller, new law parameters continue from the estimate
+        learnt so far (false: from the model''s; setting it false resets the estimate)'
     feasibility_tol:
       type: double
       default_value: 0.001

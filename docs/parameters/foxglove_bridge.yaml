@@ -25,6 +25,7 @@ foxglove_bridge:
     - /joint_states
     - /wheel_effort_controller/commands
     - /tracking_error
+    - /parameter_estimate
     - /clock
     description: Topics to serve (subscribed once they have a publisher)
     read_only: true

@@ -10,6 +10,7 @@ recorder:
     - /joint_states
     - /wheel_effort_controller/commands
     - /tracking_error
+    - /parameter_estimate
     - /clock
     description: 'Topics to record (empty: all contract topics)'
     read_only: true

@@ -91,6 +91,11 @@ Message conventions:
   `prediction.enabled` (timer trigger), the instant the sample's command acts (t_k +
   `prediction.actuation_latency`); `name = [x, y, theta]`, `position` = e = q_d - q (heading
   wrapped; q predicted), `velocity` = de, `effort` = tau3, the generalized force of eq. 4.
+- `/parameter_estimate` (only with `adaptive_ct`): the estimate theta_hat after each controlled
+  sample, stamped with the sample instant; `name = [reduced_mass, mass_cg_offset,
+  wheel_viscous_friction, reduced_inertia]`, `position` = [m_v kg, m d kg m, c N m s/rad, I_w
+  kg m^2], `velocity` and `effort` empty. Nothing is published while the torque is zero (the
+  estimate is held then; docs/controllers.md, "Know the robot").
 - `/joint_states`: the two wheel joints: angle, rate, applied (saturated) effort.
 
 Sampling: in the node every law is sampled at `sample_period`; the paper's continuous PD and PID
