@@ -154,7 +154,7 @@ def estimate_errors(noise_seed=None, duration=60.0):
     """adaptive_ct from the nominal model under the excitation reference, on the altered
     plant: {t: |theta_hat / theta - 1| per parameter} at t = 0 and every 10 s."""
     scenario = replace(EXCITATION, controller=dict(EXCITATION.controller, type="adaptive_ct"))
-    if noise_seed is not None:  # 1 % of the peak speed (0.6 m/s) on every velocity
+    if noise_seed is not None:  # 6 mm/s on every velocity: 1 % of the reference's peak_speed
         std = [1e-3, 1e-3, 1e-3, 6e-3, 6e-3, 6e-3]
         scenario = replace(scenario, measurement_noise={"std": std, "seed": noise_seed})
     law, truth, step = scenario.law(), reduced_parameters(scenario.plant), [0]
@@ -188,7 +188,8 @@ def test_the_estimate_converges_under_the_excitation_reference():
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_with_noisy_odometry_the_estimate_converges_within_the_noise(seed):
-    """1 % of the peak speed on the odometry: within 60 s the largest relative error shrinks
-    25 times (to 2 %, what `identify` reaches with this noise in a minute)."""
+    """6 mm/s of noise on the odometry's velocities (1 % of the reference's peak_speed, 0.6 m/s):
+    within 60 s the largest relative error shrinks 25 times (to 2 %, about what `identify`
+    reaches with such noise in a minute)."""
     errors = estimate_errors(seed)
     assert errors[60.0].max() <= errors[0.0].max() / 25.0, errors[60.0]
