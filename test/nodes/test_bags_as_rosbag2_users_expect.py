@@ -469,35 +469,44 @@ def test_a_half_truncated_bag_is_refused_naming_the_cut(lockstep_run, tmp_path):
 @needs_install
 @pytest.mark.timeout(300)
 def test_a_bag_a_foreign_publisher_wrote_into_says_so(ros_context, tmp_path):
-    """A node that is not the run's publishes /desired_trajectory during a lockstep run: the
-    bag's verdict is contaminated, and bag_report and replay_check refuse it naming it."""
+    """A node that is not the run's publishes /desired_trajectory during a lockstep run (from
+    the run's first odometry on): the bag's verdict is contaminated, and bag_report and
+    replay_check refuse it naming it."""
     run = tmp_path / "run"
     script = subprocess.Popen(
         ["bash", str(SCRIPT), "--output", str(run), "--scenario", "pd_digital_case1",
-         "--duration", "4"],
+         "--duration", "30"],
         env=env(ros_context.test_domain_id), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True,
     )  # fmt: skip
     node = rclpy.create_node("intruder", context=ros_context)
-    publisher = node.create_publisher(
-        JointTrajectory, "/desired_trajectory", contract_qos("/desired_trajectory")
-    )
+    odometry = []
+    node.create_subscription(Odometry, "/odom", odometry.append, contract_qos("/odom"))
+    executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
     try:
-        wait_for(lambda: "recorder" in node.get_node_names(), "the run's recorder")
+        deadline = time.monotonic() + WAIT_S
+        while not odometry and script.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert odometry, "the run never published /odom"
+        publisher = node.create_publisher(
+            JointTrajectory, "/desired_trajectory", contract_qos("/desired_trajectory")
+        )
         while script.poll() is None:
             publisher.publish(JointTrajectory(joint_names=["x", "y", "theta"]))
             time.sleep(0.1)
         out, err = script.communicate(timeout=WAIT_S)
     finally:
+        executor.shutdown()
         node.destroy_node()
         if script.poll() is None:
             script.kill()
     info = yaml.safe_load((run / "bag" / "metadata.yaml").read_text())
     custom = info["rosbag2_bagfile_information"]["custom_data"]
     assert custom["run_verdict"] == "contaminated", out + err
-    assert custom["run_verdict_reason"].startswith(
-        "/desired_trajectory published by /intruder, /path_publisher"
-    )
+    # the run's own publisher by name, or as an unnamed node when the run ended before rmw
+    # named it (the plant refuses the intruder at t = 0)
+    assert custom["run_verdict_reason"].startswith("/desired_trajectory published by /intruder, ")
     assert script.returncode != 0
     for name, (code, _, stderr) in tools(run / "bag").items():
         lines = error_lines(stderr)

@@ -83,3 +83,22 @@ def test_the_executable_with_strict_exits_2_with_one_line():
         "ct_controller: gains.x.kp: unknown parameter of ct_controller (nearest valid name: "
         "gains.x.p)"
     ], lines
+
+
+def test_an_empty_list_in_a_params_file_is_a_value_like_any_other(ros_context, capfd, tmp_path):
+    """``[]`` has no type in a params file: the spec's type gives it one, for a parameter the
+    node has, and an unknown one is only named (rclpy's declaration of every override would
+    end the node's construction with a ValueError)."""
+    path = tmp_path / "params.yaml"
+    path.write_text(
+        "path_publisher:\n  ros__parameters:\n    lockstep: {readers: []}\n    no_such_list: []\n"
+    )
+    node = NODE_CLASSES["path_publisher"](
+        context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]
+    )
+    try:
+        assert node.params.values["lockstep.readers"] == []
+        lines = warnings_of(capfd)
+        assert len(lines) == 1 and "no_such_list: unknown parameter" in lines[0], lines
+    finally:
+        node.destroy_node()

@@ -233,6 +233,29 @@ def test_the_recorders_verdict():
     )
 
 
+def test_the_publisher_ledger_counts_endpoints_named_or_not():
+    """A publisher seen before rmw names its node is one publisher, and takes the name later;
+    a node seen again (a second poll) is not a second publisher."""
+    unknown = bag_state.PublisherLedger.UNKNOWN_NODE
+    ledger = bag_state.PublisherLedger()
+    ledger.note("/desired_trajectory", [([1, 2], "/", unknown)])
+    ledger.note("/desired_trajectory", [([1, 2], "/", "path_publisher")])
+    ledger.note("/desired_trajectory", [([1, 2], "/", unknown)])  # named once: stays named
+    ledger.note("/odom", [([3], "/sim", "plant_sim")])
+    ledger.note("/odom", [([3], "/sim", "plant_sim")])
+    assert ledger.nodes() == {
+        "/desired_trajectory": {"/path_publisher"},
+        "/odom": {"/sim/plant_sim"},
+    }
+    assert bag_state.foreign_publishers(ledger.nodes()) == ""
+    # a run that ended before its publisher was named, and a node that wrote into it
+    ledger = bag_state.PublisherLedger()
+    ledger.note("/desired_trajectory", [([1, 2], "/", unknown), ([9], "/", "intruder")])
+    assert bag_state.foreign_publishers(ledger.nodes()) == (
+        "/desired_trajectory published by /intruder, an unnamed node (0102)"
+    )
+
+
 def test_the_run_status_file(tmp_path):
     status = tmp_path / "run_status"
     assert bag_state.read_run_status("") is None

@@ -179,6 +179,8 @@ def ctrl_c(command, delay, cwd):
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     time.sleep(delay)
+    if proc.poll() is not None:  # the moment this test is about never came
+        pytest.fail(f"{command[0]} ended (exit {proc.returncode}) before its Ctrl-C at {delay} s")
     os.killpg(proc.pid, signal.SIGINT)
     start = time.monotonic()
     try:
@@ -210,8 +212,10 @@ def test_ctrl_c_of_tune_and_sweep_is_one_line_at_any_moment(tool, delay, tmp_pat
     exe = PREFIX / tool
     if not exe.exists():
         pytest.skip(f"{exe} missing: run bash scripts/setup.sh")
-    dist = tmp_path / "dist.yaml"
-    dist.write_text("count: 400\nseed: 1\nchunk_size: 20\nvary: {mass: {uniform: [-0.2, 0.2]}}\n")
+    dist = tmp_path / "dist.yaml"  # far more work than 7 s on any machine: it never ends first
+    dist.write_text(
+        "count: 100000\nseed: 1\nchunk_size: 500\nvary: {mass: {uniform: [-0.2, 0.2]}}\n"
+    )
     out = tmp_path / "out"
     args = {
         "sweep": ["pd_digital_case1", "--distribution", str(dist), "--output", str(out)],

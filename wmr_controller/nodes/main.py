@@ -199,8 +199,9 @@ def run_node(
     try:
         node = node_class()
     # our own refusals (WmrError: a bad parameter, a bad file), the file system's, rclpy's and
-    # rcl's (an RCLError is a RuntimeError: a bad topic name, a refused QoS)
-    except (WmrError, OSError, ParameterException, RuntimeError) as exc:
+    # rcl's (an RCLError is a RuntimeError: a bad topic name, a refused QoS; a ValueError: a
+    # declaration rclpy refuses)
+    except (WmrError, OSError, ParameterException, RuntimeError, ValueError) as exc:
         print(f"{name}: {one_line(exc)}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

@@ -38,7 +38,6 @@ from wmr_controller.runtime.lockstep import AckThrottle
 from wmr_controller.runtime.recording_params import custom_data, recorder_spec
 
 DRAIN_S = 1.0  # at the end, at most this wall time to take the messages still on their way
-UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint's node not (yet) known
 LOOP_TOPICS = (ODOM, JOINT_STATES, WHEEL_COMMANDS, TRACKING_ERROR, CLOCK, DESIRED_TRAJECTORY)
 
 
@@ -77,7 +76,7 @@ class RecorderNode(Node):
         self.exit_code = 0
         self.done = Future()  # completes when recording cannot go on (then exit_code != 0)
         self.last_message_wall = time.monotonic()
-        self.publishers_seen: dict[str, set[str]] = {}  # contract topic -> publishing nodes
+        self.publishers_seen = bag_state.PublisherLedger()  # contract topic -> publishers
         self.lockstep = None
         if v["lockstep.participate"]:
             self.lockstep = LockstepParticipant(
@@ -121,13 +120,14 @@ class RecorderNode(Node):
                     self._add_topic(topic, type_name, publishers)
             except BagWriteError as exc:
                 self._fail(f"recording stopped: {exc}", 1)
-            if self.discovery.contract_name(topic) in CONTRACT:
-                seen = self.publishers_seen.setdefault(self.discovery.contract_name(topic), set())
-                seen.update(  # (rmw names a node it does not know yet, or any more, so)
-                    f"{p.node_namespace.rstrip('/')}/{p.node_name}"
-                    for p in publishers
-                    if p.node_name != UNKNOWN_NODE
-                )
+            self._note_publishers(topic, publishers)
+
+    def _note_publishers(self, topic: str, publishers) -> None:
+        """The endpoints publishing a contract topic (bag_state.PublisherLedger)."""
+        if (name := self.discovery.contract_name(topic)) in CONTRACT:
+            self.publishers_seen.note(
+                name, ((p.endpoint_gid, p.node_namespace, p.node_name) for p in publishers)
+            )
 
     def _add_topic(self, topic: str, type_name: str, publishers) -> None:
         """The topic's channel, with the QoS its publishers offer (from the graph; none seen:
@@ -213,9 +213,15 @@ class RecorderNode(Node):
         self._fail(reason, 3)
 
     def verdict(self) -> bag_state.Verdict:
-        """How the run went, as far as the recorder knows (bag_state.recorder_verdict)."""
+        """How the run went, as far as the recorder knows (bag_state.recorder_verdict), with
+        a last look at the graph: a run that a foreign publisher ended before the next poll
+        still names it."""
+        for topic in list(self.discovery.types):
+            self._note_publishers(topic, self.get_publishers_info_by_topic(topic))
         return bag_state.recorder_verdict(
-            self.failure, bag_state.read_run_status(self.run_status_file), self.publishers_seen
+            self.failure,
+            bag_state.read_run_status(self.run_status_file),
+            self.publishers_seen.nodes(),
         )
 
     def close(self) -> None:

@@ -26,9 +26,11 @@ RCLPY_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares
 
 
 def declaring(kwargs: dict) -> dict:
-    """A node's keyword arguments with rclpy's declaration of every parameter override on, so
-    that DeclaredParameters can name the overrides the spec does not have."""
-    return {"automatically_declare_parameters_from_overrides": True, **kwargs}
+    """A node's keyword arguments (DeclaredParameters names the overrides the spec does not
+    have). rclpy's own ``automatically_declare_parameters_from_overrides`` is not used: it
+    cannot declare an override whose value has no type (``[]`` in a params file) and ends the
+    node's construction with a ValueError."""
+    return dict(kwargs)
 
 
 # the type an empty-list default is declared with (rclpy would guess a byte array)
@@ -80,18 +82,15 @@ class DeclaredParameters:
         node.add_post_set_parameters_callback(self._after_set)
 
     def _check_overrides(self, node) -> None:
-        """The overrides rclpy declared (``declaring``): one warning naming those the spec does
-        not have (an error with ``strict``), each undeclared; the spec's are undeclared too, to
-        be declared again below with their descriptor (and their override's value)."""
-        given = set(node.list_parameters([], 0).names) - set(RCLPY_OWN)
+        """One warning naming the overrides (command line, params files) the spec does not
+        have; an error with ``strict``. rclpy has no public list of a node's overrides: its
+        ``_parameter_overrides`` (the node's own, as rcl parsed them) is read."""
+        overrides = getattr(node, "_parameter_overrides", {})
+        given = set(overrides) - set(RCLPY_OWN)
         if not given:
             return
-        strict = STRICT.name in given and node.get_parameter(STRICT.name).value is True
-        try:
-            self.spec.check_unknown(given, node.get_logger().warning, strict)
-        finally:
-            for name in given:
-                node.undeclare_parameter(name)
+        strict = STRICT.name in given and overrides[STRICT.name].value is True
+        self.spec.check_unknown(given, node.get_logger().warning, strict)
 
     def on_change(self, callback: Callable[[set[str]], None]) -> None:
         """Call ``callback(names)`` after each accepted change of the spec's parameters."""

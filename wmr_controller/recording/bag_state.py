@@ -99,6 +99,38 @@ def foreign_publishers(publishers_seen: dict[str, set[str]]) -> str:
     )
 
 
+class PublisherLedger:
+    """The publishers a recorder saw on each contract topic, by endpoint: an endpoint whose
+    node rmw had not named yet (a short run, a node already gone) counts as one publisher, and
+    takes its node's name once the graph gives it."""
+
+    UNNAMED = "an unnamed node"
+    UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint's node not (yet) known
+
+    def __init__(self):
+        self._endpoints: dict[str, dict[bytes, str]] = {}  # topic -> endpoint gid -> node
+
+    def note(self, topic: str, endpoints) -> None:
+        """``endpoints``: (gid, node namespace, node name) of the topic's publishers now."""
+        seen = self._endpoints.setdefault(topic, {})
+        for gid, namespace, name in endpoints:
+            gid = bytes(gid)
+            if name != self.UNKNOWN_NODE:
+                seen[gid] = f"{namespace.rstrip('/')}/{name}"
+            elif gid not in seen:
+                seen[gid] = self.UNNAMED
+
+    def nodes(self) -> dict[str, set[str]]:
+        """Topic -> the publishing nodes (an unnamed endpoint as one more, with its gid)."""
+        return {
+            topic: {
+                node if node != self.UNNAMED else f"{node} ({gid.hex()[:8]})"
+                for gid, node in seen.items()
+            }
+            for topic, seen in self._endpoints.items()
+        }
+
+
 def recorder_verdict(
     failure: str | None, run_status: str | None, publishers_seen: dict[str, set[str]]
 ) -> Verdict:
