@@ -154,3 +154,24 @@ def test_start_up_paths_import_no_more_than_they_use(module):
     assert not loaded & set(STARTUP_EXCLUDES[module]), sorted(
         loaded & set(STARTUP_EXCLUDES[module])
     )
+
+
+NODE_SHELL_MAX_LINES = 250  # a shell declares, wires and calls its core: more is logic
+
+
+@pytest.mark.parametrize(
+    "path", sorted(p for p in (REPO / "wmr_controller").rglob("*_node.py")) + sorted(
+        (REPO / "wmr_sim").rglob("*_node.py")
+    ), ids=lambda p: p.name,
+)  # fmt: skip
+def test_node_shells_stay_thin(path):
+    lines = len(path.read_text().splitlines())
+    assert lines <= NODE_SHELL_MAX_LINES, f"{path.name}: {lines} lines: move its logic to a core"
+
+
+def test_the_virtual_loop_runs_the_cores_and_no_physics_of_its_own():
+    """wmr_sim/virtual_loop.py schedules the nodes' cores: the robot's model and the laws
+    reach it only through them (PlantLoop, TrackingController)."""
+    own = imports_of("wmr_sim.virtual_loop")
+    assert not [m for m in own if m.startswith(("wmr_controller.model", "wmr_sim.model"))], own
+    assert "wmr_sim.plant_loop" in own and "wmr_controller.runtime.controller" in own, own
