@@ -4,9 +4,8 @@ Subscribes /odom (nav_msgs/Odometry) and /desired_trajectory (trajectory_msgs/Jo
 publishes /wheel_effort_controller/commands (std_msgs/Float64MultiArray [left, right] N m) and
 /tracking_error (sensor_msgs/JointState: name [x, y, theta], position = e, velocity = de,
 effort = tau3, stamped with the instant e is for: t_k, or with the prediction the instant the
-command acts); with adaptive_ct /parameter_estimate (sensor_msgs/JointState: name THETA_NAMES,
-position = theta_hat after the sample, stamped t_k). Parameters: runtime/controller_params.py;
-all the logic: TrackingController and its StatePredictor (runtime/predictor.py).
+command acts); with adaptive_ct /parameter_estimate (theta_hat, docs/nodes.md). Parameters:
+runtime/controller_params.py; all the logic: TrackingController, its StatePredictor (runtime/).
 """
 
 from __future__ import annotations
@@ -28,7 +27,6 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.files import write_text_atomically
 from wmr_controller.common.topics import command_label
 from wmr_controller.laws.parameters import law_parameter_names
-from wmr_controller.model.identification import THETA_NAMES
 from wmr_controller.nodes.lockstep import RunRole
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
@@ -70,7 +68,6 @@ class ControllerNode(Node):
         self.params.on_change(self._on_params_set)
         self.cmd_pub = self.create_publisher(Float64MultiArray, topics.WHEEL_COMMANDS, 10)
         self.err_pub = self.create_publisher(JointState, topics.TRACKING_ERROR, 10)
-        self._estimate = JointStateWriter("", THETA_NAMES)  # /parameter_estimate
         self.estimate_pub = None  # once a law estimates the robot (adaptive_ct)
         self._estimating()
         # taken raw and published as CDR bytes (wire/cdr.py): the per-sample path
@@ -119,9 +116,9 @@ class ControllerNode(Node):
         predictor.enabled = values["prediction.enabled"]
         predictor.set_actuation_latency(values["prediction.actuation_latency"])
 
-    def _estimating(self):
-        """/parameter_estimate's publisher, created with the first law that has an estimate."""
+    def _estimating(self):  # /parameter_estimate, once a law has an estimate (adaptive_ct)
         if self.estimate_pub is None and hasattr(self.core.law, "estimated_model"):
+            self._estimate = JointStateWriter("", tuple(self.core.law.estimate))  # THETA_NAMES
             self.estimate_pub = self.create_publisher(JointState, topics.PARAMETER_ESTIMATE, 10)
 
     # ---- inputs ----------------------------------------------------------------------------
@@ -204,9 +201,8 @@ class ControllerNode(Node):
             # stamped t_k, or when the command acts (prediction)
             err = self._error.encode(result.error_ns, out.error, out.error_rate, out.tau3)
             self.err_pub.publish(err)
-        pub = self.estimate_pub
-        if result.estimate is not None and pub is not None and pub.get_subscription_count():
-            pub.publish(self._estimate.encode(now_ns, result.estimate, (), ()))
+        if result.estimate is not None and self.estimate_pub.get_subscription_count():
+            self.estimate_pub.publish(self._estimate.encode(now_ns, result.estimate, (), ()))
         if self.core.odometry is not None:  # timed from the loop's start, not its wait
             self.stats.add(now_ns, time.perf_counter() - start)
 
