@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import fresh_domain_id
 
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.model.integrator import RobotState
@@ -105,7 +106,7 @@ def test_bad_path_files_are_one_line_naming_the_file(tmp_path, name, text, words
 
 
 def _run(*args):
-    env = dict(os.environ, ROS_DOMAIN_ID="0" if "--help" in args else os.environ.get("X", "0"))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))  # never another run's domain
     return subprocess.run([str(EXE), *args], env=env, capture_output=True, text=True, timeout=60)
 
 
