@@ -318,3 +318,19 @@ def test_result_codes_are_nav2s():
                  "PATIENCE_EXCEEDED", "FAILED_TO_MAKE_PROGRESS", "NO_VALID_CONTROL",
                  "CONTROLLER_TIMED_OUT"):  # fmt: skip
         assert getattr(fp, name) == getattr(result, name), name
+
+
+@pytest.mark.parametrize("frame", ["map", "base_link"])
+def test_a_path_in_another_frame_is_invalid_path_naming_both_frames(frame):
+    core = FollowPathCore(frame_id="odom")
+    endings, take = core.start("g1", goal(frame_id=frame), 0)
+    (ending,) = endings
+    assert not take and ending.error_code == fp.INVALID_PATH and core.active is None
+    assert f"'{frame}'" in ending.error_msg and "'odom'" in ending.error_msg
+
+
+@pytest.mark.parametrize("frame", ["odom", ""])
+def test_a_path_in_the_tracking_frame_or_without_one_is_taken(frame):
+    core = FollowPathCore(frame_id="odom")
+    endings, take = core.start("g1", goal(frame_id=frame), 0)
+    assert take and endings == [] and core.active.goal_id == "g1"

@@ -40,7 +40,7 @@ class FollowPathServer:
 
     def __init__(self, node, values: dict):
         self.node = node
-        self.core = FollowPathCore(FollowPathSettings.from_values(values))
+        self.core = FollowPathCore(FollowPathSettings.from_values(values), values["frame_id"])
         self.d = values["robot.cg_offset"]
         self._results: dict = {}  # goal id (bytes) -> Future of its Ending
         self._handles: dict = {}  # goal id -> its ServerGoalHandle
@@ -78,6 +78,7 @@ class FollowPathServer:
             "controller_id": request.controller_id,
             "goal_checker_id": request.goal_checker_id,
             "progress_checker_id": request.progress_checker_id,
+            "frame_id": request.path.header.frame_id,
             "poses": goal_poses(request.path),
         }
         now = self.node._now_ns()

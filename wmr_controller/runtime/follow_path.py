@@ -307,8 +307,9 @@ class _Goal:
 class FollowPathCore:
     """The goals of one follow_path server (one active at a time, as in Nav2)."""
 
-    def __init__(self, settings: FollowPathSettings | None = None):
+    def __init__(self, settings: FollowPathSettings | None = None, frame_id: str = "odom"):
         self.settings = settings or FollowPathSettings()
+        self.frame_id = frame_id  # the frame the robot is tracked in (no tf here)
         s = self.settings
         self.goal_checker = GoalChecker(s.xy_goal_tolerance, s.yaw_goal_tolerance, s.stateful)
         self.progress_checker = ProgressChecker(
@@ -342,11 +343,13 @@ class FollowPathCore:
         return s.controller_laws[s.controller_ids.index(controller)]
 
     def start(self, goal_id, goal: dict, now_ns: int) -> tuple[list[Ending], bool]:
-        """A new goal (``goal``: controller_id, goal_checker_id, progress_checker_id and
-        ``poses`` (n, 3) of the axle point): (endings, take_plan). The active goal, if any,
-        ends aborted with an empty result (a preemption); a goal naming an unknown
-        controller or checker ends at once (INVALID_CONTROLLER), take_plan False; else the
-        shell gives its path to the plan core and reports the event (``planned``)."""
+        """A new goal (``goal``: controller_id, goal_checker_id, progress_checker_id,
+        ``frame_id`` of its path and ``poses`` (n, 3) of the axle point): (endings,
+        take_plan). The active goal, if any, ends aborted with an empty result (a
+        preemption); a goal naming an unknown controller or checker ends at once
+        (INVALID_CONTROLLER), an empty path or one in another frame than ``frame_id`` (an
+        empty frame_id is taken as it) INVALID_PATH, take_plan False; else the shell gives
+        its path to the plan core and reports the event (``planned``)."""
         endings = []
         previous = self.active
         if previous is not None:
@@ -359,6 +362,14 @@ class FollowPathCore:
         poses = np.asarray(goal.get("poses", np.zeros((0, 3))), dtype=float).reshape(-1, 3)
         if len(poses) == 0:
             endings.append(Ending(goal_id, ABORTED, INVALID_PATH, "the path is empty"))
+            return endings, False
+        frame = goal.get("frame_id", "")
+        if frame and frame != self.frame_id:
+            why = (
+                f"the path is in frame {frame!r}, the robot is tracked in {self.frame_id!r} "
+                "(frame_id; there is no tf here)"
+            )
+            endings.append(Ending(goal_id, ABORTED, INVALID_PATH, why))
             return endings, False
         goal_yaw = None if goal.get("ignore_goal_yaw") else float(poses[-1, 2])
         self.active = _Goal(
