@@ -528,6 +528,12 @@ path_publisher:
       validation:
         gt_eq<>:
         - 0.001
+  lifecycle:
+    type: bool
+    default_value: false
+    description: 'A managed node (Nav2''s lifecycle_manager): unconfigured at start,
+      follow_path goals only while active; false: configured and active from the start'
+    read_only: true
   robot:
     mass:
       type: double

@@ -35,7 +35,7 @@ PLAN = example_case("zigzag")[0]  # 10 poses, about 16 s
 class Loop:
     """The three nodes in lockstep from the zigzag's start, a FollowPath client, /odom."""
 
-    def __init__(self, context, max_time=120.0, plant=None):
+    def __init__(self, context, max_time=120.0, plant=None, path=None):
         start = start_pose(PLAN, D)
         scenario = parse_scenario(
             {
@@ -50,6 +50,7 @@ class Loop:
         params["path_publisher"]["lockstep.lag"] = 0.0
         params["plant_sim"]["min_odom_subscribers"] = 3  # controller, path publisher, client
         params["plant_sim"].update(plant or {})
+        params["path_publisher"].update(path or {})
         self.nodes = make_nodes(context, params)
         self.client_node = Node("bt_navigator", context=context)
         self.client = ActionClient(self.client_node, FollowPath, "follow_path")

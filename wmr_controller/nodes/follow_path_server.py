@@ -53,10 +53,11 @@ class FollowPathServer:
             FollowPath,
             ACTION_NAME,
             execute_callback=self._execute,
-            goal_callback=lambda request: GoalResponse.ACCEPT,  # Nav2 accepts every goal
+            goal_callback=self._goal,
             handle_accepted_callback=self._accepted,
             cancel_callback=self._cancel,
         )
+        self.active = False  # goals only while active (the node's lifecycle)
         self._watch = None
         if node.lockstep is None:  # in lockstep robot time stops with the odometry
             self._watch = node.create_timer(0.1, self._watch_odometry)
@@ -67,7 +68,23 @@ class FollowPathServer:
             self.node.destroy_timer(self._watch)
         self.server.destroy()
 
+    def activate(self) -> None:
+        self.active = True
+
+    def deactivate(self, reason: str) -> None:
+        """No more goals; the active one ends aborted (as Nav2's deactivated action server
+        ends it) and the robot brakes to rest on its path."""
+        self.active = False
+        self._end(self.core.fault(NONE, reason), stop=True)
+
     # -- goals -------------------------------------------------------------------------------
+    def _goal(self, request) -> GoalResponse:
+        """Every goal while active, as Nav2's controller server; none while inactive."""
+        if self.active:
+            return GoalResponse.ACCEPT
+        self.node.get_logger().warning("follow_path goal rejected: the server is not active")
+        return GoalResponse.REJECT
+
     def _accepted(self, handle) -> None:
         goal_id = bytes(handle.goal_id.uuid)
         request = handle.request
@@ -189,8 +206,3 @@ def goal_poses(path) -> list:
         yaw = quaternion_yaw(o.x, o.y, o.z, o.w)
         out.append([p.x, p.y, 0.0 if yaw is None else yaw])
     return out
-
-
-def follow_path_server(node, values: dict) -> FollowPathServer | None:
-    """The node's follow_path server, or None when follow_path.enabled is false."""
-    return FollowPathServer(node, values) if values["follow_path.enabled"] else None

@@ -30,7 +30,7 @@ from wmr_controller.common import topics
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameters
-from wmr_controller.nodes.follow_path_server import follow_path_server
+from wmr_controller.nodes.follow_path_lifecycle import FollowPathLifecycle
 from wmr_controller.nodes.lockstep import RunRole, lockstep_failed
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
@@ -50,11 +50,11 @@ from wmr_controller.wire.reference_cdr import window_cdr
 MAX_PATH_POSES = 2_000  # /desired_path is for display: a longer reference gets sparser poses
 
 
-class PathPublisherNode(Node):
+class PathPublisherNode(FollowPathLifecycle, Node):
     spec = staticmethod(path_spec)
 
     def __init__(self, **kwargs):
-        super().__init__("path_publisher", **declaring(kwargs))
+        Node.__init__(self, "path_publisher", **declaring(kwargs))
         self.params = DeclaredParameters(self, path_spec())
         v = self.params.values
         self.cg_offset = v["robot.cg_offset"]
@@ -89,7 +89,7 @@ class PathPublisherNode(Node):
             self, v, lambda: True, publishers, self._matched, lambda: -1, on_failure=self._failed
         )
         self.lockstep = self.role.lockstep
-        self.follow_path = follow_path_server(self, v)  # the follow_path action, or None
+        self.start_lifecycle(v)  # the follow_path action (self.follow_path), lifecycle:=true
         self._do([DISPLAY, *self.core.window(self._now_ns())])
         # lockstep: each window is due at a robot time, published as the /odom of that time is
         # handled (a timer on /clock can fire late under load, and the plant would wait for it)

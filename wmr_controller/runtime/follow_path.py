@@ -179,6 +179,13 @@ def follow_path_specs() -> tuple[ParamSpec, ...]:
     """The ``follow_path.*`` parameters (Nav2 controller_server's names and defaults)."""
     return (
         boolean("follow_path.enabled", True, "Serve the follow_path action", read_only=True),
+        boolean(
+            "lifecycle",
+            False,
+            "A managed node (Nav2's lifecycle_manager): unconfigured at start, follow_path "
+            "goals only while active; false: configured and active from the start",
+            read_only=True,
+        ),
         ParamSpec(
             "follow_path.controller_ids",
             "string_array",
