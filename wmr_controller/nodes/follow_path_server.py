@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 
 from nav2_msgs.action import FollowPath
+from nav2_msgs.msg import SpeedLimit
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
 
 from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import NS
+from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.runtime.follow_path import (
     ABORTED,
@@ -29,8 +31,10 @@ from wmr_controller.runtime.follow_path import (
     FollowPathCore,
     FollowPathSettings,
 )
+from wmr_controller.runtime.follow_path_speed import RETIMED, SpeedLimiter
 
 ACTION_NAME = "follow_path"  # Nav2's, on the controller server
+SPEED_LIMIT = "speed_limit"  # Nav2 controller_server's speed_limit_topic
 
 
 class FollowPathServer:
@@ -58,6 +62,10 @@ class FollowPathServer:
             cancel_callback=self._cancel,
         )
         self.active = False  # goals only while active (the node's lifecycle)
+        self.speed = SpeedLimiter()
+        self._speed_sub = node.create_subscription(
+            SpeedLimit, SPEED_LIMIT, self._on_speed_limit, 10
+        )
         self._watch = None
         if node.lockstep is None:  # in lockstep robot time stops with the odometry
             self._watch = node.create_timer(0.1, self._watch_odometry)
@@ -66,6 +74,7 @@ class FollowPathServer:
         self._finish_ending(self.core.fault(UNKNOWN, "the follow_path server is shutting down"))
         if self._watch is not None:
             self.node.destroy_timer(self._watch)
+        self.node.destroy_subscription(self._speed_sub)
         self.server.destroy()
 
     def activate(self) -> None:
@@ -159,6 +168,8 @@ class FollowPathServer:
         of it), or a /plan that replaced the goal's path (the goal is then aborted)."""
         if self.core.active is None or event.status == "stopped" and self._stopping(event):
             return
+        if event.info.get("join") == RETIMED:  # a speed limit: not the goal's plan
+            return
         if self._taking or event.stamp_ns in (0, self._goal_stamp):
             self._end(self.core.planned(event.status, event.reason), stop=False)
         elif event.status == "accepted":
@@ -170,9 +181,10 @@ class FollowPathServer:
 
     def on_odom(self, stamp_ns: int, robot) -> None:
         """The robot's state at robot time stamp_ns (RobotState of the CG)."""
+        node = self.node
+        node._handle(self.speed.retry(node.plans, stamp_ns))  # a limit after a ramp
         if self.core.active is None or robot is None:
             return
-        node = self.node
         th = robot.theta
         xy = (robot.x - self.d * math.cos(th), robot.y - self.d * math.sin(th))
         traj = node.reference.trajectory
@@ -188,6 +200,24 @@ class FollowPathServer:
                     distance_to_goal=feedback.distance_to_goal, speed=feedback.speed
                 )
             )
+
+    def _on_speed_limit(self, msg: SpeedLimit) -> None:
+        """Nav2's speed limit (percentage or m/s, 0: none) on the reference under way and the
+        plans to come (runtime/follow_path_speed.py)."""
+        node = self.node
+        try:
+            event = self.speed.apply(
+                node.plans,
+                node.params.values,
+                msg.percentage,
+                msg.speed_limit,
+                node._now_ns(),
+            )
+        except ConfigError as exc:
+            node.warnings.warn("speed_limit", f"{SPEED_LIMIT} refused: {exc}")
+            return
+        node.get_logger().info(f"{SPEED_LIMIT}: {self.speed.max_speed:.3g} m/s from now on")
+        node._handle(event)
 
     def fault(self, code: int, reason: str) -> None:
         """A fault of the node (a lockstep failure): the active goal ends aborted."""

@@ -513,6 +513,11 @@ class PlanReference:
         xy, yaw, informative, since = self._pending
         return self._take(xy, yaw, informative, now, robot, since)
 
+    def retime(self, trajectory: Trajectory, now: float) -> None:
+        """The same plan on another timing from clock time now (a speed limit:
+        reference/retime.py); the plan stays the plan the next ones are compared with."""
+        self.trajectory, self.origin = trajectory, float(now)
+
     def _take(self, xy, yaw, informative, now, robot, since) -> PlanOutcome:
         self._may_defer = now - since < self.settings.max_defer
         try:
