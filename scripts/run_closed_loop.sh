@@ -25,6 +25,12 @@ Usage: scripts/run_closed_loop.sh [options]
   --force              reuse a non-empty --output DIR (its content is replaced)
   --no-record          do not record a bag
   --live               also serve the topics to Foxglove (ws://localhost:8765)
+  --follow-path CASE   drive the loop through the follow_path action: the robot at rest at the
+                       start of the plan CASE (grid_50cm, grid_5cm, noisy_polyline, zigzag,
+                       smooth_spline, reverse_cusp), nav_client sending it as goals re-planned
+                       every second, as Nav2's bt_navigator (default scenario
+                       controllers/figure_eight_backstepping_ct.yaml: its law and robot); exit 1
+                       unless the last goal succeeded
   -h, --help           this text
 In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
 run on the rest (their cpu_affinity, docs/performance.md; config/cpu_affinity_off.yaml
@@ -38,8 +44,8 @@ USAGE
 fail() { echo "run_closed_loop: $*" >&2; exit 2; }
 need_value() { [[ $# -ge 2 && -n "$2" && "$2" != --* ]] || fail "$1 needs a value (see --help)"; }
 
-scenario="paper/pd_digital_case1.yaml"; duration=""; clock=lockstep; output=""; force=0
-record=1; live=0; overrides=()
+scenario=""; duration=""; clock=lockstep; output=""; force=0
+record=1; live=0; overrides=(); follow_path=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenario) need_value "$@"; scenario="$2"; shift 2 ;;
@@ -50,10 +56,15 @@ while [[ $# -gt 0 ]]; do
     --force) force=1; shift ;;
     --no-record) record=0; shift ;;
     --live) live=1; shift ;;
+    --follow-path) need_value "$@"; follow_path="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) fail "unknown option $1 (see --help)" ;;
   esac
 done
+if [[ -z "$scenario" ]]; then
+  scenario="paper/pd_digital_case1.yaml"
+  [[ -n "$follow_path" ]] && scenario="controllers/figure_eight_backstepping_ct.yaml"
+fi
 case "$clock" in realtime|fast|lockstep) ;; *)
   fail "--clock must be realtime, fast or lockstep, got '$clock'" ;;
 esac
@@ -87,6 +98,10 @@ extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $live -eq 1 ]] && extra+=(--live)
 python -m wmr_controller.tools.scenario_params "$scenario" --clock "$clock" \
   --output "$staging/params.yaml" "${extra[@]}" "${overrides[@]}" || exit 2
+if [[ -n "$follow_path" ]]; then
+  python -m wmr_controller.tools.follow_path_run "$staging/params.yaml" "$follow_path" "$clock" \
+    || exit 2
+fi
 if [[ -z "$output" ]]; then
   output="$ROOT/runs/closed_loop/$(date +%Y%m%d-%H%M%S)"
   while [[ -e "$output" ]]; do output="${output%-[0-9]}-$((RANDOM % 10))"; done
@@ -219,7 +234,8 @@ sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
 start path_publisher
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
 start plant_sim
-echo "run_closed_loop: $clock run of $scenario in $output"
+[[ -n "$follow_path" ]] && start nav_client
+echo "run_closed_loop: $clock run of $scenario${follow_path:+ driven through follow_path ($follow_path)} in $output"
 
 # the first node to end ends the run: the plant at its duration (exit 0), or a failure
 wait -n -p ended "${pids[@]}" 2>/dev/null; ended_code=$?
@@ -229,4 +245,10 @@ status=completed
 ending
 note_status "$status"
 stop_all; collect
-finish "$status"
+finish "$status"; rc=$?
+if [[ -n "$follow_path" ]]; then  # the goals' results, as bt_navigator would read them
+  last=$(grep -o "follow_path: goal [a-z]*.*" "$output/logs/nav_client.log" | tail -n 1)
+  echo "run_closed_loop: nav_client: ${last:-no follow_path goal ended within the run}"
+  [[ $rc -eq 0 && "$last" != "follow_path: goal succeeded" ]] && rc=1
+fi
+exit $rc
