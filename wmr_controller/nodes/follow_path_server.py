@@ -151,7 +151,10 @@ class FollowPathServer:
         if ending.error_code != NONE or ending.error_msg:
             text += f" ({ending.error_code}): {ending.error_msg}"
         log = self.node.get_logger()
-        (log.info if ending.state != ABORTED or ending.error_code == NONE else log.warning)(text)
+        if ending.state != ABORTED or ending.error_code == NONE:
+            log.info(text)
+        else:  # its own call site: rclpy refuses two severities from one
+            log.warning(text)
 
     def _end(self, ending, stop: bool) -> None:
         self._finish_ending(ending)
