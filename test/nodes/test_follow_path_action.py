@@ -14,12 +14,15 @@ pytest.importorskip("rclpy")
 pytest.importorskip("nav2_msgs", reason="nav2_msgs not built: run scripts/setup.sh")
 
 from nav2_msgs.action import FollowPath  # noqa: E402
+from nav2_msgs.msg import SpeedLimit  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from nodes_harness import executor_with, make_nodes, spin_until  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from wmr_controller.common.constants import NS  # noqa: E402
+from wmr_controller.common.topics import WHEEL_COMMANDS  # noqa: E402
 from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns  # noqa: E402
 from wmr_controller.nodes.plan_msgs import path_from_poses  # noqa: E402
@@ -35,8 +38,8 @@ PLAN = example_case("zigzag")[0]  # 10 poses, about 16 s
 class Loop:
     """The three nodes in lockstep from the zigzag's start, a FollowPath client, /odom."""
 
-    def __init__(self, context, max_time=120.0, plant=None, path=None):
-        start = start_pose(PLAN, D)
+    def __init__(self, context, max_time=120.0, plant=None, path=None, plan=PLAN):
+        start = start_pose(plan, D)
         scenario = parse_scenario(
             {
                 "controller": {"type": "backstepping_ct", "sample_period": 0.02},
@@ -197,5 +200,40 @@ def test_a_robot_that_cannot_move_fails_to_make_progress(ros_context):
         assert t_start >= t_goal and 10 * NS < t_end - t_start <= 10 * NS + 2 * 20_000_000
         moved = np.hypot(*(np.array([o[1:3] for o in lp.odom]) - lp.odom[0][1:3]).T)
         assert moved.max() < 0.5
+    finally:
+        lp.close()
+
+
+STRAIGHT = np.array([[0.0, 0.0, 0.0], [6.0, 0.0, 0.0], [12.0, 0.0, 0.0]])  # 12 m along +x
+
+
+@pytest.mark.timeout(180)
+def test_a_speed_limit_of_half_mid_drive_halves_the_speed_without_a_torque_step(ros_context):
+    """Nav2's speed_limit (50 %) while the robot cruises at the plan's 0.5 m/s: the robot
+    (its odometry, not the reference) goes on at 0.25 m/s, the goal still succeeds, and no
+    command step at the switch is larger than those of the plan's own start from rest."""
+    lp = Loop(ros_context, max_time=80.0, plan=STRAIGHT)
+    commands = []  # (robot time of the last odometry, tau_l, tau_r)
+    lp.client_node.create_subscription(
+        Float64MultiArray, WHEEL_COMMANDS, lambda m: commands.append(tuple(m.data[:2])), 1000
+    )
+    limit = lp.client_node.create_publisher(SpeedLimit, "speed_limit", 10)
+    try:
+        handle = lp.send(STRAIGHT)
+        lp.spin_for(6.0)  # from rest to the plan's speed in 1 s, then cruising
+        assert lp.odom[-1][4] == pytest.approx(0.5, abs=0.005)
+        start_steps = np.abs(np.diff(np.array(commands), axis=0)).max()
+        n_before = len(commands)
+        limit.publish(SpeedLimit(percentage=True, speed_limit=50.0))
+        lp.spin_for(5.0)  # the ramp down at the plan's deceleration takes 0.5 s
+        assert lp.odom[-1][4] == pytest.approx(0.25, abs=0.005)
+        k_ramped = len(lp.odom) - 1
+        switch_steps = np.abs(np.diff(np.array(commands[n_before - 1 :]), axis=0)).max()
+        assert switch_steps <= start_steps
+        res = lp.result(handle)
+        assert res.status == 4  # SUCCEEDED, at the limit's speed: 12 m in well over 24 s
+        _, x, y, _, v, _ = lp.odom[-1]
+        assert math.hypot(x - 12.0, y) <= 0.25 + 0.02 and abs(v) < 0.3
+        assert max(abs(o[4]) for o in lp.odom[k_ramped:]) <= 0.25 + 0.005  # to the goal
     finally:
         lp.close()
