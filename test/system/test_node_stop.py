@@ -64,7 +64,15 @@ def test_a_sample_period_below_the_floor_is_refused_naming_it(processes):
 @pytest.mark.parametrize(
     ("node", "args"),
     [
-        ("plant_sim", ["-p", f"sample_period:={MIN_SAMPLE_PERIOD}"]),
+        (
+            "plant_sim",
+            [
+                "-p",
+                f"sample_period:={MIN_SAMPLE_PERIOD}",
+                "-p",
+                f"integration_step:={MIN_SAMPLE_PERIOD}",
+            ],
+        ),
         ("path_publisher", ["-p", f"sample_period:={MIN_SAMPLE_PERIOD}", "-p", "horizon:=0.9"]),
         ("recorder", []),
         ("lossy_link", []),
