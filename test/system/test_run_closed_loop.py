@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "run_closed_loop.sh"
 DEFAULT_SIGINT_EXEC = (  # exec argv[1:] with SIGINT (and what Python ignores) at the default
     "import os, signal as s, sys\n"
-    "for n in (s.SIGINT, s.SIGPIPE, s.SIGXFSZ): s.signal(n, s.SIG_DFL)\n"
+    "for n in (s.SIGINT, s.SIGHUP, s.SIGPIPE, s.SIGXFSZ): s.signal(n, s.SIG_DFL)\n"
     "os.execvp(sys.argv[1], sys.argv[1:])"
 )
 INSTALL = REPO / "install" / "wmr_controller" / "lib" / "wmr_controller"

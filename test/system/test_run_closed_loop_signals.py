@@ -15,10 +15,12 @@ from conftest import fresh_domain_id
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "run_closed_loop.sh"
 INSTALL = REPO / "install" / "wmr_controller" / "lib" / "wmr_controller"
-# exec argv[1:] with SIGINT (and what Python ignores) at the default, as a terminal runs it
+# exec argv[1:] with SIGINT, SIGHUP (and what Python ignores) at the default, as a terminal runs
+# it: a suite run under nohup hands SIGHUP down ignored, and bash cannot trap a signal ignored
+# at its start
 DEFAULT_SIGNALS_EXEC = (
     "import os, signal as s, sys\n"
-    "for n in (s.SIGINT, s.SIGPIPE, s.SIGXFSZ): s.signal(n, s.SIG_DFL)\n"
+    "for n in (s.SIGINT, s.SIGHUP, s.SIGPIPE, s.SIGXFSZ): s.signal(n, s.SIG_DFL)\n"
     "os.execvp(sys.argv[1], sys.argv[1:])"
 )
 
