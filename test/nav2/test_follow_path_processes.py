@@ -50,28 +50,48 @@ def odometry(bag):
     return np.array(out)
 
 
-@pytest.mark.process("starts scripts/run_closed_loop.sh --follow-path")
-@pytest.mark.timeout(400)
-@pytest.mark.parametrize("case", CASE_NAMES)
-def test_every_plan_driven_through_follow_path_goals_succeeds(tmp_path, case):
+def drive(tmp_path, case, clock="lockstep"):
+    """scripts/run_closed_loop.sh --follow-path CASE: the last goal succeeded, every goal
+    before it preempted without an error; the recorded odometry."""
     plan = example_case(case)[0]
     length = float(np.hypot(*np.diff(plan[:, :2], axis=0).T).sum())
     duration = 1.5 * length / PlanSettings().limits.max_speed + 15.0  # turns, cusps, settling
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
     proc = subprocess.run(
         ["bash", str(SCRIPT), "--follow-path", case, "--duration", f"{duration:.0f}",
-         "--output", str(tmp_path / "run")],
+         "--clock", clock, "--output", str(tmp_path / "run")],
         env=env, capture_output=True, text=True, timeout=380,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "run_closed_loop: nav_client: follow_path: goal succeeded" in proc.stdout
     log = (tmp_path / "run" / "logs" / "nav_client.log").read_text()
     assert "error_code" not in log  # every goal before the last ended preempted, no error
-    o = odometry(tmp_path / "run" / "bag")
+    return plan, odometry(tmp_path / "run" / "bag")
+
+
+def at_rest_at_the_goal(plan, o) -> None:
     _, x, y, yaw, v = o[-1]
     assert math.hypot(x - plan[-1, 0], y - plan[-1, 1]) <= GOAL.xy_goal_tolerance
     goal_yaw = goal_yaw_of(plan)
     if goal_yaw is not None:
         assert abs(math.remainder(yaw - goal_yaw, 2 * math.pi)) <= GOAL.yaw_goal_tolerance
     assert abs(v) < 0.01  # at rest at the goal
+
+
+@pytest.mark.process("starts scripts/run_closed_loop.sh --follow-path --clock realtime")
+@pytest.mark.timeout(400)
+def test_a_realtime_run_with_the_prediction_on_reaches_the_goal(tmp_path):
+    """Realtime (the controller's timer, the prediction through the odometry's age, on by
+    default): the outcome Nav2 reads is the lockstep run's, inside the goal checker's
+    tolerances; the tracking figures are noisy here and not compared."""
+    plan, o = drive(tmp_path, "zigzag", clock="realtime")
+    at_rest_at_the_goal(plan, o)
+
+
+@pytest.mark.process("starts scripts/run_closed_loop.sh --follow-path")
+@pytest.mark.timeout(400)
+@pytest.mark.parametrize("case", CASE_NAMES)
+def test_every_plan_driven_through_follow_path_goals_succeeds(tmp_path, case):
+    plan, o = drive(tmp_path, case)
+    at_rest_at_the_goal(plan, o)
     assert polyline_distance(o[:, 1:3], plan[:, :2]).max() <= CROSS_TRACK
