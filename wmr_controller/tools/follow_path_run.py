@@ -17,6 +17,7 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.reference.plan_examples import CASE_NAMES, example_case
 from wmr_controller.runtime.path_params import parameters_of_trajectory
 from wmr_controller.sim.plan_closed_loop import start_pose
+from wmr_controller.tools import cli
 from wmr_controller.tools.scenario_params import params_file_text
 
 
@@ -50,11 +51,19 @@ def follow_path_params(params: dict, case: str, clock: str) -> dict:
 
 
 def main(argv=None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    if len(args) != 3:
-        print("usage: follow_path_run PARAMS_FILE CASE CLOCK (edits PARAMS_FILE)", file=sys.stderr)
+    parser = cli.Parser(
+        "follow_path_run",
+        "Turn a run's params file (as scenario_params writes it) into a run driven through "
+        "follow_path goals of the plan CASE, in place: what scripts/run_closed_loop.sh "
+        "--follow-path CASE does.",
+    )
+    parser.add_argument("params_file", help="the run's params.yaml, edited in place")
+    parser.add_argument("case", help=f"the plan, one of: {', '.join(CASE_NAMES)}")
+    parser.add_argument("clock", choices=("realtime", "fast", "lockstep"), help="the clock")
+    args = cli.parse(parser, argv)
+    if args is None:
         return 2
-    file, case, clock = args
+    file, case, clock = args.params_file, args.case, args.clock
     with open(file) as f:
         params = {n: v["ros__parameters"] for n, v in yaml.safe_load(f).items()}
     try:
