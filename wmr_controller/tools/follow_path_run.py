@@ -56,6 +56,7 @@ def main(argv=None) -> int:
         "Turn a run's params file (as scenario_params writes it) into a run driven through "
         "follow_path goals of the plan CASE, in place: what scripts/run_closed_loop.sh "
         "--follow-path CASE does.",
+        examples=["python -m wmr_controller.tools.follow_path_run run/params.yaml zigzag lockstep"],
     )
     parser.add_argument("params_file", help="the run's params.yaml, edited in place")
     parser.add_argument("case", help=f"the plan, one of: {', '.join(CASE_NAMES)}")
