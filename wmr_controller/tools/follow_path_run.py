@@ -50,7 +50,7 @@ def follow_path_params(params: dict, case: str, clock: str) -> dict:
     return params
 
 
-def main(argv=None) -> int:
+def _parser() -> cli.Parser:
     parser = cli.Parser(
         "follow_path_run",
         "Turn a run's params file (as scenario_params writes it) into a run driven through "
@@ -61,6 +61,11 @@ def main(argv=None) -> int:
     parser.add_argument("params_file", help="the run's params.yaml, edited in place")
     parser.add_argument("case", help=f"the plan, one of: {', '.join(CASE_NAMES)}")
     parser.add_argument("clock", choices=("realtime", "fast", "lockstep"), help="the clock")
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = _parser()
     args = cli.parse(parser, argv)
     if args is None:
         return 2
