@@ -40,7 +40,7 @@ from wmr_controller.nodes.messages import quaternion_to_yaw, stamp_to_ns  # noqa
 from wmr_controller.nodes.nav_client_node import NavClientNode  # noqa: E402
 from wmr_controller.reference.plan_examples import CASE_NAMES, example_case  # noqa: E402
 from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: E402
-from wmr_controller.reference.planned import PlanSettings  # noqa: E402
+from wmr_controller.reference.plan_settings import PlanSettings  # noqa: E402
 from wmr_controller.sim.plan_closed_loop import (  # noqa: E402
     goal_yaw_of,
     run_plan,

@@ -14,7 +14,7 @@ from wmr_controller.laws.registry import make_law
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.plan_examples import example_cases
-from wmr_controller.reference.planned import PlanSettings
+from wmr_controller.reference.plan_settings import PlanSettings
 from wmr_controller.sim.plan_closed_loop import run_plan
 
 MODEL = DiffDriveModel(robot_from_parameter_file())

@@ -25,13 +25,11 @@ from wmr_controller.reference.plan_geometry import (
     simplify,
     unit_fillet,
 )
+from wmr_controller.reference.plan_segments import PlannedTrajectory
+from wmr_controller.reference.plan_settings import PlanSettings
 from wmr_controller.reference.plan_timing import Limits, path_time_law, turn_time_law
-from wmr_controller.reference.planned import (
-    PlannedTrajectory,
-    PlanReference,
-    PlanSettings,
-    wheel_torque_peak,
-)
+from wmr_controller.reference.plan_torque import wheel_torque_peak
+from wmr_controller.reference.planned import PlanReference
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 D = MODEL.d
@@ -428,7 +426,7 @@ def test_positions_on_lines_exact_and_in_fillets_by_quadrature_agree_with_integr
 
 
 def test_straight_torque_bound_is_the_largest_along_a_line():
-    from wmr_controller.reference.planned import straight_torque_bound
+    from wmr_controller.reference.plan_torque import straight_torque_bound
 
     L = SETTINGS.limits
     v, a = np.meshgrid(np.linspace(-L.max_speed, L.max_speed, 41), np.linspace(-1, 1, 41))

@@ -18,8 +18,8 @@ from wmr_controller.common.params import (
 )
 from wmr_controller.common.topics import MAX_WINDOW_POINTS
 from wmr_controller.model.robot_file import robot_param_specs
+from wmr_controller.reference.plan_settings import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.plan_timing import Limits
-from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
 from wmr_controller.runtime.lockstep import background_specs, participant_specs
 

@@ -19,7 +19,8 @@ from wmr_controller.model.integrator import RobotState
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.paper import Hold
 from wmr_controller.reference.plan_geometry import polyline_distance
-from wmr_controller.reference.planned import PlanReference, PlanSettings
+from wmr_controller.reference.plan_settings import PlanSettings
+from wmr_controller.reference.planned import PlanReference
 from wmr_controller.sim.closed_loop import simulate
 
 MODES = ("once", "resend", "replan")
