@@ -6,9 +6,17 @@ Reeds-Shepp expansions mark reverse motion with a yaw opposite to the motion). S
 reverse when < 0; when the poses' headings are nearly across the chord (|cos| below
 AMBIGUOUS on both) the direction of the neighbouring segments is kept.
 
-Plans whose poses all carry the identity orientation (yaw exactly 0: NavFn's and many grid
-planners' output) say nothing about direction: they are driven forwards, and only a last
-pose with a non-zero yaw counts as a goal yaw.
+The last pose's orientation is the goal yaw, whatever its value (yaw 0 included); a plan may
+ask for none only through ``plan.goal_yaw`` false. Yaw 0 is an orientation like any other,
+with one exception, ``plan.identity_yaws``: a plan whose poses but the last all carry the
+identity orientation (yaw exactly 0: NavFn's and many grid planners' output) may say nothing
+about direction. "auto" (the default) reads them so only where that is unambiguous: the goal
+pose faces elsewhere (its yaw is not 0), or some segment runs more than ALONG rad off the x
+axis, so yaw 0 cannot be the heading there. A plan all of whose yaws are 0 along the x axis
+keeps them as headings (poses moving towards -x with yaw 0 are a reverse drive, as a
+Reeds-Shepp planner marks it). "none" always reads identity yaws as no direction,
+"orientation" never. Without
+direction, every segment is driven forwards.
 
 A cusp is a change of direction: the plan is split there into legs, each driven from rest to
 rest, with an in-place turn between them when the headings do not meet.
@@ -21,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 AMBIGUOUS = 0.2  # |cos(yaw - chord angle)| below this on both poses: no direction information
+ALONG = 0.05  # rad: identity yaws on chords this close to the x axis may be headings
+IDENTITY_CHOICES = ("auto", "orientation", "none")
 
 
 @dataclass(frozen=True)
@@ -32,17 +42,24 @@ class Leg:
     reverse: bool
 
 
-def orientations_informative(yaw: np.ndarray) -> bool:
-    """False when every pose but the last has yaw exactly 0 (identity quaternions)."""
-    return bool(np.any(yaw[:-1] != 0.0))
+def orientations_informative(xy: np.ndarray, yaw: np.ndarray, identity: str = "auto") -> bool:
+    """Whether the yaws say which way each segment is driven (see the module doc)."""
+    if len(yaw) < 2 or np.any(yaw[:-1] != 0.0) or identity == "orientation":
+        return True
+    if identity == "none" or yaw[-1] != 0.0:
+        return False
+    chord = np.diff(np.asarray(xy, dtype=float), axis=0)
+    length = np.hypot(*chord.T)
+    across = np.abs(chord[:, 1]) > np.sin(ALONG) * length
+    return not bool(np.any(across & (length > 0.0)))
 
 
-def segment_directions(xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """+1 (forwards) or -1 (reverse) per segment (n - 1,)."""
+def segment_directions(xy: np.ndarray, yaw: np.ndarray, informative: bool = True) -> np.ndarray:
+    """+1 (forwards) or -1 (reverse) per segment (n - 1,); all forwards if not informative."""
     n = len(xy)
     if n < 2:
         return np.zeros(0)
-    if not orientations_informative(yaw):
+    if not informative:
         return np.ones(n - 1)
     c = np.diff(xy, axis=0)
     c = c / np.hypot(*c.T)[:, None]

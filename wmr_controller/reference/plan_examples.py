@@ -63,22 +63,26 @@ class GridPlanner:
     goal: tuple
     inflation: float = 0.6  # m: cells closer than this to an obstacle are blocked
     goal_yaw: float = 0.0
+    origin: tuple = (0.0, 0.0)  # m: the corner of cell (0, 0)
     cost: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         n = int(round(self.world.size / self.resolution))
         c = (np.arange(n) + 0.5) * self.resolution
-        X, Y = np.meshgrid(c, c, indexing="ij")
+        X, Y = np.meshgrid(c + self.origin[0], c + self.origin[1], indexing="ij")
         free = self.world.clearance(np.column_stack([X.ravel(), Y.ravel()])) >= self.inflation
         self.n, self.free = n, free.reshape(n, n)
         self.cost = self._dijkstra(self.cell(self.goal))
 
     def cell(self, xy):
-        i, j = (int(np.clip(v // self.resolution, 0, self.n - 1)) for v in xy)
+        i, j = (
+            int(np.clip((v - o) // self.resolution, 0, self.n - 1))
+            for v, o in zip(xy, self.origin, strict=True)
+        )
         return i, j
 
     def center(self, ij):
-        return ((ij[0] + 0.5) * self.resolution, (ij[1] + 0.5) * self.resolution)
+        return tuple(o + (k + 0.5) * self.resolution for k, o in zip(ij, self.origin, strict=True))
 
     def _dijkstra(self, start):
         n, free = self.n, self.free

@@ -116,16 +116,18 @@ def _greedy_spacing(pts, min_spacing) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def simplify(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, float]:
-    """Douglas-Peucker: (indices of the vertices kept (first and last always), the largest
-    distance of a dropped point from the simplified polyline)."""
+def simplify(points: np.ndarray, tolerance: float, fixed=()) -> tuple[np.ndarray, float]:
+    """Douglas-Peucker: (indices of the vertices kept (first and last always, and those of
+    ``fixed``), the largest distance of a dropped point from the simplified polyline)."""
     n = len(points)
     if n <= 2 or tolerance <= 0.0:
         return np.arange(n), 0.0
     deviation = 0.0
     keep = np.zeros(n, dtype=bool)
     keep[0] = keep[-1] = True
-    stack = [(0, n - 1)]
+    bounds = sorted({0, n - 1, *(int(i) for i in fixed if 0 < i < n - 1)})
+    keep[bounds] = True
+    stack = list(zip(bounds[:-1], bounds[1:], strict=True))
     while stack:
         i, j = stack.pop()
         if j - i < 2:
@@ -161,14 +163,18 @@ def _chord_deviation(points, i, j):
     return float(np.hypot(*(mid - a - t[:, None] * ab).T).max())
 
 
-def merge_short_legs(points, keep, min_length, tolerance):
+def merge_short_legs(points, keep, min_length, tolerance, fixed=()):
     """Drop kept inner vertices that leave a leg shorter than min_length, where the chord
-    replacing them stays within tolerance of the points it covers. (kept indices, the
-    largest deviation of a point from its chord)."""
+    replacing them stays within tolerance of the points it covers (never those of
+    ``fixed``). (kept indices, the largest deviation of a point from its chord)."""
     keep = list(keep)
+    fixed = set(int(i) for i in fixed)
     k = 1
     while k < len(keep) - 1:
         prev, cur, nxt = keep[k - 1], keep[k], keep[k + 1]
+        if cur in fixed:
+            k += 1
+            continue
         short = min(np.hypot(*(points[cur] - points[prev])), np.hypot(*(points[nxt] - points[cur])))
         if short < min_length and _chord_deviation(points, prev, nxt) <= tolerance:
             del keep[k]
@@ -273,6 +279,22 @@ class CurvePath:
             if i < m - 2:
                 cur_th = cur_th + float(turn[i])
         return cls(s0, lens, np.array(p0), th0, phi)
+
+    def prefixed(self, other: CurvePath, first: int, last: int) -> CurvePath:
+        """Pieces first..last - 1 of ``other`` (from their own start), then this path, which
+        starts where piece ``last`` of other starts, along it (its headings are shifted by
+        the multiple of 2 pi that makes them continue other's)."""
+        if last <= first:
+            return self
+        lead = float(other.s0[last] - other.s0[first])
+        turn = 2.0 * np.pi * np.round((other.th0[last] - self.th0[0]) / (2.0 * np.pi))
+        return CurvePath(
+            np.concatenate([other.s0[first:last] - other.s0[first], self.s0 + lead]),
+            np.concatenate([other.piece_length[first:last], self.piece_length]),
+            np.concatenate([other.p0[first:last], self.p0]),
+            np.concatenate([other.th0[first:last], self.th0 + turn]),
+            np.concatenate([other.phi[first:last], self.phi]),
+        )
 
     @classmethod
     def line(cls, start, end) -> CurvePath:

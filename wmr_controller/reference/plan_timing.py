@@ -99,9 +99,12 @@ class TimeLaw:
     """s(t), v, a, jerk of a path of ``length`` (see the module doc); t from 0 to duration.
 
     s_grid: increasing arc lengths from 0 to length; v_limit (n,), a_limit (n,) at them.
+    fixed: (x (k,), t_start): the profile's v^2 at the first k grid points is x, and t = 0
+    is profile time t_start (a law continued from another's profile: ``continued``);
+    ``feasible`` says whether the rest of the path lets it be so (no harder braking there).
     """
 
-    def __init__(self, s_grid, v_limit, a_limit, tau, v0=0.0, erosion=None):
+    def __init__(self, s_grid, v_limit, a_limit, tau, v0=0.0, erosion=None, fixed=None):
         s = np.asarray(s_grid, dtype=float)
         if len(s) < 2 or s[0] != 0.0 or np.any(np.diff(s) <= 0.0):
             raise ValueError("s_grid: need increasing arc lengths from 0")
@@ -117,11 +120,18 @@ class TimeLaw:
         m = v_limit**2
         m[0] = v0 * v0
         m[-1] = 0.0
+        if fixed is not None:
+            m[: len(fixed[0])] = fixed[0]
         C = np.concatenate([[0.0], np.cumsum(c)])
         fwd = C + np.minimum.accumulate(m - C)
         B = np.concatenate([np.cumsum(c[::-1])[::-1], [0.0]])
         bwd = B + np.minimum.accumulate((m - B)[::-1])[::-1]
         x = np.maximum(np.minimum(fwd, bwd), 0.0)
+        self.feasible = True
+        if fixed is not None:
+            k = len(fixed[0])
+            self.feasible = bool(np.all(bwd[:k] >= fixed[0] * (1.0 - 1e-9) - 1e-12))
+            x[:k] = fixed[0]
         v = np.sqrt(x)
         self.start_speed = float(v[0])  # < v0 when the path asks to brake harder than a_lim
         vs = v[:-1] + v[1:]
@@ -141,6 +151,8 @@ class TimeLaw:
         self._A_ext = np.concatenate([[0.0], a, [0.0]])  # by searchsorted index: 0 outside
         self._end = float(T[-1])
         self.t_start = -self.tau if v[0] == 0.0 else 0.0
+        if fixed is not None:
+            self.t_start = float(fixed[1])
         self.duration = self._end + self.tau - self.t_start
         self.profile_duration = self._end
 
@@ -190,21 +202,29 @@ class TimeLaw:
         return s4, s3, np.where(done, 0.0, s), np.where(done, 0.0, v)
 
 
-def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> TimeLaw:
+def path_time_law(
+    path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02, cap=None, fixed=None
+) -> TimeLaw:
     """The TimeLaw of ``path`` (a CurvePath) from arc length s_start, starting at speed v0.
 
-    Its s counts from s_start. spacing: the grid step, coarsened for long paths so the grid
-    keeps at most ~400 000 points. The bounds of the module doc, plus the yaw jerk's share
-    kappa'' v^3 <= J / 2 (J = yaw_jerk_limit: the torque's rate follows it); the law of
-    these bounds as they are is lowered where its smoothing overshoots any limit (checked on
-    a dense sample), round by round. If that does not settle, the eroded laws of the module
-    doc (by v_max tau: safe but slow around every tight corner; by tau times the safe law's
-    speed nearby, when its limits hold on a dense sample).
+    Its s counts from s_start; cap: (speed, length): no faster than speed over its first
+    length m (a join blended in at a lower speed); fixed: (s (k,) from s_start, v (k,),
+    t_start): the profile at its first k grid points, t = 0 at profile time t_start
+    (``continued``). spacing: the grid step, coarsened for
+    long paths so the grid keeps at most ~400 000 points. The bounds of the module doc, plus
+    the yaw jerk's share kappa'' v^3 <= J / 2 (J = yaw_jerk_limit: the torque's rate
+    follows it); the law of these bounds as they are is lowered where its smoothing
+    overshoots any limit (checked on a dense sample), round by round. If that does not
+    settle, the eroded laws of the module doc (by v_max tau: safe but slow around every
+    tight corner; by tau times the safe law's speed nearby, when its limits hold on a
+    dense sample).
     """
     spacing = max(spacing, path.length / 400_000)
     s = path.sample_parameters(spacing)
-    s = s[s > s_start + 1e-9]
-    s = np.concatenate([[s_start], s])
+    head = np.array([0.0]) if fixed is None else np.asarray(fixed[0], dtype=float)
+    s = s[s > s_start + head[-1] + 1e-9]
+    s = np.concatenate([s_start + head, s])
+    pinned = None if fixed is None else (np.asarray(fixed[1], dtype=float) ** 2, fixed[2])
     _, _, kap, kr = path.evaluate(s, extrapolate=False, positions=False)
     ak, ar, a2 = np.abs(kap), np.abs(kr), np.abs(path.curvature_second(s))
     L = limits
@@ -221,6 +241,8 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
         )
         a_lim = np.minimum(L.max_acceleration, half / ak)
     local = s - s_start
+    if cap is not None:
+        v_lim = np.where(local < cap[1], np.minimum(v_lim, cap[0]), v_lim)
     tau = L.smoothing_time
     wide = 2.0 * L.max_speed * tau
     # Where a demand could exceed its limit at all (at v_max, a_max, the largest jerk),
@@ -243,7 +265,7 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
     # then the narrowly eroded law; then the safe one.
     v_try, a_try = v_lim, a_lim
     for _ in range(REFINE_ROUNDS):
-        law = TimeLaw(local, v_try, a_try, tau, v0)
+        law = TimeLaw(local, v_try, a_try, tau, v0, fixed=pinned)
         if not cells.any():
             return law
         reach = 2.0 * tau * window_extreme(local, np.maximum(law.speed_at(local), v0), wide, True)
@@ -251,16 +273,29 @@ def path_time_law(path, limits: Limits, s_start=0.0, v0=0.0, spacing=0.02) -> Ti
         if ratio is None:
             return law
         v_try, a_try = v_try / np.sqrt(ratio), a_try / ratio
-    safe = TimeLaw(local, v_lim, a_lim, tau, v0, wide)
+    safe = TimeLaw(local, v_lim, a_lim, tau, v0, wide, fixed=pinned)
     speed = np.maximum(safe.speed_at(local), v0)
     narrow = 2.0 * tau * window_extreme(local, speed, wide, maximum=True)
-    fast = TimeLaw(local, v_lim, a_lim, tau, v0, narrow)
+    fast = TimeLaw(local, v_lim, a_lim, tau, v0, narrow, fixed=pinned)
     if fast.duration < safe.duration and _within(fast, path, s_start, L):
         return fast
     return safe
 
 
 REFINE_ROUNDS = 8  # tries of the refined law before the eroded ones
+
+
+def profile_window(law: TimeLaw, t, before, after):
+    """(profile times, s, v) of law's unsmoothed profile from its time t - before to
+    t + after: both ends and the knots between, each arc length once (the last of equal
+    ones): what a law continued from ``law`` at t keeps (its smoothing averages the profile
+    over +- tau, so over +- tau of t the continued law equals law in every derivative)."""
+    p = float(t) + law.t_start
+    inner = law._T[(law._T > p - before) & (law._T < p + after)]
+    times = np.concatenate([[p - before], inner, [p + after]])
+    _, v, s, _, _ = law._raw(times)
+    last = np.concatenate([np.diff(s) > 1e-12, [True]])
+    return times[last], s[last], v[last]
 
 
 def yaw_jerk_limit(limits: Limits) -> float:

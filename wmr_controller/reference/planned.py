@@ -37,8 +37,13 @@ import numpy as np
 
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.reference.base import Trajectory
-from wmr_controller.reference.plan_brake import brake, current_segment
-from wmr_controller.reference.plan_builder import CannotBlendError, Join, PlanBuilder
+from wmr_controller.reference.plan_brake import current_segment, stop
+from wmr_controller.reference.plan_builder import (
+    CannotBlendError,
+    Join,
+    Plan,
+    PlanBuilder,
+)
 from wmr_controller.reference.plan_direction import (
     orientations_informative,
     segment_directions,
@@ -55,14 +60,27 @@ from wmr_controller.reference.plan_geometry import (
     wrap,
 )
 from wmr_controller.reference.plan_join import same_plan
-from wmr_controller.reference.plan_segments import PlannedTrajectory, Taylor, axle_from_cg
+from wmr_controller.reference.plan_segments import (
+    PlannedTrajectory,
+    Shifted,
+    Taylor,
+    axle_from_cg,
+)
 from wmr_controller.reference.plan_settings import REST_SPEED, PlanSettings
+from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.plan_torque import straight_torque_bound, wheel_torque_peak
+
+LEADS = (0.25, 0.5, 1.0, 2.0)  # leads tried in turn, in stopping distances (lead_scale)
+TAKE_HORIZON = 30.0  # s of a new reference searched for the instant it is on its plan
+TAKE_STEP = 0.04  # s
 
 
 @dataclass
 class PlanOutcome:
-    """What a plan did: status 'accepted', 'unchanged' or 'refused' (reason says why)."""
+    """What a plan did: status 'accepted', 'unchanged', 'deferred' or 'refused' (reason
+    says why); info of an accepted plan: duration (s), poses, join (how it was joined:
+    'blend', 'lead', 'stop', 'finish', 'rest'), take (s from acceptance until the reference
+    is within plan.corridor of the plan's polyline for good)."""
 
     status: str
     reason: str = ""
@@ -83,16 +101,17 @@ class PlanReference:
         self.settings = settings or PlanSettings()
         self.trajectory: Trajectory | None = None
         self.origin = 0.0
-        self._plan_xy = self._plan_yaw = None
-        self._plan_informative = False
-        self._pending = None
+        self._plan: Plan | None = None  # the plan in force
+        self._pending = None  # (Plan, since) of a deferred plan
         self._may_defer = False
         self.stopped = False  # the reference is a stop (``stop``) and no plan came since
+        self.last_join = ""
+        self.last_join_problem = ""
 
     def set_reference(self, trajectory: Trajectory, origin: float) -> None:
         """A reference that is not a plan (an analytic one, a hold)."""
         self.trajectory, self.origin = trajectory, float(origin)
-        self._plan_xy = self._plan_yaw = None
+        self._plan = None
         self._pending = None
         self.stopped = False
 
@@ -107,21 +126,22 @@ class PlanReference:
             if len(poses) > s.max_poses:
                 raise PlanRefusedError(f"poses: {len(poses)} poses, more than {s.max_poses}")
             keep = drop_near_duplicates(poses, s.min_spacing)
-            xy, yaw = poses[keep, :2], poses[keep, 2]
+            plan = self.make_plan(poses[keep, :2], poses[keep, 2])
+            xy, yaw = plan.xy, plan.yaw
             near = self._robot_near_reference(now, robot)
-            if near and same_plan(xy, yaw, self._plan_xy, self._plan_yaw, s.same_tolerance):
+            old = self._plan
+            if near and old is not None and same_plan(xy, yaw, old.xy, old.yaw, s.same_tolerance):
                 return PlanOutcome(
                     "unchanged", "same as the current plan", self.trajectory, self.origin
                 )
-            if near and self._same_route_from_here(xy, yaw):
+            if near and self._same_route_from_here(plan):
                 return PlanOutcome(
                     "unchanged",
                     "the current plan's remaining poses from the robot's position",
                     self.trajectory,
                     self.origin,
                 )
-            informative = bool(orientations_informative(poses[:, 2]))
-            if near and self._follows_already(xy, yaw, informative, now):
+            if near and self._follows_already(plan, now):
                 return PlanOutcome(
                     "unchanged",
                     "the current reference stays within the new plan's corridor",
@@ -131,85 +151,241 @@ class PlanReference:
         except PlanRefusedError as exc:
             return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
         # deferred plans replaced by newer ones: max_defer counts from the first of them
-        since = now if self._pending is None else self._pending[3]
+        since = now if self._pending is None else self._pending[1]
         self._pending = None
-        return self._take(xy, yaw, informative, now, robot, since)
+        return self._take(plan, now, robot, since)
+
+    def make_plan(self, xy, yaw) -> Plan:
+        """The Plan of poses (duplicates dropped): directions and goal yaw by the settings
+        (plan_direction: plan.identity_yaws, plan.goal_yaw)."""
+        s = self.settings
+        informative = orientations_informative(xy, yaw, s.identity_yaws)
+        dirs = segment_directions(xy, yaw, informative)
+        return Plan(xy, yaw, dirs, float(yaw[-1]) if s.goal_yaw else None)
 
     def has_plan(self) -> bool:
         """Whether the reference is a plan's (not an analytic one, a hold or a stop)."""
-        return self._plan_xy is not None
+        return self._plan is not None
 
     def robot_distance(self, now: float, robot) -> float:
         """Distance (m) of the robot's axle point from the reference's at clock time now."""
-        d, th = self.model.d, float(robot.theta)
-        p = np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
-        if isinstance(self.trajectory, PlannedTrajectory):
-            ref = self.trajectory.motion(np.array([now - self.origin])).p[0]
-        else:
-            q, dq, d2q = self.trajectory.evaluate(now - self.origin)
-            ref = axle_from_cg(q, dq, d2q, d)[0]
-        return float(np.hypot(*(p - ref)))
+        return float(np.hypot(*(self._robot_axle(robot) - self._reference_point(now))))
 
     def rejoin(self, now: float, robot) -> PlanOutcome | None:
         """The current plan again, joined from the robot's state (a robot farther than
         rejoin_distance from its reference, pushed or stuck): the recovery is a reference
         under the limits from where the robot is, not feedback on a large error. None when
         there is no plan or the robot is near its reference."""
-        if (
-            self._plan_xy is None
-            or self.robot_distance(now, robot) <= self.settings.rejoin_distance
-        ):
+        if self._plan is None or self.robot_distance(now, robot) <= self.settings.rejoin_distance:
             return None
         self._pending = None
-        return self._take(self._plan_xy, self._plan_yaw, self._plan_informative, now, robot, now)
+        return self._take(self._plan, now, robot, now)
 
     def update(self, now: float, robot=None) -> PlanOutcome | None:
         """Retry a deferred plan (call it periodically); None when there is none."""
         if self._pending is None:
             return None
-        xy, yaw, informative, since = self._pending
-        return self._take(xy, yaw, informative, now, robot, since)
+        plan, since = self._pending
+        return self._take(plan, now, robot, since)
 
-    def _take(self, xy, yaw, informative, now, robot, since) -> PlanOutcome:
+    def stop(self, now: float, robot=None) -> PlanOutcome:
+        """Brake to rest on the current path at the deceleration limit from now on (a
+        cancel, an empty plan, a refused plan with the node's 'stop'): plan_brake.stop."""
+        join = self._join_state(now, robot)
+        segs, _, kind = stop(
+            self.trajectory, now - self.origin, join, self.settings.limits, self.model.d, True
+        )
+        traj = PlannedTrajectory(segs, self.model.d, (join.point, join.heading))
+        self.trajectory, self.origin = traj, float(now)
+        self._plan = None
+        self._pending = None
+        self.stopped = True
+        self.last_join = kind
+        return PlanOutcome("accepted", "stopping", traj, self.origin, {"join": kind})
+
+    # -- taking a plan ------------------------------------------------------------------------
+    def _take(self, plan: Plan, now, robot, since) -> PlanOutcome:
         self._may_defer = now - since < self.settings.max_defer
         try:
-            traj = self._build(xy, yaw, informative, now, robot)
+            self._check_distance(plan, now, robot)
+            traj = self._build(plan, now, robot)
         except PlanRefusedError as exc:
             self._pending = None
             return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
         except _DeferError as exc:
-            self._pending = (xy, yaw, informative, since)
+            self._pending = (plan, since)
             return PlanOutcome("deferred", str(exc), self.trajectory, self.origin)
         self._pending = None
         self.trajectory, self.origin = traj, float(now)
-        self._plan_xy, self._plan_yaw, self._plan_informative = xy, yaw, informative
+        self._plan = plan
         self.stopped = False
-        return PlanOutcome(
-            "accepted", "", traj, self.origin, {"duration": traj.duration, "poses": len(xy)}
+        info = {
+            "duration": traj.duration,
+            "poses": len(plan.xy),
+            "join": self.last_join,
+            "take": take_time(traj, plan.xy, self.settings.corridor),
+        }
+        return PlanOutcome("accepted", "", traj, self.origin, info)
+
+    def _check_distance(self, plan: Plan, now, robot) -> None:
+        """PlanRefusedError when the plan is farther than max_join_distance from the robot
+        (its axle point) and from the reference being tracked where the robot is on it
+        (within rejoin_distance: the join is from there)."""
+        limit = self.settings.max_join_distance
+        near = []
+        if robot is not None:
+            near.append(("the robot", _distance_to(plan.xy, self._robot_axle(robot))))
+        on_reference = robot is None or (
+            self.trajectory is not None
+            and self.robot_distance(now, robot) <= self.settings.rejoin_distance
         )
+        if self.trajectory is not None and on_reference:
+            near.append(("its reference", _distance_to(plan.xy, self._reference_point(now))))
+        if not near or min(e for _, e in near) <= limit:
+            return
+        said = " and ".join(f"{e:.2f} m from {who}" for who, e in near)
+        raise PlanRefusedError(f"plan: {said}, more than plan.max_join_distance {limit:g} m")
+
+    def _build(self, plan: Plan, now, robot) -> PlannedTrajectory:
+        s = self.settings
+        join = self._join_state(now, robot)
+        limits = s.limits
+        allowed = s.torque_fraction * self.model.max_wheel_torque
+        for _ in range(8):
+            traj = self._attempt(plan, join, now, limits)
+            straight_ok = straight_torque_bound(self.model, limits) <= allowed
+            peak = wheel_torque_peak(traj, self.model, curved_only=straight_ok)
+            if peak <= allowed:
+                return traj
+            limits = limits.scaled(0.95 * allowed / peak)
+        raise PlanRefusedError(
+            f"plan: the reference would need {peak:.1f} N m at a wheel, more than "
+            f"plan.torque_fraction x max_wheel_torque = {allowed:.1f} N m"
+        )
+
+    def _attempt(self, plan: Plan, join: Join, now, limits: Limits):
+        """Under way on a drive of ours: straight on along the heading for the shortest of
+        LEADS (in stopping distances) from which the plan is reached within the limits
+        (``PlanBuilder.build_on_path``); another reference under way (analytic, a blend of
+        its own, the robot's state): blended in at once; if none of that can be smooth, a
+        stop first (a stop or an in-place turn under way goes on, or the turn is
+        redirected). At rest: from there."""
+        s = self.settings
+        builder = PlanBuilder(self.model, s)
+        seg, tau = current_segment(self.trajectory, now - self.origin)
+        under_way = (
+            not join.from_robot
+            and seg is not None
+            and seg.kind in ("drive", "stop")
+            and seg.t0 + 1e-9 < tau < seg.t1 - 1e-9
+        )  # inside a drive, even while still slow, it is not at rest: join or defer
+        self.last_join_problem = ""
+
+        def attempt(kind, make):
+            try:
+                traj = make()
+            except CannotBlendError as exc:
+                self.last_join_problem = self.last_join_problem or str(exc)
+                return exc
+            self.last_join = kind
+            return traj
+
+        if (abs(join.speed) > REST_SPEED or under_way) and not (seg and seg.kind == "stop"):
+            join.under_way = True
+            if under_way:
+                join.ahead = seg.t1 - tau
+            if under_way and seg.kind == "drive" and self._blend_over(tau):
+                join.drive = (seg, tau - seg.t0)
+                scale = lead_scale(join.speed, limits) + 4.0 * s.corridor  # room to turn
+                for lead in (f * scale for f in LEADS):
+                    make = lambda lead=lead: self._safe(  # noqa: E731
+                        builder.build_on_path(plan, join, limits, lead, scale), plan, now
+                    )
+                    out = attempt("join", make)
+                    if not isinstance(out, CannotBlendError):
+                        return out
+            else:
+                out = attempt("blend", lambda: builder.build_from(plan, join, limits))
+                if not isinstance(out, CannotBlendError):
+                    return out
+                if out.slow and self._may_defer:
+                    raise _DeferError(f"deferred: {out}") from None
+        segs, rest, kind = stop(self.trajectory, tau, join, limits, self.model.d)
+        if kind == "finish":  # an in-place turn under way: redirected from where it is
+            here = Join(join.point, join.heading, 0.0)
+            redirect = lambda: builder.redirect_turn(plan, here, seg, tau - seg.t0, limits)  # noqa: E731
+            out = attempt("turn", redirect)
+            if not isinstance(out, CannotBlendError):
+                return out
+        rest.prefix, rest.t0 = segs, (segs[-1].t1 if segs else 0.0)
+        self.last_join = kind
+        return builder.build_from(plan, rest, limits)
+
+    def _safe(self, traj: PlannedTrajectory, plan: Plan, now) -> PlannedTrajectory:
+        """traj, if until it is on the new plan it stays between the path the reference
+        had and the new plan's polyline (where each planner found room), plan.corridor
+        beyond either at most: d_old + d_new <= (their distance there) + 2 corridor at each
+        point; else CannotBlendError."""
+        s = self.settings
+        take = take_time(traj, plan.xy, s.corridor)
+        if take <= 0.0:
+            return traj
+        t = np.arange(0.0, take, TAKE_STEP)
+        p = traj.motion(t).p
+        tau = now - self.origin
+        before = self.trajectory.motion(np.arange(tau, tau + take + 5.0, 0.5 * TAKE_STEP)).p
+        gap = ((p[:, None, :] - before[None, :, :]) ** 2).sum(-1)
+        nearest = before[np.argmin(gap, axis=1)]
+        d_old = np.sqrt(gap.min(1))
+        d_new = polyline_distance(p, plan.xy)
+        apart = polyline_distance(nearest, plan.xy)
+        outside = d_old + d_new > apart + 2.0 * s.corridor
+        if outside.any():
+            raise CannotBlendError(
+                f"the join would leave the room between the current path and the plan at "
+                f"{t[np.argmax(outside)]:.2f} s"
+            )
+        return traj
+
+    def _blend_over(self, tau) -> bool:
+        """Whether the reference's own blend (if any) is over at its time tau."""
+        traj = self.trajectory
+        return traj.old_axle is None or tau >= traj.blend_t0 + traj.blend_time
+
+    # -- where the robot and the reference are -------------------------------------------------
+    def _robot_axle(self, robot) -> np.ndarray:
+        d, th = self.model.d, float(robot.theta)
+        return np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
+
+    def _reference_point(self, now) -> np.ndarray:
+        tau = now - self.origin
+        if isinstance(self.trajectory, PlannedTrajectory):
+            return self.trajectory.motion(np.array([tau])).p[0]
+        q, dq, d2q = self.trajectory.evaluate(tau)
+        return axle_from_cg(q, dq, d2q, self.model.d)[0]
 
     def _robot_near_reference(self, now, robot) -> bool:
         """No robot state given, or its axle point within rejoin_distance of the reference."""
         if robot is None or not isinstance(self.trajectory, PlannedTrajectory):
             return True
-        d, th = self.model.d, float(robot.theta)
-        p = np.array([robot.x - d * math.cos(th), robot.y - d * math.sin(th)])
-        ref = self.trajectory.motion(np.array([now - self.origin])).p[0]
-        return float(np.hypot(*(p - ref))) <= self.settings.rejoin_distance
+        return self.robot_distance(now, robot) <= self.settings.rejoin_distance
 
-    def _same_route_from_here(self, xy, yaw) -> bool:
+    def _same_route_from_here(self, plan: Plan) -> bool:
         """The new plan is its first pose (where the robot is, as planners start) and then
         the current plan's last poses; that pose within 2 corridors of the current plan."""
         s = self.settings
-        old = self._plan_xy
-        if old is None or len(xy) < 2 or len(xy) > len(old) + 1:
+        xy, yaw = plan.xy, plan.yaw
+        if self._plan is None:
             return False
-        if not same_plan(xy[1:], yaw[1:], old, self._plan_yaw, s.same_tolerance):
+        old = self._plan.xy
+        if len(xy) < 2 or len(xy) > len(old) + 1:
+            return False
+        if not same_plan(xy[1:], yaw[1:], old, self._plan.yaw, s.same_tolerance):
             return False
         before = old[: len(old) - len(xy) + 2]
         return bool(polyline_distance(xy[:1], before)[0] <= 2.0 * s.corridor)
 
-    def _follows_already(self, xy, yaw, informative, now) -> bool:
+    def _follows_already(self, plan: Plan, now) -> bool:
         """The rest of the current reference (from now) already is a drive of the new plan:
         the same goal pose, the same sequence of driving directions, and every point of its
         path within (SIMPLIFY_SHARE + FILLET_SHARE) corridor of the new plan's polyline, the
@@ -217,18 +393,18 @@ class PlanReference:
         a trimmed start, another discretization) then changes nothing, as the same plan."""
         s = self.settings
         traj = self.trajectory
-        if self._plan_xy is None or not isinstance(traj, PlannedTrajectory) or len(xy) < 2:
+        xy, yaw = plan.xy, plan.yaw
+        if self._plan is None or not isinstance(traj, PlannedTrajectory) or len(xy) < 2:
             return False
         tau = now - self.origin
         if tau >= traj.duration:
             return False
-        old_goal = self._plan_xy[-1], self._plan_yaw[-1]
+        old_goal = self._plan.xy[-1], self._plan.yaw[-1]
         if np.hypot(*(xy[-1] - old_goal[0])) > s.same_tolerance:
             return False
         if abs(float(wrap(yaw[-1] - old_goal[1]))) > s.same_tolerance:
             return False
-        dirs = segment_directions(xy, yaw) if informative else np.ones(len(xy) - 1)
-        new_legs = [leg.reverse for leg in split_legs(dirs)]
+        new_legs = [leg.reverse for leg in split_legs(plan.dirs)]
         old_legs = []
         for seg in traj.segments:
             if seg.kind != "drive" or seg.t1 <= tau:
@@ -243,24 +419,6 @@ class PlanReference:
         radius = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor
         return bool(within_distance(p_all[first:], xy, radius).all())
 
-    def stop(self, now: float, robot=None) -> PlanOutcome:
-        """Brake to rest on the current path (a refused plan, with the node's 'stop')."""
-        join = self._join_state(now, robot)
-        segs, _, overlay, _ = brake(
-            self.trajectory, now - self.origin, join, self.settings.limits, self.settings
-        )
-        old, t0 = overlay if overlay else (None, 0.0)
-        traj = PlannedTrajectory(
-            segs, self.model.d, (join.point, join.heading), old, self.settings.blend_time, t0
-        )
-        self.trajectory, self.origin = traj, float(now)
-        self._plan_xy = self._plan_yaw = None
-        self._pending = None
-        self.stopped = True
-        return PlanOutcome("accepted", "stopping", traj, self.origin)
-
-    # -- join state --------------------------------------------------------------------------
-
     # -- join state --------------------------------------------------------------------------
     def _join_state(self, now, robot) -> Join:
         d = self.model.d
@@ -269,15 +427,16 @@ class PlanReference:
         if self.trajectory is not None:
             if isinstance(self.trajectory, PlannedTrajectory):
                 m = self.trajectory.motion(np.array([tau]))
-                ref = Join(m.p[0], float(m.heading[0]), float(m.speed[0]), self._old_planned(tau))
+                old = Shifted(self.trajectory, tau)
+                ref = Join(m.p[0], float(m.heading[0]), float(m.speed[0]), old)
             else:
                 q, dq, d2q = self.trajectory.evaluate(tau)
                 p, dp, d2p, th, _, v = axle_from_cg(q, dq, d2q, d)
                 ref = Join(p, th, v, Taylor(p, dp, d2p))
         if robot is not None:
-            x, y, th, v, w = (float(getattr(robot, k)) for k in ("x", "y", "theta", "v", "omega"))
-            p_rob = np.array([x - d * math.cos(th), y - d * math.sin(th)])
+            p_rob = self._robot_axle(robot)
             if ref is None or float(np.hypot(*(p_rob - ref.point))) > self.settings.rejoin_distance:
+                th, v, w = float(robot.theta), float(robot.v), float(robot.omega)
                 h = np.array([math.cos(th), math.sin(th)])
                 n = np.array([-h[1], h[0]])
                 return Join(p_rob, th, v, Taylor(p_rob, v * h, v * w * n), from_robot=True)
@@ -285,55 +444,22 @@ class PlanReference:
             raise PlanRefusedError("no reference and no robot state to join the plan from")
         return ref
 
-    def _old_planned(self, tau):
-        old = self.trajectory
-        if old.old_axle is not None and tau >= old.blend_t0 + old.blend_time:  # over: drop it,
-            old = PlannedTrajectory(old.segments, old.cg_offset, old.start_pose)  # no chain
-        return lambda t: old.axle(np.asarray(t) + tau)
 
-    # -- braking and deferring ---------------------------------------------------------------
+def lead_scale(speed, limits: Limits) -> float:
+    """The stopping distance at ``speed`` under the limits, smoothing included (m)."""
+    v = abs(float(speed))
+    return v * v / (2.0 * limits.max_acceleration) + v * limits.smoothing_time
 
-    # -- building ----------------------------------------------------------------------------
-    def _build(self, xy, yaw, informative, now, robot) -> PlannedTrajectory:
-        s = self.settings
-        join = self._join_state(now, robot)
-        limits = s.limits
-        allowed = s.torque_fraction * self.model.max_wheel_torque
-        for _ in range(8):
-            traj = self._attempt(xy, yaw, informative, join, now, limits)
-            straight_ok = straight_torque_bound(self.model, limits) <= allowed
-            peak = wheel_torque_peak(traj, self.model, curved_only=straight_ok)
-            if peak <= allowed:
-                return traj
-            limits = limits.scaled(0.95 * allowed / peak)
-        raise PlanRefusedError(
-            f"plan: the reference would need {peak:.1f} N m at a wheel, more than "
-            f"plan.torque_fraction x max_wheel_torque = {allowed:.1f} N m"
-        )
 
-    def _attempt(self, xy, yaw, informative, join, now, limits):
-        seg, tau = current_segment(self.trajectory, now - self.origin)
-        under_way = (
-            not join.from_robot
-            and seg is not None
-            and seg.kind == "drive"
-            and seg.t0 + 1e-9 < tau < seg.t1 - 1e-9
-        )  # inside a drive, even while still slow, it is not at rest: blend or defer
-        if abs(join.speed) > REST_SPEED or under_way:
-            join.under_way = True
-            try:
-                traj = PlanBuilder(self.model, self.settings).build_from(
-                    xy, yaw, informative, join, limits
-                )
-                self.last_join = "blend"
-                return traj
-            except CannotBlendError as exc:
-                self.last_join_problem = str(exc)
-                if exc.slow and self._may_defer:
-                    raise _DeferError(f"deferred: {exc}") from None
-        segs, rest, overlay, self.last_join = brake(
-            self.trajectory, now - self.origin, join, limits, self.settings
-        )
-        rest.prefix, rest.t0 = segs, (segs[-1].t1 if segs else 0.0)
-        rest.old_axle, rest.blend_t0 = overlay if overlay else (None, 0.0)
-        return PlanBuilder(self.model, self.settings).build_from(xy, yaw, informative, rest, limits)
+def _distance_to(xy, point) -> float:
+    return float(polyline_distance(np.asarray(point)[None, :], xy)[0])
+
+
+def take_time(trajectory, xy, radius) -> float:
+    """s from a reference's start until its axle point is within ``radius`` of the polyline
+    xy for good (searched over TAKE_HORIZON s, every TAKE_STEP)."""
+    end = min(float(trajectory.duration or 0.0), TAKE_HORIZON)
+    t = np.append(np.arange(0.0, end, TAKE_STEP), end)
+    near = within_distance(trajectory.motion(t).p, xy, radius)
+    far = np.flatnonzero(~near)
+    return 0.0 if len(far) == 0 else float(t[min(far[-1] + 1, len(t) - 1)])

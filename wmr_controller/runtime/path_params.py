@@ -18,6 +18,7 @@ from wmr_controller.common.params import (
 )
 from wmr_controller.common.topics import MAX_WINDOW_POINTS
 from wmr_controller.model.robot_file import robot_param_specs
+from wmr_controller.reference.plan_direction import IDENTITY_CHOICES
 from wmr_controller.reference.plan_settings import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
@@ -228,6 +229,21 @@ def plan_specs() -> tuple[ParamSpec, ...]:
             "",
             1,
             10_000_000,
+        ),
+        choice(
+            "plan.identity_yaws",
+            _S.identity_yaws,
+            IDENTITY_CHOICES,
+            "Plans whose poses but the last all have the identity orientation: auto (no "
+            "direction where yaw 0 cannot be the heading: a segment off the x axis, or a goal "
+            "yaw not 0), none (never a direction: driven forwards), orientation (yaw 0 is a "
+            "heading like any other)",
+        ),
+        boolean(
+            "plan.goal_yaw",
+            _S.goal_yaw,
+            "Plans: the last pose's orientation is the goal yaw, whatever its value (false: "
+            "the goal is a position only)",
         ),
         choice(
             "plan.on_refusal",
