@@ -212,7 +212,9 @@ class PlanBuilder:
         first = motions[0][1].prefixed(path, k0, k_b)
         base = float(path.s0[k0])  # where ``first`` starts on path
         s_first = s_back - base
-        pinned = (ks - ks[0], kv, u + old.t_start - times[0])
+        common = seg.s_offset + old._S  # the old law's grid, where the two paths agree
+        common = common[(common > s_ahead) & (common <= max(s_keep, s_b))] - s_back
+        pinned = (ks - ks[0], kv, u + old.t_start - times[0], common)
         law = path_time_law(first, L, s_first, fixed=pinned)
         if not law.feasible:
             raise CannotBlendError(

@@ -113,26 +113,28 @@ class GridPlanner:
                         heapq.heappush(heap, (d + w, m))
         return np.array(dist).reshape(n, n)
 
-    def plan(self, start) -> np.ndarray:
+    def plan(self, start, rng=None) -> np.ndarray:
         """Poses from ``start`` (x, y) (its exact position first) to the goal: cell centres
-        by steepest descent of the potential; yaw 0 except the goal's."""
+        by steepest descent of the potential; yaw 0 except the goal's. rng: break ties
+        between neighbours of equal cost at random (another route of the same cost: an A*
+        with another tie-breaking), else the first in a fixed order."""
         ij = self.cell(start)
         if not np.isfinite(self.cost[ij]):
             raise ValueError(f"start {start} cannot reach the goal")
         path = [ij]
         n = self.n
         while self.cost[ij] > 0.0:
-            best, best_ij = math.inf, None
+            options = []
             for di in (-1, 0, 1):
                 for dj in (-1, 0, 1):
                     a, b = ij[0] + di, ij[1] + dj
                     if (di or dj) and 0 <= a < n and 0 <= b < n:
                         if di and dj and not (self.free[a, ij[1]] and self.free[ij[0], b]):
                             continue
-                        c = self.cost[a, b] + math.hypot(di, dj)
-                        if c < best - 1e-12:
-                            best, best_ij = c, (a, b)
-            ij = best_ij
+                        options.append((self.cost[a, b] + math.hypot(di, dj), (a, b)))
+            best = min(c for c, _ in options)
+            ties = [cell for c, cell in options if c < best + 1e-9]
+            ij = ties[0] if rng is None or len(ties) == 1 else ties[int(rng.integers(len(ties)))]
             path.append(ij)
         pts = [tuple(start)] + [self.center(c) for c in path[1:-1]] + [tuple(self.goal)]
         poses = np.zeros((len(pts), 3))

@@ -7,8 +7,9 @@ real planners re-run every second do (the re-planning tests, the bench and nav_c
   sideways by up to jitter / 5 (never nearer an obstacle than ``inflation``), sampled at a
   random spacing: a sampling planner's different route every second (an RRT*'s look).
 * ``ShiftingGridPlanner``: the grid planner (plan_examples.GridPlanner) re-run from the robot
-  with the grid's origin moved at random by less than ``shift`` cells at each call (a
-  rolling costmap): its corners shift, its stair steps change.
+  at each call with its origin moved at random by up to ``shift`` cells (a costmap whose
+  cells move under the route): its corners and stair steps shift; optionally ties between
+  neighbours of equal cost broken at random (``ties``: another staircase of the same cost).
 
 Both take a new World (``set_world``: an obstacle that appears) from their next call on.
 """
@@ -158,7 +159,7 @@ class RandomRoutePlanner:
 
 class ShiftingGridPlanner:
     """The grid planner re-run from the robot at each call, its origin moved at random by
-    less than a cell (see the module doc)."""
+    up to ``shift`` cells (see the module doc)."""
 
     def __init__(
         self,
@@ -167,15 +168,27 @@ class ShiftingGridPlanner:
         goal,
         inflation=0.6,
         goal_yaw=0.5 * math.pi,
-        shift=0.5,
+        shift=0.2,
+        ties=False,
         seed=0,
     ):
         self.world, self.resolution, self.goal = world, resolution, tuple(goal)
-        self.inflation, self.goal_yaw, self.shift = inflation, goal_yaw, shift
+        self.inflation, self.goal_yaw, self.shift, self.ties = inflation, goal_yaw, shift, ties
         self.rng = np.random.default_rng(seed)
+        self._grids = {}
 
     def set_world(self, world: World) -> None:
-        self.world = world
+        self.world, self._grids = world, {}
+
+    def _grid(self, origin, inflation) -> GridPlanner:
+        key = (origin, inflation)
+        if key not in self._grids:  # the potential once per grid (a fixed one: once)
+            self._grids = {
+                key: GridPlanner(
+                    self.world, self.resolution, self.goal, inflation, self.goal_yaw, origin
+                )
+            }
+        return self._grids[key]
 
     def __call__(self, robot_xy, rng=None) -> np.ndarray:
         rng = self.rng if rng is None else rng
@@ -183,10 +196,8 @@ class ShiftingGridPlanner:
             origin = tuple(rng.uniform(-self.shift * self.resolution, 0.0, 2))
             inflation = self.inflation * (1.0 - 0.1 * k)
             try:
-                grid = GridPlanner(
-                    self.world, self.resolution, self.goal, inflation, self.goal_yaw, origin
-                )
-                return grid.plan(tuple(robot_xy))
+                grid = self._grid(origin, inflation)
+                return grid.plan(tuple(robot_xy), rng if self.ties else None)
             except ValueError:
                 continue
         raise ValueError(f"no grid route from {list(robot_xy)} to the goal")

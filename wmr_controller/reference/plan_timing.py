@@ -130,7 +130,9 @@ class TimeLaw:
         self.feasible = True
         if fixed is not None:
             k = len(fixed[0])
-            self.feasible = bool(np.all(bwd[:k] >= fixed[0] * (1.0 - 1e-9) - 1e-12))
+            # the continued profile may sit a little above this grid's bounds (another
+            # sampling of the same curvature): within FIXED_SLACK of them it is kept
+            self.feasible = bool(np.all(bwd[:k] >= fixed[0] * (1.0 - FIXED_SLACK) - 1e-12))
             x[:k] = fixed[0]
         v = np.sqrt(x)
         self.start_speed = float(v[0])  # < v0 when the path asks to brake harder than a_lim
@@ -210,7 +212,8 @@ def path_time_law(
     Its s counts from s_start; cap: (speed, length): no faster than speed over its first
     length m (a join blended in at a lower speed); fixed: (s (k,) from s_start, v (k,),
     t_start): the profile at its first k grid points, t = 0 at profile time t_start
-    (``continued``). spacing: the grid step, coarsened for
+    (``continued``), and optionally grid points (from s_start) to include: the old law's
+    own, where the two paths agree. spacing: the grid step, coarsened for
     long paths so the grid keeps at most ~400 000 points. The bounds of the module doc, plus
     the yaw jerk's share kappa'' v^3 <= J / 2 (J = yaw_jerk_limit: the torque's rate
     follows it); the law of these bounds as they are is lowered where its smoothing
@@ -222,7 +225,10 @@ def path_time_law(
     spacing = max(spacing, path.length / 400_000)
     s = path.sample_parameters(spacing)
     head = np.array([0.0]) if fixed is None else np.asarray(fixed[0], dtype=float)
+    if fixed is not None and len(fixed) > 3:  # the old law's own grid where the paths agree
+        s = np.unique(np.concatenate([s, s_start + np.asarray(fixed[3], dtype=float)]))
     s = s[s > s_start + head[-1] + 1e-9]
+    s = s[np.concatenate([[True], np.diff(s) > 1e-9])] if len(s) else s
     s = np.concatenate([s_start + head, s])
     pinned = None if fixed is None else (np.asarray(fixed[1], dtype=float) ** 2, fixed[2])
     _, _, kap, kr = path.evaluate(s, extrapolate=False, positions=False)
@@ -283,6 +289,7 @@ def path_time_law(
 
 
 REFINE_ROUNDS = 8  # tries of the refined law before the eroded ones
+FIXED_SLACK = 0.03  # of v^2: how far a continued profile may sit above the new bounds
 
 
 def profile_window(law: TimeLaw, t, before, after):
@@ -294,7 +301,7 @@ def profile_window(law: TimeLaw, t, before, after):
     inner = law._T[(law._T > p - before) & (law._T < p + after)]
     times = np.concatenate([[p - before], inner, [p + after]])
     _, v, s, _, _ = law._raw(times)
-    last = np.concatenate([np.diff(s) > 1e-12, [True]])
+    last = np.concatenate([np.diff(s) > 1e-9, [True]])
     return times[last], s[last], v[last]
 
 

@@ -70,7 +70,7 @@ from wmr_controller.reference.plan_settings import REST_SPEED, PlanSettings
 from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.plan_torque import straight_torque_bound, wheel_torque_peak
 
-LEADS = (0.25, 0.5, 1.0, 2.0)  # leads tried in turn, in stopping distances (lead_scale)
+LEADS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)  # leads tried in turn, in stopping distances
 TAKE_HORIZON = 30.0  # s of a new reference searched for the instant it is on its plan
 TAKE_STEP = 0.04  # s
 
