@@ -54,6 +54,7 @@ JOIN_CONTEXT = 1.0  # m of the plan behind the join point kept when smoothing it
 BLEND_SHARES = (1.0, 0.5, 0.25)  # of blend_time, tried in turn
 START_SPEED_SLACK = 0.02  # a new law may start this share slower than the reference (blended)
 SLOWER = (0.0, 0.02, 0.05, 0.1, 0.2)  # shares of max_speed a blend may start slower by, in turn
+SHIFT_TIME = 2.0  # s: a join that moves across by more than the corridor takes this long
 
 
 @dataclass(frozen=True)
@@ -198,8 +199,10 @@ class PlanBuilder:
             dirs, e = np.full(n_own + 1, own), float(np.hypot(*(xy[0] - v)))
         else:
             k, e = nearest_segment(xy, v)
-            reach = max(2.0 * s.corridor, 4.0 * e, lead, reach)  # a gentle chord at speed
-            entry, k = entry_point(xy, k, v, reach, max(e, s.corridor))
+            reach = max(2.0 * s.corridor, 4.0 * e, lead, reach)  # a gentle chord at speed:
+            if e > s.corridor:  # a shift across, over SHIFT_TIME of travel at least
+                reach = max(reach, SHIFT_TIME * abs(join.speed))
+            entry, k = entry_point(xy, k, v, reach, e, 0.5 * s.corridor)
             pts = np.vstack([*head, v, entry, xy[k + 1 :]])
             dirs = np.concatenate(
                 [np.full(n_own, own), [plan.dirs[k], plan.dirs[k]], plan.dirs[k + 1 :]]
@@ -531,16 +534,17 @@ def _kept_dirs(dirs, keep):
     return np.asarray(dirs, dtype=float)[keep[:-1]] if len(keep) > 1 else np.zeros(0)
 
 
-def entry_point(xy, k, point, reach, room):
-    """(the point of polyline xy where a chord from ``point`` (nearest segment k) joins it,
-    the segment it lies on): ``reach`` past the foot of point, or less (halved, down to
-    2 % of it) until the chord stays within ``room`` of the polyline: it does not cut a
-    corner of the plan."""
+def entry_point(xy, k, point, reach, room, slack):
+    """(the point of polyline xy where a chord from ``point`` (nearest segment k, ``room``
+    away) joins it, the segment it lies on): ``reach`` past the foot of point, or less
+    (halved, down to 2 % of it) until the chord nears the polyline steadily (its distance
+    within slack of falling linearly from room to 0): it does not cut a corner of the plan."""
+    x = np.linspace(0.0, 1.0, 17)
     for share in (1.0, 0.5, 0.25, 0.12, 0.06, 0.02):
         entry, j = along(xy, k, point, share * reach)
-        chord = point + np.linspace(0.0, 1.0, 17)[:, None] * (entry - point)
+        chord = point + x[:, None] * (entry - point)
         lo, hi = max(k - 1, 0), min(j + 2, len(xy))
-        if polyline_distance(chord, xy[lo:hi]).max() <= room * (1.0 + 1e-9):
+        if np.all(polyline_distance(chord, xy[lo:hi]) <= (1.0 - x) * room + slack):
             return entry, j
     return entry, j
 
