@@ -346,16 +346,16 @@ def test_a_refused_plan_under_way_stops_the_robot_on_its_path_or_holds(ros_conte
     if on_refusal == "hold":  # carries on to the goal of the plan it had
         assert math.isfinite(r.time_to_goal)
         return
-    # stop: braked on its path (within the corridor), no faster than it went, to rest within
-    # the brake's distance (blend, braking, smoothing: planned.PlanReference._brake), short
-    # of the goal, and stays
+    # stop: braked on its path (within the corridor) at the deceleration limit from the
+    # switch, to rest within v0^2 / (2 a) (plus the end of the ramp down, plus one sample:
+    # plan_brake.stop), no faster than it went, short of the goal, and stays
     assert goal[-1] > 1.0
     assert r.cross_track.max() <= LAWS["backstepping_ct"][1]
     k = int(np.searchsorted(r.t, 5.0))
     v0, L = abs(r.v[k]), SETTINGS.limits
-    need = v0 * SETTINGS.blend_time + v0 * v0 / L.max_acceleration + v0 * L.smoothing_time
+    need = v0 * v0 / (2.0 * L.max_acceleration) + L.max_acceleration * L.smoothing_time**2 / 96
     travel = np.hypot(*np.diff(r.axle[k:], axis=0).T).sum()
-    assert need - 0.1 < travel < need + 0.1
+    assert need - 0.01 < travel <= need + v0 * T_NS / NS
     assert np.abs(r.v[k:]).max() <= v0 + 0.02
     rest = r.t > r.t[-1] - 10.0
     assert np.abs(r.v[rest]).max() < 1e-3

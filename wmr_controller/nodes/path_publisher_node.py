@@ -41,7 +41,11 @@ from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.runtime.path import ReferencePublisher
 from wmr_controller.runtime.path_params import path_spec, trajectory_mapping
-from wmr_controller.runtime.path_plans import PlanInterface, robot_from_odometry
+from wmr_controller.runtime.path_plans import (
+    PlanInterface,
+    outside_planners,
+    robot_from_odometry,
+)
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_controller.wire.cdr import CdrError, read_odometry
 from wmr_controller.wire.reference_cdr import window_cdr
@@ -245,16 +249,33 @@ class PathPublisherNode(Node):
             )
         stamp = stamp_to_ns(msg.header.stamp)
         now = self._now_ns()
+        if self.lockstep is not None:
+            self._name_outside_planners()
         try:
             poses = poses_from_path(msg, self.params.values["plan.max_poses"])
         except (ConfigError, ValueError) as exc:
             event = self.plans.refuse(str(exc), now, self.robot, stamp)
         else:
-            event = self.plans.plan(poses, now, self.robot, stamp)
+            event = self.plans.plan(poses, now, self.robot, stamp, msg.header.frame_id)
         self._handle(event)
         if event.status == "accepted":
             self.get_logger().info(
                 f"/plan: {len(poses)} poses, {event.info['duration']:.2f} s ({event.info['join']})"
+            )
+
+    def _name_outside_planners(self):
+        """Lockstep: warn, naming it, of a node that publishes /plan without taking part in
+        the handshake (no /lockstep/ack of its own): robot time does not wait for its plans."""
+        graph = self.get_publishers_info_by_topic
+        plans = [i.node_name for i in graph(topics.PLAN)]
+        acks = [i.node_name for i in graph(topics.LOCKSTEP_ACK)]
+        for name in outside_planners(plans, acks):
+            self.warnings.warn(
+                "outside_planner",
+                f"lockstep: {name} publishes /plan without taking part in the handshake "
+                "(docs/nodes.md): robot time does not wait for its plans, so when they take "
+                "effect depends on the load",
+                cause=name,
             )
 
     def _handle(self, event):

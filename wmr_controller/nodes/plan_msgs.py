@@ -4,8 +4,9 @@ A plan's poses are the AXLE MIDPOINT of the robot (Nav2's ``base_link`` of a dif
 robot), yaw its heading (a reverse segment has the yaw opposite to its motion); the CG is
 ``robot.cg_offset`` ahead of it. The status answers each plan (docs/navigation.md): a
 diagnostic_msgs/DiagnosticStatus, ``name`` "path_publisher/plan", level OK (accepted,
-unchanged, rejoined), WARN (deferred), ERROR (refused, stopped), ``message`` the reason, and
-``values``: status, stamp (the plan's header stamp, ns), duration (s), join.
+unchanged, canceled, rejoined), WARN (deferred), ERROR (refused, stopped), ``message`` the
+reason, and ``values``: status, stamp (the plan's header stamp, ns), duration (s), join, take
+(s from the switch until the reference is within plan.corridor of the plan, for good).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ STATUS_NAME = "path_publisher/plan"
 LEVELS = {
     "accepted": DiagnosticStatus.OK,
     "unchanged": DiagnosticStatus.OK,
+    "canceled": DiagnosticStatus.OK,
     "rejoined": DiagnosticStatus.OK,
     "deferred": DiagnosticStatus.WARN,
     "refused": DiagnosticStatus.ERROR,
@@ -78,6 +80,8 @@ def status_msg(status: str, reason: str, stamp_ns: int, info: dict) -> Diagnosti
         values.append(KeyValue(key="duration", value=f"{info['duration']:.6f}"))
     if info.get("join"):
         values.append(KeyValue(key="join", value=str(info["join"])))
+    if "take" in info:
+        values.append(KeyValue(key="take", value=f"{info['take']:.3f}"))
     return DiagnosticStatus(
         level=LEVELS[status], name=STATUS_NAME, message=reason or status, values=values
     )

@@ -208,7 +208,7 @@ class PlanReference:
         self._may_defer = now - since < self.settings.max_defer
         try:
             self._check_distance(plan, now, robot)
-            traj = self._build(plan, now, robot)
+            traj = self._goal_reached(plan, now, robot) or self._build(plan, now, robot)
         except PlanRefusedError as exc:
             self._pending = None
             return PlanOutcome("refused", str(exc), self.trajectory, self.origin)
@@ -226,6 +226,26 @@ class PlanReference:
             "take": take_time(traj, plan.xy, self.settings.corridor),
         }
         return PlanOutcome("accepted", "", traj, self.origin, info)
+
+    def _goal_reached(self, plan: Plan, now, robot) -> PlannedTrajectory | None:
+        """A plan that is one pose within the stopping distance of where the robot is (or
+        within the corridor: a goal reached, a cancel as a pose at the robot): a stop at the
+        deceleration limit from now (plan_brake.stop, emergency), then the turn to the goal
+        yaw; None for any other plan."""
+        s = self.settings
+        if len(plan.xy) != 1 or self.trajectory is None:
+            return None
+        join = self._join_state(now, robot)
+        here = self._robot_axle(robot) if robot is not None else join.point
+        reach = max(s.corridor, lead_scale(join.speed, s.limits))
+        if float(np.hypot(*(plan.xy[0] - here))) > reach:
+            return None
+        segs, rest, _ = stop(self.trajectory, now - self.origin, join, s.limits, self.model.d, True)
+        rest.prefix, rest.t0 = segs, (segs[-1].t1 if segs else 0.0)
+        self.last_join = "stop"
+        builder = PlanBuilder(self.model, s)
+        at_rest = Plan(rest.point[None, :], plan.yaw, np.zeros(0), plan.goal_yaw)
+        return builder.build_from(at_rest, rest, s.limits)
 
     def _check_distance(self, plan: Plan, now, robot) -> None:
         """PlanRefusedError when the plan is farther than max_join_distance from the robot

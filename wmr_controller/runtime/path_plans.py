@@ -27,11 +27,11 @@ from wmr_controller.runtime.path_params import plan_settings
 class PlanEvent:
     """What a plan (or the node's own check) did to the reference.
 
-    status: 'accepted', 'unchanged', 'deferred', 'refused' (a /plan), 'rejoined' (the robot
-    was far from its reference: the plan joined again from the robot), 'stopped' (a plan or
-    a rejoin refused under plan.on_refusal 'stop'); reason: one line; changed: the reference
-    changed (republish it); warnings: (kind, text) to log; stamp_ns: the plan's header stamp
-    (0 for the node's own checks)."""
+    status: 'accepted', 'unchanged', 'deferred', 'refused' (a /plan), 'canceled' (an empty
+    plan: the robot stops), 'rejoined' (the robot was far from its reference: the plan
+    joined again from the robot), 'stopped' (a rejoin refused: the robot stops); reason: one
+    line; changed: the reference changed (republish it); warnings: (kind, text) to log;
+    stamp_ns: the plan's header stamp (0 for the node's own checks)."""
 
     status: str
     reason: str = ""
@@ -65,6 +65,7 @@ class PlanInterface:
     def configure(self, values: dict) -> None:
         """(Re)read the plan.* values; a new PlanSettings applies to the next plan."""
         self.core.settings = plan_settings(values)
+        self.frame_id = values["frame_id"]
         self.on_refusal = values["plan.on_refusal"]
         self.warn_distance = values["plan.warn_distance"]
         self.max_duration = values["plan.max_duration"]
@@ -86,9 +87,20 @@ class PlanInterface:
         self.publisher.replace(trajectory, t_ns)
 
     # -- a plan ------------------------------------------------------------------------------
-    def plan(self, poses, now_ns: int, robot=None, stamp_ns: int = 0) -> PlanEvent:
-        """A planner's poses (n, 3) [x, y, yaw] of the axle midpoint, at robot time now_ns;
-        robot: the robot's state (RobotState-like: x, y, theta of the CG, v, omega) or None."""
+    def plan(self, poses, now_ns: int, robot=None, stamp_ns: int = 0, frame_id=None) -> PlanEvent:
+        """A planner's poses (n, 3) [x, y, yaw] of the axle midpoint in frame ``frame_id``
+        (None: the tracking frame), at robot time now_ns; robot: the robot's state
+        (RobotState-like: x, y, theta of the CG, v, omega) or None. A plan in another frame
+        than the robot is tracked in (``frame_id``) is refused naming both (there is no tf
+        here); an empty plan is a cancel: the robot stops (``cancel``)."""
+        if frame_id is not None and frame_id != self.frame_id:
+            reason = (
+                f"frame {frame_id!r} is not the frame the robot is tracked in, "
+                f"{self.frame_id!r} (frame_id; no transform is applied)"
+            )
+            return self.refuse(reason, now_ns, robot, stamp_ns)
+        if len(poses) == 0:
+            return self.cancel(now_ns, robot, stamp_ns)
         t_ns = self._grid(now_ns)
         warnings = []
         start_far = self._start_distance(poses, t_ns, robot)
@@ -137,12 +149,26 @@ class PlanInterface:
                 self._warned_long = True
             else:
                 self._warned_long = False
-            info = {"duration": duration, "join": getattr(self.core, "last_join", "")}
+            info = {
+                "duration": duration,
+                "join": out.info.get("join", ""),
+                "take": out.info.get("take", 0.0),
+            }
             return PlanEvent("accepted", "", True, warnings, stamp_ns, info)
         if out.status == "refused":
             head = f"/plan refused: {out.reason}"
             return self._refused(head, out.reason, t_ns, robot, stamp_ns, warnings, refused_status)
         return PlanEvent(out.status, out.reason, False, warnings, stamp_ns)
+
+    def cancel(self, now_ns: int, robot=None, stamp_ns: int = 0) -> PlanEvent:
+        """An empty plan: the robot stops on its current path at the deceleration limit
+        from the grid instant at or before now_ns (plan_brake.stop), status 'canceled'."""
+        t_ns = self._grid(now_ns)
+        changed = not self.core.stopped  # a stop already under way is kept
+        if changed:
+            self._install(self.core.stop(self._seconds(t_ns), robot).trajectory, t_ns)
+        reason = "an empty plan: stopping on the current path (a cancel)"
+        return PlanEvent("canceled", reason, changed, [], stamp_ns, {"stopping": True})
 
     def refuse(self, reason: str, now_ns: int, robot=None, stamp_ns: int = 0) -> PlanEvent:
         """A plan refused before the core saw it (a message that is no plan): as any
@@ -196,6 +222,14 @@ class PlanInterface:
             head = f"the robot is far from its reference and cannot rejoin the plan: {out.reason}"
             return self._refused(head, out.reason, t_ns, robot, 0, [], "stopped", True)
         return None
+
+
+def outside_planners(plan_publishers, participants) -> list[str]:
+    """The nodes publishing plans into a lockstep run without taking part in its handshake
+    (not among the nodes that acknowledge samples, ``participants``): robot time does not
+    wait for them, so when their plans arrive depends on the load (docs/nodes.md)."""
+    taking_part = set(participants)
+    return sorted({name for name in plan_publishers if name not in taking_part})
 
 
 def robot_from_odometry(x, y, orientation, v, omega) -> RobotState | None:

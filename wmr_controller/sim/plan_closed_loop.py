@@ -18,6 +18,7 @@ from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.integrator import RobotState
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.paper import Hold
+from wmr_controller.reference.plan_direction import orientations_informative
 from wmr_controller.reference.plan_geometry import polyline_distance
 from wmr_controller.reference.plan_settings import PlanSettings
 from wmr_controller.reference.planned import PlanReference
@@ -52,22 +53,20 @@ class PlanRun:
 
 def start_pose(plan, d) -> list[float]:
     """The CG pose [x, y, theta] of a robot at rest with its axle point on the plan's first
-    pose, heading along the plan's start (its first point 5 cm away; reversed when the first
-    pose's yaw says the plan starts in reverse)."""
+    pose, heading along the plan's start (its first point 5 cm away), reversed when the
+    plan's yaws say it starts in reverse (plan_direction, the default plan.identity_yaws)."""
     plan = np.asarray(plan, dtype=float)
     xy0 = plan[0, :2]
     k = int(np.argmax(np.hypot(*(plan[:, :2] - xy0).T) > 0.05))
     th0 = math.atan2(*(plan[k, :2] - xy0)[::-1])
-    if plan[0, 2] != 0.0 and math.cos(plan[0, 2] - th0) < 0.0:
+    if orientations_informative(plan[:, :2], plan[:, 2]) and math.cos(plan[0, 2] - th0) < 0.0:
         th0 = th0 + math.pi
     return [xy0[0] + d * math.cos(th0), xy0[1] + d * math.sin(th0), th0]
 
 
 def goal_yaw_of(plan):
-    """The goal yaw a plan asks for (None: identity orientations and a zero last yaw)."""
-    plan = np.asarray(plan, dtype=float)
-    informative = np.any(plan[:-1, 2] != 0.0) or plan[-1, 2] != 0.0
-    return float(plan[-1, 2]) if informative else None
+    """The goal yaw a plan asks for: its last pose's orientation, whatever its value."""
+    return float(np.asarray(plan, dtype=float)[-1, 2])
 
 
 def time_to_goal(t, axle, theta, goal, goal_yaw=None) -> float:
