@@ -30,6 +30,7 @@ from wmr_controller.reference.plan_geometry import (
     SIMPLIFY_SHARE,
     CurvePath,
     PlanRefusedError,
+    consolidate_corners,
     drop_near_duplicates,
     merge_short_legs,
     polyline_distance,
@@ -450,9 +451,12 @@ class PlanBuilder:
                 keep, deviation = merge_short_legs(
                     leg_pts, keep, MIN_LEG * s.corridor, 1.5 * eps, mine
                 )
-            verts = leg_pts[keep]
             budget = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor - deviation
-            own = np.full(len(verts), budget)  # per vertex
+            radius = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor
+            keep, verts, inner = consolidate_corners(
+                leg_pts, keep, MIN_LEG * s.corridor, radius, budget, mine
+            )
+            own = np.concatenate([[budget], inner, [budget]])  # per vertex
             for i, room in (rooms or {}).items():
                 at = np.flatnonzero(keep + leg.first == i)
                 own[at] = max(room, budget)
@@ -463,10 +467,10 @@ class PlanBuilder:
             bounds = np.concatenate([[0], cuts, [len(verts) - 1]])
             for a, b in zip(bounds[:-1], bounds[1:], strict=True):
                 piece = verts[a : b + 1]
-                room = own[a + 1 : b] if rooms else budget
+                room = own[a + 1 : b]
                 if start_heading is not None and not out:
                     piece, room = curved_start(
-                        piece, start_heading, leg.reverse, budget, s.blend_max_heading
+                        piece, start_heading, leg.reverse, budget, s.blend_max_heading, room
                     )
                 path = CurvePath.from_polyline(piece, room)
                 out.append(("drive", path, leg.reverse))
@@ -565,23 +569,26 @@ def along(xy, k, point, distance):
     return xy[-1].copy(), len(xy) - 2
 
 
-def curved_start(verts, heading, reverse, budget, max_angle):
-    """(vertices, fillet budget) of a first drive that leaves verts[0] along the robot's
-    ``heading`` (the path's tangent: heading + pi in reverse): a vertex l along it is
-    inserted, l sin|delta| <= budget / 2 from the first chord (delta its angle to the
-    heading), so the fillets at it and at the next vertex (whose legs it moved by up to
-    that) get budget / 2 and the whole stays within the corridor. Unchanged when delta is
-    negligible or above max_angle (turn in place). The budget: one per inner vertex."""
+def curved_start(verts, heading, reverse, budget, max_angle, rooms=None):
+    """(vertices, fillet budget per inner vertex) of a first drive that leaves verts[0]
+    along the robot's ``heading`` (the path's tangent: heading + pi in reverse): a vertex l
+    along it is inserted, l sin|delta| <= budget / 2 from the first chord (delta its angle
+    to the heading), so the fillets at it and at the next vertex (whose legs it moved by up
+    to that) get budget / 2 at most and the whole stays within the corridor. Unchanged when
+    delta is negligible or above max_angle (turn in place). rooms: the budgets of verts'
+    inner vertices (default budget each)."""
+    rooms = np.full(max(len(verts) - 2, 0), budget) if rooms is None else np.asarray(rooms)
     chord = verts[1] - verts[0]
     length = float(np.hypot(*chord))
     tangent = heading + (math.pi if reverse else 0.0)
     delta = float(wrap(math.atan2(chord[1], chord[0]) - tangent))
     if abs(delta) <= 1e-6 or abs(delta) > max_angle or length <= 0.0:
-        return verts, budget
+        return verts, rooms
     ell = min(0.5 * length, 0.5 * budget / math.sin(abs(delta)))
     v = verts[0] + ell * np.array([math.cos(tangent), math.sin(tangent)])
-    room = np.full(len(verts) - 1, budget)  # inner vertices of the new polyline
-    room[:2] = 0.5 * budget
+    room = np.concatenate([[0.5 * budget], rooms])  # inner vertices of the new polyline
+    if len(room) > 1:
+        room[1] = min(room[1], 0.5 * budget)
     return np.vstack([verts[:1], v[None, :], verts[1:]]), room
 
 

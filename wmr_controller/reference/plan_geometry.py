@@ -189,6 +189,85 @@ def merge_short_legs(points, keep, min_length, tolerance, fixed=()):
     return keep, deviation
 
 
+def consolidate_corners(points, keep, short, radius, budget, fixed=()):
+    """(kept indices, vertices (m, 2), fillet budget per inner vertex (m - 2,)): each run of
+    legs shorter than ``short`` between two longer ones (a grid path's stair steps at a
+    corner) replaced by one corner where the lines of those two legs meet (kept as the
+    index of the run's first vertex), if its fillet (a budget up to ``radius``, the largest
+    of radius, 1/2, 1/4, 1/8 of it that fits) keeps the path within ``radius`` of the
+    polyline ``points``; other vertices, and runs with a vertex of ``fixed``, keep
+    ``budget``."""
+    fixed = set(int(k) for k in fixed)
+    keep = np.asarray(keep)
+    verts = points[keep]
+    rooms = np.full(max(len(verts) - 2, 0), float(budget))
+    i = 1
+    while i < len(verts) - 1:
+        lengths = np.hypot(*np.diff(verts, axis=0).T)
+        if lengths[i - 1] < short or lengths[i] >= short:
+            i += 1
+            continue
+        j = i  # legs i .. j - 1 short, j long: vertices i .. j are replaced
+        while j < len(lengths) and lengths[j] < short:
+            j += 1
+        if j >= len(lengths):
+            break
+        if fixed & set(int(k) for k in keep[i - 1 : j + 2]):
+            i = j + 1
+            continue
+        a, b, c, d = verts[i - 1], verts[i], verts[j], verts[j + 1]
+        x = _meet(a, b, c, d, 2.0 * float(np.hypot(*(c - b))) + short)
+        ends = (i - 1 == 0, j + 1 == len(verts) - 1)  # the polyline's own end legs: all of them
+        fit = (
+            None
+            if x is None
+            else _corner_room(points, keep[i - 1], keep[j + 1], a, x, d, radius, ends)
+        )
+        if fit is None:
+            i = j + 1
+            continue
+        verts = np.vstack([verts[:i], x[None, :], verts[j + 1 :]])
+        keep = np.concatenate([keep[:i], [keep[i]], keep[j + 1 :]])
+        rooms = np.concatenate([rooms[: i - 1], [fit], rooms[j:]])
+        i += 1
+    return keep, verts, rooms
+
+
+def _meet(a, b, c, d, reach):
+    """Where the line a-b, past b, meets the line c-d, before c (within reach of each), or
+    None."""
+    u, w = b - a, d - c
+    u, w = u / np.hypot(*u), w / np.hypot(*w)
+    den = u[0] * w[1] - u[1] * w[0]
+    if abs(den) < 1e-9:
+        return None
+    r = c - b
+    t = (r[0] * w[1] - r[1] * w[0]) / den  # b + t u = c - s w
+    s = -(r[0] * u[1] - r[1] * u[0]) / den
+    if not (0.0 <= t <= reach and 0.0 <= s <= reach):
+        return None
+    return b + t * u
+
+
+def _corner_room(points, first, last, a, x, d, radius, ends=(False, False)):
+    """The largest of 4, 2, 1, 1/2, 1/4 radius for which the fillet at x (legs from the
+    middles of a-x and x-d, or from a and d where those are the polyline's ends; a fillet
+    wider than its corner's distance from the steps cuts inside, back towards them) stays
+    within radius of the polyline points[first..last], or None."""
+    span = points[first : last + 1]
+    ends = np.vstack([a if ends[0] else 0.5 * (a + x), x, d if ends[1] else 0.5 * (x + d)])
+    for room in radius * np.array([4.0, 2.0, 1.0, 0.5, 0.25]):  # the fillet cuts inside
+        try:
+            local = CurvePath.from_polyline(ends, room)
+        except PlanRefusedError:
+            return None
+        # samples radius / 32 apart: the distance (1-Lipschitz) is within radius / 64 of it
+        s = np.linspace(0.0, local.length, int(math.ceil(32.0 * local.length / radius)) + 2)
+        if polyline_distance(local.evaluate(s)[0], span).max() <= radius * (1.0 - 1.0 / 64):
+            return room
+    return None
+
+
 def unit_fillet(phi):
     """(D, delta, end) of the unit-length fillet turning phi (array): distance from its ends
     to the vertex, its largest distance from the two legs, and its end point (n, 2)."""
