@@ -30,6 +30,7 @@ from wmr_controller.reference.plan_geometry import (
     SIMPLIFY_SHARE,
     CurvePath,
     PlanRefusedError,
+    _chord_deviation,
     consolidate_corners,
     drop_near_duplicates,
     merge_short_legs,
@@ -51,6 +52,7 @@ from wmr_controller.reference.plan_timing import (
 from wmr_controller.reference.plan_torque import wheel_torque_peak
 
 MIN_LEG = 5.0  # corridors: shorter legs between simplified vertices are merged if they can be
+STEPS_SHARE = 0.7  # of the path's bound: how near a chord across a grid's steps stays to them
 JOIN_CONTEXT = 1.0  # m of the plan behind the join point kept when smoothing it
 BLEND_SHARES = (1.0, 0.5, 0.25)  # of blend_time, tried in turn
 START_SPEED_SLACK = 0.02  # a new law may start this share slower than the reference (blended)
@@ -446,15 +448,21 @@ class PlanBuilder:
         for leg in legs:
             leg_pts = pts[leg.first : leg.last + 1]
             mine = [i - leg.first for i in fixed if leg.first <= i <= leg.last]
-            keep, deviation = simplify(leg_pts, eps, mine)
-            if len(keep) > 2:  # no legs much shorter than the corridor's turn radius
-                keep, deviation = merge_short_legs(
-                    leg_pts, keep, MIN_LEG * s.corridor, 1.5 * eps, mine
-                )
-            budget = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor - deviation
             radius = (SIMPLIFY_SHARE + FILLET_SHARE) * s.corridor
+            chords = {}  # each chord's own bound: a fillet at a vertex gets what is left
+            keep, _ = simplify(leg_pts, eps, mine, radius, chords, STEPS_SHARE * radius)
+            if len(keep) > 2:  # no legs much shorter than the corridor's turn radius
+                keep, _ = merge_short_legs(leg_pts, keep, MIN_LEG * s.corridor, 1.5 * eps, mine)
+            devs = np.array(
+                [
+                    chords.get((a, b), _chord_deviation(leg_pts, a, b))
+                    for a, b in zip(keep[:-1], keep[1:], strict=True)
+                ]
+            )
+            budget = radius - float(devs.max(initial=0.0))
+            inner = radius - np.maximum(devs[:-1], devs[1:])
             keep, verts, inner = consolidate_corners(
-                leg_pts, keep, MIN_LEG * s.corridor, radius, budget, mine
+                leg_pts, keep, MIN_LEG * s.corridor, radius, inner, mine
             )
             own = np.concatenate([[budget], inner, [budget]])  # per vertex
             for i, room in (rooms or {}).items():

@@ -116,10 +116,16 @@ def _greedy_spacing(pts, min_spacing) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def simplify(points: np.ndarray, tolerance: float, fixed=()) -> tuple[np.ndarray, float]:
+def simplify(points: np.ndarray, tolerance, fixed=(), reach=None, chords=None, near=None):
     """Douglas-Peucker: (indices of the vertices kept (first and last always, and those of
-    ``fixed``), the largest distance of a dropped point from the simplified polyline)."""
+    ``fixed``), a bound on the distance of the simplified polyline from the points' one).
+    A chord replaces the points it spans when they all lie within tolerance of it, or, with
+    ``reach``, within reach of it while the chord itself stays within ``near`` (default
+    tolerance) of their polyline (a grid's stair steps along a slope: each step farther
+    from the chord than tolerance, the chord near the steps); then the bound is near.
+    chords: a dict that gets each chord (i, j) kept and its own bound."""
     n = len(points)
+    near = tolerance if near is None else near
     if n <= 2 or tolerance <= 0.0:
         return np.arange(n), 0.0
     deviation = 0.0
@@ -142,14 +148,30 @@ def simplify(points: np.ndarray, tolerance: float, fixed=()) -> tuple[np.ndarray
         else:
             dist = np.hypot(*(mid - a).T)
         k = int(np.argmax(dist))
-        if dist[k] > tolerance:
+        if dist[k] <= tolerance:
+            deviation = max(deviation, float(dist[k]))
+            if chords is not None:
+                chords[i, j] = float(dist[k])
+        elif reach is not None and dist[k] <= reach and _chord_near(points, i, j, near):
+            deviation = max(deviation, float(near))
+            if chords is not None:
+                chords[i, j] = float(near)
+        else:
             m = i + 1 + k
             keep[m] = True
             stack.append((i, m))
             stack.append((m, j))
-        else:
-            deviation = max(deviation, float(dist[k]))
     return np.flatnonzero(keep), deviation
+
+
+def _chord_near(points, i, j, tolerance) -> bool:
+    """Whether the chord points[i] -> points[j] stays within tolerance of the polyline
+    points[i..j] (sampled tolerance / 8 apart: the distance is 1-Lipschitz along it)."""
+    a, b = points[i], points[j]
+    h = tolerance / 8.0
+    n = max(2, int(math.ceil(float(np.hypot(*(b - a))) / h)) + 1)
+    chord = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    return bool(polyline_distance(chord, points[i : j + 1]).max() + 0.5 * h <= tolerance)
 
 
 def _chord_deviation(points, i, j):
@@ -189,18 +211,17 @@ def merge_short_legs(points, keep, min_length, tolerance, fixed=()):
     return keep, deviation
 
 
-def consolidate_corners(points, keep, short, radius, budget, fixed=()):
+def consolidate_corners(points, keep, short, radius, rooms, fixed=()):
     """(kept indices, vertices (m, 2), fillet budget per inner vertex (m - 2,)): each run of
     legs shorter than ``short`` between two longer ones (a grid path's stair steps at a
     corner) replaced by one corner where the lines of those two legs meet (kept as the
-    index of the run's first vertex), if its fillet (a budget up to ``radius``, the largest
-    of radius, 1/2, 1/4, 1/8 of it that fits) keeps the path within ``radius`` of the
-    polyline ``points``; other vertices, and runs with a vertex of ``fixed``, keep
-    ``budget``."""
+    index of the run's first vertex), if its fillet (``_corner_room``) keeps the path within
+    ``radius`` of the polyline ``points``; other vertices, and runs with a vertex of
+    ``fixed``, keep their budget of ``rooms`` (one per inner vertex of points[keep])."""
     fixed = set(int(k) for k in fixed)
     keep = np.asarray(keep)
     verts = points[keep]
-    rooms = np.full(max(len(verts) - 2, 0), float(budget))
+    rooms = np.array(rooms, dtype=float)
     i = 1
     while i < len(verts) - 1:
         lengths = np.hypot(*np.diff(verts, axis=0).T)
