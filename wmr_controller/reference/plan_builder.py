@@ -3,17 +3,18 @@
 From where the new motion starts (``Join``: the point, heading and speed of the reference,
 an old motion to blend from, or segments before it such as a stop), the plan (``Plan``: its
 poses, the driving direction of each segment, the goal yaw) becomes drives and turns
-(``motions``: legs split at cusps, each simplified and filleted within the corridor, in-place
-turns at corners sharper than ``pivot_angle``), each timed under the Limits (plan_timing).
+(``motions``: legs split at cusps, each simplified (across a grid's stair steps too) and its
+stair-stepped corners consolidated, filleted within the corridor, in-place turns at corners
+sharper than ``pivot_angle``), each timed under the Limits (plan_timing).
 
-Joined under way, the new motion starts where the reference is, at its speed, and is blended
-in (``check_blend``: the longest of ``blend_time``, 1/2, 1/4 of it that keeps the speed
-limit, the torque allowed and twice the acceleration limits). ``lead`` says where it leaves
-the reference's own path: at once (0: the path of the new plan from its point nearest the
-reference), or ``lead`` m further along the current path, from where a chord reaches the new
-plan (``entry``): room to slow down for a turn the new plan asks for at the join. A join that
-cannot be smooth raises ``CannotBlendError``; PlanReference then tries a longer lead, and at
-last stops first (plan_brake).
+Under way on a drive of ours, ``build_on_path`` keeps that drive's own path for a while,
+goes straight on to a vertex V and meets the plan by a chord that does not cut its corners
+(``entry_point``); its time law continues the drive's profile (plan_timing.profile_window),
+so the join is exact in every derivative and keeps every limit. From another reference under
+way (an analytic one, the robot's state) ``build_from`` blends the new motion in over the
+longest of ``blend_time``, 1/2, 1/4 of it that keeps the limits (``check_blend``). A join
+that cannot be made raises ``CannotBlendError``; PlanReference then tries another lead, and
+at last stops first (plan_brake).
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ from wmr_controller.reference.plan_timing import (
     path_time_law,
     profile_window,
     turn_time_law,
-    yaw_jerk_limit,
 )
 from wmr_controller.reference.plan_torque import wheel_torque_peak
 
@@ -489,32 +489,6 @@ def _points_and_heading(path: CurvePath, s_a, s_b):
     """(point at s_a, point at s_b, the path's heading at s_b)."""
     p, th, _, _ = path.evaluate(np.array([s_a, s_b]), extrapolate=False)
     return p[0], p[1], float(th[1])
-
-
-def _law_problem(law, path, duration, L: Limits) -> str:
-    """What a time law on ``path`` breaks over its first ``duration`` s ("" if nothing):
-    the limits of a plan's own time law (speed, not backwards; tangential and lateral
-    acceleration, its jerk 2 max_acceleration / smoothing_time; yaw rate, acceleration and
-    jerk), so that a join is as smooth as the plan."""
-    s, v, a, j = law(np.linspace(0.0, duration, 201))
-    _, _, kap, kr = path.evaluate(s, extrapolate=False, positions=False)
-    k2 = path.curvature_second(s)
-    tol = 1.0 + 1e-3
-    demands = {
-        "speed": v / L.max_speed,
-        "tangential acceleration": np.abs(a) / L.max_acceleration,
-        "jerk": np.abs(j) / (2.0 * L.max_acceleration / L.smoothing_time),
-        "lateral acceleration": v * v * np.abs(kap) / L.max_lateral_acceleration,
-        "yaw rate": v * np.abs(kap) / L.max_yaw_rate,
-        "yaw acceleration": np.abs(kr * v * v + kap * a) / L.max_yaw_acceleration,
-        "yaw jerk": np.abs(k2 * v**3 + 3.0 * kr * v * a + kap * j) / yaw_jerk_limit(L),
-    }
-    if v.min() < 0.0:
-        return "speed below 0"
-    for name, ratio in demands.items():
-        if ratio.max() > tol:
-            return f"{name} {ratio.max():.2f} of its limit"
-    return ""
 
 
 def _distance(xy, point) -> float:

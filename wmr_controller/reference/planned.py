@@ -3,23 +3,27 @@
 ``PlanReference`` (pure, no rclpy) keeps the current reference and turns each plan (poses
 [x, y, yaw] of the AXLE MIDPOINT, see plan_geometry) into a ``PlannedTrajectory``:
 
-* geometry: near-duplicates dropped, direction from the orientations (plan_direction),
-  legs split at cusps, each leg simplified and filleted within ``corridor``, in-place turns
-  at corners sharper than ``pivot_angle``, between legs whose headings do not meet and for
-  the goal yaw (beyond ``goal_yaw_tolerance``);
+* orientation (plan_direction): the driving direction of each segment from the yaws (yaw 0
+  an orientation like any other; identity yaws read as none only where unambiguous,
+  ``identity_yaws``), the last pose's orientation the goal yaw (``goal_yaw``);
+* geometry (plan_builder.motions): near-duplicates dropped, legs split at cusps, each leg
+  simplified and filleted within ``corridor``, in-place turns at corners sharper than
+  ``pivot_angle``, between legs whose headings do not meet and for the goal yaw (beyond
+  ``goal_yaw_tolerance``);
 * timing: each drive under the Limits (plan_timing), then checked against the wheel
   torque the reference demands through the model's inverse dynamics: where it exceeds
   ``torque_fraction`` of max_wheel_torque (the rest is left for feedback), every
   acceleration limit is scaled down and the plan re-timed;
-* joining (plan_join): the new motion starts at the point of the new path nearest the
-  current reference, at the current reference speed, blended in over the longest of
-  ``blend_time``, 1/2, 1/4 of it that keeps the speed limit and twice the acceleration
-  limits; when that cannot be smooth (reverse start, heading off by more than
-  ``blend_max_heading``, speed near zero) the current reference first brakes to rest on its
-  own path. A first drive from rest within ``blend_max_heading`` of the heading curves onto
-  the plan inside the corridor (no in-place turn). A robot farther than ``rejoin_distance``
-  from the reference is joined from its own state (``rejoin``: the same plan again); a plan
-  farther than ``max_join_distance`` from the join point is refused.
+* joining: under way on a drive of ours, the reference keeps its path for a lead (the
+  shortest of LEADS, in stopping distances, that works), goes straight on and meets the
+  plan by a chord, its time law continuing the drive's own profile: the same in every
+  derivative at the join, every limit kept, and between the path it had and the new plan
+  (``_safe``); from another reference under way, a blend; else a stop first (plan_brake),
+  then from rest (an in-place turn under way redirected). Every accepted plan says when it
+  takes effect (``take_time``). A robot farther than ``rejoin_distance`` from the reference
+  is joined from its own state (``rejoin``: the same plan again); a plan farther than
+  ``max_join_distance`` from the robot (and from the reference, where the robot is on it) is
+  refused; a single pose within the stopping distance is a goal reached: a stop.
 * a plan equal to the current one (``same_tolerance``), or one the rest of the current
   reference already drives within the corridor bound (same goal, same driving directions:
   a re-plan of the same route), changes nothing.

@@ -171,7 +171,8 @@ def plan_specs() -> tuple[ParamSpec, ...]:
         double(
             "plan.max_join_distance",
             _S.max_join_distance,
-            "Plans: a plan farther than this from the robot's reference (or the robot) is refused",
+            "Plans: a plan farther than this from the robot (and from its reference, where the "
+            "robot is on it) is refused",
             "m",
             1e-3,
         ),
@@ -186,7 +187,8 @@ def plan_specs() -> tuple[ParamSpec, ...]:
         double(
             "plan.blend_time",
             _S.blend_time,
-            "Plans: the old motion is blended into the new one over this time",
+            "Plans: a join from a reference that is not a plan's drive (an analytic one, the "
+            "robot's state) is blended in over this time (or 1/2, 1/4 of it)",
             "s",
             1e-3,
             60.0,
@@ -194,14 +196,15 @@ def plan_specs() -> tuple[ParamSpec, ...]:
         double(
             "plan.blend_min_speed",
             _S.blend_min_speed,
-            "Plans: slower than this during a blend: defer the plan (then brake and start)",
+            "Plans: slower than this during a join: defer the plan (then stop and start)",
             "m/s",
             1e-3,
         ),
         double(
             "plan.blend_max_heading",
             _S.blend_max_heading,
-            "Plans: a larger heading change at a join: brake, turn, start",
+            "Plans: a start from rest within this of the heading curves onto the plan (no "
+            "in-place turn); a larger heading change at a blend: stop, turn, start",
             "rad",
             1e-3,
             math.pi,
