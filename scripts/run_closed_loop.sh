@@ -23,6 +23,9 @@ Usage: scripts/run_closed_loop.sh [options]
   --force              reuse a non-empty --output DIR (its content is replaced)
   --no-record          do not record a bag
   --live               also serve the topics to Foxglove (ws://localhost:8765)
+  --planner NODE       a planner takes part: nav_client (started here, with its parameters
+                       and any --params-file) or the node name of one you start yourself that
+                       follows the lockstep handshake of docs/nodes.md
   -h, --help           this text
 In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
 run on the rest (their cpu_affinity, docs/performance.md Round 14; config/cpu_affinity_off.yaml
@@ -35,7 +38,7 @@ fail() { echo "run_closed_loop: $*" >&2; exit 2; }
 need_value() { [[ $# -ge 2 && -n "$2" && "$2" != --* ]] || fail "$1 needs a value (see --help)"; }
 
 scenario="paper/pd_digital_case1.yaml"; duration=""; clock=lockstep; output=""; force=0
-record=1; live=0; overrides=()
+record=1; live=0; overrides=(); planner=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenario) need_value "$@"; scenario="$2"; shift 2 ;;
@@ -46,6 +49,7 @@ while [[ $# -gt 0 ]]; do
     --force) force=1; shift ;;
     --no-record) record=0; shift ;;
     --live) live=1; shift ;;
+    --planner) need_value "$@"; planner="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) fail "unknown option $1 (see --help)" ;;
   esac
@@ -79,6 +83,7 @@ report_pid=$!
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $record -eq 1 ]] && extra+=(--recording)
 [[ $live -eq 1 ]] && extra+=(--live)
+[[ -n "$planner" ]] && extra+=(--planner "$planner")
 python -m wmr_controller.tools.scenario_params "$scenario" --clock "$clock" \
   --output "$staging/params.yaml" "${extra[@]}" "${overrides[@]}" || exit 2
 if [[ -z "$output" ]]; then
@@ -177,6 +182,7 @@ sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
 [[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}"
 [[ $live -eq 1 ]] && start foxglove_bridge "${sim_time[@]}"
 start path_publisher
+[[ $planner == nav_client ]] && start nav_client
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
 start plant_sim
 echo "run_closed_loop: $clock run of $scenario in $output"

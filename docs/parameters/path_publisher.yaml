@@ -343,8 +343,8 @@ path_publisher:
     max_join_distance:
       type: double
       default_value: 1.0
-      description: 'Plans: a plan farther than this from the robot''s reference (or
-        the robot) is refused [m]'
+      description: 'Plans: a plan farther than this from the robot (and from its reference,
+        where the robot is on it) is refused [m]'
       validation:
         gt_eq<>:
         - 0.001
@@ -359,9 +359,10 @@ path_publisher:
         - 0.001
     blend_time:
       type: double
-      default_value: 2.0
-      description: 'Plans: the old motion is blended into the new one over this time
-        [s]'
+      default_value: 1.0
+      description: 'Plans: a join from a reference that is not a plan''s drive (an
+        analytic one, the robot''s state) is blended in over this time (or 1/2, 1/4
+        of it) [s]'
       validation:
         bounds<>:
         - 0.001
@@ -369,7 +370,7 @@ path_publisher:
     blend_min_speed:
       type: double
       default_value: 0.05
-      description: 'Plans: slower than this during a blend: defer the plan (then brake
+      description: 'Plans: slower than this during a join: defer the plan (then stop
         and start) [m/s]'
       validation:
         gt_eq<>:
@@ -377,14 +378,16 @@ path_publisher:
     blend_max_heading:
       type: double
       default_value: 0.5
-      description: 'Plans: a larger heading change at a join: brake, turn, start [rad]'
+      description: 'Plans: a start from rest within this of the heading curves onto
+        the plan (no in-place turn); a larger heading change at a blend: stop, turn,
+        start [rad]'
       validation:
         bounds<>:
         - 0.001
         - 3.141592653589793
     max_defer:
       type: double
-      default_value: 5.0
+      default_value: 1.0
       description: 'Plans: a plan that cannot be blended in yet is retried for this
         long [s]'
       validation:
@@ -407,6 +410,23 @@ path_publisher:
         bounds<>:
         - 1
         - 10000000
+    identity_yaws:
+      type: string
+      default_value: auto
+      description: 'Plans whose poses but the last all have the identity orientation:
+        auto (no direction where yaw 0 cannot be the heading: a segment off the x
+        axis, or a goal yaw not 0), none (never a direction: driven forwards), orientation
+        (yaw 0 is a heading like any other)'
+      validation:
+        one_of<>:
+        - - auto
+          - orientation
+          - none
+    goal_yaw:
+      type: bool
+      default_value: true
+      description: 'Plans: the last pose''s orientation is the goal yaw, whatever
+        its value (false: the goal is a position only)'
     on_refusal:
       type: string
       default_value: stop

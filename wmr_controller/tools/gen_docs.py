@@ -22,6 +22,7 @@ from wmr_controller.runtime.nav_client import nav_client_spec
 from wmr_controller.runtime.path_params import path_spec
 from wmr_controller.runtime.recording_params import player_spec, recorder_spec
 from wmr_controller.tools.cli import Parser, option, parse
+from wmr_controller.tools.handshake_doc import HANDSHAKE
 from wmr_sim.plant_params import plant_spec
 
 NODES_DOC = DOCS_DIR / "nodes.md"
@@ -55,15 +56,18 @@ Message conventions:
   counted from the reference's time origin; `header.stamp` is the first point's instant and
   `time_from_start` counts from it (exact integer nanoseconds). A window is a planned
   trajectory: the controller uses it up to its last point.
-- `/plan`: `nav_msgs/Path` in `frame_id`; each pose is the robot's **axle midpoint** (Nav2's
+- `/plan`: `nav_msgs/Path` in `path_publisher`'s `frame_id` (another frame is refused, naming
+  both: no transform is applied); each pose is the robot's **axle midpoint** (Nav2's
   `base_link` of a diff-drive robot; the CG is `robot.cg_offset` ahead of it), its yaw the
-  robot's heading there: on a reverse segment opposite to the motion; a plan whose poses all
-  carry the identity orientation has no direction information (driven forwards; only a
-  non-zero last yaw is a goal yaw). Joined to the reference being tracked without a jump;
-  see [navigation.md](navigation.md). Each plan is answered on `/plan_status`.
+  robot's heading there: on a reverse segment opposite to the motion; the last pose's
+  orientation is the goal yaw, whatever its value (`plan.goal_yaw`); identity orientations
+  on the other poses mean no direction only where unambiguous (`plan.identity_yaws`). An
+  empty path is a cancel. Joined to the reference being tracked without a jump; see
+  [navigation.md](navigation.md). Each plan is answered on `/plan_status`.
 - `/plan_status`: `diagnostic_msgs/DiagnosticStatus`, `name` `path_publisher/plan`, level OK
-  (accepted, unchanged, rejoined), WARN (deferred), ERROR (refused, stopped); `message` the
-  reason; `values`: `status`, `stamp` (the plan's header stamp, ns), `duration` (s), `join`.
+  (accepted, unchanged, canceled, rejoined), WARN (deferred), ERROR (refused, stopped);
+  `message` the reason; `values`: `status`, `stamp` (the plan's header stamp, ns), `duration`
+  (s), `join`, `take` (s from the switch until the reference is on the plan).
 - `/odom`: frame `odom`, child `base_link` at the CG (the paper's q); twist in `base_link`:
   `linear.x = v`, `linear.y = cg_offset * omega` (the CG is ahead of the axle), `angular.z = omega`.
 - `/wheel_effort_controller/commands`: `[left, right]` wheel torques in N m, the ros2_control
@@ -118,8 +122,9 @@ def topics_table() -> str:
 
 def render_nodes() -> str:
     sections = [HEADER.format(topics=topics_table())]
-    for name in ("ct_controller", "plant_sim", "path_publisher", "lossy_link"):
+    for name in ("ct_controller", "plant_sim", "path_publisher", "nav_client", "lossy_link"):
         sections.append(f"## `{name}` parameters\n\n{specs()[name].table()}")
+    sections.append(HANDSHAKE)
     sections.append(
         "The `recorder` and `player` parameters are in [recording.md](recording.md), "
         "`foxglove_bridge`'s in [live_view.md](live_view.md)."

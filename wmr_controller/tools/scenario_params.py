@@ -65,11 +65,15 @@ def node_parameters(
     recording: bool = False,
     live: bool = False,
     cpus: Sequence[int] | None = None,
+    planner: str | None = None,
 ) -> dict:
     """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher (and
     the recorder when ``recording``, the Foxglove bridge when ``live``). ``cpus``: those the
     run may use (default: this process's), over which a lockstep run's nodes are laid out
-    (``lockstep_cpu_affinity``)."""
+    (``lockstep_cpu_affinity``). ``planner``: the node name of a planner that takes part
+    (plant_sim waits for it, path_publisher handles every sample's checks: lockstep.lag 0;
+    "nav_client" gets its own parameters here; another follows docs/nodes.md, "Lockstep
+    handshake")."""
     for key in ("measurement_noise", "actuation_delay"):  # offline-only loop effects
         if getattr(scenario, key, None) is not None:
             raise ConfigError(f"{key}: the ROS nodes do not simulate it (offline: experiment)")
@@ -112,6 +116,17 @@ def node_parameters(
     if recording:  # they say ready once the recorder reads all they publish (every mode)
         controller["lockstep.readers"], path["lockstep.readers"] = ["recorder"], ["recorder"]
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
+    if planner:  # a planner takes part: its plans switch at the same sample in every run
+        participants.append(planner)
+        plant["min_odom_subscribers"] += 1
+        path["lockstep.lag"] = 0.0
+        if planner == "nav_client":
+            out["nav_client"] = {
+                "use_sim_time": sim_time,
+                "lockstep.participate": lockstep,
+                "robot.cg_offset": scenario.plant.cg_offset,
+                **({"lockstep.readers": ["recorder"]} if recording else {}),
+            }
     if recording:
         out["recorder"] = {
             "use_sim_time": sim_time,
@@ -217,6 +232,10 @@ def build_parser() -> Parser:
                 "subscriber)")  # fmt: skip
     option(parser, "--live", action="store_true",
            help="a Foxglove bridge takes part (one more odometry subscriber)")  # fmt: skip
+    option(parser, "--planner", metavar="NODE", default_text="none",
+           help="a planner takes part in the run: nav_client (its parameters written too) or "
+                "the node name of a planner of your own that follows the lockstep handshake "
+                "of docs/nodes.md")  # fmt: skip
     option(parser, "--params-file", action="append", default=[], type=Path, metavar="FILE",
            default_text="none",
            help="ROS parameter file applied after the scenario's, checked against the node "
@@ -239,7 +258,9 @@ def main(argv=None) -> int:
                 raise ConfigError(f"--duration: expected seconds, got {args.duration!r}") from None
             positive(duration, "--duration")
         scenario = load_scenario(args.scenario)
-        params = node_parameters(scenario, args.clock, duration, args.recording, args.live)
+        params = node_parameters(
+            scenario, args.clock, duration, args.recording, args.live, planner=args.planner
+        )
         params = apply_parameter_files(params, args.params_file)
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(params_file_text(params))
