@@ -167,6 +167,12 @@ class PlanReference:
         dirs = segment_directions(xy, yaw, informative)
         return Plan(xy, yaw, dirs, float(yaw[-1]) if s.goal_yaw else None)
 
+    def plan_in_force(self) -> np.ndarray | None:
+        """The poses (n, 3) of the plan the reference drives (duplicates dropped), or None."""
+        if self._plan is None:
+            return None
+        return np.column_stack([self._plan.xy, self._plan.yaw])
+
     def has_plan(self) -> bool:
         """Whether the reference is a plan's (not an analytic one, a hold or a stop)."""
         return self._plan is not None

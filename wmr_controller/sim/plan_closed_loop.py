@@ -49,6 +49,7 @@ class PlanRun:
     outcomes: list  # (t, status, reason) per plan sent
     time_to_goal: float  # s, math.inf if never
     reference_end: float  # s: when the last reference ends
+    accepted: list  # (t, poses, info) per plan accepted (info: join, take, duration)
 
 
 def start_pose(plan, d) -> list[float]:
@@ -114,6 +115,7 @@ def run_plan(
     rng = np.random.default_rng(seed)
     out = ref.plan(plan, 0.0, state)
     outcomes = [(0.0, out.status, out.reason)]
+    accepted = [(0.0, plan, out.info)] if out.status == "accepted" else []
     current_plan = plan[:, :2]
     logs = {"t": [], "q": [], "tau": [], "ct": []}
     t = 0.0
@@ -137,6 +139,9 @@ def run_plan(
         pending = ref.update(t, state)
         if pending is not None:
             outcomes.append((t, pending.status, pending.reason))
+            if pending.status == "accepted":
+                current_plan = ref.plan_in_force()[:, :2]
+                accepted.append((t, ref.plan_in_force(), pending.info))
         if mode == "resend":
             new = plan
         elif mode == "replan":
@@ -147,6 +152,7 @@ def run_plan(
         outcomes.append((t, out.status, out.reason))
         if out.status == "accepted":
             current_plan = np.asarray(new)[:, :2]
+            accepted.append((t, np.asarray(new), out.info))
     tt = np.concatenate(logs["t"])
     q = np.concatenate(logs["q"])
     axle = q[:, :2] - d * np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2])])
@@ -160,4 +166,5 @@ def run_plan(
         outcomes,
         ttg,
         ref.origin + (ref.trajectory.duration or 0.0),
+        accepted,
     )

@@ -1,0 +1,151 @@
+"""Plans that change every second, driven offline in closed loop (sim/plan_closed_loop.run_plan,
+backstepping_ct): seeded streams of plan_streams (a different near-shortest route to the same
+goal at each call; the grid planner re-run from the robot on a grid whose origin shifts; an
+obstacle that appears on the current route at t = 20 s), and the 5 cm against the 0.5 m grid.
+
+What issue 36 asks, measured on the robot: the robot is on each newest plan (cross-track to it
+<= 5 cm) from the instant its /plan_status answer says it takes effect (``take``) until the
+next one, that instant within the stated bound; time to goal under 1 Hz re-planning within
+20 % of the best single plan of the stream; no reverse motion (no plan has a reverse segment);
+never nearer an obstacle than the newest plan's clearance minus the corridor. The same runs
+through the nodes in lockstep: test/nodes/test_nav_streams.py.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from wmr_controller.laws.registry import make_law
+from wmr_controller.model.dynamics import DiffDriveModel
+from wmr_controller.model.robot_file import robot_from_parameter_file
+from wmr_controller.reference.plan_examples import GRID_START, World, example_case
+from wmr_controller.reference.plan_geometry import polyline_distance
+from wmr_controller.reference.plan_settings import PlanSettings
+from wmr_controller.reference.plan_streams import RandomRoutePlanner, ShiftingGridPlanner
+from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan
+
+MODEL = DiffDriveModel(robot_from_parameter_file())
+D = MODEL.d
+SETTINGS = PlanSettings()
+GOAL = (18.5, 18.5)
+TAKE_BOUND = 8.0  # s: the stated bound of docs/navigation.md (bench/bench_plan.py)
+STREAMS = {
+    "route": lambda world, seed: RandomRoutePlanner(world, GOAL, seed=seed),
+    "grid": lambda world, seed: ShiftingGridPlanner(world, 0.5, GOAL, seed=seed),
+}
+_RUNS = {}
+
+
+def law():
+    return make_law({"type": "backstepping_ct"}, MODEL)
+
+
+def single(stream, seed):
+    """The stream's plan from the start (seed), sent once."""
+    key = ("once", stream, seed)
+    if key not in _RUNS:
+        plan = STREAMS[stream](World(), seed)(np.array(GRID_START))
+        _RUNS[key] = plan, run_plan(MODEL, law(), plan, None, "once", goal_yaw=goal_yaw_of(plan))
+    return _RUNS[key]
+
+
+class Appearing:
+    """A stream whose world gets an obstacle 0.4 m square on the current route, 2.5 m ahead
+    of the robot, at the 20th re-plan (t = 20 s)."""
+
+    def __init__(self, stream, seed, first):
+        self.planner, self.last, self.calls = STREAMS[stream](World(), seed), first, 0
+        self.box = None
+
+    def __call__(self, robot_xy, rng=None):
+        self.calls += 1
+        if self.calls == 20:
+            xy = self.last[:, :2]
+            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+            at = s[np.argmin(np.hypot(*(xy - robot_xy).T))] + 2.5
+            c = np.array([np.interp(at, s, xy[:, 0]), np.interp(at, s, xy[:, 1])])
+            self.box = (c[0] - 0.2, c[1] - 0.2, c[0] + 0.2, c[1] + 0.2)
+            self.planner.set_world(World(World().obstacles + (self.box,)))
+        self.last = self.planner(robot_xy)
+        return self.last
+
+
+def replanned(stream, obstacle=False):
+    key = ("replan", stream, obstacle)
+    if key not in _RUNS:
+        first, _ = single(stream, 0)
+        source = Appearing(stream, 10, first) if obstacle else STREAMS[stream](World(), 10)
+        run = run_plan(MODEL, law(), first, source, "replan", goal_yaw=goal_yaw_of(first))
+        _RUNS[key] = run, source
+    return _RUNS[key]
+
+
+def clearance(world, poses):
+    xy = poses[:, :2]
+    t = np.linspace(0.0, 1.0, 11)[:, None, None]
+    return float(world.clearance((xy[:-1] + t * np.diff(xy, axis=0)).reshape(-1, 2)).min())
+
+
+def body_speed(run):
+    h = np.column_stack([np.cos(run.theta), np.sin(run.theta)])
+    return (np.gradient(run.axle, run.t, axis=0) * h).sum(1)
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("stream", sorted(STREAMS))
+def test_a_stream_of_different_routes_is_followed_plan_by_plan(stream):
+    run, _ = replanned(stream)
+    accepted = run.accepted
+    assert len(accepted) > 20, "the stream did not change the plan"
+    assert not [o for o in run.outcomes if o[1] in ("refused", "deferred")], run.outcomes
+    checked = 0
+    for (t0, poses, info), nxt in zip(accepted, [*accepted[1:], None], strict=True):
+        assert info["take"] <= TAKE_BOUND, (t0, info)
+        t1 = run.t[-1] if nxt is None else nxt[0]
+        on = (run.t >= t0 + info["take"]) & (run.t < t1)
+        if on.any():
+            checked += 1
+            assert polyline_distance(run.axle[on], poses[:, :2]).max() <= 0.05, (t0, info)
+    assert checked > 0.5 * len(accepted)  # most plans stay in force past their take
+    assert body_speed(run).min() > -0.01  # never backwards: no plan has a reverse segment
+    world = World()
+    worst = min(clearance(world, poses) for _, poses, _ in accepted)
+    assert world.clearance(run.axle).min() >= worst - SETTINGS.corridor
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("stream", sorted(STREAMS))
+def test_replanning_each_second_costs_at_most_a_fifth_of_the_best_single_plan(stream):
+    run, _ = replanned(stream)
+    singles = [single(stream, seed)[1] for seed in (0, 1, 2)]
+    best = min(r.time_to_goal for r in singles)
+    assert math.isfinite(run.time_to_goal) and math.isfinite(best)
+    assert run.time_to_goal <= 1.2 * best
+    # torque steps: the join keeps the time law's limits; what the robot's feedback adds on
+    # top stays within 20 % of a single plan's largest (measured: bench/bench_plan.py)
+    step = np.abs(np.diff(run.tau, axis=0)).max()
+    assert step <= 1.2 * max(np.abs(np.diff(r.tau, axis=0)).max() for r in singles)
+
+
+@pytest.mark.timeout(600)
+def test_an_obstacle_on_the_route_is_avoided_with_the_new_plan_clearance():
+    run, source = replanned("route", obstacle=True)
+    assert source.box is not None and math.isfinite(run.time_to_goal)
+    box = World((source.box,))
+    after = [(t, poses) for t, poses, _ in run.accepted if t >= 20.0]
+    assert after, "no plan after the obstacle"
+    need = min(clearance(box, poses) for _, poses in after) - SETTINGS.corridor
+    later = run.t >= after[0][0]
+    assert box.clearance(run.axle[later]).min() >= need
+    assert need > 0.3  # the plans went round it with the robot's radius
+
+
+@pytest.mark.timeout(600)
+def test_a_5cm_grid_route_is_driven_within_a_fifth_of_its_50cm_grid_time():
+    runs = {}
+    for name in ("grid_5cm", "grid_50cm"):
+        plan, _, world = example_case(name)
+        runs[name] = run_plan(MODEL, law(), plan, None, "once", goal_yaw=goal_yaw_of(plan))
+        assert polyline_distance(runs[name].axle, plan[:, :2]).max() <= SETTINGS.corridor
+    assert runs["grid_5cm"].time_to_goal <= 1.2 * runs["grid_50cm"].time_to_goal
