@@ -22,7 +22,11 @@ from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.plan_examples import GRID_START, World, example_case
 from wmr_controller.reference.plan_geometry import polyline_distance
 from wmr_controller.reference.plan_settings import PlanSettings
-from wmr_controller.reference.plan_streams import RandomRoutePlanner, ShiftingGridPlanner
+from wmr_controller.reference.plan_streams import (
+    ObstacleAppears,
+    RandomRoutePlanner,
+    ShiftingGridPlanner,
+)
 from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
@@ -50,32 +54,12 @@ def single(stream, seed):
     return _RUNS[key]
 
 
-class Appearing:
-    """A stream whose world gets an obstacle 0.4 m square on the current route, 2.5 m ahead
-    of the robot, at the 20th re-plan (t = 20 s)."""
-
-    def __init__(self, stream, seed, first):
-        self.planner, self.last, self.calls = STREAMS[stream](World(), seed), first, 0
-        self.box = None
-
-    def __call__(self, robot_xy, rng=None):
-        self.calls += 1
-        if self.calls == 20:
-            xy = self.last[:, :2]
-            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-            at = s[np.argmin(np.hypot(*(xy - robot_xy).T))] + 2.5
-            c = np.array([np.interp(at, s, xy[:, 0]), np.interp(at, s, xy[:, 1])])
-            self.box = (c[0] - 0.2, c[1] - 0.2, c[0] + 0.2, c[1] + 0.2)
-            self.planner.set_world(World(World().obstacles + (self.box,)))
-        self.last = self.planner(robot_xy)
-        return self.last
-
-
 def replanned(stream, obstacle=False):
     key = ("replan", stream, obstacle)
     if key not in _RUNS:
         first, _ = single(stream, 0)
-        source = Appearing(stream, 10, first) if obstacle else STREAMS[stream](World(), 10)
+        source = STREAMS[stream](World(), 10)
+        source = ObstacleAppears(source, first) if obstacle else source
         run = run_plan(MODEL, law(), first, source, "replan", goal_yaw=goal_yaw_of(first))
         _RUNS[key] = run, source
     return _RUNS[key]

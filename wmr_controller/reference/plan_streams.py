@@ -11,7 +11,8 @@ real planners re-run every second do (the re-planning tests, the bench and nav_c
   cells move under the route): its corners and stair steps shift; optionally ties between
   neighbours of equal cost broken at random (``ties``: another staircase of the same cost).
 
-Both take a new World (``set_world``: an obstacle that appears) from their next call on.
+Both take a new World (``set_world``) from their next call on: ``ObstacleAppears`` puts an
+obstacle on the current route, ahead of the robot, at a given call (t = 20 s at 1 Hz).
 """
 
 from __future__ import annotations
@@ -122,7 +123,8 @@ class RandomRoutePlanner:
         return np.vstack([start, *path[::-1]])
 
     def __call__(self, robot_xy, rng=None) -> np.ndarray:
-        rng = self.rng if rng is None else rng
+        """The next route from robot_xy (rng: unused, the planner has its own seed)."""
+        rng = self.rng
         verts = self.route(robot_xy)
         for i in range(1, len(verts) - 1):  # the corners, moved
             verts[i] = self._moved(verts, i, self.jitter, rng)
@@ -191,7 +193,8 @@ class ShiftingGridPlanner:
         return self._grids[key]
 
     def __call__(self, robot_xy, rng=None) -> np.ndarray:
-        rng = self.rng if rng is None else rng
+        """The next route from robot_xy (rng: unused, the planner has its own seed)."""
+        rng = self.rng
         for k in range(8):  # the robot's cell blocked (in the inflation): a smaller one
             origin = tuple(rng.uniform(-self.shift * self.resolution, 0.0, 2))
             inflation = self.inflation * (1.0 - 0.1 * k)
@@ -201,3 +204,29 @@ class ShiftingGridPlanner:
             except ValueError:
                 continue
         raise ValueError(f"no grid route from {list(robot_xy)} to the goal")
+
+
+class ObstacleAppears:
+    """A stream (RandomRoutePlanner, ShiftingGridPlanner) whose world gets a square obstacle
+    of ``size`` m on the route of its last plan, ``ahead`` m on from the robot, at call
+    number ``at_call`` (1 Hz re-planning: t = at_call s); ``first``: the plan sent before
+    the first call. ``box``: the obstacle (x_min, y_min, x_max, y_max) once it is there."""
+
+    def __init__(self, planner, first, at_call=20, ahead=2.5, size=0.4):
+        self.planner, self.last = planner, np.asarray(first, dtype=float)
+        self.at_call, self.ahead, self.size = at_call, ahead, size
+        self.calls, self.box = 0, None
+
+    def __call__(self, robot_xy, rng=None) -> np.ndarray:
+        self.calls += 1
+        if self.calls == self.at_call:
+            xy = self.last[:, :2]
+            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+            at = s[int(np.argmin(np.hypot(*(xy - np.asarray(robot_xy)).T)))] + self.ahead
+            c = np.array([np.interp(at, s, xy[:, 0]), np.interp(at, s, xy[:, 1])])
+            h = 0.5 * self.size
+            self.box = (c[0] - h, c[1] - h, c[0] + h, c[1] + h)
+            world = self.planner.world
+            self.planner.set_world(World(world.obstacles + (self.box,), world.size))
+        self.last = self.planner(robot_xy)
+        return self.last
