@@ -147,3 +147,36 @@ def test_without_a_plan_no_robot_state_changes_the_reference():
     plans.plan(PLAN, 0, RobotState(*q0))
     far = RobotState(q0[0] + 3.0, q0[1] - 3.0, q0[2], 0.0, 0.0)
     assert plans.check(8 * SPACING, far) is not None
+
+
+def test_a_plan_in_another_frame_is_refused_naming_both():
+    plans, q0 = interface(**{"frame_id": "odom"})
+    event = plans.plan(PLAN, 0, RobotState(*q0), stamp_ns=3, frame_id="map")
+    assert event.status == "refused" and event.info["stopping"]  # plan.on_refusal stop
+    assert "'map'" in event.reason and "'odom'" in event.reason
+    assert plans.plan(PLAN, 0, RobotState(*q0), frame_id="odom").status == "accepted"
+
+
+def test_an_empty_plan_is_a_cancel_that_stops_the_robot_on_its_path():
+    plans, q0 = interface()
+    pub = plans.publisher
+    plans.plan(PLAN, 0, RobotState(*q0))
+    now = 6 * NS
+    robot = robot_on(pub, now)
+    event = plans.plan(np.zeros((0, 3)), now, robot, stamp_ns=9)
+    assert event.status == "canceled" and event.changed and event.stamp_ns == 9
+    stop = pub.trajectory
+    m = stop.motion(np.linspace(0.0, stop.duration + 1.0, 4001))
+    travel = float(np.hypot(*np.diff(m.p, axis=0).T).sum())
+    v0, L = abs(robot.v), plans.core.settings.limits
+    assert travel <= v0 * v0 / (2 * L.max_acceleration) + 0.002 and abs(m.speed[-1]) == 0.0
+    again = plans.plan(np.zeros((0, 3)), now + NS, robot_on(pub, now + NS))
+    assert again.status == "canceled" and not again.changed  # the stop under way is kept
+
+
+def test_outside_planners_are_those_publishing_plans_without_acknowledging():
+    from wmr_controller.runtime.path_plans import outside_planners
+
+    acks = ["ct_controller", "path_publisher", "nav_client", "plant_sim"]
+    assert outside_planners(["nav_client"], acks) == []
+    assert outside_planners(["nav_client", "rviz_goal", "rviz_goal"], acks) == ["rviz_goal"]
