@@ -28,12 +28,15 @@ nav_client:
   replanner:
     type: string
     default_value: route
-    description: 'replan: keep the route from the robot''s position, or re-run the
-      grid planner'
+    description: 'replan: keep the route from the robot''s position, re-run the grid
+      planner, a different random route each time, or the grid planner on a shifting
+      grid'
     validation:
       one_of<>:
       - - route
         - planner
+        - random
+        - shifting
   period:
     type: double
     default_value: 1.0

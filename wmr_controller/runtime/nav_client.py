@@ -11,7 +11,9 @@ the first plan (at ``start_time``), every ``period`` of robot time it sends:
 * ``replan``: a new plan from the robot's axle point: ``route`` keeps the route (the robot's
   position, then the rest of it, as RouteReplanner; the noisy polyline re-noised), ``planner``
   re-runs the grid planner from the robot's position (grid sources: another route of equal
-  cost may come out, as from NavFn).
+  cost may come out, as from NavFn), ``random`` a different near-shortest route to the goal
+  each time (plan_streams.RandomRoutePlanner, a sampling planner's look), ``shifting`` the
+  grid planner on a grid whose origin shifts each time (plan_streams.ShiftingGridPlanner).
 
 Nothing is sent once the robot is within ``goal_tolerance`` of the goal at rest.
 """
@@ -40,15 +42,17 @@ from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.reference.plan_examples import (
     CASE_NAMES,
     RouteReplanner,
+    World,
     example_case,
     grid_planner,
 )
 from wmr_controller.reference.plan_geometry import plan_poses
+from wmr_controller.reference.plan_streams import RandomRoutePlanner, ShiftingGridPlanner
 from wmr_controller.runtime.lockstep import cpu_affinity_spec, participant_specs
 
 SOURCES = CASE_NAMES + ("file",)
 MODES = ("once", "resend", "replan")
-REPLANNERS = ("route", "planner")
+REPLANNERS = ("route", "planner", "random", "shifting")
 REST_SPEED = 1e-3  # m/s: the robot is at rest below this (goal check)
 
 
@@ -97,7 +101,8 @@ def nav_client_spec() -> NodeSpec:
                 "replanner",
                 "route",
                 REPLANNERS,
-                "replan: keep the route from the robot's position, or re-run the grid planner",
+                "replan: keep the route from the robot's position, re-run the grid planner, a "
+                "different random route each time, or the grid planner on a shifting grid",
             ),
             double("period", 1.0, "Time between plans after the first (robot time)", "s", gt=0.0),
             double("start_time", 0.0, "Robot time of the first plan", "s", 0.0, 1e7),
@@ -131,9 +136,14 @@ def _file_problem(values: dict) -> str | None:
         return "exit_at_goal: a lockstep participant cannot leave the run (the plant waits for it)"
     if values["source"] == "file" and not values["file"]:
         return "file: required with source 'file'"
-    if values["replanner"] == "planner" and values["mode"] == "replan":
+    if values["replanner"] in ("planner", "shifting") and values["mode"] == "replan":
         if not values["source"].startswith("grid_"):
-            return f"replanner: 'planner' re-runs a grid planner, source is {values['source']!r}"
+            return (
+                f"replanner: {values['replanner']!r} re-runs a grid planner, source is "
+                f"{values['source']!r}"
+            )
+    if values["replanner"] == "random" and values["source"] == "file":
+        return "replanner: 'random' plans in an example's world, source is 'file'"
     return None
 
 
@@ -156,9 +166,20 @@ class NavClientCore:
             self.poses, factory = load_path_file(values["file"]), None
         else:
             self.poses, factory, _ = example_case(values["source"])
-        if self.mode == "replan" and values["replanner"] == "planner":
+        replanner = values["replanner"] if self.mode == "replan" else "route"
+        goal = self.poses[-1]
+        if replanner == "planner":
             grid = grid_planner(int(values["source"][5:-2]) / 100.0)
             self._replan = lambda xy, rng: grid.plan(tuple(xy))
+        elif replanner == "random":
+            self._replan = RandomRoutePlanner(
+                World(), goal[:2], goal_yaw=goal[2], seed=values["seed"]
+            )
+        elif replanner == "shifting":
+            resolution = int(values["source"][5:-2]) / 100.0
+            self._replan = ShiftingGridPlanner(
+                World(), resolution, goal[:2], goal_yaw=goal[2], seed=values["seed"]
+            )
         elif factory is not None:
             self._replan = factory()
         else:
