@@ -184,6 +184,8 @@ class PlanBuilder:
         k_a = int(path.pieces_at(np.array([s_follow]))[0])
         ends = path.s0 + path.piece_length
         if path.phi[k_a] != 0.0:  # to the end of that fillet (zero curvature there)
+            if k_a + 1 >= len(path.s0):
+                raise CannotBlendError("the current drive ends in that turn")
             k_b, s_b = k_a + 1, float(ends[k_a])
         else:  # from where that straight piece starts
             k_b, s_b = k_a, float(path.s0[k_a])
