@@ -27,13 +27,14 @@ from wmr_controller.reference.plan_streams import (
     RandomRoutePlanner,
     ShiftingGridPlanner,
 )
+from wmr_controller.reference.planned import take_bound
 from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 D = MODEL.d
 SETTINGS = PlanSettings()
 GOAL = (18.5, 18.5)
-TAKE_BOUND = 8.0  # s: the stated bound of docs/navigation.md (bench/bench_plan.py)
+TAKE_BOUND = take_bound(SETTINGS)  # s: the stated bound (docs/navigation.md)
 STREAMS = {
     "route": lambda world, seed: RandomRoutePlanner(world, GOAL, seed=seed),
     "grid": lambda world, seed: ShiftingGridPlanner(world, 0.5, GOAL, seed=seed),

@@ -192,6 +192,12 @@ class PlanBuilder:
         # the new polyline: from s_b (zero curvature) along the current heading, kept up to
         # s_follow (the turn at V may not reach back before it), on to V
         s_keep = max(s_follow, s_b)
+        # the old profile is kept (pinned) to where the two paths part: the new law is the
+        # old one up to there, and free (within the limits) from there on
+        t_part = float(np.interp(s_keep - seg.s_offset, old._S, old._T)) - old.t_start
+        times, ks, kv = profile_window(old, u, old.tau, max(old.tau, t_part - u))
+        if kv[-1] <= 0.0 or times[-1] >= old.profile_duration:
+            raise CannotBlendError("the drive under way comes to rest first")
         a, keep_to, theta = _points_and_heading(path, s_b, s_keep)
         straight = max(0.5 * lead, 0.25 * reach, s.corridor)
         v = keep_to + straight * np.array([math.cos(theta), math.sin(theta)])

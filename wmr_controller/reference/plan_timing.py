@@ -268,7 +268,8 @@ def path_time_law(
     cells = risky[:-1] | risky[1:]
     # The law of the bounds as they are, lowered where its smoothing overshoots them (by
     # the overshoot, over what the smoothing averages from: 2 tau times the speed there);
-    # then the narrowly eroded law; then the safe one.
+    # then the narrowly eroded law; then the safe one. A continued profile (fixed) keeps
+    # its own bounds: the smoothing's overshoot is lowered from where the new law is free.
     v_try, a_try = v_lim, a_lim
     for _ in range(REFINE_ROUNDS):
         law = TimeLaw(local, v_try, a_try, tau, v0, fixed=pinned)
@@ -279,6 +280,8 @@ def path_time_law(
         if ratio is None:
             return law
         v_try, a_try = v_try / np.sqrt(ratio), a_try / ratio
+        if fixed is not None:  # a continued profile is the old law's: lowered after it only
+            v_try[: len(head)], a_try[: len(head)] = v_lim[: len(head)], a_lim[: len(head)]
     safe = TimeLaw(local, v_lim, a_lim, tau, v0, wide, fixed=pinned)
     speed = np.maximum(safe.speed_at(local), v0)
     narrow = 2.0 * tau * window_extreme(local, speed, wide, maximum=True)

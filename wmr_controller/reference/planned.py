@@ -75,6 +75,8 @@ from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.plan_torque import straight_torque_bound, wheel_torque_peak
 
 LEADS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)  # leads tried in turn, in stopping distances
+SOONER = 0.05  # s: a longer lead is taken when it reaches the goal this much sooner,
+LATER = 1.0  # s: and is on the plan at most this much later than the shortest lead that fits
 TAKE_HORIZON = 30.0  # s of a new reference searched for the instant it is on its plan
 TAKE_STEP = 0.04  # s
 
@@ -311,9 +313,24 @@ class PlanReference:
         )  # inside a drive, even while still slow, it is not at rest: join or defer
         self.last_join_problem = ""
 
-        def attempt(kind, make):
+        bound = take_bound(s)
+        takes = {}  # id(trajectory): its take_time
+
+        def attempt(kind, make, safe=False):
+            """make()'s trajectory, or the CannotBlendError why not: a join or blend on the
+            plan within take_bound, and (safe) between the current path and the plan."""
             try:
                 traj = make()
+                if kind in ("join", "blend"):
+                    take = take_time(traj, plan.xy, s.corridor)
+                    if take > bound:
+                        raise CannotBlendError(
+                            f"the {kind} would be on the plan after {take:.1f} s, more than "
+                            f"{bound:.1f} s"
+                        )
+                    if safe:
+                        self._safe(traj, plan, now, take)
+                    takes[id(traj)] = take
             except CannotBlendError as exc:
                 self.last_join_problem = self.last_join_problem or str(exc)
                 return exc
@@ -327,13 +344,28 @@ class PlanReference:
             if under_way and seg.kind == "drive" and self._blend_over(tau):
                 join.drive = (seg, tau - seg.t0)
                 scale = lead_scale(join.speed, limits) + 4.0 * s.corridor  # room to turn
+                best = first = None  # the first join that fits, or a longer lead's if sooner
                 for lead in (f * scale for f in LEADS):
-                    make = lambda lead=lead: self._safe(  # noqa: E731
-                        builder.build_on_path(plan, join, limits, lead, scale), plan, now
+                    make = lambda lead=lead: builder.build_on_path(  # noqa: E731
+                        plan, join, limits, lead, scale
                     )
-                    out = attempt("join", make)
-                    if not isinstance(out, CannotBlendError):
-                        return out
+                    out = attempt("join", make, safe=True)
+                    if isinstance(out, CannotBlendError):
+                        if best is None:
+                            continue
+                        break
+                    if best is not None and (
+                        out.duration > best.duration - SOONER
+                        or takes[id(out)] > takes[id(first)] + LATER
+                    ):
+                        break
+                    best, first = out, first or out
+                if best is not None:
+                    self.last_join = "join"
+                    return best
+                out = attempt("blend", lambda: builder.build_from(plan, join, limits), True)
+                if not isinstance(out, CannotBlendError):
+                    return out
             else:
                 out = attempt("blend", lambda: builder.build_from(plan, join, limits))
                 if not isinstance(out, CannotBlendError):
@@ -351,13 +383,12 @@ class PlanReference:
         self.last_join = kind
         return builder.build_from(plan, rest, limits)
 
-    def _safe(self, traj: PlannedTrajectory, plan: Plan, now) -> PlannedTrajectory:
+    def _safe(self, traj: PlannedTrajectory, plan: Plan, now, take) -> PlannedTrajectory:
         """traj, if until it is on the new plan it stays between the path the reference
         had and the new plan's polyline (where each planner found room), plan.corridor
         beyond either at most: d_old + d_new <= (their distance there) + 2 corridor at each
         point; else CannotBlendError."""
         s = self.settings
-        take = take_time(traj, plan.xy, s.corridor)
         if take <= 0.0:
             return traj
         t = np.arange(0.0, take, TAKE_STEP)
@@ -479,6 +510,23 @@ def lead_scale(speed, limits: Limits) -> float:
     """The stopping distance at ``speed`` under the limits, smoothing included (m)."""
     v = abs(float(speed))
     return v * v / (2.0 * limits.max_acceleration) + v * limits.smoothing_time
+
+
+def take_bound(settings: PlanSettings) -> float:
+    """s within which every accepted plan takes effect (its reference within the corridor
+    of the plan's polyline for good, ``take_time``), from the settings' limits: the worst
+    of the fallback, a stop from max_speed (v / a + 2 tau), an in-place turn by pi
+    (pi / w + w / alpha + 2 tau) and the chord from rest to the plan (``_from_rest``: to
+    2 e along it, e at most max_join_distance plus the stopping distance: sqrt(5) e at
+    max_speed, v / a + 2 tau to reach it). A join or blend that would take longer is not
+    used (a longer lead, or that fallback, is)."""
+    L = settings.limits
+    tau2 = 2.0 * L.smoothing_time
+    brake = L.max_speed / L.max_acceleration + tau2
+    turn = math.pi / L.max_yaw_rate + L.max_yaw_rate / L.max_yaw_acceleration + tau2
+    e = settings.max_join_distance + lead_scale(L.max_speed, L)
+    drive = math.sqrt(5.0) * e / L.max_speed + L.max_speed / L.max_acceleration + tau2
+    return brake + turn + drive
 
 
 def _distance_to(xy, point) -> float:
