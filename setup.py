@@ -27,6 +27,9 @@ except ModuleNotFoundError as _exc:
     else:
         _what = "source " + shlex.quote(_env)
     sys.exit(f"{name}: the environment is not set ({{_exc}}): first run: {{_what}}")
+except KeyboardInterrupt:  # a Ctrl-C while it imported: one line, as the tool's own
+    sys.stderr.write("\\n{name}: interrupted (Ctrl-C) while starting\\n")
+    sys.exit(130)
 gc.enable()
 
 if __name__ == "__main__":
@@ -119,6 +122,7 @@ setup(
             "recorder = wmr_controller.nodes.recorder_node:main",
             "player = wmr_controller.nodes.player_node:main",
             "bag_report = wmr_controller.tools.bag_report:main",
+            "identify = wmr_controller.tools.identify:main",
             "lossy_link = wmr_controller.nodes.link_node:main",
             "replay_check = wmr_controller.tools.replay_check:main",
             "foxglove_bridge = wmr_controller.nodes.foxglove_bridge_node:main",

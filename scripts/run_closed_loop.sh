@@ -4,8 +4,10 @@
 # `ros2 run wmr_controller <exe> --ros-args --params-file ...` (or, with no ros2 CLI, the very
 # same executables from the colcon install prefix). The run ends when the plant reaches the
 # duration, when a node fails (one line names it and the robot time, with the tail of its
-# log), or on Ctrl-C; then the bag is closed (and repaired if the recorder did not close it)
-# and the tracking metrics of what ran are printed. Exit 0 only when the run completed.
+# log), or on Ctrl-C, SIGTERM or SIGHUP (the terminal closed); then the bag is closed (and
+# repaired if the recorder did not close it) and the tracking metrics of what ran are printed.
+# A second signal while it stops still stops the nodes in order (the bag closed), then prints
+# one line instead of the report. Exit 0 only when the run completed.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
@@ -18,8 +20,8 @@ Usage: scripts/run_closed_loop.sh [options]
   --params-file FILE   ROS parameter file applied after the scenario's (repeatable), e.g. the
                        output of tune
   --output DIR         folder of this run (params, logs, metrics, bag, report); it must not
-                       exist or be empty (default: a new runs/closed_loop/<date-time>, linked
-                       from runs/closed_loop/latest)
+                       exist or be empty (default: a new runs/closed_loop/<date-time>; the last
+                       one that recorded a bag is linked from runs/closed_loop/latest)
   --force              reuse a non-empty --output DIR (its content is replaced)
   --no-record          do not record a bag
   --live               also serve the topics to Foxglove (ws://localhost:8765)
@@ -28,8 +30,10 @@ Usage: scripts/run_closed_loop.sh [options]
                        follows the lockstep handshake of docs/nodes.md
   -h, --help           this text
 In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
-run on the rest (their cpu_affinity, docs/performance.md Round 14; config/cpu_affinity_off.yaml
+run on the rest (their cpu_affinity, docs/performance.md; config/cpu_affinity_off.yaml
 undoes it).
+Ctrl-C, SIGTERM or SIGHUP (the terminal closed) stop the run: the nodes in order, the bag closed,
+the verdict and the report, exit 130; a second one while it stops skips the report for one line.
 Example: scripts/run_closed_loop.sh --scenario controllers/figure_eight_backstepping_ct.yaml --duration 20
 USAGE
 }
@@ -75,10 +79,12 @@ staging="$(mktemp -d)" || fail "cannot create a temporary folder"
 report_pid=""
 trap '[[ -n $report_pid ]] && kill "$report_pid" 2>/dev/null; rm -rf "$staging"' EXIT
 # the report's process first: its imports (matplotlib, ~0.7 s of CPU) take the core that
-# scenario_params leaves idle rather than the nodes' start (docs/performance.md, Round 8); it
+# scenario_params leaves idle rather than the nodes' start (docs/performance.md); it
 # waits for the run's status and learns the run's folder from the link $staging/run
-nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
-  --when-ready "$staging/.run_status" &
+# (SIGHUP ignored too: a closed terminal hangs up the whole group, and the report must still
+# run; a `trap` in the subshell resets what bash ignores for a background job: named again)
+(trap '' INT QUIT HUP; exec nice -n 10 python -m wmr_controller.tools.run_report "$staging/run" \
+  --when-ready "$staging/.run_status") &
 report_pid=$!
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $record -eq 1 ]] && extra+=(--recording)
@@ -101,7 +107,6 @@ mkdir -p "$output/logs" || fail "cannot create $output"
 output="$(cd "$output" && pwd)"
 mv "$staging/params.yaml" "$output/params.yaml"
 params="$output/params.yaml"
-[[ -n "${latest:-}" ]] && ln -sfn "$output" "$latest"
 ln -s "$output" "$staging/run"
 
 # ---- the nodes -------------------------------------------------------------------------------
@@ -161,7 +166,13 @@ collect() {  # exit codes of every node, by name (after stop_all); the first to 
     fi
   done
 }
+note_status() {  # how the run went, for the recorder's verdict (its run_status_file): before
+  # the recorder is stopped, so that it closes the bag with it
+  echo "$1" >"$output/run_status" 2>/dev/null
+}
 report() {  # the verdict, the metrics of what ran, the bag (repaired if need be) and its report
+  # runs/closed_loop/latest: the last run with a bag, what `replay_check .../latest/bag` needs
+  [[ -n "${latest:-}" && -d "$output/bag" ]] && ln -sfn "$output" "$latest"
   if [[ -z "$report_pid" ]]; then
     python -m wmr_controller.tools.run_report "$output" --status "$1" "${codes[@]}"; return
   fi
@@ -171,15 +182,44 @@ report() {  # the verdict, the metrics of what ran, the bag (repaired if need be
   report_pid=""
   return $rc
 }
-interrupted() {
-  trap - INT TERM
-  echo "run_closed_loop: interrupted; stopping the nodes" >&2
-  stop_all; collect; report interrupted; exit 130
+# ---- the end's signals -----------------------------------------------------------------------
+# The first SIGINT, SIGTERM or SIGHUP stops the run: the nodes in order, the verdict, the
+# report, exit 130. One more while the run ends (stopping, or reporting): the nodes still stop
+# in order (the recorder closes its bag) and the report is cut short for one line saying what
+# ran. SIGPIPE is ignored from then on: with the terminal gone a failed write must not end the
+# script before the bag is closed.
+hurried=0
+hurry() {
+  hurried=1
+  echo "run_closed_loop: already stopping: the nodes stop in order, the bag is closed; no report" >&2
 }
-trap interrupted INT TERM
+finish() {  # finish STATUS: the report, or (hurried) one line; returns the exit code
+  local pid=$report_pid rc=130
+  [[ $hurried -eq 0 ]] && { report "$1"; rc=$?; }
+  [[ $hurried -eq 0 ]] && return $rc
+  [[ -n $pid ]] && kill "$pid" 2>/dev/null
+  report_pid=""
+  local bag="no bag (--no-record)"
+  if [[ -d "$output/bag" ]]; then
+    bag="the bag $output/bag is closed"
+    [[ " ${codes[*]} " != *" recorder=0 "* ]] && bag="the bag $output/bag is not closed (bag_reindex repairs it)"
+  fi
+  echo "run_closed_loop: $1, report skipped (stopped twice): ${codes[*]}; $bag"
+  return 130
+}
+ending() { trap hurry INT TERM HUP; trap '' PIPE; }
+interrupted() {
+  ending
+  echo "run_closed_loop: interrupted; stopping the nodes" >&2
+  note_status interrupted
+  stop_all; collect; finish interrupted; exit 130
+}
+trap interrupted INT TERM HUP
 
 sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
-[[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}"
+# the recorder's bag says how its run went (the status, its scenario in custom_data)
+[[ $record -eq 1 ]] && start recorder -p output:="$output/bag" "${sim_time[@]}" \
+  -p run_status_file:="$output/run_status" -p "custom_data:=['scenario=${scenario//\'/\'\'}']"
 [[ $live -eq 1 ]] && start foxglove_bridge "${sim_time[@]}"
 start path_publisher
 [[ $planner == nav_client ]] && start nav_client
@@ -192,5 +232,7 @@ wait -n -p ended "${pids[@]}" 2>/dev/null; ended_code=$?
 for i in "${!pids[@]}"; do [[ ${pids[$i]} == "$ended" ]] && ended_name=${names[$i]}; done
 status=completed
 [[ $ended_name != plant_sim || $ended_code -ne 0 ]] && status="failed"
+ending
+note_status "$status"
 stop_all; collect
-report "$status"
+finish "$status"

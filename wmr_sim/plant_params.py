@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD
+from dataclasses import replace
+
 from wmr_controller.common.params import (
     NodeSpec,
     ParamSpec,
@@ -13,8 +14,11 @@ from wmr_controller.common.params import (
     string,
 )
 from wmr_controller.common.topics import MAX_LAG_SAMPLES
+from wmr_controller.laws.base import SAMPLE_PERIOD
+from wmr_controller.model.integrator import INTEGRATION_STEP
 from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.runtime.lockstep import realtime_specs
+from wmr_controller.sim.sampling import sample_grid_rule
 
 CLOCK_MODES = ("realtime", "fast", "lockstep")
 # Samples robot time may run ahead of the recorder's acknowledgement (lockstep.recorder_lag).
@@ -39,14 +43,12 @@ def plant_spec() -> NodeSpec:
             "period once every participant has answered",
             read_only=True,
         ),
-        double("integration_step", 0.001, "RK4 step", "s", 1e-6, 0.1, read_only=True),
-        double(
-            "publish_period",
-            DEFAULT_SAMPLE_PERIOD,
-            "Odometry period; in lockstep the sample period T",
-            "s",
-            1e-4,
-            10.0,
+        replace(INTEGRATION_STEP, read_only=True),
+        replace(
+            SAMPLE_PERIOD,
+            description="Sample period T: odometry every T (lockstep: robot time advances by "
+            "T per sample); in realtime and fast a command labelled with another sample period, "
+            "or off the plant's sample instants, is refused",
             read_only=True,
         ),
         double("real_time_factor", 10.0, "Sim seconds per wall second in fast mode", "", 1e-3, 1e4),
@@ -62,9 +64,10 @@ def plant_spec() -> NodeSpec:
             "command_stamps",
             True,
             "Realtime and fast: a command stamped by its source (ct_controller's label "
-            "<node>@<t ns>) is refused when older than command_timeout on arrival or not newer "
-            "than that source's last one; false when the controller's clock is not the plant's "
-            "(another machine, clocks not synchronized)",
+            "<node>@<t ns>/<T ns>) is refused when older than command_timeout on arrival or not "
+            "newer than that source's last one (fast: or not at one of the plant's sample "
+            "instants); false when the controller's clock is not the plant's (another machine, "
+            "clocks not synchronized)",
         ),
         double("duration", 0.0, "Stop after this much robot time, 0 for never", "s", 0.0, 1e7),
         integer_param(
@@ -152,5 +155,6 @@ def plant_spec() -> NodeSpec:
         "Integrates Bearcat III (RK4, zero-order hold) under /wheel_effort_controller/commands; "
         "publishes /odom, /joint_states and, in fast and lockstep, /clock.",
         tuple(params) + robot_param_specs(),
+        rules=(sample_grid_rule("sample_period"),),
         example="plant_sim --ros-args -p clock_mode:=lockstep -p duration:=10.0",
     )

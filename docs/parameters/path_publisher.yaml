@@ -15,6 +15,7 @@ path_publisher:
           - figure_eight
           - waypoints
           - hold
+          - excitation
     c:
       type: double
       default_value: 0.5
@@ -118,10 +119,21 @@ path_publisher:
       validation:
         fixed_size<>:
         - 3
-  point_spacing:
+    modulation:
+      type: double
+      default_value: 0.6
+      description: 'Trajectory: excitation: speed swing eps, speed x (1 +- eps)'
+      read_only: true
+    modulation_period:
+      type: double
+      default_value: 7.3
+      description: 'Trajectory: excitation: period of the speed swing [s]'
+      read_only: true
+  sample_period:
     type: double
     default_value: 0.02
-    description: Time between reference points; the controller's T [s]
+    description: 'Sample period T: the time between reference points (the controller''s
+      T) [s]'
     read_only: true
     validation:
       bounds<>:
@@ -212,7 +224,7 @@ path_publisher:
     description: 'Raise the nice value of all the node''s threads by this at start
       (any user may): a lockstep participant robot time does not wait for at every
       sample then yields the CPU to the plant and the controller (faster on an idle
-      machine, slower beside other jobs: docs/performance.md, Round 9); 0: unchanged'
+      machine, slower beside other jobs: docs/performance.md); 0: unchanged'
     read_only: true
     validation:
       bounds<>:
@@ -224,8 +236,8 @@ path_publisher:
     description: 'The CPUs all the node''s threads may run on (the DDS threads too),
       set at start (any user may): run_closed_loop puts the plant and the controller
       of a lockstep run on one CPU, which they take in turn, and the other nodes on
-      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
-      to the process: one warning, unchanged'
+      the rest (docs/performance.md); []: unchanged. A CPU not available to the process:
+      one warning, unchanged'
     read_only: true
     validation:
       gt_eq<>:
@@ -452,6 +464,90 @@ path_publisher:
       validation:
         gt_eq<>:
         - 0.001
+  follow_path:
+    enabled:
+      type: bool
+      default_value: true
+      description: Serve the follow_path action
+      read_only: true
+    controller_ids:
+      type: string_array
+      default_value:
+      - FollowPath
+      description: 'follow_path: the controller ids a goal may name (an empty id:
+        the first), as Nav2''s controller_plugins'
+      read_only: true
+    controller_laws:
+      type: string_array
+      default_value:
+      - ct_controller
+      description: 'follow_path: the law each controller id names (one per id): the
+        law ct_controller runs (''ct_controller'': whichever it is configured with)'
+      read_only: true
+    goal_checker_id:
+      type: string
+      default_value: general_goal_checker
+      description: 'follow_path: the goal checker id a goal may name (an empty id:
+        this one)'
+      read_only: true
+    progress_checker_id:
+      type: string
+      default_value: progress_checker
+      description: 'follow_path: the progress checker id a goal may name (an empty
+        id: this one)'
+      read_only: true
+    xy_goal_tolerance:
+      type: double
+      default_value: 0.25
+      description: 'Goal checker: the goal is reached within this distance of its
+        position [m]'
+      validation:
+        gt_eq<>:
+        - 0.001
+    yaw_goal_tolerance:
+      type: double
+      default_value: 0.25
+      description: 'Goal checker: ... and this far from its yaw [rad]'
+      validation:
+        bounds<>:
+        - 0.001
+        - 3.141592653589793
+    stateful:
+      type: bool
+      default_value: true
+      description: 'Goal checker: once within xy_goal_tolerance, only the yaw is checked
+        (until the next path)'
+    required_movement_radius:
+      type: double
+      default_value: 0.5
+      description: 'Progress checker: the robot must move this far ... [m]'
+      validation:
+        gt_eq<>:
+        - 0.001
+    movement_time_allowance:
+      type: double
+      default_value: 10.0
+      description: 'Progress checker: ... within this time (robot time), else FAILED_TO_MAKE_PROGRESS
+        [s]'
+      validation:
+        gt_eq<>:
+        - 0.001
+    feedback_period:
+      type: double
+      default_value: 0.1
+      description: 'follow_path: feedback every this much robot time (at the /odom
+        of that time) [s]'
+      validation:
+        gt_eq<>:
+        - 0.001
+    odometry_timeout:
+      type: double
+      default_value: 0.5
+      description: 'follow_path: odometry older than this aborts the goal (TF_ERROR:
+        no robot pose) [s]'
+      validation:
+        gt_eq<>:
+        - 0.001
   robot:
     mass:
       type: double
@@ -517,3 +613,8 @@ path_publisher:
       validation:
         gt<>:
         - 0.0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

@@ -13,16 +13,18 @@ plant_sim:
   integration_step:
     type: double
     default_value: 0.001
-    description: RK4 step [s]
+    description: RK4 step of the plant [s]
     read_only: true
     validation:
       bounds<>:
       - 1.0e-06
       - 0.1
-  publish_period:
+  sample_period:
     type: double
     default_value: 0.02
-    description: Odometry period; in lockstep the sample period T [s]
+    description: 'Sample period T: odometry every T (lockstep: robot time advances
+      by T per sample); in realtime and fast a command labelled with another sample
+      period, or off the plant''s sample instants, is refused [s]'
     read_only: true
     validation:
       bounds<>:
@@ -48,9 +50,10 @@ plant_sim:
     type: bool
     default_value: true
     description: 'Realtime and fast: a command stamped by its source (ct_controller''s
-      label <node>@<t ns>) is refused when older than command_timeout on arrival or
-      not newer than that source''s last one; false when the controller''s clock is
-      not the plant''s (another machine, clocks not synchronized)'
+      label <node>@<t ns>/<T ns>) is refused when older than command_timeout on arrival
+      or not newer than that source''s last one (fast: or not at one of the plant''s
+      sample instants); false when the controller''s clock is not the plant''s (another
+      machine, clocks not synchronized)'
   duration:
     type: double
     default_value: 0.0
@@ -171,8 +174,8 @@ plant_sim:
     description: 'The CPUs all the node''s threads may run on (the DDS threads too),
       set at start (any user may): run_closed_loop puts the plant and the controller
       of a lockstep run on one CPU, which they take in turn, and the other nodes on
-      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
-      to the process: one warning, unchanged'
+      the rest (docs/performance.md); []: unchanged. A CPU not available to the process:
+      one warning, unchanged'
     read_only: true
     validation:
       gt_eq<>:
@@ -268,3 +271,8 @@ plant_sim:
       validation:
         gt<>:
         - 0.0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

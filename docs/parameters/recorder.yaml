@@ -29,6 +29,24 @@ recorder:
       - - zstd
         - lz4
         - none
+  compression_mode:
+    type: string
+    default_value: none
+    description: 'rosbag2''s compression_mode: file compresses the closed MCAP file
+      whole (<name>.mcap.zstd, metadata.yaml compression_mode FILE), besides its chunks'
+    read_only: true
+    validation:
+      one_of<>:
+      - - none
+        - file
+  compression_format:
+    type: string
+    default_value: zstd
+    description: rosbag2's compression_format of compression_mode file
+    read_only: true
+    validation:
+      one_of<>:
+      - - zstd
   chunk_size:
     type: int
     default_value: 1048576
@@ -38,10 +56,23 @@ recorder:
       bounds<>:
       - 1
       - 1073741824
+  custom_data:
+    type: string_array
+    default_value: []
+    description: 'KEY=VALUE entries for metadata.yaml custom_data, as ros2 bag record
+      --custom-data (run_closed_loop: scenario=...)'
+    read_only: true
   use_sim_time:
     type: bool
     default_value: false
     description: Log times from /clock (fast and lockstep runs)
+  run_status_file:
+    type: string
+    default_value: ''
+    description: 'A file whose first word (completed, failed, interrupted) says how
+      the run went when the recorder stops: its bag''s verdict (run_closed_loop writes
+      it); empty or absent: complete'
+    read_only: true
   lockstep:
     participate:
       type: bool
@@ -86,7 +117,7 @@ recorder:
     description: 'Raise the nice value of all the node''s threads by this at start
       (any user may): a lockstep participant robot time does not wait for at every
       sample then yields the CPU to the plant and the controller (faster on an idle
-      machine, slower beside other jobs: docs/performance.md, Round 9); 0: unchanged'
+      machine, slower beside other jobs: docs/performance.md); 0: unchanged'
     read_only: true
     validation:
       bounds<>:
@@ -98,9 +129,14 @@ recorder:
     description: 'The CPUs all the node''s threads may run on (the DDS threads too),
       set at start (any user may): run_closed_loop puts the plant and the controller
       of a lockstep run on one CPU, which they take in turn, and the other nodes on
-      the rest (docs/performance.md, Round 14); []: unchanged. A CPU not available
-      to the process: one warning, unchanged'
+      the rest (docs/performance.md); []: unchanged. A CPU not available to the process:
+      one warning, unchanged'
     read_only: true
     validation:
       gt_eq<>:
       - 0
+  strict:
+    type: bool
+    default_value: false
+    description: Unknown names (a typo of a name) are an error, not a warning
+    read_only: true

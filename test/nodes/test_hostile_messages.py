@@ -413,7 +413,7 @@ def test_plant_refuses_bad_commands_and_applies_bounded_torque(ros_context):
             applied = plant.sim.applied_command(state["now"])
             assert all(abs(v) <= limit for v in applied), applied
         set_clock(plant, state["now"])
-        plant._realtime_tick()
+        plant._tick()
         joints = plant.joint_pub.messages[-1]
         assert all(abs(v) <= limit for v in joints.effort), list(joints.effort)
         s = plant.sim.plant.state
@@ -454,7 +454,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
     )
     node.traj_pub, node.path_pub = Recorded(JointTrajectory), Recorded(Path)
     node.warnings.logger, node.status_pub = Recorded(), Recorded()
-    node._publish_window()
+    node._on_timer()  # the republish timer
     counts = {"refused": 0, "plans": 0}
     coordinate = st.one_of(
         *[st.floats(-1.0, 1.0)] * 4,
@@ -494,7 +494,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
             if kind == "tick":
                 now += arg
                 set_clock(node, now)
-                node._publish_window()
+                node._on_timer()  # the republish timer
             elif kind == "odom":
                 msg = Odometry()
                 msg.header.stamp = stamp_msg(("offset", 0), now)
@@ -579,8 +579,9 @@ def test_path_publisher_refuses_a_plan_with_too_many_poses(ros_context):
 
 # ---- recorder: raw bytes in, the same bytes in the bag ----------------------------------------
 def header_stamp(data: bytes):
-    """An independent reading of the CDR header stamp (4-byte encapsulation, int32, uint32)."""
-    if len(data) < 12:
+    """An independent reading of the CDR header stamp (4-byte encapsulation, int32, uint32);
+    bytes that do not start as CDR does (0, then the kind) have none."""
+    if len(data) < 12 or data[0] != 0:
         return None
     sec, nanosec = struct.unpack("<iI" if data[1] & 1 else ">iI", data[4:12])
     return sec * NS + nanosec

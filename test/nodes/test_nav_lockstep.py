@@ -33,6 +33,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from wmr_controller.common.constants import NS  # noqa: E402
+from wmr_controller.laws.parameters import axis_gains  # noqa: E402
 from wmr_controller.laws.registry import make_law  # noqa: E402
 from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
 from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
@@ -57,7 +58,10 @@ T_NS = 20_000_000  # the sample period
 SETTINGS = PlanSettings()
 LAWS = {  # controller mapping, cross-track bound (m)
     "backstepping_ct": ({"type": "backstepping_ct", "sample_period": 0.02}, 0.05),
-    "pd_digital": ({"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02}, 0.10),
+    "pd_digital": (
+        {"type": "pd_digital", "gains": axis_gains(kp=4.0, kv=4.0), "sample_period": 0.02},
+        0.10,
+    ),
 }
 CASES = {name: example_case(name) for name in CASE_NAMES}
 SETTLE = 2.0  # s of robot time at rest at the goal after the reference ends
@@ -75,6 +79,7 @@ class NavRun:
     warnings: dict  # path_publisher's warning counts by kind
     time_to_goal: float
     sent: int  # plans nav_client sent
+    results: list  # interface follow_path: (stamp, status, error_code, error_msg) of each goal
 
 
 def _scenario(law, start, duration):
@@ -189,6 +194,7 @@ def nav_run(
         dict(path.warnings.counts),
         time_to_goal(t, axle, o[:, 2], plan[-1], goal_yaw_of(plan)),
         len(nav.sent),
+        list(nav.action.results) if nav.action is not None else [],
     )
 
 
@@ -227,6 +233,7 @@ def rms(x):
 
 
 # ---- the suite ------------------------------------------------------------------------------
+@pytest.mark.slow("every plan case and law through the nodes: minutes")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("mode", ["once", "replan"])
 @pytest.mark.parametrize("law", sorted(LAWS))
@@ -254,6 +261,7 @@ def test_plans_through_the_nodes_reach_the_goal_within_the_corridor(ros_context,
         assert r.v[: forward[-1]].min() > -0.01 and r.v[reverse[0] :].max() < 0.01
 
 
+@pytest.mark.slow("whole plans through the nodes, resent: tens of seconds")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("case", ["zigzag", "reverse_cusp", "noisy_polyline"])
 def test_resent_identical_plans_change_nothing(ros_context, case):
@@ -277,6 +285,28 @@ def test_the_nodes_drive_what_the_offline_plan_loop_drives(ros_context, case):
     # the offline log is per integration step (2 ms): its samples every 20 ms
     assert np.abs(r.axle[:n] - offline.axle[::10][:n]).max() < 1e-6
     assert abs(r.time_to_goal - offline.time_to_goal) <= 0.021
+
+
+@pytest.mark.slow("whole plans through the nodes, as goals and as messages: tens of seconds")
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("mode", ["once", "replan"])
+@pytest.mark.parametrize("case", ["zigzag", "reverse_cusp"])
+def test_follow_path_goals_drive_what_plan_messages_drive(ros_context, case, mode):
+    """The same plans as follow_path goals (each re-plan a preempting goal, as bt_navigator
+    sends them) enter the same plan core at the same samples: the same robot path, bit for
+    bit; the last goal succeeds inside the goal checker's tolerances, the preempted ones end
+    aborted without an error."""
+    via_plan = cached(ros_context, case, "backstepping_ct", mode)
+    r = nav_run(
+        ros_context, case, "backstepping_ct", mode, client_params={"interface": "follow_path"}
+    )
+    n = min(len(via_plan.t), len(r.t))
+    assert np.array_equal(r.axle[:n], via_plan.axle[:n])
+    assert np.array_equal(r.tau[: n - 1], via_plan.tau[: n - 1])
+    *preempted, last = r.results
+    assert last[1:3] == ("succeeded", 0), r.results
+    assert all(p[1:3] == ("aborted", 0) for p in preempted), preempted
+    assert len(r.results) == r.sent and (mode == "once") == (r.sent == 1)
 
 
 # ---- far plans, refusals, the governor --------------------------------------------------------

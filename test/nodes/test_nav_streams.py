@@ -38,6 +38,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from sensor_msgs.msg import TimeReference  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
+from wmr_controller.laws.parameters import axis_gains, law_of_section  # noqa: E402
 from wmr_controller.laws.registry import make_law  # noqa: E402
 from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
 from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
@@ -60,7 +61,10 @@ GOAL = (18.5, 18.5)
 EQUAL_FOR = 10.0  # s of a stream run compared sample by sample with the offline plan loop
 LAWS = {  # controller mapping, cross-track bound (m)
     "backstepping_ct": ({"type": "backstepping_ct", "sample_period": 0.02}, 0.05),
-    "pd_digital": ({"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02}, 0.10),
+    "pd_digital": (
+        {"type": "pd_digital", "gains": axis_gains(kp=4.0, kv=4.0), "sample_period": 0.02},
+        0.10,
+    ),
 }
 
 
@@ -250,7 +254,7 @@ def test_a_planner_from_the_docs_takes_part_and_every_plan_takes_effect(
     # before or after, which agree there to ~1e-15 m), so over the first seconds, before a
     # decision of a later join could take another branch on that rounding
     offline = run_plan(
-        MODEL, make_law(LAWS[law][0], MODEL), first, source(), "replan",
+        MODEL, make_law(law_of_section(LAWS[law][0]), MODEL), first, source(), "replan",
         goal_yaw=goal_yaw_of(first), max_time=duration,
     )  # fmt: skip
     n = int(round(EQUAL_FOR * NS / T_NS))

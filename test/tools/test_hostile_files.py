@@ -108,7 +108,7 @@ def robot_file(**values) -> str:
 
 
 SCENARIOS = {  # name: (text | bytes | (size, head) for a sparse file, words of the error line)
-    "syntax": (GOOD_SCENARIO.replace("kp: 2.0", "kp: [2.0"), ["not valid YAML", "line"]),
+    "syntax": (GOOD_SCENARIO.replace("x: {p: 2.0", "x: {p: [2.0"), ["not valid YAML", "line"]),
     "truncated": (GOOD_SCENARIO[: len(GOOD_SCENARIO) // 2], ["scenario"]),
     "binary": (bytes(range(256)) * 64, ["not a UTF-8 text file"]),
     "empty": ("", ["expected a mapping"]),
@@ -124,8 +124,9 @@ SCENARIOS = {  # name: (text | bytes | (size, head) for a sparse file, words of 
     "deep nesting": ("a: " + "[" * 100_000 + "]" * 100_000 + "\n", ["refused", "deep"]),
     "over 1 MiB": ("#" + " " * (2 << 20) + "\n" + GOOD_SCENARIO, ["refused", "larger than"]),
     "sparse 3 GiB": ((3 * GIB, GOOD_SCENARIO.encode()), ["refused", "larger than"]),
-    "duration 1e9 s": (scenario_with(duration="1.0e+9"), ["duration", "steps"]),
-    "step 1e-300 s": (scenario_with(integration_step="1.0e-300"), ["steps"]),
+    "duration 1e9 s": (scenario_with(duration="1.0e+9"), ["duration", "<= 1e+07"]),
+    "step 1e-300 s": (scenario_with(integration_step="1.0e-300"), ["integration_step", ">= 1e-06"]),
+    "duration twice": (GOOD_SCENARIO + "duration: 5.0\n", ["duplicate key 'duration'", "line"]),
     "duration inf": (scenario_with(duration=".inf"), ["duration", "finite"]),
     "duration text": (scenario_with(duration="ten"), ["duration", "number"]),
     "robot bomb": (scenario_with(robot="bomb_robot.yaml"), ["robot", "refused"]),
@@ -179,6 +180,7 @@ def scenario_runs(tmp_path_factory):
     return run_all([(key, module, args, tmp) for key, module, args in jobs])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("prog", ["experiment", "tune"])
 @pytest.mark.parametrize("name", list(SCENARIOS))
@@ -188,6 +190,7 @@ def test_a_bad_scenario_gives_one_line_and_exit_2(scenario_runs, prog, name):
     assert_one_error_line(result, prog, *SCENARIOS[name][1])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 def test_an_unwritable_output_gives_one_line(scenario_runs):
     assert_one_error_line(scenario_runs[("experiment", "output under /proc")], "experiment")
 
@@ -300,6 +303,9 @@ def bags(tmp_path_factory):
                 [path, "--output", tmp / "r", "--no-plots"],
             )
         )
+        if name == "cut in the middle":  # refused as truncated unless --allow-partial
+            args = [path, "--output", tmp / "r", "--no-plots", "--allow-partial"]
+            jobs.append((("bag_report partial", name), "wmr_controller.tools.bag_report", args))
         player = ["--ros-args", "-p", f"bag:={path}", "-p", "rate:=0.0"]
         player += ["-p", "wait_for_subscribers:=0"]  # nobody listens: play anyway
         jobs.append((("player", name), "wmr_controller.nodes.player_node", player))
@@ -336,20 +342,26 @@ BAD_BAGS = {
 PLAYER_OK = {"undecodable messages"}  # it holds messages: the player plays their bytes
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("name", list(BAD_BAGS))
 def test_bag_report_on_a_bad_bag_gives_one_line(bags, name):
     assert_one_error_line(bags[("bag_report", name)], "bag_report", BAD_BAGS[name])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.parametrize("name", sorted(set(BAD_BAGS) - PLAYER_OK))
 def test_player_on_a_bad_bag_gives_one_line(bags, name):
     assert_one_error_line(bags[("player", name)], "player", BAD_BAGS[name])
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 def test_a_cut_bag_is_reported_and_played_as_far_as_it_goes(bags):
+    """bag_report refuses a truncated bag in one line unless --allow-partial (a report on half
+    the data must not look whole); then, like the player, it uses what is there."""
+    assert_one_error_line(bags[("bag_report", "cut in the middle")], "bag_report", "truncated")
     report, player = (
-        bags[("bag_report", "cut in the middle")],
+        bags[("bag_report partial", "cut in the middle")],
         bags[("player", "cut in the middle")],
     )
     assert report.returncode == 0 and player.returncode == 0, report.stderr + player.stderr
@@ -359,6 +371,7 @@ def test_a_cut_bag_is_reported_and_played_as_far_as_it_goes(bags):
     assert "recovered" in player.stderr and "Traceback" not in player.stderr
 
 
+@pytest.mark.process("runs the executables on hostile files, as subprocesses")
 @pytest.mark.parametrize("name", ["under /proc", "a file as parent", "a folder in use"])
 def test_recorder_on_an_unusable_output_gives_one_line(bags, name):
     assert_one_error_line(bags[("recorder", name)], "recorder", "bag")

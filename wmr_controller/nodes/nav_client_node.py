@@ -17,12 +17,13 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from wmr_controller.common import topics
-from wmr_controller.nodes.lockstep import LockstepParticipant, start_gate
+from wmr_controller.nodes.follow_path_client import FollowPathClient
+from wmr_controller.nodes.lockstep import RunRole
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import path_from_poses, status_fields
 from wmr_controller.nodes.qos import contract_qos
-from wmr_controller.nodes.ros_params import DeclaredParameters
+from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
 from wmr_controller.runtime.nav_client import NavClientCore, nav_client_spec
 from wmr_controller.runtime.path_plans import robot_from_odometry
 from wmr_controller.runtime.warnings import ThrottledWarnings
@@ -32,7 +33,7 @@ class NavClientNode(Node):
     spec = staticmethod(nav_client_spec)
 
     def __init__(self, **kwargs):
-        super().__init__("nav_client", **kwargs)
+        super().__init__("nav_client", **declaring(kwargs))
         self.params = DeclaredParameters(self, nav_client_spec())
         v = self.params.values
         self.core = NavClientCore(v)
@@ -47,18 +48,19 @@ class NavClientNode(Node):
         self.exit_code = 0
         self.done = Future()
         self._awaiting = None  # lockstep: the stamp of a plan not answered yet
-        self.lockstep = None
-        if v["lockstep.participate"]:
-            self.lockstep = LockstepParticipant(
-                self,
-                lambda: self._awaiting is None,
-                self._lockstep_failed,
-                v["lockstep.silence_timeout"],
-                allow_at_start=lambda: -1,  # t = 0 is a plan's sample: not before it is sent
-                publishers=(self.plan_pub,),
-                readers=v["lockstep.readers"],
-            )
-        self.start_gate = start_gate(self, self.lockstep, (self.plan_pub,), v["lockstep.readers"])
+        self.action = None  # interface follow_path: the goals' client (nodes/follow_path_client)
+        self._finished = False  # a follow_path goal ended other than preempted: no more plans
+        if v["interface"] == "follow_path":
+            self.action = FollowPathClient(self, self._on_result)
+        self.role = RunRole(
+            self,
+            v,
+            lambda: self._awaiting is None,
+            (self.plan_pub,),
+            allow_at_start=lambda: -1,  # t = 0 is a plan's sample: not before it is sent
+            ready=None if self.action is None else self.action.ready,  # its server seen too
+        )
+        self.lockstep = self.role.lockstep
         self.get_logger().info(
             f"{v['source']}: {len(self.core.poses)} poses, mode {v['mode']} every {v['period']} s"
         )
@@ -67,19 +69,21 @@ class NavClientNode(Node):
         p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
         robot = robot_from_odometry(p.x, p.y, (o.x, o.y, o.z, o.w), tw.linear.x, tw.angular.z)
         stamp = stamp_to_ns(msg.header.stamp)
-        if self.lockstep is not None and robot is not None:
-            self.lockstep.robot_time(stamp)  # the node's clock: the sample's robot time
-        elif self.start_gate is not None:
-            self.start_gate.robot_time(stamp)  # robot time has started
+        if robot is not None or self.lockstep is None:  # lockstep: a usable sample only
+            self.role.robot_time(stamp)
         if robot is None:
             self.warnings.warn("bad_odometry", "/odom refused: not unit quaternion or not finite")
             self._allow(stamp)
             return
-        send = self.core.sample(stamp, robot)
+        send = self.core.sample(stamp, robot)  # its goal check runs at every /odom
+        if self._finished:  # a follow_path goal ended: no more plans
+            send = None
         if send is not None:
-            self.plan_pub.publish(
-                path_from_poses(send.poses, stamp, self.params.values["frame_id"])
-            )
+            path = path_from_poses(send.poses, stamp, self.params.values["frame_id"])
+            if self.action is not None:
+                self.action.send(path, stamp)
+            else:
+                self.plan_pub.publish(path)
             self.sent.append((stamp, send.poses))
             if self.lockstep is not None:
                 self._awaiting = stamp
@@ -102,10 +106,23 @@ class NavClientNode(Node):
             stamp, self._awaiting = self._awaiting, None
             self._allow(stamp)
 
-    def _lockstep_failed(self, reason: str):
-        self.get_logger().error(reason)
-        self.exit_code = 3
-        self.done.set_result(None)
+    def _on_result(self, stamp: int, status: str, code: int, message: str):
+        """A follow_path goal ended: reported; a preempted one (aborted, no error) is the
+        re-plan; any other end stops the plans, as bt_navigator's would."""
+        if status == "aborted" and code == 0:
+            pass
+        elif status == "succeeded":
+            self.get_logger().info("follow_path: goal succeeded")
+            self._finished = True
+        else:
+            self.get_logger().warning(f"follow_path: goal {status}, error_code {code}: {message}")
+            self._finished = True
+        if self._awaiting is not None and stamp == self._awaiting:  # a goal the core never had
+            self._awaiting = None
+            self._allow(stamp)
+        if self._finished and self.params.values["exit_at_goal"] and not self.done.done():
+            self.exit_code = 0 if status == "succeeded" else 1
+            self.done.set_result(None)
 
 
 def main(args=None):

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-from dataclasses import fields
+from dataclasses import fields, replace
 
-from wmr_controller.common.constants import DEFAULT_SAMPLE_PERIOD, NS
+from wmr_controller.common.constants import NS
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import (
     NodeSpec,
@@ -17,11 +17,13 @@ from wmr_controller.common.params import (
     string,
 )
 from wmr_controller.common.topics import MAX_WINDOW_POINTS
+from wmr_controller.laws.base import SAMPLE_PERIOD
 from wmr_controller.model.robot_file import robot_param_specs
 from wmr_controller.reference.plan_direction import IDENTITY_CHOICES
 from wmr_controller.reference.plan_settings import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.plan_timing import Limits
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
+from wmr_controller.runtime.follow_path import follow_path_problem, follow_path_specs
 from wmr_controller.runtime.lockstep import background_specs, participant_specs
 
 KINDS = {"number": "double", "xy": "double_array", "pose": "double_array", "points": "double_array"}
@@ -297,22 +299,22 @@ def _plan_problem(values: dict) -> str | None:
 
 
 def window_points(values: dict) -> int:
-    return int(round(values["horizon"] * NS)) // int(round(values["point_spacing"] * NS)) + 2
+    return int(round(values["horizon"] * NS)) // int(round(values["sample_period"] * NS)) + 2
 
 
 def _window_problem(values: dict) -> str | None:
-    """Why horizon / point_spacing / publish_period cannot work, or None."""
-    horizon, spacing = values["horizon"], values["point_spacing"]
+    """Why horizon / sample_period / publish_period cannot work, or None."""
+    horizon, spacing = values["horizon"], values["sample_period"]
     points = window_points(values)
     if points > MAX_WINDOW_POINTS:
         return (
-            f"horizon: {horizon} s every point_spacing {spacing} s is {points} points per "
+            f"horizon: {horizon} s every sample_period {spacing} s is {points} points per "
             f"window, more than {MAX_WINDOW_POINTS}"
         )
     if values["publish_period"] >= horizon - spacing:
         return (
             f"publish_period: {values['publish_period']} s must be shorter than horizon - "
-            f"point_spacing ({horizon - spacing:g} s), or the reference lapses between windows"
+            f"sample_period ({horizon - spacing:g} s), or the reference lapses between windows"
         )
     return None
 
@@ -326,13 +328,9 @@ PATH_LAG_SAMPLES = 100
 def path_spec() -> NodeSpec:
     params = [
         choice("trajectory.type", "figure_eight", TRAJECTORY_TYPES, "Analytic reference", True),
-        double(
-            "point_spacing",
-            DEFAULT_SAMPLE_PERIOD,
-            "Time between reference points; the controller's T",
-            "s",
-            1e-4,
-            10.0,
+        replace(
+            SAMPLE_PERIOD,
+            description="Sample period T: the time between reference points (the controller's T)",
             read_only=True,
         ),
         double("horizon", 2.0, "Look-ahead of each window", "s", 0.01, 3600.0),
@@ -377,6 +375,7 @@ def path_spec() -> NodeSpec:
             read_only=True,
         ),
         *plan_specs(),
+        *follow_path_specs(),
         *robot_param_specs(),
     ]
     params += [_trajectory_param(k) for k in TRAJECTORY_KEYS]
@@ -385,6 +384,6 @@ def path_spec() -> NodeSpec:
         "The navigation interface: an analytic reference (trajectory.*), replaced by each "
         "nav_msgs/Path on /plan, published as look-ahead /desired_trajectory windows.",
         tuple(params),
-        rules=(_window_problem, _plan_problem),
+        rules=(_window_problem, _plan_problem, follow_path_problem),
         example="path_publisher --ros-args -p trajectory.type:=circle -p trajectory.radius:=2.0",
     )

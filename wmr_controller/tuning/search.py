@@ -1,81 +1,95 @@
-"""Robust gain search, the core of ``tune``: plant variations, the batched cost, and a
-cross-entropy search over log-gains (no I/O; the CLI is wmr_controller/tune.py)."""
+"""Robust gain search, the core of ``tune``: the candidates' batched cost over a fixed set of
+plant variations (tuning/variations.py, the model ``sweep`` uses too), and a cross-entropy
+search over the logarithms of a law's search space (tuning/search_space.py: the paper's gains,
+the nonholonomic laws' tunable settings). No I/O; the command line is tools/tune.py."""
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from wmr_controller.common.constants import AXES
 from wmr_controller.common.errors import ConfigError
-from wmr_controller.common.numbers import per_axis
-from wmr_controller.laws.paper_batch import batch_form, make_batch_law
+from wmr_controller.laws.batch_forms import batch_law
 from wmr_controller.laws.registry import LAW_TYPES
 from wmr_controller.model.dynamics import DiffDriveModel, batch_model
+from wmr_controller.model.integrator import INTEGRATION_STEP
 from wmr_controller.model.robot_file import robot_from_parameter_file
 from wmr_controller.sim.batch import simulate_batch
-from wmr_controller.tuning.cost import CostSpec, cost_terms, total_cost
+from wmr_controller.sim.sampling import steps_per_sample
+from wmr_controller.tuning.cost import CostSpec, automatic_bound, cost_terms, total_cost
+from wmr_controller.tuning.search_space import SearchSpace
+from wmr_controller.tuning.variations import (
+    NOISE,
+    Distribution,
+    draw_tune,
+    symmetric,
+    varied_disturbances,
+    varied_plant,
+)
 
-DEFAULT_SAMPLE_PERIOD = 0.02  # s, ct_controller's default sample_period
-MAX_TUNE_STEPS = 100_000  # per batched run at --integration-step: 100 x a paper scenario's
-GAIN_BOUNDS = {"kp": (0.1, 400.0), "kv": (0.1, 100.0), "ki": (0.01, 100.0)}
+MAX_TUNE_STEPS = 100_000  # per batched run at the integration step: 100 x a paper scenario's
+# tune's default variations: uniform +- ranges and constant noise std (QUANTITIES' units)
+TUNE_VARIATIONS = {
+    "mass": 0.2, "inertia_z": 0.2, "cg_offset": 0.03, "wheel_viscous_friction": 0.5,
+    "disturbance_fx": 2.0, "disturbance_fy": 2.0, "disturbance_mz": 0.5,
+}  # fmt: skip
+TUNE_NOISE = {"noise_position": 5e-4, "noise_heading": 5e-4, "noise_velocity": 2e-3,
+              "noise_rate": 2e-3}  # fmt: skip
+
+
+def tune_vary(ranges: dict | None = None, noise: dict | None = None) -> dict:
+    """{quantity: Distribution} of tune's variations: +- ``ranges``, constant ``noise``."""
+    out = {k: symmetric(v) for k, v in {**TUNE_VARIATIONS, **(ranges or {})}.items()}
+    out.update({k: Distribution("constant", float(v))
+                for k, v in {**TUNE_NOISE, **(noise or {})}.items()})  # fmt: skip
+    return out
 
 
 @dataclass(frozen=True)
 class VariationSpec:
-    """Plant variations, drawn once from the seed; variation 0 is the scenario as written."""
+    """tune's plant variations, drawn once from the seed: ``count`` (the first the scenario as
+    written) and a Distribution per quantity of tuning/variations.py (``tune_vary``)."""
 
     count: int = 8
-    mass: float = 0.2  # relative +- range (uniform)
-    inertia_z: float = 0.2
-    cg_offset: float = 0.03  # m, absolute +- range
-    wheel_viscous_friction: float = 0.5
-    disturbance: tuple = (2.0, 2.0, 0.5)  # +- N, N, N m added to the scenario's tau_d
-    noise: tuple = (5e-4, 5e-4, 2e-3, 2e-3)  # std: position m, heading rad, m/s, rad/s
+    vary: dict = field(default_factory=tune_vary)
 
 
 def draw_variations(scenario, spec: VariationSpec, n_samples: int, rng):
     """V plants, disturbances (V, 3) and measurement noise (n_samples, V, 6) on [q, dq]."""
-    base, tau_d = scenario.plant, np.array(scenario.disturbance)
-    plants, dist = [base], [tau_d]
-    for _ in range(spec.count - 1):
-        f = rng.uniform(-1.0, 1.0, 7)
-        plants.append(
-            dataclasses.replace(
-                base,
-                mass=base.mass * (1.0 + spec.mass * f[0]),
-                inertia_z=base.inertia_z * (1.0 + spec.inertia_z * f[1]),
-                cg_offset=base.cg_offset + spec.cg_offset * f[2],
-                wheel_viscous_friction=base.wheel_viscous_friction
-                * (1.0 + spec.wheel_viscous_friction * f[3]),
-            )
-        )
-        dist.append(tau_d + np.array(spec.disturbance) * f[4:])
-    std = np.array(spec.noise)[[0, 0, 1, 2, 2, 3]]
+    u = draw_tune(spec.vary, spec.count, rng)
+    plants = [scenario.plant] + [varied_plant(scenario.plant, u, j) for j in range(1, spec.count)]
+    dist = varied_disturbances(scenario.disturbance, u)
+    std = np.array([u[name][-1] for name in NOISE])
     noise = rng.standard_normal((n_samples, spec.count, 6)) * std
     noise[:, 0, :] = 0.0  # the nominal variation measures exactly
-    return plants, np.array(dist), noise
+    return plants, dist, noise
 
 
 class Problem:
-    """One scenario, one law type, a fixed set of plant variations: gains -> robust cost."""
+    """One scenario, one law type, a fixed set of plant variations: candidate rows of the law's
+    search space -> robust cost, the plant integrated at ``step`` (None: the scenario's own
+    integration_step)."""
 
-    def __init__(self, scenario, kind, cost: CostSpec, variations: VariationSpec, rng, step=0.01):
-        if batch_form(kind) is None:
-            raise ConfigError(f"--law: {kind!r} has no batch form and cannot be tuned")
+    def __init__(self, scenario, kind, cost: CostSpec, variations: VariationSpec, rng, step=None):
+        self.space = SearchSpace.of(kind)
         for key in ("measurement_noise", "actuation_delay"):  # tune draws its own noise
             if getattr(scenario, key, None) is not None:
                 raise ConfigError(f"{key}: not used by tune (see --noise); remove it")
-        self.scenario, self.kind, self.cost, self.integration_step = scenario, kind, cost, step
-        self.period = float(scenario.controller.get("sample_period") or DEFAULT_SAMPLE_PERIOD)
-        self.integral_limit = scenario.controller.get("integral_limit")
-        self.uses_ki = batch_form(kind).uses_ki
-        self.gain_names = ("kp", "kv", "ki") if self.uses_ki else ("kp", "kv")
+        self.scenario, self.kind, self.cost = scenario, kind, cost
+        self.period = scenario.sample_period
+        if step is None:
+            step = scenario.integration_step
+        self.integration_step = INTEGRATION_STEP.named("--integration-step").check(step)
+        steps_per_sample(self.period, self.integration_step)
+        self.gain_names = self.space.gain_terms
+        self.base_spec = self.spec_of(scenario.controller)
         self.trajectory = scenario.trajectory()
         start = scenario.start_state(self.trajectory)
         self.start = np.array(start.as_tuple()[:5])
-        self.error_bound = cost.error_bound or self.automatic_bound(start)
+        self.error_bound = cost.error_bound or automatic_bound(
+            self.trajectory, self.start, scenario.duration, self.period
+        )
         n_samples = round(scenario.duration / self.period)
         self.plants, self.disturbance, self.noise = draw_variations(
             scenario, variations, n_samples, rng
@@ -87,19 +101,9 @@ class Problem:
     def __getstate__(self):  # shipped to the engine's workers without the engine
         return dict(self.__dict__, engine=None)
 
-    def automatic_bound(self, start) -> float:
-        """max(0.1, 2 x the largest error of a robot that stays at its start): position [m] and
-        heading [rad] alike, over the run's sample instants."""
-        n = round(self.scenario.duration / self.period)
-        q, _, _ = self.trajectory.evaluate(np.arange(n + 1) * self.period)
-        still = max(
-            np.max(np.hypot(q[:, 0] - start.x, q[:, 1] - start.y)),
-            np.max(np.abs(np.angle(np.exp(1j * (q[:, 2] - start.theta))))),
-        )
-        return max(0.1, 2.0 * float(still))
-
     def evaluate(self, gains):
-        """Costs (C,) of C candidates (rows kp | kv | ki, 3 each) and their terms {name: (C,)}
+        """Costs (C,) of C candidates (rows of the search space: kp | kv | ki, 3 each, then the
+        tunable settings) and their terms {name: (C,)}
         averaged over the variations: one batched run of C x V robots, or with an ``engine``
         and ``chunk_candidates`` > 0, one run per chunk of that many candidates on the engine
         (a candidate's numbers do not depend on its batch: the same results)."""
@@ -118,10 +122,7 @@ class Problem:
         gains = np.asarray(gains, dtype=float)
         n_c, n_v = len(gains), len(self.plants)
         g = np.repeat(gains, n_v, axis=0)  # robot i = candidate i // V on plant i % V
-        law = make_batch_law(
-            self.kind, self.controller, g[:, 0:3], g[:, 3:6], g[:, 6:9] if self.uses_ki else None,
-            self.period, self.integral_limit,
-        )  # fmt: skip
+        law = batch_law(self.base_spec, self.controller, len(g), self.space.per_robot(g))
         run = simulate_batch(
             batch_model(self.plants * n_c), law, self.trajectory, self.scenario.duration,
             self.integration_step, self.start, disturbance=np.tile(self.disturbance, (n_c, 1)),
@@ -136,20 +137,21 @@ class Problem:
         return costs, {k: v.reshape(n_c, n_v).mean(axis=1) for k, v in terms.items()}
 
     def scenario_gains(self) -> np.ndarray:
-        """The scenario's own gains as one row (ki 0 when it has none)."""
-        ctrl = self.scenario.controller
-        return np.concatenate(
-            [per_axis(ctrl.get(k, 0.0), f"controller.{k}") for k in self.gain_names]
-        )
+        """The scenario's own values as one row of the search space (its gains, ki 0 when it
+        has none; its tunable settings, their defaults when it has none)."""
+        return self.space.row(self.scenario.controller)
+
+    def spec_of(self, controller: dict) -> dict:
+        """A ``make_law`` spec of the law sampled at the tuning period, the keys of the
+        scenario's ``controller`` that this law takes kept."""
+        keys = LAW_TYPES[self.kind].spec_keys()
+        spec = {k: v for k, v in controller.items() if k in keys}
+        spec.update(type=self.kind, sample_period=self.period)
+        return spec
 
     def spec(self, gains) -> dict:
-        """A ``make_law`` spec of the law sampled at the tuning period with these gains."""
-        keys = LAW_TYPES[self.kind].spec_keys()
-        spec = {k: v for k, v in self.scenario.controller.items() if k in keys}
-        spec.update(type=self.kind, sample_period=self.period)
-        for i, name in enumerate(self.gain_names):
-            spec[name] = [float(v) for v in gains[3 * i : 3 * i + 3]]
-        return spec
+        """A ``make_law`` spec of the law sampled at the tuning period with this row."""
+        return self.space.with_row(self.base_spec, gains)
 
 
 def _evaluate_rows(task):
@@ -160,21 +162,23 @@ def _evaluate_rows(task):
 
 @dataclass
 class SearchResult:
-    gains: np.ndarray  # best (kp | kv | ki), 4 significant digits
+    gains: np.ndarray  # best row of the search space (kp | kv | ki | settings), 4 digits
     cost: float
     terms: dict
     history: list  # best cost after each generation
 
 
 def cross_entropy_search(problem, bounds, candidates, generations, rng, elite=0.1, progress=None):
-    """CEM on log-gains: generation 0 log-uniform within the bounds; then Gaussian around the
-    elite mean, mean and std smoothed (alpha 0.7), std floored at 2 % of the log range, samples
-    clipped to the bounds; the best so far is carried into every generation."""
-    lo = np.log(np.repeat([bounds[k][0] for k in problem.gain_names], 3))
-    hi = np.log(np.repeat([bounds[k][1] for k in problem.gain_names], 3))
+    """CEM on the logarithms of the search space, within ``bounds`` {name: (lo, hi)}:
+    generation 0 log-uniform within the bounds; then Gaussian around the elite mean, mean and
+    std smoothed (alpha 0.7), std floored at 2 % of the log range, samples clipped to the
+    bounds; the best so far is carried into every generation."""
+    lo, hi = problem.space.log_bounds(bounds)
     n_elite = max(2, round(elite * candidates))
     mean, std = 0.5 * (lo + hi), 0.5 * (hi - lo)
     best_z, best_cost, history = None, math.inf, []
+    if progress:  # the first generation can take a while: say it started
+        progress(0, generations, problem.evaluations, best_cost)
     for g in range(generations):
         if g == 0:
             z = rng.uniform(lo, hi, (candidates, len(lo)))
@@ -198,18 +202,13 @@ def cross_entropy_search(problem, bounds, candidates, generations, rng, elite=0.
 
 
 def tuned_parameters(problem: Problem, gains) -> dict:
-    """ct_controller's parameters (nested ROS 2 parameter file) for these gains."""
-    gains = np.concatenate([gains, np.zeros(9 - len(gains))])
-    params = {
-        "controller_type": problem.kind,
-        "sample_period": problem.period,
-        "gains": {
-            a: {"p": float(gains[i]), "d": float(gains[3 + i]), "i": float(gains[6 + i])}
-            for i, a in enumerate(AXES)
-        },
-    }
-    if problem.uses_ki and problem.integral_limit:
-        params["integral_limit"] = float(problem.integral_limit)
+    """ct_controller's parameters (nested ROS 2 parameter file) for this row: the gains, or
+    the law's settings (every one, the tuned ones with their tuned values)."""
+    params = {"controller_type": problem.kind, "sample_period": problem.period}
+    params.update(problem.space.parameters(problem.base_spec, gains))
+    limit = problem.base_spec.get("integral_limit")
+    if LAW_TYPES[problem.kind].takes_integral_limit and limit:
+        params["integral_limit"] = float(limit)
     robot = problem.scenario.controller_robot
     if robot != robot_from_parameter_file():  # else ct_controller's default model is right
         params["robot"] = {f.name: float(getattr(robot, f.name)) for f in dataclasses.fields(robot)}
