@@ -8,8 +8,9 @@ node code, only the messages, fields, order and QoS the doc states.
   1e-6 m (over its first seconds: rounding at the switches), what test/sim/test_plan_streams.py
   measures on the full runs;
 * on the robot itself: on each newest plan from the instant its answer says it takes effect
-  (cross-track <= 5 cm backstepping_ct, 10 cm pd_digital), never backwards, away from an
-  obstacle that appears at t = 20 s by the new plan's clearance minus the corridor;
+  (cross-track <= 5 cm backstepping_ct, 10 cm pd_digital), that instant within the stated
+  bound (take_bound), never backwards, away from an obstacle that appears at t = 20 s (both
+  laws, both streams) by the new plans' clearance minus the corridor;
 * an empty plan at 0.5 m/s: at rest within v^2 / (2 a) plus one sample;
 * a node publishing /plan without taking part is named in path_publisher's warning.
 Each run is a few tens of seconds of robot time: lockstep is deterministic, so a short run
@@ -44,11 +45,13 @@ from wmr_controller.model.dynamics import DiffDriveModel  # noqa: E402
 from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.reference.plan_examples import World  # noqa: E402
 from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: E402
+from wmr_controller.reference.plan_settings import PlanSettings  # noqa: E402
 from wmr_controller.reference.plan_streams import (  # noqa: E402
     ObstacleAppears,
     RandomRoutePlanner,
     ShiftingGridPlanner,
 )
+from wmr_controller.reference.planned import take_bound  # noqa: E402
 from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan, start_pose  # noqa: E402
 from wmr_controller.sim.scenario import parse_scenario  # noqa: E402
 from wmr_controller.tools.scenario_params import node_parameters, params_file_text  # noqa: E402
@@ -58,6 +61,8 @@ D = MODEL.d
 NS = 1_000_000_000
 T_NS = 20_000_000
 GOAL = (18.5, 18.5)
+SETTINGS = PlanSettings()  # path_publisher's plan.* defaults
+TAKE_BOUND = take_bound(SETTINGS)  # s: every accepted plan takes effect within it
 EQUAL_FOR = 10.0  # s of a stream run compared sample by sample with the offline plan loop
 LAWS = {  # controller mapping, cross-track bound (m)
     "backstepping_ct": ({"type": "backstepping_ct", "sample_period": 0.02}, 0.05),
@@ -225,12 +230,9 @@ STREAMS = {
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.parametrize(
-    "stream, law, obstacle",
-    [("route", "backstepping_ct", True), ("grid", "pd_digital", False)],
-)
+@pytest.mark.parametrize("stream, law", [("route", "backstepping_ct"), ("grid", "pd_digital")])
 def test_a_planner_from_the_docs_takes_part_and_every_plan_takes_effect(
-    ros_context, tmp_path, stream, law, obstacle
+    ros_context, tmp_path, stream, law
 ):
     first = STREAMS[stream]()((1.5, 1.5))
     duration = 40.0
@@ -238,7 +240,7 @@ def test_a_planner_from_the_docs_takes_part_and_every_plan_takes_effect(
     def source():
         s = STREAMS[stream]()
         s((1.5, 1.5))  # the first call made ``first``
-        return ObstacleAppears(s, first) if obstacle else s
+        return ObstacleAppears(s, first)  # on the route at t = 20 s
 
     lock = source()
     planner = lockstep_run(
@@ -268,22 +270,22 @@ def test_a_planner_from_the_docs_takes_part_and_every_plan_takes_effect(
     assert len(accepted) > 10
     checked = 0
     for (t0, poses, take), nxt in zip(accepted, [*accepted[1:], None], strict=True):
+        assert take <= TAKE_BOUND, (t0, take)  # the stated bound (docs/navigation.md)
         on = (t >= t0 + take) & (t < (duration if nxt is None else nxt[0]))
         if on.any():
             checked += 1
             assert polyline_distance(axle[on], poses[:, :2]).max() <= LAWS[law][1], (t0, take)
     assert checked > 0.5 * len(accepted)
     assert speed.min() > -0.01  # never backwards: no plan has a reverse segment
-    if obstacle:
-        assert lock.box is not None
-        box = World((lock.box,))
-        after = [(t0, poses) for t0, poses, _ in accepted if t0 >= 20.0]
-        seg = np.linspace(0.0, 1.0, 11)[:, None, None]
-        need = min(
-            box.clearance((p[:-1, :2] + seg * np.diff(p[:, :2], axis=0)).reshape(-1, 2)).min()
-            for _, p in after
-        )
-        assert box.clearance(axle[t >= after[0][0]]).min() >= need - 0.04
+    assert lock.box is not None
+    box = World((lock.box,))
+    after = [(t0, poses) for t0, poses, _ in accepted if t0 >= 20.0]
+    seg = np.linspace(0.0, 1.0, 11)[:, None, None]
+    need = min(
+        box.clearance((p[:-1, :2] + seg * np.diff(p[:, :2], axis=0)).reshape(-1, 2)).min()
+        for _, p in after
+    )
+    assert box.clearance(axle[t >= after[0][0]]).min() >= need - SETTINGS.corridor
 
 
 @pytest.mark.timeout(300)

@@ -102,13 +102,15 @@ def run_plan(
     max_time=600.0,
     seed=0,
     goal_yaw=None,
+    start=None,
 ) -> PlanRun:
-    """Drive ``plan`` (poses (n, 3)) from rest at its first pose, heading along its start."""
+    """Drive ``plan`` (poses (n, 3)) from rest at its first pose, heading along its start
+    (``start``: the CG pose [x, y, theta] to start from at rest instead)."""
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
     plan = np.asarray(plan, dtype=float)
     d = model.d
-    q0 = start_pose(plan, d)
+    q0 = start_pose(plan, d) if start is None else [float(c) for c in start]
     state = RobotState(*q0)
     ref = PlanReference(model, settings)
     ref.set_reference(Hold(q0), 0.0)
