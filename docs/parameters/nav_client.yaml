@@ -84,6 +84,10 @@ nav_client:
     type: string
     default_value: odom
     description: Frame of the plans
+  use_sim_time:
+    type: bool
+    default_value: false
+    description: Run on /clock (fast and lockstep runs)
   robot:
     cg_offset:
       type: double

@@ -1,14 +1,16 @@
 """Plans that change every second, driven offline in closed loop (sim/plan_closed_loop.run_plan,
-backstepping_ct): seeded streams of plan_streams (a different near-shortest route to the same
-goal at each call; the grid planner re-run from the robot on a grid whose origin shifts; an
-obstacle that appears on the current route at t = 20 s), and the 5 cm against the 0.5 m grid.
+backstepping_ct and pd_digital): seeded streams of plan_streams (a different near-shortest
+route to the same goal at each call; the grid planner re-run from the robot on a grid whose
+origin shifts; an obstacle that appears on the current route at t = 20 s), and the 5 cm
+against the 0.5 m grid.
 
 What issue 36 asks, measured on the robot: the robot is on each newest plan (cross-track to it
-<= 5 cm) from the instant its /plan_status answer says it takes effect (``take``) until the
-next one, that instant within the stated bound; time to goal under 1 Hz re-planning within
-20 % of the best single plan of the stream; no reverse motion (no plan has a reverse segment);
-never nearer an obstacle than the newest plan's clearance minus the corridor. The same runs
-through the nodes in lockstep: test/nodes/test_nav_streams.py.
+<= 5 cm backstepping_ct, 10 cm pd_digital) from the instant its /plan_status answer says it
+takes effect (``take``) until the next one, that instant within the stated bound; time to goal
+under 1 Hz re-planning within 20 % of the best single plan of the stream; no reverse motion
+(no plan has a reverse segment), also from a start 1 m beside the plan and 0.5 rad off; never
+nearer an obstacle than the newest plan's clearance minus the corridor. The same runs through
+the nodes in lockstep: test/nodes/test_nav_streams.py.
 """
 
 import math
@@ -28,7 +30,7 @@ from wmr_controller.reference.plan_streams import (
     ShiftingGridPlanner,
 )
 from wmr_controller.reference.planned import take_bound
-from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan
+from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan, start_pose
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 D = MODEL.d
@@ -42,26 +44,39 @@ STREAMS = {
 _RUNS = {}
 
 
-def law():
-    return make_law({"type": "backstepping_ct"}, MODEL)
+LAWS = {  # make_law mapping, cross-track bound (m)
+    "backstepping_ct": ({"type": "backstepping_ct"}, 0.05),
+    "pd_digital": ({"type": "pd_digital", "kp": 4.0, "kv": 4.0, "sample_period": 0.02}, 0.10),
+}
+SLOW = pytest.mark.slow("a law's second set of offline re-planning runs (minutes)")
+STREAM_LAWS = [
+    pytest.param(stream, law, marks=[SLOW] if law == "pd_digital" else [])
+    for law in LAWS
+    for stream in sorted(STREAMS)
+]
 
 
-def single(stream, seed):
+def law_of(name="backstepping_ct"):
+    return make_law(LAWS[name][0], MODEL)
+
+
+def single(stream, seed, law="backstepping_ct"):
     """The stream's plan from the start (seed), sent once."""
-    key = ("once", stream, seed)
+    key = ("once", stream, seed, law)
     if key not in _RUNS:
         plan = STREAMS[stream](World(), seed)(np.array(GRID_START))
-        _RUNS[key] = plan, run_plan(MODEL, law(), plan, None, "once", goal_yaw=goal_yaw_of(plan))
+        run = run_plan(MODEL, law_of(law), plan, None, "once", goal_yaw=goal_yaw_of(plan))
+        _RUNS[key] = plan, run
     return _RUNS[key]
 
 
-def replanned(stream, obstacle=False):
-    key = ("replan", stream, obstacle)
+def replanned(stream, law="backstepping_ct", obstacle=False):
+    key = ("replan", stream, law, obstacle)
     if key not in _RUNS:
-        first, _ = single(stream, 0)
+        first, _ = single(stream, 0, law)
         source = STREAMS[stream](World(), 10)
         source = ObstacleAppears(source, first) if obstacle else source
-        run = run_plan(MODEL, law(), first, source, "replan", goal_yaw=goal_yaw_of(first))
+        run = run_plan(MODEL, law_of(law), first, source, "replan", goal_yaw=goal_yaw_of(first))
         _RUNS[key] = run, source
     return _RUNS[key]
 
@@ -78,9 +93,9 @@ def body_speed(run):
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.parametrize("stream", sorted(STREAMS))
-def test_a_stream_of_different_routes_is_followed_plan_by_plan(stream):
-    run, _ = replanned(stream)
+@pytest.mark.parametrize("stream, law", STREAM_LAWS)
+def test_a_stream_of_different_routes_is_followed_plan_by_plan(stream, law):
+    run, _ = replanned(stream, law)
     accepted = run.accepted
     assert len(accepted) > 20, "the stream did not change the plan"
     assert not [o for o in run.outcomes if o[1] in ("refused", "deferred")], run.outcomes
@@ -91,7 +106,8 @@ def test_a_stream_of_different_routes_is_followed_plan_by_plan(stream):
         on = (run.t >= t0 + info["take"]) & (run.t < t1)
         if on.any():
             checked += 1
-            assert polyline_distance(run.axle[on], poses[:, :2]).max() <= 0.05, (t0, info)
+            cross = polyline_distance(run.axle[on], poses[:, :2]).max()
+            assert cross <= LAWS[law][1], (t0, info)
     assert checked > 0.5 * len(accepted)  # most plans stay in force past their take
     assert body_speed(run).min() > -0.01  # never backwards: no plan has a reverse segment
     world = World()
@@ -100,10 +116,10 @@ def test_a_stream_of_different_routes_is_followed_plan_by_plan(stream):
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.parametrize("stream", sorted(STREAMS))
-def test_replanning_each_second_costs_at_most_a_fifth_of_the_best_single_plan(stream):
-    run, _ = replanned(stream)
-    singles = [single(stream, seed)[1] for seed in (0, 1, 2)]
+@pytest.mark.parametrize("stream, law", STREAM_LAWS)
+def test_replanning_each_second_costs_at_most_a_fifth_of_the_best_single_plan(stream, law):
+    run, _ = replanned(stream, law)
+    singles = [single(stream, seed, law)[1] for seed in (0, 1, 2)]
     best = min(r.time_to_goal for r in singles)
     assert math.isfinite(run.time_to_goal) and math.isfinite(best)
     assert run.time_to_goal <= 1.2 * best
@@ -131,6 +147,28 @@ def test_a_5cm_grid_route_is_driven_within_a_fifth_of_its_50cm_grid_time():
     runs = {}
     for name in ("grid_5cm", "grid_50cm"):
         plan, _, world = example_case(name)
-        runs[name] = run_plan(MODEL, law(), plan, None, "once", goal_yaw=goal_yaw_of(plan))
+        runs[name] = run_plan(MODEL, law_of(), plan, None, "once", goal_yaw=goal_yaw_of(plan))
         assert polyline_distance(runs[name].axle, plan[:, :2]).max() <= SETTINGS.corridor
     assert runs["grid_5cm"].time_to_goal <= 1.2 * runs["grid_50cm"].time_to_goal
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("law", sorted(LAWS))
+@pytest.mark.parametrize("side, turn", [(1.0, 0.5), (-1.0, -0.5)])
+def test_a_robot_started_beside_the_plan_and_turned_off_never_reverses(law, side, turn):
+    # the axle point 1 m beside the plan's start (max_join_distance), the heading 0.5 rad off,
+    # the grid planner re-run from the robot each second: no plan has a reverse segment
+    first = STREAMS["grid"](World(), 0)(np.array(GRID_START))
+    x, y, th = start_pose(first, D)
+    axle = first[0, :2] + side * np.array([-math.sin(th), math.cos(th)])
+    th += turn
+    start = (axle[0] + D * math.cos(th), axle[1] + D * math.sin(th), th)
+    source = STREAMS["grid"](World(), 10)
+    run = run_plan(MODEL, law_of(law), first, source, "replan", max_time=30.0, start=start)
+    assert [o[1] for o in run.outcomes] == ["accepted"] * len(run.outcomes), run.outcomes[:3]
+    assert body_speed(run).min() > -0.01
+    for (t0, poses, info), nxt in zip(run.accepted, [*run.accepted[1:], None], strict=True):
+        assert info["take"] <= TAKE_BOUND, (t0, info)
+        on = (run.t >= t0 + info["take"]) & (run.t < (run.t[-1] if nxt is None else nxt[0]))
+        if on.any():
+            assert polyline_distance(run.axle[on], poses[:, :2]).max() <= LAWS[law][1], t0

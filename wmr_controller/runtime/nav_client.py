@@ -124,6 +124,7 @@ def nav_client_spec() -> NodeSpec:
             integer_param("seed", 0, "Seed of the re-planning noise (noisy_polyline)", "", 0),
             boolean("exit_at_goal", False, "End (exit code 0) once the goal is reached"),
             string("frame_id", "odom", "Frame of the plans"),
+            boolean("use_sim_time", False, "Run on /clock (fast and lockstep runs)"),
             double(
                 "robot.cg_offset",
                 robot_from_parameter_file().cg_offset,

@@ -27,6 +27,7 @@ from wmr_controller.laws.parameters import parameters_of_law
 from wmr_controller.model.dynamics import RobotParameters
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.live_bridge_params import bridge_spec
+from wmr_controller.runtime.nav_client import nav_client_spec
 from wmr_controller.runtime.path_params import (
     PATH_LAG_SAMPLES,
     parameters_of_trajectory,
@@ -162,6 +163,7 @@ def node_specs() -> dict:
             path_spec(),
             recorder_spec(),
             bridge_spec(),
+            nav_client_spec(),  # --planner nav_client
         )
     }
 
