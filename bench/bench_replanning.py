@@ -246,6 +246,7 @@ def main(argv=None):
             "max_acceleration_m_s2": limits.max_acceleration,
             "corridor_m": SETTINGS.corridor,
             "replanning_period_s": 1.0,
+            "take_bound_s": round(planned.take_bound(SETTINGS), 2),
         },
         "streams": {},
     }
