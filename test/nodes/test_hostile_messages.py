@@ -520,7 +520,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
                     ps.pose.position.x, ps.pose.position.y = x, y
                     ps.pose.orientation = Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
                     msg.poses.append(ps)
-                must_refuse = not arg or not all(
+                must_refuse = not all(
                     math.isfinite(c) and abs(c) <= PLAN_LIMIT and _unit(q)
                     for x, y, q in arg
                     for c in (x, y)
@@ -532,6 +532,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
                 status = node.status_pub.messages[answers].values[0].value  # answered at once
                 refused = status == "refused"
                 assert refused or not must_refuse, (arg, status)
+                assert (status == "canceled") == (not arg), (arg, status)  # empty: a cancel
                 counts["refused"] += refused
             # every refusal is warned and answered "refused" on /plan_status: the answers to
             # /plan, and a deferred plan that its retry (at a window) then refuses

@@ -155,6 +155,9 @@ def test_a_plan_in_another_frame_is_refused_naming_both():
     assert event.status == "refused" and event.info["stopping"]  # plan.on_refusal stop
     assert "'map'" in event.reason and "'odom'" in event.reason
     assert plans.plan(PLAN, 0, RobotState(*q0), frame_id="odom").status == "accepted"
+    # an empty frame_id states none: the tracking frame (a hand-made Path, rclpy's default)
+    plans, q0 = interface(**{"frame_id": "odom"})
+    assert plans.plan(PLAN, 0, RobotState(*q0), frame_id="").status == "accepted"
 
 
 def test_an_empty_plan_is_a_cancel_that_stops_the_robot_on_its_path():

@@ -34,18 +34,14 @@ from wmr_controller.nodes.follow_path_server import follow_path_server
 from wmr_controller.nodes.lockstep import RunRole, lockstep_failed
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
-from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
+from wmr_controller.nodes.plan_msgs import outside_planners_named, poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_msgs import path_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.runtime.follow_path import UNKNOWN
 from wmr_controller.runtime.path_params import path_spec, trajectory_mapping
-from wmr_controller.runtime.path_plans import (
-    PlanInterface,
-    outside_planners,
-    robot_from_odometry,
-)
+from wmr_controller.runtime.path_plans import PlanInterface, robot_from_odometry
 from wmr_controller.runtime.path_publisher import DISPLAY, PathPublisherCore
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_controller.wire.cdr import CdrError, read_odometry
@@ -194,8 +190,9 @@ class PathPublisherNode(Node):
         validated, joined, logged and answered on /plan_status; its PlanEvent."""
         stamp = stamp_to_ns(msg.header.stamp)
         now = self._now_ns()
-        if self.lockstep is not None:
-            self._name_outside_planners()
+        if self.lockstep is not None:  # a node that publishes /plan outside the handshake
+            for name, text in outside_planners_named(self).items():
+                self.warnings.warn("outside_planner", text, cause=name)
         try:
             poses = poses_from_path(msg, self.params.values["plan.max_poses"])
         except (ConfigError, ValueError) as exc:
@@ -209,21 +206,6 @@ class PathPublisherNode(Node):
                 f"({event.info['join']})"
             )
         return event
-
-    def _name_outside_planners(self):
-        """Lockstep: warn, naming it, of a node that publishes /plan without taking part in
-        the handshake (no /lockstep/ack of its own): robot time does not wait for its plans."""
-        graph = self.get_publishers_info_by_topic
-        plans = [i.node_name for i in graph(topics.PLAN)]
-        acks = [i.node_name for i in graph(topics.LOCKSTEP_ACK)]
-        for name in outside_planners(plans, acks):
-            self.warnings.warn(
-                "outside_planner",
-                f"lockstep: {name} publishes /plan without taking part in the handshake "
-                "(docs/nodes.md): robot time does not wait for its plans, so when they take "
-                "effect depends on the load",
-                cause=name,
-            )
 
     def _handle(self, event):
         """Log, republish and answer a PlanEvent (None: nothing happened)."""

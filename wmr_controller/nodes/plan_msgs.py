@@ -1,4 +1,5 @@
-"""Plans on the wire: nav_msgs/Path <-> poses, and the plan status (/plan_status).
+"""Plans on the wire: nav_msgs/Path <-> poses, the plan status (/plan_status), and who
+publishes plans without taking part in a lockstep run.
 
 A plan's poses are the AXLE MIDPOINT of the robot (Nav2's ``base_link`` of a diff-drive
 robot), yaw its heading (a reverse segment has the yaw opposite to its motion); the CG is
@@ -18,8 +19,10 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 
+from wmr_controller.common import topics
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.messages import ns_to_stamp
+from wmr_controller.runtime.path_plans import outside_planners
 
 STATUS_NAME = "path_publisher/plan"
 LEVELS = {
@@ -96,3 +99,18 @@ def status_fields(msg: DiagnosticStatus) -> dict:
         out["stamp"] = 0
     out["message"] = msg.message
     return out
+
+
+def outside_planners_named(node) -> dict[str, str]:
+    """{node name: warning} of each node that publishes /plan into a lockstep run without
+    taking part in its handshake (no /lockstep/ack of its own, docs/nodes.md): robot time
+    does not wait for its plans."""
+    graph = node.get_publishers_info_by_topic
+    plans = [i.node_name for i in graph(topics.PLAN)]
+    acks = [i.node_name for i in graph(topics.LOCKSTEP_ACK)]
+    return {
+        name: f"lockstep: {name} publishes /plan without taking part in the handshake "
+        "(docs/nodes.md): robot time does not wait for its plans, so when they take effect "
+        "depends on the load"
+        for name in outside_planners(plans, acks)
+    }

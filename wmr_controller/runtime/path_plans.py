@@ -89,11 +89,11 @@ class PlanInterface:
     # -- a plan ------------------------------------------------------------------------------
     def plan(self, poses, now_ns: int, robot=None, stamp_ns: int = 0, frame_id=None) -> PlanEvent:
         """A planner's poses (n, 3) [x, y, yaw] of the axle midpoint in frame ``frame_id``
-        (None: the tracking frame), at robot time now_ns; robot: the robot's state
-        (RobotState-like: x, y, theta of the CG, v, omega) or None. A plan in another frame
-        than the robot is tracked in (``frame_id``) is refused naming both (there is no tf
-        here); an empty plan is a cancel: the robot stops (``cancel``)."""
-        if frame_id is not None and frame_id != self.frame_id:
+        (None or "": unstated, the tracking frame), at robot time now_ns; robot: the robot's
+        state (RobotState-like: x, y, theta of the CG, v, omega) or None. A plan in another
+        frame than the robot is tracked in (``frame_id``) is refused naming both (there is no
+        tf here); an empty plan is a cancel: the robot stops (``cancel``)."""
+        if frame_id and frame_id != self.frame_id:
             reason = (
                 f"frame {frame_id!r} is not the frame the robot is tracked in, "
                 f"{self.frame_id!r} (frame_id; no transform is applied)"

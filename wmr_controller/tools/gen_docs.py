@@ -70,8 +70,8 @@ Message conventions:
   counted from the reference's time origin; `header.stamp` is the first point's instant and
   `time_from_start` counts from it (exact integer nanoseconds). A window is a planned
   trajectory: the controller uses it up to its last point.
-- `/plan`: `nav_msgs/Path` in `path_publisher`'s `frame_id` (another frame is refused, naming
-  both: no transform is applied); each pose is the robot's **axle midpoint** (Nav2's
+- `/plan`: `nav_msgs/Path` in `path_publisher`'s `frame_id` (an empty `frame_id` means that
+  frame; another is refused, naming both: no transform is applied); each pose is the robot's **axle midpoint** (Nav2's
   `base_link` of a diff-drive robot; the CG is `robot.cg_offset` ahead of it), its yaw the
   robot's heading there: on a reverse segment opposite to the motion; the last pose's
   orientation is the goal yaw, whatever its value (`plan.goal_yaw`); identity orientations
