@@ -268,6 +268,8 @@ def test_a_planner_from_the_docs_takes_part_and_every_plan_takes_effect(
         if status == "accepted"
     )
     assert len(accepted) > 10
+    # each plan of the stream starts at the robot: accepted at whatever speed it drives
+    assert [a for a in planner.answers.values() if a[0] in ("refused", "deferred")] == []
     checked = 0
     for (t0, poses, take), nxt in zip(accepted, [*accepted[1:], None], strict=True):
         assert take <= TAKE_BOUND, (t0, take)  # the stated bound (docs/navigation.md)
