@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 
 from nav2_msgs.action import FollowPath
+from nav2_msgs.msg import SpeedLimit
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
 
 from wmr_controller.common.angles import quaternion_yaw
 from wmr_controller.common.constants import NS
+from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.runtime.follow_path import (
     ABORTED,
@@ -29,8 +31,10 @@ from wmr_controller.runtime.follow_path import (
     FollowPathCore,
     FollowPathSettings,
 )
+from wmr_controller.runtime.follow_path_speed import RETIMED, SpeedLimiter
 
 ACTION_NAME = "follow_path"  # Nav2's, on the controller server
+SPEED_LIMIT = "speed_limit"  # Nav2 controller_server's speed_limit_topic
 
 
 class FollowPathServer:
@@ -40,7 +44,7 @@ class FollowPathServer:
 
     def __init__(self, node, values: dict):
         self.node = node
-        self.core = FollowPathCore(FollowPathSettings.from_values(values))
+        self.core = FollowPathCore(FollowPathSettings.from_values(values), values["frame_id"])
         self.d = values["robot.cg_offset"]
         self._results: dict = {}  # goal id (bytes) -> Future of its Ending
         self._handles: dict = {}  # goal id -> its ServerGoalHandle
@@ -53,9 +57,14 @@ class FollowPathServer:
             FollowPath,
             ACTION_NAME,
             execute_callback=self._execute,
-            goal_callback=lambda request: GoalResponse.ACCEPT,  # Nav2 accepts every goal
+            goal_callback=self._goal,
             handle_accepted_callback=self._accepted,
             cancel_callback=self._cancel,
+        )
+        self.active = False  # goals only while active (the node's lifecycle)
+        self.speed = SpeedLimiter()
+        self._speed_sub = node.create_subscription(
+            SpeedLimit, SPEED_LIMIT, self._on_speed_limit, 10
         )
         self._watch = None
         if node.lockstep is None:  # in lockstep robot time stops with the odometry
@@ -65,9 +74,26 @@ class FollowPathServer:
         self._finish_ending(self.core.fault(UNKNOWN, "the follow_path server is shutting down"))
         if self._watch is not None:
             self.node.destroy_timer(self._watch)
+        self.node.destroy_subscription(self._speed_sub)
         self.server.destroy()
 
+    def activate(self) -> None:
+        self.active = True
+
+    def deactivate(self, reason: str) -> None:
+        """No more goals; the active one ends aborted (as Nav2's deactivated action server
+        ends it) and the robot brakes to rest on its path."""
+        self.active = False
+        self._end(self.core.fault(NONE, reason), stop=True)
+
     # -- goals -------------------------------------------------------------------------------
+    def _goal(self, request) -> GoalResponse:
+        """Every goal while active, as Nav2's controller server; none while inactive."""
+        if self.active:
+            return GoalResponse.ACCEPT
+        self.node.get_logger().warning("follow_path goal rejected: the server is not active")
+        return GoalResponse.REJECT
+
     def _accepted(self, handle) -> None:
         goal_id = bytes(handle.goal_id.uuid)
         request = handle.request
@@ -78,6 +104,7 @@ class FollowPathServer:
             "controller_id": request.controller_id,
             "goal_checker_id": request.goal_checker_id,
             "progress_checker_id": request.progress_checker_id,
+            "frame_id": request.path.header.frame_id,
             "poses": goal_poses(request.path),
         }
         now = self.node._now_ns()
@@ -124,7 +151,10 @@ class FollowPathServer:
         if ending.error_code != NONE or ending.error_msg:
             text += f" ({ending.error_code}): {ending.error_msg}"
         log = self.node.get_logger()
-        (log.info if ending.state != ABORTED or ending.error_code == NONE else log.warning)(text)
+        if ending.state != ABORTED or ending.error_code == NONE:
+            log.info(text)
+        else:  # its own call site: rclpy refuses two severities from one
+            log.warning(text)
 
     def _end(self, ending, stop: bool) -> None:
         self._finish_ending(ending)
@@ -141,6 +171,8 @@ class FollowPathServer:
         of it), or a /plan that replaced the goal's path (the goal is then aborted)."""
         if self.core.active is None or event.status == "stopped" and self._stopping(event):
             return
+        if event.info.get("join") == RETIMED:  # a speed limit: not the goal's plan
+            return
         if self._taking or event.stamp_ns in (0, self._goal_stamp):
             self._end(self.core.planned(event.status, event.reason), stop=False)
         elif event.status == "accepted":
@@ -152,9 +184,10 @@ class FollowPathServer:
 
     def on_odom(self, stamp_ns: int, robot) -> None:
         """The robot's state at robot time stamp_ns (RobotState of the CG)."""
+        node = self.node
+        node._handle(self.speed.retry(node.plans, stamp_ns))  # a limit after a ramp
         if self.core.active is None or robot is None:
             return
-        node = self.node
         th = robot.theta
         xy = (robot.x - self.d * math.cos(th), robot.y - self.d * math.sin(th))
         traj = node.reference.trajectory
@@ -170,6 +203,24 @@ class FollowPathServer:
                     distance_to_goal=feedback.distance_to_goal, speed=feedback.speed
                 )
             )
+
+    def _on_speed_limit(self, msg: SpeedLimit) -> None:
+        """Nav2's speed limit (percentage or m/s, 0: none) on the reference under way and the
+        plans to come (runtime/follow_path_speed.py)."""
+        node = self.node
+        try:
+            event = self.speed.apply(
+                node.plans,
+                node.params.values,
+                msg.percentage,
+                msg.speed_limit,
+                node._now_ns(),
+            )
+        except ConfigError as exc:
+            node.warnings.warn("speed_limit", f"{SPEED_LIMIT} refused: {exc}")
+            return
+        node.get_logger().info(f"{SPEED_LIMIT}: {self.speed.max_speed:.3g} m/s from now on")
+        node._handle(event)
 
     def fault(self, code: int, reason: str) -> None:
         """A fault of the node (a lockstep failure): the active goal ends aborted."""
@@ -188,8 +239,3 @@ def goal_poses(path) -> list:
         yaw = quaternion_yaw(o.x, o.y, o.z, o.w)
         out.append([p.x, p.y, 0.0 if yaw is None else yaw])
     return out
-
-
-def follow_path_server(node, values: dict) -> FollowPathServer | None:
-    """The node's follow_path server, or None when follow_path.enabled is false."""
-    return FollowPathServer(node, values) if values["follow_path.enabled"] else None

@@ -215,6 +215,11 @@ class PlanReference:
         self.last_join = kind
         return PlanOutcome("accepted", "stopping", traj, self.origin, {"join": kind})
 
+    def retime(self, trajectory: Trajectory, now: float) -> None:
+        """The same plan on another timing from clock time now (a speed limit:
+        reference/retime.py); the plan stays the plan the next ones are compared with."""
+        self.trajectory, self.origin = trajectory, float(now)
+
     # -- taking a plan ------------------------------------------------------------------------
     def _take(self, plan: Plan, now, robot, since) -> PlanOutcome:
         self._may_defer = now - since < self.settings.max_defer
