@@ -470,6 +470,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
     identity = (0.0, 0.0, 0.0, 1.0)
 
     @settings(RUN, max_examples=40)
+    @example([("plan", []), ("plan", [])])  # a cancel, and one while it stops: the stop goes on
     @example(  # two plans that must be taken, whatever else hypothesis tries
         [
             ("near", [(0.0, 0.0, identity), (0.5, 0.0, identity), (1.0, 0.3, identity)]),
@@ -526,7 +527,7 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
                     for c in (x, y)
                 )
                 before, published = node.trajectory, len(node.traj_pub.messages)
-                answers = len(node.status_pub.messages)
+                answers, stopping = len(node.status_pub.messages), node.plans.core.stopped
                 node._on_plan(msg)
                 counts["plans"] += 1
                 status = node.status_pub.messages[answers].values[0].value  # answered at once
@@ -539,7 +540,8 @@ def test_path_publisher_refuses_bad_plans_and_publishes_only_usable_windows(ros_
             refusals = sum(m.values[0].value == "refused" for m in node.status_pub.messages)
             assert node.warnings.counts["bad_plan"] == refusals
             if kind in ("plan", "near"):
-                if status in ("refused", "unchanged", "deferred"):  # on_refusal hold: as it was
+                kept = status == "canceled" and stopping  # a stop under way goes on
+                if status in ("refused", "unchanged", "deferred") or kept:  # as it was
                     assert node.trajectory is before
                 else:
                     assert len(node.traj_pub.messages) == published + 1
