@@ -371,7 +371,7 @@ path_publisher:
         - 0.001
     blend_time:
       type: double
-      default_value: 1.0
+      default_value: 2.0
       description: 'Plans: a join from a reference that is not a plan''s drive (an
         analytic one, the robot''s state) is blended in over this time (or 1/2, 1/4
         of it) [s]'

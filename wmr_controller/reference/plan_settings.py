@@ -30,7 +30,7 @@ class PlanSettings:
     same_tolerance: float = 1e-3  # m and rad: a plan this close to the current one is kept
     max_join_distance: float = 1.0  # m: a plan farther from the join point is refused
     rejoin_distance: float = 0.25  # m: robot this far from the reference: join from robot
-    blend_time: float = 1.0  # s
+    blend_time: float = 2.0  # s: blends from another reference; the shortest speed_limit ramp
     blend_min_speed: float = 0.05  # m/s: slower than this during a blend: brake instead
     blend_max_heading: float = 0.5  # rad: larger heading change at a join: brake, turn
     torque_fraction: float = 0.5  # of max_wheel_torque the reference may demand
