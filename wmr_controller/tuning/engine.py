@@ -13,13 +13,22 @@ workers or on who computed what. Three modes:
 Each result is fetched as soon as its chunk completes and released on the workers: a worker
 that dies mid-run takes with it only the chunk it was computing, which the scheduler runs again
 on another worker (up to Dask's ``distributed.scheduler.allowed-failures`` times).
+
+``preload`` names a module whose import loads what the chunks need (tuning/kernel_preload.py:
+numba and the compiled loop). A local cluster's fork server imports it before it forks the
+first worker, so every worker starts with it loaded, at the cost of one load beside the
+scheduler's start; on any cluster each worker imports it before its first chunk (at once where
+it is already loaded). Nothing waits for it: a chunk that needs what failed to load fails
+itself, with its error.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import json
 import logging
+import multiprocessing
 import multiprocessing.forkserver
 import os
 import signal
@@ -31,6 +40,7 @@ from pathlib import Path
 from wmr_controller.common.errors import ConfigError
 
 CONNECT_TIMEOUT_S = 20.0
+KERNEL_PRELOAD = "wmr_controller.tuning.kernel_preload"  # ``preload`` of tune and sweep
 FORK_METHOD = "distributed.worker.multiprocessing-method"
 
 
@@ -70,6 +80,11 @@ class ProgressBar:
         self.stream.flush()
 
 
+def import_module(name: str) -> None:
+    """Engine task: import ``name`` on the worker (``preload``)."""
+    importlib.import_module(name)
+
+
 def start_workers_deaf_to_ctrl_c() -> None:
     """Local workers are forked from multiprocessing's fork server, started here with SIGINT
     ignored, so that every worker inherits that from its first instruction on: a Ctrl-C at
@@ -107,7 +122,8 @@ class Engine:
     """Runs chunks in process, on a local cluster, or on a cluster at an address."""
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
-                 in_process: bool = False, connect_timeout: float = CONNECT_TIMEOUT_S):  # fmt: skip
+                 in_process: bool = False, connect_timeout: float = CONNECT_TIMEOUT_S,
+                 preload: str | None = None):  # fmt: skip
         if in_process and (scheduler or workers):
             raise ConfigError("--in-process: not with --scheduler or --workers")
         if scheduler and workers:
@@ -117,7 +133,9 @@ class Engine:
         self.scheduler, self.in_process = scheduler, in_process
         self.workers = None if scheduler or in_process else (workers or local_cores())
         self.connect_timeout = connect_timeout
+        self.preload = preload
         self.cluster = self.client = None
+        self._preloads = []  # the preload futures, held until the engine closes
 
     @property
     def mode(self) -> str:
@@ -150,8 +168,11 @@ class Engine:
             except (OSError, TimeoutError, ValueError) as exc:
                 reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
                 raise ConfigError(f"--scheduler: cannot connect to {target}: {reason}") from None
+            self._warm_workers()
             return
         try:
+            if self.preload:  # the workers are forked with it (a fork server running keeps its own)
+                multiprocessing.set_forkserver_preload([self.preload])
             start_workers_deaf_to_ctrl_c()
             with ctrl_c_deferred(), dask.config.set({FORK_METHOD: "forkserver"}):
                 self.cluster = LocalCluster(  # on loopback only, no dashboard
@@ -160,6 +181,7 @@ class Engine:
                     scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
                 )  # fmt: skip
             self.client = Client(self.cluster, set_as_default=False)
+            self._warm_workers()
         except (RuntimeError, OSError, TimeoutError) as exc:
             self.close()
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
@@ -168,7 +190,20 @@ class Engine:
             self.close()
             raise
 
+    def _warm_workers(self) -> None:
+        """The import of ``preload`` queued on each worker there is now, ahead of any chunk."""
+        if self.preload is None:
+            return
+        for address in self.client.scheduler_info(n_workers=-1)["workers"]:
+            self._preloads.append(self.client.submit(
+                import_module, self.preload, workers=[address], allow_other_workers=False,
+                pure=False, priority=1,  # before the chunks (priority 0)
+            ))  # fmt: skip
+
     def close(self) -> None:
+        for future in self._preloads:
+            future.release()
+        self._preloads = []
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
@@ -239,5 +274,5 @@ def add_engine_options(parser) -> None:
     add("--in-process", action="store_true", help="no cluster: run the chunks in this process")
 
 
-def engine_from_args(args) -> Engine:
-    return Engine(args.scheduler, args.workers, args.in_process)
+def engine_from_args(args, preload: str | None = None) -> Engine:
+    return Engine(args.scheduler, args.workers, args.in_process, preload=preload)
