@@ -25,6 +25,9 @@ Usage: scripts/run_closed_loop.sh [options]
   --force              reuse a non-empty --output DIR (its content is replaced)
   --no-record          do not record a bag
   --live               also serve the topics to Foxglove (ws://localhost:8765)
+  --planner NODE       a planner takes part: nav_client (started here, with its parameters
+                       and any --params-file) or the node name of one you start yourself that
+                       follows the lockstep handshake of docs/nodes.md
   --follow-path CASE   drive the loop through the follow_path action: the robot at rest at the
                        start of the plan CASE (grid_50cm, grid_5cm, noisy_polyline, zigzag,
                        smooth_spline, reverse_cusp), nav_client sending it as goals re-planned
@@ -45,7 +48,7 @@ fail() { echo "run_closed_loop: $*" >&2; exit 2; }
 need_value() { [[ $# -ge 2 && -n "$2" && "$2" != --* ]] || fail "$1 needs a value (see --help)"; }
 
 scenario=""; duration=""; clock=lockstep; output=""; force=0
-record=1; live=0; overrides=(); follow_path=""
+record=1; live=0; overrides=(); planner=""; follow_path=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenario) need_value "$@"; scenario="$2"; shift 2 ;;
@@ -56,11 +59,14 @@ while [[ $# -gt 0 ]]; do
     --force) force=1; shift ;;
     --no-record) record=0; shift ;;
     --live) live=1; shift ;;
+    --planner) need_value "$@"; planner="$2"; shift 2 ;;
     --follow-path) need_value "$@"; follow_path="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) fail "unknown option $1 (see --help)" ;;
   esac
 done
+[[ -n "$planner" && -n "$follow_path" ]] &&
+  fail "--planner and --follow-path: --follow-path has nav_client take part already"
 if [[ -z "$scenario" ]]; then
   scenario="paper/pd_digital_case1.yaml"
   [[ -n "$follow_path" ]] && scenario="controllers/figure_eight_backstepping_ct.yaml"
@@ -96,6 +102,7 @@ report_pid=$!
 extra=(); [[ -n "$duration" ]] && extra+=(--duration "$duration")
 [[ $record -eq 1 ]] && extra+=(--recording)
 [[ $live -eq 1 ]] && extra+=(--live)
+[[ -n "$planner" ]] && extra+=(--planner "$planner")
 python -m wmr_controller.tools.scenario_params "$scenario" --clock "$clock" \
   --output "$staging/params.yaml" "${extra[@]}" "${overrides[@]}" || exit 2
 if [[ -n "$follow_path" ]]; then
@@ -232,6 +239,7 @@ sim_time=(); [[ $clock != realtime ]] && sim_time=(-p use_sim_time:=true)
   -p run_status_file:="$output/run_status" -p "custom_data:=['scenario=${scenario//\'/\'\'}']"
 [[ $live -eq 1 ]] && start foxglove_bridge "${sim_time[@]}"
 start path_publisher
+[[ $planner == nav_client ]] && start nav_client
 start ct_controller -p metrics_file:="$output/controller_metrics.json"
 start plant_sim
 [[ -n "$follow_path" ]] && start nav_client

@@ -37,12 +37,15 @@ nav_client:
   replanner:
     type: string
     default_value: route
-    description: 'replan: keep the route from the robot''s position, or re-run the
-      grid planner'
+    description: 'replan: keep the route from the robot''s position, re-run the grid
+      planner, a different random route each time, or the grid planner on a shifting
+      grid'
     validation:
       one_of<>:
       - - route
         - planner
+        - random
+        - shifting
   period:
     type: double
     default_value: 1.0
@@ -81,6 +84,10 @@ nav_client:
     type: string
     default_value: odom
     description: Frame of the plans
+  use_sim_time:
+    type: bool
+    default_value: false
+    description: Run on /clock (fast and lockstep runs)
   robot:
     cg_offset:
       type: double

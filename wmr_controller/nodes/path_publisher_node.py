@@ -34,7 +34,7 @@ from wmr_controller.nodes.follow_path_lifecycle import FollowPathLifecycle
 from wmr_controller.nodes.lockstep import RunRole, lockstep_failed
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
-from wmr_controller.nodes.plan_msgs import poses_from_path, status_msg
+from wmr_controller.nodes.plan_msgs import outside_planners_named, poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_msgs import path_msg
 from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
@@ -190,12 +190,15 @@ class PathPublisherNode(FollowPathLifecycle, Node):
         validated, joined, logged and answered on /plan_status; its PlanEvent."""
         stamp = stamp_to_ns(msg.header.stamp)
         now = self._now_ns()
+        if self.lockstep is not None:  # a node that publishes /plan outside the handshake
+            for name, text in outside_planners_named(self).items():
+                self.warnings.warn("outside_planner", text, cause=name)
         try:
             poses = poses_from_path(msg, self.params.values["plan.max_poses"])
         except (ConfigError, ValueError) as exc:
             event = self.plans.refuse(str(exc), now, self.robot, stamp)
         else:
-            event = self.plans.plan(poses, now, self.robot, stamp)
+            event = self.plans.plan(poses, now, self.robot, stamp, msg.header.frame_id)
         self._handle(event)
         if event.status == "accepted":
             self.get_logger().info(

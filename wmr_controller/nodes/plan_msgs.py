@@ -1,11 +1,13 @@
-"""Plans on the wire: nav_msgs/Path <-> poses, and the plan status (/plan_status).
+"""Plans on the wire: nav_msgs/Path <-> poses, the plan status (/plan_status), and who
+publishes plans without taking part in a lockstep run.
 
 A plan's poses are the AXLE MIDPOINT of the robot (Nav2's ``base_link`` of a diff-drive
 robot), yaw its heading (a reverse segment has the yaw opposite to its motion); the CG is
 ``robot.cg_offset`` ahead of it. The status answers each plan (docs/navigation.md): a
 diagnostic_msgs/DiagnosticStatus, ``name`` "path_publisher/plan", level OK (accepted,
-unchanged, rejoined), WARN (deferred), ERROR (refused, stopped), ``message`` the reason, and
-``values``: status, stamp (the plan's header stamp, ns), duration (s), join.
+unchanged, canceled, rejoined), WARN (deferred), ERROR (refused, stopped), ``message`` the
+reason, and ``values``: status, stamp (the plan's header stamp, ns), duration (s), join, take
+(s from the switch until the reference is within plan.corridor of the plan, for good).
 """
 
 from __future__ import annotations
@@ -17,13 +19,16 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 
+from wmr_controller.common import topics
 from wmr_controller.common.errors import ConfigError
 from wmr_controller.nodes.messages import ns_to_stamp
+from wmr_controller.runtime.path_plans import outside_planners
 
 STATUS_NAME = "path_publisher/plan"
 LEVELS = {
     "accepted": DiagnosticStatus.OK,
     "unchanged": DiagnosticStatus.OK,
+    "canceled": DiagnosticStatus.OK,
     "rejoined": DiagnosticStatus.OK,
     "deferred": DiagnosticStatus.WARN,
     "refused": DiagnosticStatus.ERROR,
@@ -78,6 +83,8 @@ def status_msg(status: str, reason: str, stamp_ns: int, info: dict) -> Diagnosti
         values.append(KeyValue(key="duration", value=f"{info['duration']:.6f}"))
     if info.get("join"):
         values.append(KeyValue(key="join", value=str(info["join"])))
+    if "take" in info:
+        values.append(KeyValue(key="take", value=f"{info['take']:.3f}"))
     return DiagnosticStatus(
         level=LEVELS[status], name=STATUS_NAME, message=reason or status, values=values
     )
@@ -92,3 +99,18 @@ def status_fields(msg: DiagnosticStatus) -> dict:
         out["stamp"] = 0
     out["message"] = msg.message
     return out
+
+
+def outside_planners_named(node) -> dict[str, str]:
+    """{node name: warning} of each node that publishes /plan into a lockstep run without
+    taking part in its handshake (no /lockstep/ack of its own, docs/nodes.md): robot time
+    does not wait for its plans."""
+    graph = node.get_publishers_info_by_topic
+    plans = [i.node_name for i in graph(topics.PLAN)]
+    acks = [i.node_name for i in graph(topics.LOCKSTEP_ACK)]
+    return {
+        name: f"lockstep: {name} publishes /plan without taking part in the handshake "
+        "(docs/nodes.md): robot time does not wait for its plans, so when they take effect "
+        "depends on the load"
+        for name in outside_planners(plans, acks)
+    }

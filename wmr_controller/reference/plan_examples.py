@@ -63,22 +63,26 @@ class GridPlanner:
     goal: tuple
     inflation: float = 0.6  # m: cells closer than this to an obstacle are blocked
     goal_yaw: float = 0.0
+    origin: tuple = (0.0, 0.0)  # m: the corner of cell (0, 0)
     cost: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         n = int(round(self.world.size / self.resolution))
         c = (np.arange(n) + 0.5) * self.resolution
-        X, Y = np.meshgrid(c, c, indexing="ij")
+        X, Y = np.meshgrid(c + self.origin[0], c + self.origin[1], indexing="ij")
         free = self.world.clearance(np.column_stack([X.ravel(), Y.ravel()])) >= self.inflation
         self.n, self.free = n, free.reshape(n, n)
         self.cost = self._dijkstra(self.cell(self.goal))
 
     def cell(self, xy):
-        i, j = (int(np.clip(v // self.resolution, 0, self.n - 1)) for v in xy)
+        i, j = (
+            int(np.clip((v - o) // self.resolution, 0, self.n - 1))
+            for v, o in zip(xy, self.origin, strict=True)
+        )
         return i, j
 
     def center(self, ij):
-        return ((ij[0] + 0.5) * self.resolution, (ij[1] + 0.5) * self.resolution)
+        return tuple(o + (k + 0.5) * self.resolution for k, o in zip(ij, self.origin, strict=True))
 
     def _dijkstra(self, start):
         n, free = self.n, self.free
@@ -109,26 +113,28 @@ class GridPlanner:
                         heapq.heappush(heap, (d + w, m))
         return np.array(dist).reshape(n, n)
 
-    def plan(self, start) -> np.ndarray:
+    def plan(self, start, rng=None) -> np.ndarray:
         """Poses from ``start`` (x, y) (its exact position first) to the goal: cell centres
-        by steepest descent of the potential; yaw 0 except the goal's."""
+        by steepest descent of the potential; yaw 0 except the goal's. rng: break ties
+        between neighbours of equal cost at random (another route of the same cost: an A*
+        with another tie-breaking), else the first in a fixed order."""
         ij = self.cell(start)
         if not np.isfinite(self.cost[ij]):
             raise ValueError(f"start {start} cannot reach the goal")
         path = [ij]
         n = self.n
         while self.cost[ij] > 0.0:
-            best, best_ij = math.inf, None
+            options = []
             for di in (-1, 0, 1):
                 for dj in (-1, 0, 1):
                     a, b = ij[0] + di, ij[1] + dj
                     if (di or dj) and 0 <= a < n and 0 <= b < n:
                         if di and dj and not (self.free[a, ij[1]] and self.free[ij[0], b]):
                             continue
-                        c = self.cost[a, b] + math.hypot(di, dj)
-                        if c < best - 1e-12:
-                            best, best_ij = c, (a, b)
-            ij = best_ij
+                        options.append((self.cost[a, b] + math.hypot(di, dj), (a, b)))
+            best = min(c for c, _ in options)
+            ties = [cell for c, cell in options if c < best + 1e-9]
+            ij = ties[0] if rng is None or len(ties) == 1 else ties[int(rng.integers(len(ties)))]
             path.append(ij)
         pts = [tuple(start)] + [self.center(c) for c in path[1:-1]] + [tuple(self.goal)]
         poses = np.zeros((len(pts), 3))

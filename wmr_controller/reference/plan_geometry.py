@@ -116,16 +116,24 @@ def _greedy_spacing(pts, min_spacing) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def simplify(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, float]:
-    """Douglas-Peucker: (indices of the vertices kept (first and last always), the largest
-    distance of a dropped point from the simplified polyline)."""
+def simplify(points: np.ndarray, tolerance, fixed=(), reach=None, chords=None, near=None):
+    """Douglas-Peucker: (indices of the vertices kept (first and last always, and those of
+    ``fixed``), a bound on the distance of the simplified polyline from the points' one).
+    A chord replaces the points it spans when they all lie within tolerance of it, or, with
+    ``reach``, within reach of it while the chord itself stays within ``near`` (default
+    tolerance) of their polyline (a grid's stair steps along a slope: each step farther
+    from the chord than tolerance, the chord near the steps); then the bound is near.
+    chords: a dict that gets each chord (i, j) kept and its own bound."""
     n = len(points)
+    near = tolerance if near is None else near
     if n <= 2 or tolerance <= 0.0:
         return np.arange(n), 0.0
     deviation = 0.0
     keep = np.zeros(n, dtype=bool)
     keep[0] = keep[-1] = True
-    stack = [(0, n - 1)]
+    bounds = sorted({0, n - 1, *(int(i) for i in fixed if 0 < i < n - 1)})
+    keep[bounds] = True
+    stack = list(zip(bounds[:-1], bounds[1:], strict=True))
     while stack:
         i, j = stack.pop()
         if j - i < 2:
@@ -140,14 +148,30 @@ def simplify(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, float]:
         else:
             dist = np.hypot(*(mid - a).T)
         k = int(np.argmax(dist))
-        if dist[k] > tolerance:
+        if dist[k] <= tolerance:
+            deviation = max(deviation, float(dist[k]))
+            if chords is not None:
+                chords[i, j] = float(dist[k])
+        elif reach is not None and dist[k] <= reach and _chord_near(points, i, j, near):
+            deviation = max(deviation, float(near))
+            if chords is not None:
+                chords[i, j] = float(near)
+        else:
             m = i + 1 + k
             keep[m] = True
             stack.append((i, m))
             stack.append((m, j))
-        else:
-            deviation = max(deviation, float(dist[k]))
     return np.flatnonzero(keep), deviation
+
+
+def _chord_near(points, i, j, tolerance) -> bool:
+    """Whether the chord points[i] -> points[j] stays within tolerance of the polyline
+    points[i..j] (sampled tolerance / 8 apart: the distance is 1-Lipschitz along it)."""
+    a, b = points[i], points[j]
+    h = tolerance / 8.0
+    n = max(2, int(math.ceil(float(np.hypot(*(b - a))) / h)) + 1)
+    chord = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    return bool(polyline_distance(chord, points[i : j + 1]).max() + 0.5 * h <= tolerance)
 
 
 def _chord_deviation(points, i, j):
@@ -161,14 +185,18 @@ def _chord_deviation(points, i, j):
     return float(np.hypot(*(mid - a - t[:, None] * ab).T).max())
 
 
-def merge_short_legs(points, keep, min_length, tolerance):
+def merge_short_legs(points, keep, min_length, tolerance, fixed=()):
     """Drop kept inner vertices that leave a leg shorter than min_length, where the chord
-    replacing them stays within tolerance of the points it covers. (kept indices, the
-    largest deviation of a point from its chord)."""
+    replacing them stays within tolerance of the points it covers (never those of
+    ``fixed``). (kept indices, the largest deviation of a point from its chord)."""
     keep = list(keep)
+    fixed = set(int(i) for i in fixed)
     k = 1
     while k < len(keep) - 1:
         prev, cur, nxt = keep[k - 1], keep[k], keep[k + 1]
+        if cur in fixed:
+            k += 1
+            continue
         short = min(np.hypot(*(points[cur] - points[prev])), np.hypot(*(points[nxt] - points[cur])))
         if short < min_length and _chord_deviation(points, prev, nxt) <= tolerance:
             del keep[k]
@@ -181,6 +209,84 @@ def merge_short_legs(points, keep, min_length, tolerance):
         default=0.0,
     )
     return keep, deviation
+
+
+def consolidate_corners(points, keep, short, radius, rooms, fixed=()):
+    """(kept indices, vertices (m, 2), fillet budget per inner vertex (m - 2,)): each run of
+    legs shorter than ``short`` between two longer ones (a grid path's stair steps at a
+    corner) replaced by one corner where the lines of those two legs meet (kept as the
+    index of the run's first vertex), if its fillet (``_corner_room``) keeps the path within
+    ``radius`` of the polyline ``points``; other vertices, and runs with a vertex of
+    ``fixed``, keep their budget of ``rooms`` (one per inner vertex of points[keep])."""
+    fixed = set(int(k) for k in fixed)
+    keep = np.asarray(keep)
+    verts = points[keep]
+    rooms = np.array(rooms, dtype=float)
+    i = 1
+    while i < len(verts) - 1:
+        lengths = np.hypot(*np.diff(verts, axis=0).T)
+        if lengths[i - 1] < short or lengths[i] >= short:
+            i += 1
+            continue
+        j = i  # legs i .. j - 1 short, j long: vertices i .. j are replaced
+        while j < len(lengths) and lengths[j] < short:
+            j += 1
+        if j >= len(lengths):
+            break
+        if fixed & set(int(k) for k in keep[i - 1 : j + 2]):
+            i = j + 1
+            continue
+        a, b, c, d = verts[i - 1], verts[i], verts[j], verts[j + 1]
+        x = _meet(a, b, c, d, 2.0 * float(np.hypot(*(c - b))) + short)
+        ends = (i - 1 == 0, j + 1 == len(verts) - 1)  # the polyline's own end legs: all of them
+        fit = (
+            None
+            if x is None
+            else _corner_room(points, keep[i - 1], keep[j + 1], a, x, d, radius, ends)
+        )
+        if fit is None:
+            i = j + 1
+            continue
+        verts = np.vstack([verts[:i], x[None, :], verts[j + 1 :]])
+        keep = np.concatenate([keep[:i], [keep[i]], keep[j + 1 :]])
+        rooms = np.concatenate([rooms[: i - 1], [fit], rooms[j:]])
+        i += 1
+    return keep, verts, rooms
+
+
+def _meet(a, b, c, d, reach):
+    """Where the line a-b, past b, meets the line c-d, before c (within reach of each), or
+    None."""
+    u, w = b - a, d - c
+    u, w = u / np.hypot(*u), w / np.hypot(*w)
+    den = u[0] * w[1] - u[1] * w[0]
+    if abs(den) < 1e-9:
+        return None
+    r = c - b
+    t = (r[0] * w[1] - r[1] * w[0]) / den  # b + t u = c - s w
+    s = -(r[0] * u[1] - r[1] * u[0]) / den
+    if not (0.0 <= t <= reach and 0.0 <= s <= reach):
+        return None
+    return b + t * u
+
+
+def _corner_room(points, first, last, a, x, d, radius, ends=(False, False)):
+    """The largest of 4, 2, 1, 1/2, 1/4 radius for which the fillet at x (legs from the
+    middles of a-x and x-d, or from a and d where those are the polyline's ends; a fillet
+    wider than its corner's distance from the steps cuts inside, back towards them) stays
+    within radius of the polyline points[first..last], or None."""
+    span = points[first : last + 1]
+    ends = np.vstack([a if ends[0] else 0.5 * (a + x), x, d if ends[1] else 0.5 * (x + d)])
+    for room in radius * np.array([4.0, 2.0, 1.0, 0.5, 0.25]):  # the fillet cuts inside
+        try:
+            local = CurvePath.from_polyline(ends, room)
+        except PlanRefusedError:
+            return None
+        # samples radius / 32 apart: the distance (1-Lipschitz) is within radius / 64 of it
+        s = np.linspace(0.0, local.length, int(math.ceil(32.0 * local.length / radius)) + 2)
+        if polyline_distance(local.evaluate(s)[0], span).max() <= radius * (1.0 - 1.0 / 64):
+            return room
+    return None
 
 
 def unit_fillet(phi):
@@ -273,6 +379,22 @@ class CurvePath:
             if i < m - 2:
                 cur_th = cur_th + float(turn[i])
         return cls(s0, lens, np.array(p0), th0, phi)
+
+    def prefixed(self, other: CurvePath, first: int, last: int) -> CurvePath:
+        """Pieces first..last - 1 of ``other`` (from their own start), then this path, which
+        starts where piece ``last`` of other starts, along it (its headings are shifted by
+        the multiple of 2 pi that makes them continue other's)."""
+        if last <= first:
+            return self
+        lead = float(other.s0[last] - other.s0[first])
+        turn = 2.0 * np.pi * np.round((other.th0[last] - self.th0[0]) / (2.0 * np.pi))
+        return CurvePath(
+            np.concatenate([other.s0[first:last] - other.s0[first], self.s0 + lead]),
+            np.concatenate([other.piece_length[first:last], self.piece_length]),
+            np.concatenate([other.p0[first:last], self.p0]),
+            np.concatenate([other.th0[first:last], self.th0 + turn]),
+            np.concatenate([other.phi[first:last], self.phi]),
+        )
 
     @classmethod
     def line(cls, start, end) -> CurvePath:

@@ -19,8 +19,9 @@ from wmr_controller.common.params import (
 from wmr_controller.common.topics import MAX_WINDOW_POINTS
 from wmr_controller.laws.base import SAMPLE_PERIOD
 from wmr_controller.model.robot_file import robot_param_specs
+from wmr_controller.reference.plan_direction import IDENTITY_CHOICES
+from wmr_controller.reference.plan_settings import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.plan_timing import Limits
-from wmr_controller.reference.planned import CUSP_CHOICES, PlanSettings
 from wmr_controller.reference.registry import TRAJECTORY_KEYS, TRAJECTORY_TYPES, trajectory_keys
 from wmr_controller.runtime.follow_path import follow_path_problem, follow_path_specs
 from wmr_controller.runtime.lockstep import background_specs, participant_specs
@@ -172,7 +173,8 @@ def plan_specs() -> tuple[ParamSpec, ...]:
         double(
             "plan.max_join_distance",
             _S.max_join_distance,
-            "Plans: a plan farther than this from the robot's reference (or the robot) is refused",
+            "Plans: a plan farther than this from the robot (and from its reference, where the "
+            "robot is on it) is refused",
             "m",
             1e-3,
         ),
@@ -187,7 +189,8 @@ def plan_specs() -> tuple[ParamSpec, ...]:
         double(
             "plan.blend_time",
             _S.blend_time,
-            "Plans: the old motion is blended into the new one over this time",
+            "Plans: a join from a reference that is not a plan's drive (an analytic one, the "
+            "robot's state) is blended in over this time (or 1/2, 1/4 of it)",
             "s",
             1e-3,
             60.0,
@@ -195,14 +198,15 @@ def plan_specs() -> tuple[ParamSpec, ...]:
         double(
             "plan.blend_min_speed",
             _S.blend_min_speed,
-            "Plans: slower than this during a blend: defer the plan (then brake and start)",
+            "Plans: slower than this during a join: defer the plan (then stop and start)",
             "m/s",
             1e-3,
         ),
         double(
             "plan.blend_max_heading",
             _S.blend_max_heading,
-            "Plans: a larger heading change at a join: brake, turn, start",
+            "Plans: a start from rest within this of the heading curves onto the plan (no "
+            "in-place turn); a larger heading change at a blend: stop, turn, start",
             "rad",
             1e-3,
             math.pi,
@@ -230,6 +234,21 @@ def plan_specs() -> tuple[ParamSpec, ...]:
             "",
             1,
             10_000_000,
+        ),
+        choice(
+            "plan.identity_yaws",
+            _S.identity_yaws,
+            IDENTITY_CHOICES,
+            "Plans whose poses but the last all have the identity orientation: auto (no "
+            "direction where yaw 0 cannot be the heading: a segment off the x axis, or a goal "
+            "yaw not 0), none (never a direction: driven forwards), orientation (yaw 0 is a "
+            "heading like any other)",
+        ),
+        boolean(
+            "plan.goal_yaw",
+            _S.goal_yaw,
+            "Plans: the last pose's orientation is the goal yaw, whatever its value (false: "
+            "the goal is a position only)",
         ),
         choice(
             "plan.on_refusal",

@@ -18,8 +18,10 @@ from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.integrator import RobotState
 from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.paper import Hold
+from wmr_controller.reference.plan_direction import orientations_informative
 from wmr_controller.reference.plan_geometry import polyline_distance
-from wmr_controller.reference.planned import PlanReference, PlanSettings
+from wmr_controller.reference.plan_settings import PlanSettings
+from wmr_controller.reference.planned import PlanReference
 from wmr_controller.sim.closed_loop import simulate
 
 MODES = ("once", "resend", "replan")
@@ -47,26 +49,25 @@ class PlanRun:
     outcomes: list  # (t, status, reason) per plan sent
     time_to_goal: float  # s, math.inf if never
     reference_end: float  # s: when the last reference ends
+    accepted: list  # (t, poses, info) per plan accepted (info: join, take, duration)
 
 
 def start_pose(plan, d) -> list[float]:
     """The CG pose [x, y, theta] of a robot at rest with its axle point on the plan's first
-    pose, heading along the plan's start (its first point 5 cm away; reversed when the first
-    pose's yaw says the plan starts in reverse)."""
+    pose, heading along the plan's start (its first point 5 cm away), reversed when the
+    plan's yaws say it starts in reverse (plan_direction, the default plan.identity_yaws)."""
     plan = np.asarray(plan, dtype=float)
     xy0 = plan[0, :2]
     k = int(np.argmax(np.hypot(*(plan[:, :2] - xy0).T) > 0.05))
     th0 = math.atan2(*(plan[k, :2] - xy0)[::-1])
-    if plan[0, 2] != 0.0 and math.cos(plan[0, 2] - th0) < 0.0:
+    if orientations_informative(plan[:, :2], plan[:, 2]) and math.cos(plan[0, 2] - th0) < 0.0:
         th0 = th0 + math.pi
     return [xy0[0] + d * math.cos(th0), xy0[1] + d * math.sin(th0), th0]
 
 
 def goal_yaw_of(plan):
-    """The goal yaw a plan asks for (None: identity orientations and a zero last yaw)."""
-    plan = np.asarray(plan, dtype=float)
-    informative = np.any(plan[:-1, 2] != 0.0) or plan[-1, 2] != 0.0
-    return float(plan[-1, 2]) if informative else None
+    """The goal yaw a plan asks for: its last pose's orientation, whatever its value."""
+    return float(np.asarray(plan, dtype=float)[-1, 2])
 
 
 def time_to_goal(t, axle, theta, goal, goal_yaw=None) -> float:
@@ -101,19 +102,22 @@ def run_plan(
     max_time=600.0,
     seed=0,
     goal_yaw=None,
+    start=None,
 ) -> PlanRun:
-    """Drive ``plan`` (poses (n, 3)) from rest at its first pose, heading along its start."""
+    """Drive ``plan`` (poses (n, 3)) from rest at its first pose, heading along its start
+    (``start``: the CG pose [x, y, theta] to start from at rest instead)."""
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
     plan = np.asarray(plan, dtype=float)
     d = model.d
-    q0 = start_pose(plan, d)
+    q0 = start_pose(plan, d) if start is None else [float(c) for c in start]
     state = RobotState(*q0)
     ref = PlanReference(model, settings)
     ref.set_reference(Hold(q0), 0.0)
     rng = np.random.default_rng(seed)
     out = ref.plan(plan, 0.0, state)
     outcomes = [(0.0, out.status, out.reason)]
+    accepted = [(0.0, plan, out.info)] if out.status == "accepted" else []
     current_plan = plan[:, :2]
     logs = {"t": [], "q": [], "tau": [], "ct": []}
     t = 0.0
@@ -137,6 +141,9 @@ def run_plan(
         pending = ref.update(t, state)
         if pending is not None:
             outcomes.append((t, pending.status, pending.reason))
+            if pending.status == "accepted":
+                current_plan = ref.plan_in_force()[:, :2]
+                accepted.append((t, ref.plan_in_force(), pending.info))
         if mode == "resend":
             new = plan
         elif mode == "replan":
@@ -147,6 +154,7 @@ def run_plan(
         outcomes.append((t, out.status, out.reason))
         if out.status == "accepted":
             current_plan = np.asarray(new)[:, :2]
+            accepted.append((t, np.asarray(new), out.info))
     tt = np.concatenate(logs["t"])
     q = np.concatenate(logs["q"])
     axle = q[:, :2] - d * np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2])])
@@ -160,4 +168,5 @@ def run_plan(
         outcomes,
         ttg,
         ref.origin + (ref.trajectory.duration or 0.0),
+        accepted,
     )

@@ -27,6 +27,7 @@ from wmr_controller.laws.parameters import parameters_of_law
 from wmr_controller.model.dynamics import RobotParameters
 from wmr_controller.runtime.controller_params import controller_spec
 from wmr_controller.runtime.live_bridge_params import bridge_spec
+from wmr_controller.runtime.nav_client import nav_client_spec
 from wmr_controller.runtime.path_params import (
     PATH_LAG_SAMPLES,
     parameters_of_trajectory,
@@ -75,11 +76,15 @@ def node_parameters(
     recording: bool = False,
     live: bool = False,
     cpus: Sequence[int] | None = None,
+    planner: str | None = None,
 ) -> dict:
     """{node name: {parameter: value}} for plant_sim, ct_controller and path_publisher (and
     the recorder when ``recording``, the Foxglove bridge when ``live``). ``cpus``: those the
     run may use (default: this process's), over which a lockstep run's nodes are laid out
-    (``lockstep_cpu_affinity``)."""
+    (``lockstep_cpu_affinity``). ``planner``: the node name of a planner that takes part
+    (plant_sim waits for it, path_publisher handles every sample's checks: lockstep.lag 0;
+    "nav_client" gets its own parameters here; another follows docs/nodes.md, "Lockstep
+    handshake")."""
     for key in ("measurement_noise", "actuation_delay"):  # offline-only loop effects
         if getattr(scenario, key, None) is not None:
             raise ConfigError(f"{key}: the ROS nodes do not simulate it (offline: experiment)")
@@ -122,6 +127,17 @@ def node_parameters(
     if recording:  # they say ready once the recorder reads all they publish (every mode)
         controller["lockstep.readers"], path["lockstep.readers"] = ["recorder"], ["recorder"]
     out = {"plant_sim": plant, "ct_controller": controller, "path_publisher": path}
+    if planner:  # a planner takes part: its plans switch at the same sample in every run
+        participants.append(planner)
+        plant["min_odom_subscribers"] += 1
+        path["lockstep.lag"] = 0.0
+        if planner == "nav_client":
+            out["nav_client"] = {
+                "use_sim_time": sim_time,
+                "lockstep.participate": lockstep,
+                "robot.cg_offset": scenario.plant.cg_offset,
+                **({"lockstep.readers": ["recorder"]} if recording else {}),
+            }
     if recording:
         out["recorder"] = {
             "use_sim_time": sim_time,
@@ -147,6 +163,7 @@ def node_specs() -> dict:
             path_spec(),
             recorder_spec(),
             bridge_spec(),
+            nav_client_spec(),  # --planner nav_client
         )
     }
 
@@ -254,6 +271,10 @@ def build_parser() -> Parser:
                 "subscriber)")  # fmt: skip
     option(parser, "--live", action="store_true",
            help="a Foxglove bridge takes part (one more odometry subscriber)")  # fmt: skip
+    option(parser, "--planner", metavar="NODE", default_text="none",
+           help="a planner takes part in the run: nav_client (its parameters written too) or "
+                "the node name of a planner of your own that follows the lockstep handshake "
+                "of docs/nodes.md")  # fmt: skip
     option(parser, "--params-file", action="append", default=[], type=Path, metavar="FILE",
            default_text="none",
            help="ROS parameter file applied after the scenario's, checked against the node "
@@ -281,7 +302,9 @@ def main(argv=None) -> int:
         except ValueError:
             raise ConfigError(f"--duration: expected seconds, got {args.duration!r}") from None
         scenario = scenario.with_duration(duration, flag_of("duration"))
-    params = node_parameters(scenario, args.clock, duration, args.recording, args.live)
+    params = node_parameters(
+        scenario, args.clock, duration, args.recording, args.live, planner=args.planner
+    )
     params = apply_parameter_files(params, args.params_file, warn, args.strict)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(params_file_text(params))
