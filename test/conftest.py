@@ -6,6 +6,7 @@ import os
 import random
 import subprocess
 import time
+import weakref
 
 import pytest
 
@@ -118,10 +119,31 @@ def pytest_runtest_teardown(item, nextitem):  # noqa: ARG001 - pytest's hook sig
         _free.append(domain)
 
 
+_nodes_made: "weakref.WeakSet" = weakref.WeakSet()  # every rclpy Node a test built
+
+
+def _track_nodes(node_class) -> None:
+    """Note every Node built from now on, so that a test's context ends with its nodes
+    destroyed: a node left to the garbage collector keeps its DDS participant, and the next
+    test on that domain a second later met its plant_sim."""
+    if getattr(node_class, "_wmr_tracked", False):
+        return
+    init = node_class.__init__
+
+    def tracking_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        _nodes_made.add(self)
+
+    node_class.__init__ = tracking_init
+    node_class._wmr_tracked = True
+
+
 @pytest.fixture
 def ros_context():
-    """An initialised rclpy Context on a fresh domain, shut down after the test."""
+    """An initialised rclpy Context on a fresh domain; after the test, every node built on it
+    destroyed and the context shut down."""
     rclpy = pytest.importorskip("rclpy")
+    _track_nodes(pytest.importorskip("rclpy.node").Node)
     context = rclpy.context.Context()
     domain_id = fresh_domain_id()
     rclpy.init(context=context, domain_id=domain_id)
@@ -129,6 +151,11 @@ def ros_context():
     try:
         yield context
     finally:
+        for node in [n for n in list(_nodes_made) if n.context is context]:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001, S110 - destroyed already, or its handle gone
+                pass
         if context.ok():
             rclpy.shutdown(context=context)
 
