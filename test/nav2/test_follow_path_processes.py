@@ -50,6 +50,13 @@ def odometry(bag):
     return np.array(out)
 
 
+# The progress checker's allowance where a plan itself dwells: the noisy polyline's route has a
+# hairpin of 5 cm radius near (4.71, 16.05), driven at the plan's limits in about 17 s within
+# 0.5 m (offline, sent once: sim/plan_closed_loop.run_plan), where Nav2's default checker
+# (0.5 m in 10 s) would end the goal whatever the controller.
+MOVEMENT_TIME_ALLOWANCE = {"noisy_polyline": 25.0}  # s
+
+
 def drive(tmp_path, case, clock="lockstep"):
     """scripts/run_closed_loop.sh --follow-path CASE: the last goal succeeded, every goal
     before it preempted without an error; the recorded odometry."""
@@ -57,9 +64,17 @@ def drive(tmp_path, case, clock="lockstep"):
     length = float(np.hypot(*np.diff(plan[:, :2], axis=0).T).sum())
     duration = 1.5 * length / PlanSettings().limits.max_speed + 15.0  # turns, cusps, settling
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    extra = []
+    if case in MOVEMENT_TIME_ALLOWANCE:
+        params = tmp_path / "progress.yaml"
+        params.write_text(
+            "path_publisher:\n  ros__parameters:\n    follow_path:\n"
+            f"      movement_time_allowance: {MOVEMENT_TIME_ALLOWANCE[case]}\n"
+        )
+        extra = ["--params-file", str(params)]
     proc = subprocess.run(
         ["bash", str(SCRIPT), "--follow-path", case, "--duration", f"{duration:.0f}",
-         "--clock", clock, "--output", str(tmp_path / "run")],
+         "--clock", clock, "--output", str(tmp_path / "run"), *extra],
         env=env, capture_output=True, text=True, timeout=380,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]

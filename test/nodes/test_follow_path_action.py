@@ -169,15 +169,16 @@ def test_cancel_brakes_the_robot_to_rest_on_its_path(loop):
     _, x, y, _, v, w = loop.odom[-1]
     assert abs(v) < 0.01 and abs(w) < 0.01
     # at rest on the plan's corridor, short of the goal, within the braking distance the
-    # plan's limits give (v0 in blend_time, then v0^2 / a_max, plus the smoothing)
+    # plan's limits give: v0^2 / (2 a_max) from the sample the cancel is taken at, one sample
+    # on at v0, and the robot's lag behind its reference (1 cm)
     from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: PLC0415
 
     assert polyline_distance(np.array([[x, y]]), PLAN[:, :2])[0] <= 0.05
     after = np.array([o[1:5] for o in loop.odom[k_cancel:]])  # from before the server had it
     travelled = float(np.hypot(*np.diff(after[:, :2], axis=0).T).sum())
     v0 = np.abs(after[:, 3]).max()
-    a, blend, smoothing = 0.5, 2.0, 0.5  # plan.max_acceleration, blend_time, smoothing_time
-    assert travelled <= v0 * blend + v0 * v0 / a + v0 * smoothing + 0.05
+    a, sample = 0.5, 0.02  # plan.max_acceleration (m/s^2), the controller's period (s)
+    assert travelled <= v0 * v0 / (2 * a) + v0 * sample + 0.01, (travelled, v0)
     assert math.hypot(x - PLAN[-1, 0], y - PLAN[-1, 1]) > 0.25
 
 
