@@ -34,6 +34,8 @@ Usage: scripts/run_closed_loop.sh [options]
                        every second, as Nav2's bt_navigator (default scenario
                        controllers/figure_eight_backstepping_ct.yaml: its law and robot); exit 1
                        unless the last goal succeeded
+  --follow-path-goals G  replan (the default: a goal re-planned from the robot every second,
+                       each preempting the last) or once (the plan as one goal)
   -h, --help           this text
 In lockstep on two CPUs or more, the plant and the controller share one CPU and the other nodes
 run on the rest (their cpu_affinity, docs/performance.md; config/cpu_affinity_off.yaml
@@ -48,7 +50,7 @@ fail() { echo "run_closed_loop: $*" >&2; exit 2; }
 need_value() { [[ $# -ge 2 && -n "$2" && "$2" != --* ]] || fail "$1 needs a value (see --help)"; }
 
 scenario=""; duration=""; clock=lockstep; output=""; force=0
-record=1; live=0; overrides=(); planner=""; follow_path=""
+record=1; live=0; overrides=(); planner=""; follow_path=""; follow_path_goals=replan
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenario) need_value "$@"; scenario="$2"; shift 2 ;;
@@ -61,6 +63,7 @@ while [[ $# -gt 0 ]]; do
     --live) live=1; shift ;;
     --planner) need_value "$@"; planner="$2"; shift 2 ;;
     --follow-path) need_value "$@"; follow_path="$2"; shift 2 ;;
+    --follow-path-goals) need_value "$@"; follow_path_goals="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) fail "unknown option $1 (see --help)" ;;
   esac
@@ -107,6 +110,7 @@ python -m wmr_controller.tools.scenario_params "$scenario" --clock "$clock" \
   --output "$staging/params.yaml" "${extra[@]}" "${overrides[@]}" || exit 2
 if [[ -n "$follow_path" ]]; then
   python -m wmr_controller.tools.follow_path_run "$staging/params.yaml" "$follow_path" "$clock" \
+    --goals "$follow_path_goals" \
     || exit 2
 fi
 if [[ -z "$output" ]]; then

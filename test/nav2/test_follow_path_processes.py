@@ -29,7 +29,7 @@ from wmr_controller.reference.plan_examples import CASE_NAMES, example_case  # n
 from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: E402
 from wmr_controller.reference.planned import PlanSettings  # noqa: E402
 from wmr_controller.runtime.follow_path import FollowPathSettings  # noqa: E402
-from wmr_controller.sim.plan_closed_loop import goal_yaw_of  # noqa: E402
+from wmr_controller.sim.plan_closed_loop import goal_yaw_of, time_to_goal  # noqa: E402
 from wmr_controller.wire.cdr import read_odometry  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -57,21 +57,23 @@ def odometry(bag):
 MOVEMENT_TIME_ALLOWANCE = {"noisy_polyline": 25.0}  # s
 
 
-def drive(tmp_path, case, clock="lockstep"):
+def drive(tmp_path, case, clock="lockstep", goals="replan"):
     """scripts/run_closed_loop.sh --follow-path CASE: the last goal succeeded, every goal
     before it preempted without an error; the recorded odometry."""
+    tmp_path = tmp_path / goals
     plan = example_case(case)[0]
     length = float(np.hypot(*np.diff(plan[:, :2], axis=0).T).sum())
     duration = 1.5 * length / PlanSettings().limits.max_speed + 15.0  # turns, cusps, settling
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    extra = []
+    extra = ["--follow-path-goals", goals]
+    tmp_path.mkdir(parents=True, exist_ok=True)
     if case in MOVEMENT_TIME_ALLOWANCE:
         params = tmp_path / "progress.yaml"
         params.write_text(
             "path_publisher:\n  ros__parameters:\n    follow_path:\n"
             f"      movement_time_allowance: {MOVEMENT_TIME_ALLOWANCE[case]}\n"
         )
-        extra = ["--params-file", str(params)]
+        extra += ["--params-file", str(params)]
     proc = subprocess.run(
         ["bash", str(SCRIPT), "--follow-path", case, "--duration", f"{duration:.0f}",
          "--clock", clock, "--output", str(tmp_path / "run"), *extra],
@@ -107,6 +109,19 @@ def test_a_realtime_run_with_the_prediction_on_reaches_the_goal(tmp_path):
 @pytest.mark.timeout(400)
 @pytest.mark.parametrize("case", CASE_NAMES)
 def test_every_plan_driven_through_follow_path_goals_succeeds(tmp_path, case):
-    plan, o = drive(tmp_path, case)
-    at_rest_at_the_goal(plan, o)
-    assert polyline_distance(o[:, 1:3], plan[:, :2]).max() <= CROSS_TRACK
+    """Re-planned goals every second (bt_navigator's preemptions) against the plan as one
+    goal: both succeed on the corridor, and the re-planned run takes at most 20 % longer to
+    the goal with at most 20 % more RMS cross-track to the plan (plus 1 mm: the floor of what
+    two references of one route differ by)."""
+    runs = {}
+    for goals in ("once", "replan"):
+        plan, o = drive(tmp_path, case, goals=goals)
+        at_rest_at_the_goal(plan, o)
+        cross = polyline_distance(o[:, 1:3], plan[:, :2])
+        assert cross.max() <= CROSS_TRACK, goals
+        goal = plan[-1, :2]
+        ttg = time_to_goal(o[:, 0] - o[0, 0], o[:, 1:3], o[:, 3], goal, goal_yaw_of(plan))
+        runs[goals] = (ttg, float(np.sqrt(np.mean(cross**2))))
+    (t1, rms1), (t2, rms2) = runs["once"], runs["replan"]
+    assert t2 <= 1.2 * t1, runs
+    assert rms2 <= 1.2 * rms1 + 0.001, runs

@@ -21,8 +21,9 @@ from wmr_controller.tools import cli
 from wmr_controller.tools.scenario_params import params_file_text
 
 
-def follow_path_params(params: dict, case: str, clock: str) -> dict:
-    """``params`` (node -> values, as scenario_params writes them) for a follow_path run."""
+def follow_path_params(params: dict, case: str, clock: str, goals: str = "replan") -> dict:
+    """``params`` (node -> values, as scenario_params writes them) for a follow_path run:
+    ``goals`` replan (a goal every second from the robot's pose) or once (one goal)."""
     if case not in CASE_NAMES:
         raise ConfigError(f"--follow-path: unknown plan {case!r} (one of {', '.join(CASE_NAMES)})")
     path, plant = params["path_publisher"], params["plant_sim"]
@@ -42,7 +43,7 @@ def follow_path_params(params: dict, case: str, clock: str) -> dict:
         "use_sim_time": clock != "realtime",
         "lockstep.participate": lockstep,
         "source": case,
-        "mode": "replan",
+        "mode": goals,
         "period": 1.0,
         "interface": "follow_path",
         "robot.cg_offset": d,
@@ -61,6 +62,11 @@ def _parser() -> cli.Parser:
     parser.add_argument("params_file", help="the run's params.yaml, edited in place")
     parser.add_argument("case", help=f"the plan, one of: {', '.join(CASE_NAMES)}")
     parser.add_argument("clock", choices=("realtime", "fast", "lockstep"), help="the clock")
+    parser.add_argument(
+        "--goals", choices=("replan", "once"), default="replan",
+        help="replan: a goal re-planned from the robot's pose every second, each preempting the "
+        "last, as bt_navigator does; once: the plan as one goal (default replan)",
+    )  # fmt: skip
     return parser
 
 
@@ -73,7 +79,7 @@ def main(argv=None) -> int:
     with open(file) as f:
         params = {n: v["ros__parameters"] for n, v in yaml.safe_load(f).items()}
     try:
-        params = follow_path_params(params, case, clock)
+        params = follow_path_params(params, case, clock, args.goals)
     except ConfigError as exc:
         print(f"run_closed_loop: {exc}", file=sys.stderr)
         return 2
