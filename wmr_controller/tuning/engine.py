@@ -37,6 +37,7 @@ import threading
 import time
 from pathlib import Path
 
+from wmr_controller.common.constants import PROGRAM_ENV
 from wmr_controller.common.errors import ConfigError
 
 CONNECT_TIMEOUT_S = 20.0
@@ -94,6 +95,9 @@ def start_workers_deaf_to_ctrl_c() -> None:
     no handler.)"""
     if threading.current_thread() is not threading.main_thread():
         return
+    # the fork server and its workers speak in the tool's name (a compile notice, say)
+    if sys.argv[0] not in ("", "-c"):
+        os.environ.setdefault(PROGRAM_ENV, Path(sys.argv[0]).stem)
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         multiprocessing.forkserver.ensure_running()
