@@ -58,6 +58,7 @@ def runs():
     }
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 def test_adaptive_beats_the_nominal_model_50_times_from_20_s(runs):
     assert rms_from(runs["adaptive"][1], 20.0) * 50.0 <= rms_from(runs["nominal"], 20.0)
 
@@ -81,6 +82,7 @@ def test_frozen_it_is_backstepping_ct():
     assert np.allclose(a.tau_wheels, b.tau_wheels, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 def test_the_projection_keeps_absurd_data_in_the_physical_box():
     law = make_law({"type": "adaptive_ct", "sample_period": 0.02}, DiffDriveModel(NOMINAL))
     rng = np.random.default_rng(3)

@@ -75,6 +75,7 @@ def test_the_ramp_keeps_the_deceleration_within_the_limit():
 
 
 # ---- the re-timed reference -------------------------------------------------------------------
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.parametrize("plan", [STRAIGHT, ZIGZAG], ids=["straight", "zigzag"])
 def test_a_retimed_reference_is_the_same_path_at_half_the_speed_without_a_step(plan):
     plans, _ = interface(plan)

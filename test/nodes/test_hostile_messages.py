@@ -249,6 +249,7 @@ def assert_throttled(warnings, lines, kinds, elapsed_s):
 REFUSALS = ("bad_odometry", "odometry_future", "odometry_backwards", "bad_reference")
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("kind", list(LAW_TYPES))
 def test_controller_refuses_bad_input_and_keeps_torque_bounded(ros_context, kind):

@@ -268,6 +268,7 @@ def test_published_messages_arrive_byte_for_byte_and_decode_from_the_schema(ros_
     bridge.destroy_node()
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(120)
 def test_closed_loop_live_pose_path_errors_and_torques(ros_context):
     """path_publisher, ct_controller, plant_sim in lockstep: what the client gets is what the

@@ -392,6 +392,7 @@ def test_a_refused_plan_under_way_stops_the_robot_on_its_path_or_holds(ros_conte
     assert np.hypot(*(r.axle[rest] - r.axle[-1]).T).max() < 2e-3
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(300)
 def test_a_pushed_robot_rejoins_its_plan_within_the_speed_limit(ros_context):
     at = (8.0, shove(0.0, -0.4))  # 0.4 m back along the spline (it heads +y), at full speed

@@ -278,6 +278,7 @@ def _continuity(old, old_origin, new, now):
     return max(float(np.abs(x - y).max()) for x, y in zip(a, b, strict=True))
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_replans_join_continuously_and_identical_plans_change_nothing(name):
     plan, replanner, _ = CASES[name]

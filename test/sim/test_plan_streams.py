@@ -92,6 +92,7 @@ def body_speed(run):
     return (np.gradient(run.axle, run.t, axis=0) * h).sum(1)
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("stream, law", STREAM_LAWS)
 def test_a_stream_of_different_routes_is_followed_plan_by_plan(stream, law):
@@ -115,6 +116,7 @@ def test_a_stream_of_different_routes_is_followed_plan_by_plan(stream, law):
     assert world.clearance(run.axle).min() >= worst - SETTINGS.corridor
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("stream, law", STREAM_LAWS)
 def test_replanning_each_second_costs_at_most_a_fifth_of_the_best_single_plan(stream, law):
@@ -129,6 +131,7 @@ def test_replanning_each_second_costs_at_most_a_fifth_of_the_best_single_plan(st
     assert step <= 1.2 * max(np.abs(np.diff(r.tau, axis=0)).max() for r in singles)
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(600)
 def test_an_obstacle_on_the_route_is_avoided_with_the_new_plan_clearance():
     run, source = replanned("route", obstacle=True)
@@ -142,6 +145,7 @@ def test_an_obstacle_on_the_route_is_avoided_with_the_new_plan_clearance():
     assert need > 0.3  # the plans went round it with the robot's radius
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(600)
 def test_a_5cm_grid_route_is_driven_within_a_fifth_of_its_50cm_grid_time():
     runs = {}
@@ -152,6 +156,7 @@ def test_a_5cm_grid_route_is_driven_within_a_fifth_of_its_50cm_grid_time():
     assert runs["grid_5cm"].time_to_goal <= 1.2 * runs["grid_50cm"].time_to_goal
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("law", sorted(LAWS))
 @pytest.mark.parametrize("side, turn", [(1.0, 0.5), (-1.0, -0.5)])

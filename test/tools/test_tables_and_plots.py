@@ -76,6 +76,7 @@ def _run_in_a_fresh_process(code: str):
     return proc.stdout
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 def test_plots_rendered_in_forked_processes_equal_those_rendered_in_one(tmp_path):
     out = _run_in_a_fresh_process(f"""
 import os

@@ -151,6 +151,7 @@ def test_bad_ranges_and_laws_are_one_line(argv, message, figure, tmp_path, capsy
     assert not out.exists()
 
 
+@pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 def test_sweep_reports_adaptive_ct_beside_the_fixed_laws(tmp_path):
     """The shipped distribution, three variations: one report with the three laws, every worst
     case rerun by experiment's loop giving the sweep's numbers."""
