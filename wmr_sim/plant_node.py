@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 from wmr_controller.common import topics
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on, readers_unmatched
-from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.warnings import ThrottledWarnings
 from wmr_controller.wire.cdr import (
     CdrError,
@@ -56,7 +56,7 @@ class PlantNode(Node):
     )
 
     def __init__(self, **kwargs):
-        super().__init__("plant_sim", **declaring(kwargs))
+        super().__init__("plant_sim", **kwargs)
         self.params = DeclaredParameters(self, plant_spec())
         v = self.params.values
         self.core = PlantLoop(v, lambda: self.get_clock().now().nanoseconds, time.monotonic_ns)

@@ -5,4 +5,3 @@ from __future__ import annotations
 AXES = ("x", "y", "theta")  # the paper's generalized coordinates q of the CG
 NS = 1_000_000_000  # nanoseconds per second: node clocks and stamps are integer ns
 DEFAULT_SAMPLE_PERIOD = 0.02  # s, the sample period T of the controller (and the paper's)
-PROGRAM_ENV = "WMR_PROGRAM"  # the program the user started, for the processes it forks

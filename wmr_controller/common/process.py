@@ -8,6 +8,17 @@ import os
 import sys
 import threading
 from collections.abc import Callable
+from pathlib import Path
+
+PROGRAM_ENV = "WMR_PROGRAM"  # the program the user started, for the processes it forks
+
+
+def program_name() -> str | None:
+    """The program the user started: ``PROGRAM_ENV`` as a parent set it for the processes it
+    forks (a local cluster's fork server), else this process's own; None for ``python -c``."""
+    if os.environ.get(PROGRAM_ENV):
+        return os.environ[PROGRAM_ENV]
+    return Path(sys.argv[0]).stem if sys.argv and sys.argv[0] not in ("", "-c") else None
 
 
 def exit_without_teardown(code: int) -> None:

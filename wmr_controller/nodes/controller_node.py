@@ -30,7 +30,7 @@ from wmr_controller.laws.parameters import law_parameter_names
 from wmr_controller.nodes.lockstep import RunRole
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.qos import contract_qos, publishers_on
-from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.controller import Reference, TrackingController
 from wmr_controller.runtime.controller_params import (
     build_law,
@@ -47,7 +47,7 @@ class ControllerNode(Node):
     spec = staticmethod(controller_spec)
 
     def __init__(self, **kwargs):
-        super().__init__("ct_controller", **declaring(kwargs))
+        super().__init__("ct_controller", **kwargs)
         self._name = self.get_name()  # the label of each command
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._error = JointStateWriter("", AXES)  # /tracking_error

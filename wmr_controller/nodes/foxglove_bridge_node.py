@@ -24,7 +24,7 @@ from wmr_controller.nodes.main import one_line, run_node
 from wmr_controller.nodes.messages import message_class
 from wmr_controller.nodes.qos import contract_subscription_qos as contract_qos
 from wmr_controller.nodes.qos import publishers_on
-from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording import schemas
 from wmr_controller.runtime.live_bridge_params import bridge_spec
 from wmr_controller.runtime.live_channels import channel_spec
@@ -43,7 +43,7 @@ class FoxgloveBridgeNode(Node):
     spec = staticmethod(bridge_spec)
 
     def __init__(self, **node_kwargs):
-        super().__init__("foxglove_bridge", **declaring(node_kwargs))
+        super().__init__("foxglove_bridge", **node_kwargs)
         self.params = DeclaredParameters(self, bridge_spec())
         v = self.params.values
         if v["address"].strip() == "":

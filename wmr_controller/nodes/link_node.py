@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from wmr_controller.common.constants import NS
 from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import message_class
-from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.recording.schemas import UnknownMessageTypeError
 from wmr_controller.runtime.link import SETTINGS, LinkCore, LinkSettings, link_spec
 
@@ -32,7 +32,7 @@ class LinkNode(Node):
     spec = staticmethod(link_spec)
 
     def __init__(self, node_name: str = "lossy_link", **kwargs):
-        super().__init__(node_name, **declaring(kwargs))
+        super().__init__(node_name, **kwargs)
         self.params = DeclaredParameters(self, link_spec())
         v = self.params.values
         try:

@@ -23,7 +23,7 @@ from wmr_controller.nodes.main import run_node
 from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import path_from_poses, status_fields
 from wmr_controller.nodes.qos import contract_qos
-from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.runtime.nav_client import NavClientCore, nav_client_spec
 from wmr_controller.runtime.path_plans import robot_from_odometry
 from wmr_controller.runtime.warnings import ThrottledWarnings
@@ -33,7 +33,7 @@ class NavClientNode(Node):
     spec = staticmethod(nav_client_spec)
 
     def __init__(self, **kwargs):
-        super().__init__("nav_client", **declaring(kwargs))
+        super().__init__("nav_client", **kwargs)
         self.params = DeclaredParameters(self, nav_client_spec())
         v = self.params.values
         self.core = NavClientCore(v)

@@ -37,7 +37,7 @@ from wmr_controller.nodes.messages import stamp_to_ns
 from wmr_controller.nodes.plan_msgs import outside_planners_named, poses_from_path, status_msg
 from wmr_controller.nodes.qos import contract_qos, publishers_on
 from wmr_controller.nodes.reference_msgs import path_msg
-from wmr_controller.nodes.ros_params import DeclaredParameters, declaring
+from wmr_controller.nodes.ros_params import DeclaredParameters
 from wmr_controller.reference.registry import make_trajectory
 from wmr_controller.runtime.follow_path import UNKNOWN
 from wmr_controller.runtime.path_params import path_spec, trajectory_mapping
@@ -54,7 +54,7 @@ class PathPublisherNode(FollowPathLifecycle, Node):
     spec = staticmethod(path_spec)
 
     def __init__(self, **kwargs):
-        Node.__init__(self, "path_publisher", **declaring(kwargs))
+        Node.__init__(self, "path_publisher", **kwargs)
         self.params = DeclaredParameters(self, path_spec())
         v = self.params.values
         self.cg_offset = v["robot.cg_offset"]

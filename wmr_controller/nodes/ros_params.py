@@ -6,10 +6,9 @@ range (as ``additional_constraints``) and read-only flag, the check of the initi
 dynamic typing so that an integer literal (``-p rate:=5``) is accepted; the spec's own check
 then refuses anything that is not a number (a bool, a string) and turns the value into a float.
 
-A node built with ``declaring(kwargs)`` (rclpy declares every override it was given) also
-sees the names it does not have (``-p gains.x.kp:=50.0``, a typo of ``gains.x.p``): one
-warning naming each with the nearest valid name, or, with ``strict`` set, an error; rclpy
-would otherwise drop them without a word.
+A node also sees the overrides it does not have (``-p gains.x.kp:=50.0``, a typo of
+``gains.x.p``): one warning naming each with the nearest valid name, or, with ``strict`` set,
+an error; rclpy would otherwise drop them without a word.
 """
 
 from __future__ import annotations
@@ -23,14 +22,6 @@ from wmr_controller.common.errors import ConfigError
 from wmr_controller.common.params import STRICT, NodeSpec, ParamSpec
 
 RCLPY_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
-
-
-def declaring(kwargs: dict) -> dict:
-    """A node's keyword arguments (DeclaredParameters names the overrides the spec does not
-    have). rclpy's own ``automatically_declare_parameters_from_overrides`` is not used: it
-    cannot declare an override whose value has no type (``[]`` in a params file) and ends the
-    node's construction with a ValueError."""
-    return dict(kwargs)
 
 
 # the type an empty-list default is declared with (rclpy would guess a byte array)

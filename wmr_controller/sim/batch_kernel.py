@@ -28,7 +28,6 @@ import multiprocessing
 import os
 import sys
 import threading
-from pathlib import Path
 
 import numpy as np
 
@@ -41,7 +40,7 @@ else:
     if not os.environ.get("NUMBA_THREADING_LAYER"):  # fork-safe; _lock makes it thread-safe
         numba.config.THREADING_LAYER = "workqueue"
 
-from wmr_controller.common.constants import PROGRAM_ENV
+from wmr_controller.common.process import program_name
 from wmr_controller.laws.paper_batch import make_batch_law
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameter_file
@@ -479,9 +478,7 @@ def _notice_if_compiling(dispatcher, done: threading.Event) -> None:
         if stats is not None and sum(stats.cache_misses.values()):
             where = stats.cache_path
             cached = f"cached in {where}" if where else "not cached: no writable cache directory"
-            program = os.environ.get(PROGRAM_ENV) or (  # a worker's fork server: its tool
-                Path(sys.argv[0]).stem if sys.argv[0] not in ("", "-c") else "python"
-            )
+            program = program_name() or "python"
             print(f"{program}: compiling the batched kernel with numba, once ({cached})",
                   file=sys.stderr, flush=True)  # fmt: skip
             return

@@ -37,8 +37,8 @@ import threading
 import time
 from pathlib import Path
 
-from wmr_controller.common.constants import PROGRAM_ENV
 from wmr_controller.common.errors import ConfigError
+from wmr_controller.common.process import PROGRAM_ENV, program_name
 
 CONNECT_TIMEOUT_S = 20.0
 KERNEL_PRELOAD = "wmr_controller.tuning.kernel_preload"  # ``preload`` of tune and sweep
@@ -96,8 +96,8 @@ def start_workers_deaf_to_ctrl_c() -> None:
     if threading.current_thread() is not threading.main_thread():
         return
     # the fork server and its workers speak in the tool's name (a compile notice, say)
-    if sys.argv[0] not in ("", "-c"):
-        os.environ.setdefault(PROGRAM_ENV, Path(sys.argv[0]).stem)
+    if program := program_name():
+        os.environ[PROGRAM_ENV] = program
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         multiprocessing.forkserver.ensure_running()
