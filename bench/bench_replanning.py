@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -32,7 +31,12 @@ from wmr_controller.model.integrator import RobotState  # noqa: E402
 from wmr_controller.model.robot_file import robot_from_parameter_file  # noqa: E402
 from wmr_controller.reference import planned  # noqa: E402
 from wmr_controller.reference.paper import Hold  # noqa: E402
-from wmr_controller.reference.plan_examples import GRID_START, World, example_case  # noqa: E402
+from wmr_controller.reference.plan_examples import (  # noqa: E402
+    GRID_START,
+    World,
+    example_case,
+    rasterized,
+)
 from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: E402
 from wmr_controller.reference.plan_settings import PlanSettings  # noqa: E402
 from wmr_controller.reference.plan_streams import (  # noqa: E402
@@ -45,7 +49,7 @@ from wmr_controller.sim.plan_closed_loop import (  # noqa: E402
     goal_yaw_of,
     robot_state_of,
     run_plan,
-    start_pose,
+    torque_steps,
 )
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
@@ -70,10 +74,6 @@ def _timed_plan(original):
         return out
 
     return plan
-
-
-def step(run) -> float:
-    return float(np.abs(np.diff(run.tau, axis=0)).max())
 
 
 def followed(run) -> dict:
@@ -121,8 +121,10 @@ def streams(law_spec, obstacle) -> dict:
             "replanned_1hz_time_to_goal_s": round(replan.time_to_goal, 2),
             "over_best_single": round(replan.time_to_goal / best - 1.0, 3),
             "torque_step_n_m": {
-                "single_max": round(max(step(r) for _, r in singles), 3),
-                "replanned": round(step(replan), 3),
+                "single_max": round(max(torque_steps(MODEL, r)[1] for _, r in singles), 3),
+                "replanned": round(torque_steps(MODEL, replan)[1], 3),
+                "demanded_single_max": round(max(torque_steps(MODEL, r)[0] for _, r in singles), 3),
+                "demanded_replanned": round(torque_steps(MODEL, replan)[0], 3),
             },
             **followed(replan),
             "join_wall_s": {"mean": round(float(np.mean(WALL)), 4), "max": round(max(WALL), 4)},
@@ -202,35 +204,26 @@ def grids(law_spec) -> dict:
     return out
 
 
-def oblique_staircase() -> dict:
-    """A route along oblique lines rasterized on 8-connected grids (A*'s stair steps): the
-    reference's duration at 0.5 m and 5 cm (the case corner smoothing does not reach yet)."""
+def oblique_staircase(law_spec) -> dict:
+    """A route along oblique lines rasterized on 8-connected grids (A*'s stair steps,
+    plan_examples.rasterized) at 0.5 m and 5 cm: time to goal and cross-track."""
     route = RandomRoutePlanner(World(), GOAL).route(np.array(GRID_START))
     out = {}
     for res in (0.5, 0.05):
-        cells = []
-        for a, b in zip(route[:-1], route[1:], strict=True):
-            n = int(math.ceil(np.hypot(*(b - a)) / (res / 8))) + 1
-            for p in a + np.linspace(0.0, 1.0, n)[:, None] * (b - a):
-                c = tuple(np.floor(p / res).astype(int))
-                if not cells or cells[-1] != c:
-                    cells.append(c)
-        kept = [cells[0]]
-        for k in range(1, len(cells) - 1):
-            if not (
-                abs(kept[-1][0] - cells[k + 1][0]) == 1 and abs(kept[-1][1] - cells[k + 1][1]) == 1
-            ):
-                kept.append(cells[k])
-        kept.append(cells[-1])
-        xy = np.array([(np.array(c) + 0.5) * res for c in kept])
-        xy[0], xy[-1] = route[0], route[-1]
-        poses = np.column_stack([xy, np.zeros(len(xy))])
-        poses[-1, 2] = 0.5 * math.pi
-        q0 = start_pose(poses, MODEL.d)
-        ref = planned.PlanReference(MODEL)
-        ref.set_reference(Hold(q0), 0.0)
-        out[f"{res:g} m"] = round(ref.plan(poses, 0.0, RobotState(*q0)).trajectory.duration, 1)
-    return {"reference_duration_s": out}
+        plan = rasterized(route, res)
+        run = run_plan(
+            MODEL, make_law(law_spec, MODEL), plan, None, "once", goal_yaw=goal_yaw_of(plan)
+        )
+        out[f"{res:g} m"] = {
+            "poses": len(plan),
+            "reference_duration_s": round(run.reference_end, 2),
+            "time_to_goal_s": round(run.time_to_goal, 2),
+            "cross_track_max_m": round(float(run.cross_track.max()), 4),
+        }
+    out["5cm_over_50cm"] = round(
+        out["0.05 m"]["time_to_goal_s"] / out["0.5 m"]["time_to_goal_s"] - 1, 3
+    )
+    return out
 
 
 def main(argv=None):
@@ -254,7 +247,7 @@ def main(argv=None):
         out["streams"][law] = streams(LAWS[law], not args.quick and i == 0)
     out["stop_from_full_speed"] = {law: stop(LAWS[law]) for law in laws}
     out["grids"] = grids(LAWS[laws[0]])
-    out["oblique_staircase"] = oblique_staircase()
+    out["oblique_staircase"] = oblique_staircase(LAWS[laws[0]])
     print(json.dumps(out, indent=2))
     return 0
 

@@ -450,3 +450,57 @@ def test_yaw_jerk_stays_within_what_an_in_place_turn_reaches(name):
         alpha = traj.motion(t, positions=False).alpha
         jerk = np.diff(alpha) / 1e-3  # of the yaw acceleration, by finite differences
         assert np.abs(jerk).max() <= J * 1.01
+
+
+# ---- grid steps on a slope -------------------------------------------------------------------
+OBLIQUE = np.array([[0.0, 0.0], [2.0, 11.0], [4.5, 11.3], [9.0, 4.0]])  # m: no axis, no 45 deg
+
+
+@pytest.mark.parametrize("resolution", [0.05, 0.025])
+def test_a_rasterized_route_gets_its_own_lines_back(resolution):
+    # the stair steps of an oblique route on a fine grid: the fitted chain's vertices are
+    # the route's corners (the second formulation: the route the raster came from), and the
+    # path keeps the corridor from the plan's polyline
+    from wmr_controller.reference.plan_examples import rasterized
+    from wmr_controller.reference.plan_geometry import fitted_chain
+
+    plan = rasterized(OBLIQUE, resolution)
+    radius = 0.9 * SETTINGS.corridor
+    keep, verts, rooms, gap = fitted_chain(plan[:, :2], radius)
+    assert len(verts) == len(OBLIQUE)
+    assert np.hypot(*(verts - OBLIQUE).T).max() < resolution
+    assert gap <= radius and np.all(rooms > 0.0)
+    _, traj = planned(plan)
+    t = np.arange(0.0, traj.duration, 0.01)
+    assert polyline_distance(traj.motion(t).p, plan[:, :2]).max() <= radius
+    drives = [seg for seg in traj.segments if seg.kind == "drive"]
+    assert len(drives) == 1 and len(drives[0].path.s0) <= 2 * len(OBLIQUE)  # lines, fillets
+
+
+def test_a_fine_raster_of_a_route_is_driven_about_as_fast_as_a_coarse_one():
+    from wmr_controller.reference.plan_examples import rasterized
+
+    fine, coarse = (planned(rasterized(OBLIQUE, r))[1].duration for r in (0.05, 0.5))
+    assert fine <= 1.2 * coarse
+
+
+@pytest.mark.parametrize("resolution", [0.1, 0.2])
+def test_a_coarser_raster_keeps_the_corridor_whichever_way_it_is_smoothed(resolution):
+    from wmr_controller.reference.plan_examples import rasterized
+
+    plan = rasterized(OBLIQUE, resolution)
+    _, traj = planned(plan)
+    t = np.arange(0.0, traj.duration, 0.01)
+    assert polyline_distance(traj.motion(t).p, plan[:, :2]).max() <= 0.9 * SETTINGS.corridor
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_the_fitted_lines_leave_plans_without_such_steps_as_they_were(name, monkeypatch):
+    import wmr_controller.reference.plan_builder as builder
+
+    _, fitted = planned(CASES[name][0])
+    monkeypatch.setattr(builder, "FIT_VERTICES", 10**9)
+    _, plain = planned(CASES[name][0])
+    t = np.linspace(0.0, plain.duration, 2001)
+    assert fitted.duration == plain.duration
+    assert np.array_equal(fitted.motion(t).p, plain.motion(t).p)

@@ -21,7 +21,7 @@ import pytest
 from wmr_controller.laws.registry import make_law
 from wmr_controller.model.dynamics import DiffDriveModel
 from wmr_controller.model.robot_file import robot_from_parameter_file
-from wmr_controller.reference.plan_examples import GRID_START, World, example_case
+from wmr_controller.reference.plan_examples import GRID_START, World, example_case, rasterized
 from wmr_controller.reference.plan_geometry import polyline_distance
 from wmr_controller.reference.plan_settings import PlanSettings
 from wmr_controller.reference.plan_streams import (
@@ -30,13 +30,14 @@ from wmr_controller.reference.plan_streams import (
     ShiftingGridPlanner,
 )
 from wmr_controller.reference.planned import take_bound
-from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan, start_pose
+from wmr_controller.sim.plan_closed_loop import goal_yaw_of, run_plan, start_pose, torque_steps
 
 MODEL = DiffDriveModel(robot_from_parameter_file())
 D = MODEL.d
 SETTINGS = PlanSettings()
 GOAL = (18.5, 18.5)
 TAKE_BOUND = take_bound(SETTINGS)  # s: the stated bound (docs/navigation.md)
+CONTROL_PERIOD = 0.02  # s: run_plan's default
 STREAMS = {
     "route": lambda world, seed: RandomRoutePlanner(world, GOAL, seed=seed),
     "grid": lambda world, seed: ShiftingGridPlanner(world, 0.5, GOAL, seed=seed),
@@ -126,9 +127,9 @@ def test_replanning_each_second_costs_at_most_a_fifth_of_the_best_single_plan(st
     assert math.isfinite(run.time_to_goal) and math.isfinite(best)
     assert run.time_to_goal <= 1.2 * best
     # torque steps: the join keeps the time law's limits; what the robot's feedback adds on
-    # top stays within 20 % of a single plan's largest (measured: bench/bench_plan.py)
-    step = np.abs(np.diff(run.tau, axis=0)).max()
-    assert step <= 1.2 * max(np.abs(np.diff(r.tau, axis=0)).max() for r in singles)
+    # top stays within 20 % of a single plan's largest (measured: bench/bench_replanning.py)
+    step = torque_steps(MODEL, run, CONTROL_PERIOD)[1]
+    assert step <= 1.2 * max(torque_steps(MODEL, r, CONTROL_PERIOD)[1] for r in singles)
 
 
 @pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
@@ -147,13 +148,21 @@ def test_an_obstacle_on_the_route_is_avoided_with_the_new_plan_clearance():
 
 @pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")
 @pytest.mark.timeout(600)
-def test_a_5cm_grid_route_is_driven_within_a_fifth_of_its_50cm_grid_time():
+@pytest.mark.parametrize("route", ["grid planner", "oblique"])
+def test_a_5cm_grid_route_is_driven_within_a_fifth_of_its_50cm_grid_time(route):
+    # the grid planner's own paths (straight and diagonal runs), and a route along oblique
+    # lines rasterized on both grids (stair steps of straight and diagonal moves)
+    oblique = RandomRoutePlanner(World(), GOAL).route(np.array(GRID_START))
     runs = {}
-    for name in ("grid_5cm", "grid_50cm"):
-        plan, _, world = example_case(name)
-        runs[name] = run_plan(MODEL, law_of(), plan, None, "once", goal_yaw=goal_yaw_of(plan))
-        assert polyline_distance(runs[name].axle, plan[:, :2]).max() <= SETTINGS.corridor
-    assert runs["grid_5cm"].time_to_goal <= 1.2 * runs["grid_50cm"].time_to_goal
+    for res in (0.05, 0.5):
+        if route == "oblique":
+            plan = rasterized(oblique, res)
+        else:
+            plan = example_case(f"grid_{round(100 * res)}cm")[0]
+        runs[res] = run_plan(MODEL, law_of(), plan, None, "once", goal_yaw=goal_yaw_of(plan))
+        assert polyline_distance(runs[res].axle, plan[:, :2]).max() <= SETTINGS.corridor
+    assert math.isfinite(runs[0.05].time_to_goal)
+    assert runs[0.05].time_to_goal <= 1.2 * runs[0.5].time_to_goal
 
 
 @pytest.mark.slow("several seconds in-process: the full suite runs it, the fast tier does not")

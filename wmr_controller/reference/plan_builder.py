@@ -34,6 +34,7 @@ from wmr_controller.reference.plan_geometry import (
     _chord_deviation,
     consolidate_corners,
     drop_near_duplicates,
+    fitted_chain,
     merge_short_legs,
     polyline_distance,
     simplify,
@@ -52,6 +53,8 @@ from wmr_controller.reference.plan_timing import (
 from wmr_controller.reference.plan_torque import wheel_torque_peak
 
 MIN_LEG = 5.0  # corridors: shorter legs between simplified vertices are merged if they can be
+FIT_VERTICES = 8  # legs with more kept vertices than this are tried with fitted lines,
+FIT_SHARE = 0.5  # which replace them when they need at most this share of the vertices
 STEPS_SHARE = 0.7  # of the path's bound: how near a chord across a grid's steps stays to them
 JOIN_CONTEXT = 1.0  # m of the plan behind the join point kept when smoothing it
 BLEND_SHARES = (1.0, 0.5, 0.25)  # of blend_time, tried in turn
@@ -472,6 +475,11 @@ class PlanBuilder:
             keep, verts, inner = consolidate_corners(
                 leg_pts, keep, MIN_LEG * s.corridor, radius, inner, mine
             )
+            if len(keep) > FIT_VERTICES:  # many vertices: perhaps a grid's steps on a slope
+                fitted = fitted_chain(leg_pts, radius, mine)
+                if fitted is not None and len(fitted[0]) <= FIT_SHARE * len(keep):
+                    keep, verts, inner, gap = fitted
+                    budget = radius - gap
             own = np.concatenate([[budget], inner, [budget]])  # per vertex
             for i, room in (rooms or {}).items():
                 at = np.flatnonzero(keep + leg.first == i)

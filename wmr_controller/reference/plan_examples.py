@@ -156,6 +156,32 @@ def _route(t):
     return np.column_stack([x, y])
 
 
+def rasterized(route, resolution, goal_yaw=0.5 * math.pi) -> np.ndarray:
+    """Poses through the centres of the grid cells a polyline ``route`` (m, 2) crosses, 8-
+    connected (a cell that only cuts a diagonal step's corner dropped), its own ends kept:
+    a grid planner's path along oblique lines, stair steps of straight and diagonal moves.
+    Yaws 0 but the last (``goal_yaw``)."""
+    route = np.asarray(route, dtype=float)
+    cells = []
+    for a, b in zip(route[:-1], route[1:], strict=True):
+        n = int(math.ceil(np.hypot(*(b - a)) / (resolution / 8))) + 1
+        for p in a + np.linspace(0.0, 1.0, n)[:, None] * (b - a):
+            c = tuple(np.floor(p / resolution).astype(int))
+            if not cells or cells[-1] != c:
+                cells.append(c)
+    kept = [cells[0]]
+    for k in range(1, len(cells) - 1):
+        corner = abs(kept[-1][0] - cells[k + 1][0]) == 1 == abs(kept[-1][1] - cells[k + 1][1])
+        if not corner:
+            kept.append(cells[k])
+    kept.append(cells[-1])
+    xy = (np.array(kept, dtype=float) + 0.5) * resolution
+    xy[0], xy[-1] = route[0], route[-1]
+    poses = np.column_stack([xy, np.zeros(len(xy))])
+    poses[-1, 2] = goal_yaw
+    return poses
+
+
 def noisy_polyline(noise=0.001, spacing=0.01, seed=1) -> np.ndarray:
     """The smooth route every ``spacing`` m with Gaussian noise (std ``noise`` m)."""
     t = np.linspace(0.0, 1.0, 4001)

@@ -254,6 +254,87 @@ def consolidate_corners(points, keep, short, radius, rooms, fixed=()):
     return keep, verts, rooms
 
 
+def fitted_chain(points, radius, fixed=()):
+    """(kept indices, vertices (m, 2), fillet budget per inner vertex, the chords' largest
+    distance from the polyline) of the lines fitted to the polyline ``points``, or None:
+    a grid path's stair steps along a slope swing about their line, so no chord between
+    their vertices stays near them, while the line does. The points are split by
+    Douglas-Peucker at a reach of FIT_REACHES radius in turn (the route's own corners: the
+    steps stay within it of their chord; at ``fixed`` points too), each piece gets its
+    least-squares line, and consecutive lines meet at the new vertices (the ends and
+    ``fixed`` points stay); the first reach whose chain passes is used.
+    None unless every chord stays within ``radius`` of the polyline and every vertex gets
+    a fillet that does (``_corner_room``): the path's bound is radius, as the chords'."""
+    n = len(points)
+    fixed = sorted(set(int(k) for k in fixed if 0 <= k < n) | {0, n - 1})
+    for reach in FIT_REACHES:
+        out = _fit_at(
+            points, radius, fixed, [int(k) for k in simplify(points, reach * radius, fixed)[0]]
+        )
+        if out is not None:
+            return out
+    return None
+
+
+def _fit_at(points, radius, fixed, cut):
+    """fitted_chain's lines of the pieces between the indices ``cut``, or None."""
+    lines = [_fitted_line(points[p : q + 1]) for p, q in zip(cut[:-1], cut[1:], strict=True)]
+    verts = [points[cut[0]]]
+    for k in range(1, len(cut) - 1):
+        x = points[cut[k]] if cut[k] in fixed else _cross(*lines[k - 1], *lines[k])
+        if x is None:
+            return None
+        verts.append(x)
+    verts.append(points[cut[-1]])
+    verts = np.array(verts)
+    if np.any(np.hypot(*np.diff(verts, axis=0).T) <= 1e-9):
+        return None
+    gap = max(
+        _chord_gap(verts[k], verts[k + 1], points[cut[k] : cut[k + 1] + 1])
+        for k in range(len(verts) - 1)
+    )
+    if gap > radius:
+        return None
+    rooms = []
+    last = len(verts) - 1
+    for k in range(1, last):
+        ends = (k - 1 == 0, k + 1 == last)
+        room = _corner_room(
+            points, cut[k - 1], cut[k + 1], verts[k - 1], verts[k], verts[k + 1], radius, ends
+        )
+        if room is None:
+            return None
+        rooms.append(room)
+    return np.array(cut), verts, np.array(rooms), gap
+
+
+FIT_REACHES = (1.0, 1.5, 2.0)  # of the radius: a fitted piece's points from its chord
+
+
+def _fitted_line(pts):
+    """(a point, unit direction) of the total least-squares line of pts (k, 2)."""
+    mean = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - mean, full_matrices=False)
+    return mean, vt[0]
+
+
+def _cross(p, u, q, w):
+    """Where the lines p + s u and q + t w meet, or None if nearly parallel."""
+    det = u[0] * w[1] - u[1] * w[0]
+    if abs(det) < 1e-3:
+        return None
+    d = q - p
+    return p + (d[0] * w[1] - d[1] * w[0]) / det * u
+
+
+def _chord_gap(a, b, polyline, step=1e-3) -> float:
+    """Largest distance from the chord a-b to the polyline: sampled ``step`` apart, plus
+    half of it (the distance is 1-Lipschitz along the chord)."""
+    n = max(2, int(math.ceil(float(np.hypot(*(b - a))) / step)) + 1)
+    chord = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    return float(polyline_distance(chord, polyline).max()) + 0.5 * step
+
+
 def _meet(a, b, c, d, reach):
     """Where the line a-b, past b, meets the line c-d, before c (within reach of each), or
     None."""

@@ -20,6 +20,7 @@ from wmr_controller.reference.base import Trajectory
 from wmr_controller.reference.paper import Hold
 from wmr_controller.reference.plan_direction import orientations_informative
 from wmr_controller.reference.plan_geometry import polyline_distance
+from wmr_controller.reference.plan_segments import PlannedTrajectory
 from wmr_controller.reference.plan_settings import PlanSettings
 from wmr_controller.reference.planned import PlanReference
 from wmr_controller.sim.closed_loop import simulate
@@ -50,6 +51,7 @@ class PlanRun:
     time_to_goal: float  # s, math.inf if never
     reference_end: float  # s: when the last reference ends
     accepted: list  # (t, poses, info) per plan accepted (info: join, take, duration)
+    references: list  # (t, trajectory) per reference taken (accepted plans, a goal's stop)
 
 
 def start_pose(plan, d) -> list[float]:
@@ -118,6 +120,7 @@ def run_plan(
     out = ref.plan(plan, 0.0, state)
     outcomes = [(0.0, out.status, out.reason)]
     accepted = [(0.0, plan, out.info)] if out.status == "accepted" else []
+    references = [(0.0, ref.trajectory)]
     current_plan = plan[:, :2]
     logs = {"t": [], "q": [], "tau": [], "ct": []}
     t = 0.0
@@ -144,6 +147,7 @@ def run_plan(
             if pending.status == "accepted":
                 current_plan = ref.plan_in_force()[:, :2]
                 accepted.append((t, ref.plan_in_force(), pending.info))
+                references.append((t, ref.trajectory))
         if mode == "resend":
             new = plan
         elif mode == "replan":
@@ -155,6 +159,7 @@ def run_plan(
         if out.status == "accepted":
             current_plan = np.asarray(new)[:, :2]
             accepted.append((t, np.asarray(new), out.info))
+            references.append((t, ref.trajectory))
     tt = np.concatenate(logs["t"])
     q = np.concatenate(logs["q"])
     axle = q[:, :2] - d * np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2])])
@@ -169,4 +174,21 @@ def run_plan(
         ttg,
         ref.origin + (ref.trajectory.duration or 0.0),
         accepted,
+        references,
     )
+
+
+def torque_steps(model: DiffDriveModel, run: PlanRun, control_period=0.02) -> tuple[float, float]:
+    """Largest sample-to-sample step (N m) of a run's wheel torques at its control instants:
+    (demanded by its planned references, the model's inverse dynamics; applied)."""
+    tc = np.arange(0.0, run.t[-1], control_period)
+    demanded = np.zeros((len(tc), 2))
+    ends = [t for t, _ in run.references[1:]] + [math.inf]
+    for (t0, traj), t1 in zip(run.references, ends, strict=True):
+        on = (tc >= t0 - 1e-9) & (tc < t1 - 1e-9)
+        if on.any() and isinstance(traj, PlannedTrajectory):  # a Hold demands nothing
+            m = traj.motion(tc[on] - t0, positions=False)
+            tl, tr = model.inverse_reduced_dynamics(m.speed, m.omega, m.dspeed, m.alpha)
+            demanded[on] = np.column_stack([tl, tr])
+    applied = run.tau[np.clip(np.searchsorted(run.t, tc + 1e-6), 0, len(run.tau) - 1)]
+    return tuple(float(np.abs(np.diff(x, axis=0)).max()) for x in (demanded, applied))
