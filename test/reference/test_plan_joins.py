@@ -239,3 +239,25 @@ def test_the_streams_give_a_different_route_each_call_through_free_space():
     again = RandomRoutePlanner(world, (18.5, 18.5), seed=3)((1.5, 1.5))
     first = RandomRoutePlanner(world, (18.5, 18.5), seed=3)((1.5, 1.5))
     assert np.array_equal(again, first)  # seeded
+
+
+def test_a_rasterized_route_joined_under_way_keeps_its_fitted_lines_and_the_corridor():
+    # a 5 cm raster of an oblique route, re-planned under way as the raster of the same
+    # route shifted by 2 cm: the join's own vertices stay, the rest is the fitted lines
+    from wmr_controller.reference.plan_examples import rasterized
+    from wmr_controller.reference.plan_geometry import polyline_distance
+
+    route = np.array([[0.0, 0.0], [2.0, 11.0], [4.5, 11.3], [9.0, 4.0]])
+    ref = at_rest(rasterized(route, 0.05))
+    fresh = ref.trajectory.duration
+    now = 8.0
+    robot = on_reference(ref, now)
+    assert robot.v > 0.4  # under way at speed: the steps did not slow it
+    shifted = rasterized(route + 0.02, 0.05)
+    out = ref.plan(shifted, now, robot)
+    assert out.status == "accepted" and out.info["join"] == "join", out
+    t = np.arange(out.info["take"], out.trajectory.duration, 0.01)
+    assert polyline_distance(out.trajectory.motion(t).p, shifted[:, :2]).max() <= (
+        SETTINGS.corridor
+    )
+    assert now + out.trajectory.duration <= fresh + 2.0  # about where the first would end

@@ -261,8 +261,8 @@ def fitted_chain(points, radius, fixed=()):
     their vertices stays near them, while the line does. The points are split by
     Douglas-Peucker at a reach of FIT_REACHES radius in turn (the route's own corners: the
     steps stay within it of their chord; at ``fixed`` points too), each piece gets its
-    least-squares line, and consecutive lines meet at the new vertices (the ends and
-    ``fixed`` points stay); the first reach whose chain passes is used.
+    least-squares line (through the end or ``fixed`` point it starts or ends at), and
+    consecutive lines meet at the new vertices; the widest reach whose chain passes is used.
     None unless every chord stays within ``radius`` of the polyline and every vertex gets
     a fillet that does (``_corner_room``): the path's bound is radius, as the chords'."""
     n = len(points)
@@ -277,11 +277,29 @@ def fitted_chain(points, radius, fixed=()):
 
 
 def _fit_at(points, radius, fixed, cut):
-    """fitted_chain's lines of the pieces between the indices ``cut``, or None."""
-    lines = [_fitted_line(points[p : q + 1]) for p, q in zip(cut[:-1], cut[1:], strict=True)]
+    """fitted_chain's lines of the pieces between the indices ``cut``, or None. A piece
+    from a fixed point onto free ones (a join's entry onto the plan) gets its free line,
+    met by the line of the fixed chord before it: the entry slides along that chord."""
+    n = len(cut) - 1
+    slide = [
+        0 < k < n and cut[k - 1] in fixed and cut[k] in fixed and cut[k + 1] not in fixed
+        for k in range(n + 1)
+    ]
+    lines = []
+    for k, (p, q) in enumerate(zip(cut[:-1], cut[1:], strict=True)):
+        through = None if slide[k] else points[p] if p in fixed else None
+        if through is None and q in fixed and not slide[k]:
+            through = points[q]
+        lines.append(_fitted_line(points[p : q + 1], through))
     verts = [points[cut[0]]]
-    for k in range(1, len(cut) - 1):
-        x = points[cut[k]] if cut[k] in fixed else _cross(*lines[k - 1], *lines[k])
+    for k in range(1, n):
+        if slide[k]:
+            a, b = points[cut[k - 1]], points[cut[k]]
+            x = _cross(a, (b - a) / np.hypot(*(b - a)), *lines[k])
+        elif cut[k] in fixed:
+            x = points[cut[k]]
+        else:
+            x = _cross(*lines[k - 1], *lines[k])
         if x is None:
             return None
         verts.append(x)
@@ -289,9 +307,9 @@ def _fit_at(points, radius, fixed, cut):
     verts = np.array(verts)
     if np.any(np.hypot(*np.diff(verts, axis=0).T) <= 1e-9):
         return None
-    gap = max(
-        _chord_gap(verts[k], verts[k + 1], points[cut[k] : cut[k + 1] + 1])
-        for k in range(len(verts) - 1)
+    gap = max(  # from the polyline of the piece and its neighbours (a slid entry's)
+        _chord_gap(verts[k], verts[k + 1], points[cut[max(k - 1, 0)] : cut[min(k + 2, n)] + 1])
+        for k in range(n)
     )
     if gap > radius:
         return None
@@ -308,14 +326,15 @@ def _fit_at(points, radius, fixed, cut):
     return np.array(cut), verts, np.array(rooms), gap
 
 
-FIT_REACHES = (1.0, 1.5, 2.0)  # of the radius: a fitted piece's points from its chord
+FIT_REACHES = (2.0, 1.5, 1.0)  # of the radius, widest first: a piece's points from its chord
 
 
-def _fitted_line(pts):
-    """(a point, unit direction) of the total least-squares line of pts (k, 2)."""
-    mean = pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(pts - mean, full_matrices=False)
-    return mean, vt[0]
+def _fitted_line(pts, through=None):
+    """(a point, unit direction) of the total least-squares line of pts (k, 2), or of the
+    line through ``through`` nearest them in that sense."""
+    origin = pts.mean(axis=0) if through is None else np.asarray(through, dtype=float)
+    _, _, vt = np.linalg.svd(pts - origin, full_matrices=False)
+    return origin, vt[0]
 
 
 def _cross(p, u, q, w):
