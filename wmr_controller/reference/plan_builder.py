@@ -476,8 +476,8 @@ class PlanBuilder:
                 leg_pts, keep, MIN_LEG * s.corridor, radius, inner, mine
             )
             if len(keep) > FIT_VERTICES:  # many vertices: perhaps a grid's steps on a slope
-                fitted = fitted_chain(leg_pts, radius, mine)
-                if fitted is not None and len(fitted[0]) <= FIT_SHARE * len(keep):
+                fitted = fitted_chain(leg_pts, radius, mine, int(FIT_SHARE * len(keep)))
+                if fitted is not None:
                     keep, verts, inner, gap = fitted
                     budget = radius - gap
             own = np.concatenate([[budget], inner, [budget]])  # per vertex

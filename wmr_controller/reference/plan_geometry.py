@@ -254,7 +254,7 @@ def consolidate_corners(points, keep, short, radius, rooms, fixed=()):
     return keep, verts, rooms
 
 
-def fitted_chain(points, radius, fixed=()):
+def fitted_chain(points, radius, fixed=(), max_vertices=None):
     """(kept indices, vertices (m, 2), fillet budget per inner vertex, the chords' largest
     distance from the polyline) of the lines fitted to the polyline ``points``, or None:
     a grid path's stair steps along a slope swing about their line, so no chord between
@@ -262,15 +262,17 @@ def fitted_chain(points, radius, fixed=()):
     Douglas-Peucker at a reach of FIT_REACHES radius in turn (the route's own corners: the
     steps stay within it of their chord; at ``fixed`` points too), each piece gets its
     least-squares line (through the end or ``fixed`` point it starts or ends at), and
-    consecutive lines meet at the new vertices; the widest reach whose chain passes is used.
+    consecutive lines meet at the new vertices; the widest reach whose chain passes is used
+    (None at once when it would have more than ``max_vertices``).
     None unless every chord stays within ``radius`` of the polyline and every vertex gets
     a fillet that does (``_corner_room``): the path's bound is radius, as the chords'."""
     n = len(points)
     fixed = sorted(set(int(k) for k in fixed if 0 <= k < n) | {0, n - 1})
     for reach in FIT_REACHES:
-        out = _fit_at(
-            points, radius, fixed, [int(k) for k in simplify(points, reach * radius, fixed)[0]]
-        )
+        cut = [int(k) for k in simplify(points, reach * radius, fixed)[0]]
+        if max_vertices is not None and len(cut) > max_vertices:
+            return None  # a narrower reach splits more
+        out = _fit_at(points, radius, fixed, cut)
         if out is not None:
             return out
     return None
@@ -285,6 +287,15 @@ def _fit_at(points, radius, fixed, cut):
         0 < k < n and cut[k - 1] in fixed and cut[k] in fixed and cut[k + 1] not in fixed
         for k in range(n + 1)
     ]
+    slid = {}  # k: where the fixed chord before piece k meets its free line (if it does)
+    for k in np.flatnonzero(slide):
+        a, b = points[cut[k - 1]], points[cut[k]]
+        line = _fitted_line(points[cut[k] : cut[k + 1] + 1])
+        x = _cross(a, (b - a) / np.hypot(*(b - a)), *line)
+        if x is None or np.hypot(*(x - b)) > 0.5 * np.hypot(*(points[cut[k + 1]] - b)):
+            slide[k] = False  # parallel, or too far along: the entry stays
+        else:
+            slid[int(k)] = x
     lines = []
     for k, (p, q) in enumerate(zip(cut[:-1], cut[1:], strict=True)):
         through = None if slide[k] else points[p] if p in fixed else None
@@ -294,8 +305,7 @@ def _fit_at(points, radius, fixed, cut):
     verts = [points[cut[0]]]
     for k in range(1, n):
         if slide[k]:
-            a, b = points[cut[k - 1]], points[cut[k]]
-            x = _cross(a, (b - a) / np.hypot(*(b - a)), *lines[k])
+            x = slid[k]
         elif cut[k] in fixed:
             x = points[cut[k]]
         else:
@@ -308,7 +318,9 @@ def _fit_at(points, radius, fixed, cut):
     if np.any(np.hypot(*np.diff(verts, axis=0).T) <= 1e-9):
         return None
     gap = max(  # from the polyline of the piece and its neighbours (a slid entry's)
-        _chord_gap(verts[k], verts[k + 1], points[cut[max(k - 1, 0)] : cut[min(k + 2, n)] + 1])
+        _chord_gap(
+            verts[k], verts[k + 1], points[cut[max(k - 1, 0)] : cut[min(k + 2, n)] + 1], radius
+        )
         for k in range(n)
     )
     if gap > radius:
@@ -318,7 +330,7 @@ def _fit_at(points, radius, fixed, cut):
     for k in range(1, last):
         ends = (k - 1 == 0, k + 1 == last)
         room = _corner_room(
-            points, cut[k - 1], cut[k + 1], verts[k - 1], verts[k], verts[k + 1], radius, ends
+            points, cut[k - 1], cut[k + 1], verts[k - 1], verts[k], verts[k + 1], radius, ends, True
         )
         if room is None:
             return None
@@ -346,12 +358,23 @@ def _cross(p, u, q, w):
     return p + (d[0] * w[1] - d[1] * w[0]) / det * u
 
 
-def _chord_gap(a, b, polyline, step=1e-3) -> float:
+def _chord_gap(a, b, polyline, limit, step=2e-3) -> float:
     """Largest distance from the chord a-b to the polyline: sampled ``step`` apart, plus
-    half of it (the distance is 1-Lipschitz along the chord)."""
+    half of it (the distance is 1-Lipschitz along the chord); exact up to ``limit``, a
+    value above it when it is farther (each stretch of the chord against the segments
+    near it)."""
     n = max(2, int(math.ceil(float(np.hypot(*(b - a))) / step)) + 1)
     chord = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
-    return float(polyline_distance(chord, polyline).max()) + 0.5 * step
+    worst = 0.0
+    for i in range(0, n, 256):
+        part = chord[i : i + 256]
+        near = _near_segments(polyline, part, limit)
+        if near is None:
+            return math.inf
+        worst = max(worst, float(polyline_distance(part, near).max()) + 0.5 * step)
+        if worst > limit:
+            break
+    return worst
 
 
 def _meet(a, b, c, d, reach):
@@ -370,11 +393,12 @@ def _meet(a, b, c, d, reach):
     return b + t * u
 
 
-def _corner_room(points, first, last, a, x, d, radius, ends=(False, False)):
+def _corner_room(points, first, last, a, x, d, radius, ends=(False, False), arcs_only=False):
     """The largest of 4, 2, 1, 1/2, 1/4 radius for which the fillet at x (legs from the
     middles of a-x and x-d, or from a and d where those are the polyline's ends; a fillet
     wider than its corner's distance from the steps cuts inside, back towards them) stays
-    within radius of the polyline points[first..last], or None."""
+    within radius of the polyline points[first..last], or None. arcs_only: the fillet's
+    arcs alone are checked (the caller checks the legs), against the segments near them."""
     span = points[first : last + 1]
     ends = np.vstack([a if ends[0] else 0.5 * (a + x), x, d if ends[1] else 0.5 * (x + d)])
     for room in radius * np.array([4.0, 2.0, 1.0, 0.5, 0.25]):  # the fillet cuts inside
@@ -384,9 +408,27 @@ def _corner_room(points, first, last, a, x, d, radius, ends=(False, False)):
             return None
         # samples radius / 32 apart: the distance (1-Lipschitz) is within radius / 64 of it
         s = np.linspace(0.0, local.length, int(math.ceil(32.0 * local.length / radius)) + 2)
-        if polyline_distance(local.evaluate(s)[0], span).max() <= radius * (1.0 - 1.0 / 64):
+        if arcs_only:
+            arc = local.phi[local.pieces_at(s)] != 0.0
+            s = s[arc] if arc.any() else s[:1]
+        p = local.evaluate(s)[0]
+        near = _near_segments(span, p, radius) if arcs_only else span
+        if near is not None and polyline_distance(p, near).max() <= radius * (1.0 - 1.0 / 64):
             return room
     return None
+
+
+def _near_segments(polyline, samples, radius):
+    """The shortest run of the polyline holding every segment that comes within radius of
+    the samples' bounding box (the only ones that can be within radius of a sample), or
+    None when none does."""
+    lo, hi = samples.min(axis=0) - radius, samples.max(axis=0) + radius
+    seg_lo = np.minimum(polyline[:-1], polyline[1:])
+    seg_hi = np.maximum(polyline[:-1], polyline[1:])
+    hit = np.flatnonzero(np.all((seg_lo <= hi) & (seg_hi >= lo), axis=1))
+    if len(hit) == 0:
+        return None
+    return polyline[hit[0] : hit[-1] + 2]
 
 
 def unit_fillet(phi):
