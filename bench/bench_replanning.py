@@ -37,7 +37,12 @@ from wmr_controller.reference.plan_examples import (  # noqa: E402
     example_case,
     rasterized,
 )
-from wmr_controller.reference.plan_geometry import polyline_distance  # noqa: E402
+from wmr_controller.reference.plan_geometry import (  # noqa: E402
+    FILLET_SHARE,
+    SIMPLIFY_SHARE,
+    fitted_chain,
+    polyline_distance,
+)
 from wmr_controller.reference.plan_settings import PlanSettings  # noqa: E402
 from wmr_controller.reference.plan_streams import (  # noqa: E402
     ObstacleAppears,
@@ -214,8 +219,14 @@ def oblique_staircase(law_spec) -> dict:
         run = run_plan(
             MODEL, make_law(law_spec, MODEL), plan, None, "once", goal_yaw=goal_yaw_of(plan)
         )
+        radius = (SIMPLIFY_SHARE + FILLET_SHARE) * SETTINGS.corridor
+        t0 = time.perf_counter()
+        fitted = fitted_chain(plan[:, :2], radius)
+        fit_wall = time.perf_counter() - t0
         out[f"{res:g} m"] = {
             "poses": len(plan),
+            "fitted_lines": None if fitted is None else len(fitted[1]) - 1,
+            "fit_wall_s": round(fit_wall, 4),
             "reference_duration_s": round(run.reference_end, 2),
             "time_to_goal_s": round(run.time_to_goal, 2),
             "cross_track_max_m": round(float(run.cross_track.max()), 4),
