@@ -121,15 +121,17 @@ def streams(law_spec, obstacle) -> dict:
         replan = run_plan(MODEL, make_law(law_spec, MODEL), first, make(10), "replan",
                           goal_yaw=goal_yaw_of(first))  # fmt: skip
         best = min(r.time_to_goal for _, r in singles)
+        single_steps = [torque_steps(MODEL, r) for _, r in singles]  # (demanded, applied)
+        replan_steps = torque_steps(MODEL, replan)
         out[name] = {
             "single_plans_time_to_goal_s": [round(r.time_to_goal, 2) for _, r in singles],
             "replanned_1hz_time_to_goal_s": round(replan.time_to_goal, 2),
             "over_best_single": round(replan.time_to_goal / best - 1.0, 3),
             "torque_step_n_m": {
-                "single_max": round(max(torque_steps(MODEL, r)[1] for _, r in singles), 3),
-                "replanned": round(torque_steps(MODEL, replan)[1], 3),
-                "demanded_single_max": round(max(torque_steps(MODEL, r)[0] for _, r in singles), 3),
-                "demanded_replanned": round(torque_steps(MODEL, replan)[0], 3),
+                "single_max": round(max(a for _, a in single_steps), 3),
+                "replanned": round(replan_steps[1], 3),
+                "demanded_single_max": round(max(d for d, _ in single_steps), 3),
+                "demanded_replanned": round(replan_steps[0], 3),
             },
             **followed(replan),
             "join_wall_s": {"mean": round(float(np.mean(WALL)), 4), "max": round(max(WALL), 4)},

@@ -166,12 +166,9 @@ def simplify(points: np.ndarray, tolerance, fixed=(), reach=None, chords=None, n
 
 def _chord_near(points, i, j, tolerance) -> bool:
     """Whether the chord points[i] -> points[j] stays within tolerance of the polyline
-    points[i..j] (sampled tolerance / 8 apart: the distance is 1-Lipschitz along it)."""
-    a, b = points[i], points[j]
-    h = tolerance / 8.0
-    n = max(2, int(math.ceil(float(np.hypot(*(b - a))) / h)) + 1)
-    chord = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
-    return bool(polyline_distance(chord, points[i : j + 1]).max() + 0.5 * h <= tolerance)
+    points[i..j] (``_chord_gap``, sampled tolerance / 8 apart)."""
+    gap = _chord_gap(points[i], points[j], points[i : j + 1], tolerance, tolerance / 8.0)
+    return gap <= tolerance
 
 
 def _chord_deviation(points, i, j):
@@ -283,30 +280,27 @@ def _fit_at(points, radius, fixed, cut):
     from a fixed point onto free ones (a join's entry onto the plan) gets its free line,
     met by the line of the fixed chord before it: the entry slides along that chord."""
     n = len(cut) - 1
-    slide = [
-        0 < k < n and cut[k - 1] in fixed and cut[k] in fixed and cut[k + 1] not in fixed
-        for k in range(n + 1)
-    ]
-    slid = {}  # k: where the fixed chord before piece k meets its free line (if it does)
-    for k in np.flatnonzero(slide):
-        a, b = points[cut[k - 1]], points[cut[k]]
-        line = _fitted_line(points[cut[k] : cut[k + 1] + 1])
-        x = _cross(a, (b - a) / np.hypot(*(b - a)), *line)
-        if x is None or np.hypot(*(x - b)) > 0.5 * np.hypot(*(points[cut[k + 1]] - b)):
-            slide[k] = False  # parallel, or too far along: the entry stays
-        else:
-            slid[int(k)] = x
+    pinned = set(fixed)
+    slid, free = {}, {}  # k: where the fixed chord before piece k meets piece k's free line
+    for k in range(1, n):
+        if cut[k - 1] in pinned and cut[k] in pinned and cut[k + 1] not in pinned:
+            a, b = points[cut[k - 1]], points[cut[k]]
+            line = _fitted_line(points[cut[k] : cut[k + 1] + 1])
+            x = _cross(a, (b - a) / np.hypot(*(b - a)), *line)
+            if x is not None and np.hypot(*(x - b)) <= 0.5 * np.hypot(*(points[cut[k + 1]] - b)):
+                slid[k], free[k] = x, line  # else parallel, or too far along: the entry stays
     lines = []
     for k, (p, q) in enumerate(zip(cut[:-1], cut[1:], strict=True)):
-        through = None if slide[k] else points[p] if p in fixed else None
-        if through is None and q in fixed and not slide[k]:
-            through = points[q]
-        lines.append(_fitted_line(points[p : q + 1], through))
+        if k in free:
+            lines.append(free[k])
+        else:
+            through = points[p] if p in pinned else points[q] if q in pinned else None
+            lines.append(_fitted_line(points[p : q + 1], through))
     verts = [points[cut[0]]]
     for k in range(1, n):
-        if slide[k]:
+        if k in slid:
             x = slid[k]
-        elif cut[k] in fixed:
+        elif cut[k] in pinned:
             x = points[cut[k]]
         else:
             x = _cross(*lines[k - 1], *lines[k])
